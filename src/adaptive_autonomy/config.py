@@ -1,0 +1,96 @@
+"""Configuration of the head-hand inference."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from .errors import ConfigError
+from .geometry import PARALLEL_TOL
+from .quaternion import parse_axis
+
+#: Accepted samples are summed in blocks of this many (see docs/method.md, "Window").
+WINDOW_BLOCK = 512
+
+
+@dataclass(frozen=True)
+class InferenceConfig:
+    """Parameters of :class:`~adaptive_autonomy.inference.HeadHandInference`.
+
+    The defaults are the thesis's method exactly; every other value is a named option
+    documented in docs/method.md.
+
+    Attributes:
+        window_s: The window holds the accepted samples with timestamps in
+            ``(t - window_s, t]``, [s].
+        max_samples: Optional cap on the number of samples in the window (the latest
+            ones are kept). None: no cap.
+        distance_scale: d0 in ``alpha = erf(d0 / d) * erf(s0 / sigma_n)``, [m]. Thesis: 1.
+        sigma_scale: s0 in the same formula, [m]. Thesis: 1.
+        rays: Keep the closest points in front of the head and the proxy (t, u >= 0)
+            instead of anywhere on the two lines. Thesis: False.
+        forward_axis: The axis of a pose that points forward: "+x" (thesis, ROS), "-z",
+            "+z", ... or a 3-vector. Adapters should convert instead where they can.
+        parallel_tol: Lines with sin^2(angle) at or below this are parallel.
+        max_abs_position: A position coordinate larger than this in magnitude rejects the
+            sample, so that no arithmetic overflows, [m].
+    """
+
+    window_s: float = 0.5
+    max_samples: int | None = None
+    distance_scale: float = 1.0
+    sigma_scale: float = 1.0
+    rays: bool = False
+    forward_axis: str | tuple[float, float, float] = "+x"
+    parallel_tol: float = PARALLEL_TOL
+    max_abs_position: float = 1e6
+
+    def __post_init__(self) -> None:
+        def positive(name: str) -> None:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
+
+        for name in ("window_s", "distance_scale", "sigma_scale", "max_abs_position"):
+            positive(name)
+        if self.max_samples is not None and (
+            isinstance(self.max_samples, bool)
+            or not isinstance(self.max_samples, int)
+            or self.max_samples < 1
+        ):
+            raise ConfigError(f"max_samples must be None or an int >= 1, got {self.max_samples!r}")
+        if not isinstance(self.rays, bool):
+            raise ConfigError(f"rays must be True or False, got {self.rays!r}")
+        if not (0.0 <= self.parallel_tol < 1.0):
+            raise ConfigError(f"parallel_tol must be in [0, 1), got {self.parallel_tol!r}")
+        axis = parse_axis(self.forward_axis)
+        if not isinstance(self.forward_axis, str):
+            object.__setattr__(self, "forward_axis", axis)
+
+    @property
+    def axis(self) -> tuple[float, float, float]:
+        """The forward axis as a unit 3-tuple."""
+        return parse_axis(self.forward_axis)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> InferenceConfig:
+        """Build from a mapping (a TOML table, ROS parameters), naming unknown keys.
+
+        Raises:
+            ConfigError: for an unknown key or a bad value.
+        """
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(f"unknown inference options {unknown}; valid: {sorted(known)}")
+        vals = dict(values)
+        if isinstance(vals.get("forward_axis"), list):
+            vals["forward_axis"] = tuple(vals["forward_axis"])
+        return cls(**vals)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The configuration as a plain dict."""
+        return asdict(self)

@@ -1,0 +1,276 @@
+"""Head-hand coordination inference, streaming form (the thesis's /aa_user_inference).
+
+Per sample: the head's and the proxy's forward lines, their shortest segment, its
+midpoint (the inferred point) and length d; a window of inferred points whose mean is
+the inferred target and whose mean per-axis standard deviation is the nominal variance
+sigma_n; the confidence ``alpha = erf(d0/d) * erf(s0/sigma_n)``; and the rubber target at
+``atan(d_i)/pi`` from the proxy toward the inferred target. docs/method.md has the whole
+method; :func:`~adaptive_autonomy.batch.infer_batch` is the same on arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .config import WINDOW_BLOCK, InferenceConfig
+from .geometry import Pose, closest_scalar, forward_scalar
+from .status import Status
+
+FloatArray = npt.NDArray[np.float64]
+
+_STATUS = {i: Status(i) for i in range(64)}
+_BAD_TIME = int(Status.BAD_TIME)
+_BAD_HEAD = int(Status.INVALID_HEAD)
+_BAD_PROXY = int(Status.INVALID_PROXY)
+_ZERO6: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_erf = math.erf
+_sqrt = math.sqrt
+_isfinite = math.isfinite
+
+
+@dataclass(frozen=True, slots=True)
+class UserEstimate:
+    """What the inference says about one sample.
+
+    Attributes:
+        t: The sample's timestamp, [s].
+        point: The inferred point (midpoint of the shortest segment), shape (3,), [m].
+        distance: The line distance d, [m].
+        target: The inferred target (mean of the window), shape (3,), [m].
+        sigma_n: The nominal variance (mean per-axis standard deviation of the
+            window), [m].
+        alpha: The confidence, in [0, 1]. 0 for a rejected sample.
+        rubber: The rubber target: position on the way from the proxy to the inferred
+            target, orientation of the proxy.
+        status: :class:`Status` flags. For a rejected sample (``status.rejected``) all
+            other fields keep their last valid values (zeros before the first one) and
+            alpha is 0.
+        window_count: Samples in the window.
+    """
+
+    t: float
+    point: FloatArray
+    distance: float
+    target: FloatArray
+    sigma_n: float
+    alpha: float
+    rubber: Pose
+    status: Status
+    window_count: int
+
+
+def unit_quaternion(
+    w: float, x: float, y: float, z: float
+) -> tuple[float, float, float, float] | None:
+    """Normalise (w, x, y, z); None if it is zero or not finite.
+
+    Very large or very small quaternions are rescaled first so that the squares neither
+    overflow nor underflow.
+    """
+    n2 = w * w + x * x + y * y + z * z
+    if not (1e-100 < n2 < 1e100):
+        if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
+            return None
+        m = max(abs(w), abs(x), abs(y), abs(z))
+        if m == 0.0:
+            return None
+        w, x, y, z = w / m, x / m, y / m, z / m
+        n2 = w * w + x * x + y * y + z * z
+    n = _sqrt(n2)
+    return (w / n, x / n, y / n, z / n)
+
+
+class HeadHandInference:
+    """Streaming head-hand inference. One instance per operator stream.
+
+    Example:
+        >>> inf = HeadHandInference()
+        >>> head = Pose((0, 0, 1.6), (1, 0, 0, 0))          # looking along +x
+        >>> proxy = Pose((0.4, -0.5, 1.0), (0.92388, 0, 0, 0.38268))  # 45 deg to the left
+        >>> est = inf.update(0.0, head, proxy)
+        >>> round(est.distance, 3), round(est.alpha, 3)
+        (0.6, 0.984)
+    """
+
+    def __init__(self, config: InferenceConfig | None = None):
+        self.config = config if config is not None else InferenceConfig()
+        self._axis = self.config.axis
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every sample, as at construction."""
+        self._last_t = -math.inf
+        self._entries: deque[tuple[float, int, tuple[float, ...]]] = deque()
+        self._block = 0
+        self._block_count = 0
+        self._inc: tuple[float, ...] = _ZERO6
+        self._g_cur: tuple[float, ...] = _ZERO6
+        self._totals: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+        zero3 = np.zeros(3)
+        zero3.flags.writeable = False
+        self._last = UserEstimate(
+            t=0.0,
+            point=zero3,
+            distance=0.0,
+            target=zero3,
+            sigma_n=0.0,
+            alpha=0.0,
+            rubber=Pose.identity(),
+            status=Status.OK,
+            window_count=0,
+        )
+        self._has_valid = False
+
+    @property
+    def last(self) -> UserEstimate:
+        """The latest valid estimate (all zeros before the first valid sample)."""
+        return self._last
+
+    def _reject(self, t: float, flags: int) -> UserEstimate:
+        last = self._last
+        return UserEstimate(
+            t if _isfinite(t) else last.t,
+            last.point,
+            last.distance,
+            last.target,
+            last.sigma_n,
+            0.0,
+            last.rubber,
+            _STATUS[flags],
+            last.window_count,
+        )
+
+    def update(self, t: float, head: Pose, proxy: Pose) -> UserEstimate:
+        """Take one sample and return the estimate for it.
+
+        Args:
+            t: Timestamp from the source, [s]. Must increase from sample to sample.
+            head: Head pose (its forward axis is where the operator looks).
+            proxy: Interaction proxy pose (its forward axis is where the hand points).
+
+        Returns:
+            The estimate. Bad input never raises: it is rejected with a status.
+        """
+        cfg = self.config
+        inc: tuple[float, ...]
+        t = float(t)
+        flags = 0
+        if not (t > self._last_t and t - t == 0.0):
+            flags = _BAD_TIME
+        else:
+            self._last_t = t
+        lim = cfg.max_abs_position
+        hx, hy, hz = head.position.tolist()
+        px, py, pz = proxy.position.tolist()
+        hq = None
+        if abs(hx) <= lim and abs(hy) <= lim and abs(hz) <= lim:
+            hw_, hx_, hy_, hz_ = head.wxyz.tolist()
+            hq = unit_quaternion(hw_, hx_, hy_, hz_)
+        if hq is None:
+            flags |= _BAD_HEAD
+        pq = None
+        if abs(px) <= lim and abs(py) <= lim and abs(pz) <= lim:
+            pw_, px_, py_, pz_ = proxy.wxyz.tolist()
+            pq = unit_quaternion(pw_, px_, py_, pz_)
+        if pq is None:
+            flags |= _BAD_PROXY
+        if flags or hq is None or pq is None:
+            return self._reject(t, flags)
+
+        axis = self._axis
+        vh = forward_scalar(hq[0], hq[1], hq[2], hq[3], axis)
+        vp = forward_scalar(pq[0], pq[1], pq[2], pq[3], axis)
+        _, _, pa, pb, dist, flags = closest_scalar(
+            (hx, hy, hz), vh, (px, py, pz), vp, cfg.rays, cfg.parallel_tol
+        )
+        mx = 0.5 * (pa[0] + pb[0])
+        my = 0.5 * (pa[1] + pb[1])
+        mz = 0.5 * (pa[2] + pb[2])
+
+        # Window sums from block-local prefix sums: the exact arithmetic of infer_batch.
+        if self._block_count == WINDOW_BLOCK:
+            tot, g = self._inc, self._g_cur
+            self._totals[self._block] = (tot, g)
+            self._g_cur = (
+                g[0] + tot[0], g[1] + tot[1], g[2] + tot[2],
+                g[3] + tot[3], g[4] + tot[4], g[5] + tot[5],
+            )  # fmt: skip
+            self._block += 1
+            self._block_count = 0
+        if self._block_count == 0:
+            ex = _ZERO6
+            inc = (mx, my, mz, mx * mx, my * my, mz * mz)
+        else:
+            ex = i = self._inc
+            inc = (
+                i[0] + mx, i[1] + my, i[2] + mz,
+                i[3] + mx * mx, i[4] + my * my, i[5] + mz * mz,
+            )  # fmt: skip
+        self._inc = inc
+        self._block_count += 1
+        entries = self._entries
+        entries.append((t, self._block, ex))
+        lo = t - cfg.window_s
+        while entries[0][0] <= lo:
+            entries.popleft()
+        if cfg.max_samples is not None:
+            while len(entries) > cfg.max_samples:
+                entries.popleft()
+        _, b_s, e = entries[0]
+        n = len(entries)
+        s: tuple[float, ...]
+        if b_s == self._block:
+            s = (
+                inc[0] - e[0], inc[1] - e[1], inc[2] - e[2],
+                inc[3] - e[3], inc[4] - e[4], inc[5] - e[5],
+            )  # fmt: skip
+        else:
+            s = self._span_sums(b_s, e, inc)
+
+        cx = s[0] / n
+        cy = s[1] / n
+        cz = s[2] / n
+        vx = s[3] / n - cx * cx
+        vy = s[4] / n - cy * cy
+        vz = s[5] / n - cz * cz
+        sigma = (
+            (_sqrt(vx) if vx > 0.0 else 0.0)
+            + (_sqrt(vy) if vy > 0.0 else 0.0)
+            + (_sqrt(vz) if vz > 0.0 else 0.0)
+        ) / 3.0
+        a_d = _erf(cfg.distance_scale / dist) if dist > 0.0 else 1.0
+        a_s = _erf(cfg.sigma_scale / sigma) if sigma > 0.0 else 1.0
+
+        # Rubber target: atan(d_i)/pi from the proxy toward the inferred target.
+        rx = cx - px
+        ry = cy - py
+        rz = cz - pz
+        d_i = _sqrt(rx * rx + ry * ry + rz * rz)
+        k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
+        # One read-only buffer, four views: a third of the cost of four arrays.
+        buf = np.array((mx, my, mz, cx, cy, cz, px + k * rx, py + k * ry, pz + k * rz, *pq))
+        buf.flags.writeable = False
+        rubber = object.__new__(Pose)
+        object.__setattr__(rubber, "position", buf[6:9])
+        object.__setattr__(rubber, "wxyz", buf[9:13])
+        est = UserEstimate(t, buf[0:3], dist, buf[3:6], sigma, a_d * a_s, rubber, _STATUS[flags], n)
+        self._last = est
+        return est
+
+    def _span_sums(
+        self, b_s: int, e: tuple[float, ...], inc: tuple[float, ...]
+    ) -> tuple[float, ...]:
+        """Window sums when the window starts in an earlier block than it ends."""
+        totals = self._totals
+        for old in [b for b in totals if b < b_s]:
+            del totals[old]
+        tot, _ = totals[b_s]
+        nxt = totals.get(b_s + 1)
+        g1 = nxt[1] if nxt is not None else self._g_cur
+        g = self._g_cur
+        return tuple(((tot[i] - e[i]) + (g[i] - g1[i])) + inc[i] for i in range(6))

@@ -1,0 +1,167 @@
+"""Quaternion maths on arrays. Quaternions are (w, x, y, z) everywhere in this package.
+
+Every function takes shape ``(4,)`` or ``(N, 4)`` (vectors ``(3,)`` or ``(N, 3)``) and
+returns the matching shape. ROS and three.js order (x, y, z, w) is converted only by
+:func:`xyzw_to_wxyz` and :func:`wxyz_to_xyzw`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import InputShapeError
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Named forward axes. The thesis (and ROS) use +x; see docs/conventions.md for others.
+AXES: dict[str, tuple[float, float, float]] = {
+    "+x": (1.0, 0.0, 0.0),
+    "-x": (-1.0, 0.0, 0.0),
+    "+y": (0.0, 1.0, 0.0),
+    "-y": (0.0, -1.0, 0.0),
+    "+z": (0.0, 0.0, 1.0),
+    "-z": (0.0, 0.0, -1.0),
+}
+
+
+def _as_quat(q: npt.ArrayLike) -> FloatArray:
+    arr = np.asarray(q, dtype=np.float64)
+    if arr.shape[-1:] != (4,) or arr.ndim > 2:
+        raise InputShapeError(f"quaternion must have shape (4,) or (N, 4), got {arr.shape}")
+    return arr
+
+
+def parse_axis(axis: str | npt.ArrayLike) -> tuple[float, float, float]:
+    """Turn an axis name ("+x", "-z", ...) or a 3-vector into a unit 3-tuple.
+
+    Raises:
+        ConfigError: for an unknown name or a zero or non-finite vector.
+    """
+    from .errors import ConfigError
+
+    if isinstance(axis, str):
+        try:
+            return AXES[axis.strip().lower()]
+        except KeyError:
+            raise ConfigError(
+                f"unknown axis {axis!r}; available axis names: {sorted(AXES)}"
+            ) from None
+    vec = np.asarray(axis, dtype=np.float64)
+    if vec.shape != (3,):
+        raise ConfigError(f"an axis vector must have shape (3,), got {vec.shape}")
+    norm = float(np.linalg.norm(vec))
+    if not np.isfinite(norm) or norm == 0.0:
+        raise ConfigError(f"an axis vector must be finite and non-zero, got {vec.tolist()}")
+    return (float(vec[0] / norm), float(vec[1] / norm), float(vec[2] / norm))
+
+
+def xyzw_to_wxyz(q: npt.ArrayLike) -> FloatArray:
+    """Reorder (x, y, z, w) to (w, x, y, z). Shape (4,) or (N, 4)."""
+    arr = _as_quat(q)
+    return np.concatenate([arr[..., 3:], arr[..., :3]], axis=-1)
+
+
+def wxyz_to_xyzw(q: npt.ArrayLike) -> FloatArray:
+    """Reorder (w, x, y, z) to (x, y, z, w). Shape (4,) or (N, 4)."""
+    arr = _as_quat(q)
+    return np.concatenate([arr[..., 1:], arr[..., :1]], axis=-1)
+
+
+def quat_norm(q: npt.ArrayLike) -> FloatArray:
+    """Euclidean norm, shape () or (N,). Summed in a fixed order (w, x, y, z)."""
+    arr = _as_quat(q)
+    w, x, y, z = arr[..., 0], arr[..., 1], arr[..., 2], arr[..., 3]
+    return np.asarray(np.sqrt(w * w + x * x + y * y + z * z))
+
+
+def quat_normalize(q: npt.ArrayLike) -> FloatArray:
+    """Unit quaternion(s). A zero or non-finite quaternion gives NaN: check first."""
+    arr = _as_quat(q)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return arr / quat_norm(arr)[..., None]
+
+
+def quat_multiply(q1: npt.ArrayLike, q2: npt.ArrayLike) -> FloatArray:
+    """Hamilton product q1 * q2 (apply q2, then q1)."""
+    a, b = np.broadcast_arrays(_as_quat(q1), _as_quat(q2))
+    w1, x1, y1, z1 = (a[..., i] for i in range(4))
+    w2, x2, y2, z2 = (b[..., i] for i in range(4))
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
+
+
+def quat_from_axis_angle(axis: npt.ArrayLike, angle: npt.ArrayLike) -> FloatArray:
+    """Rotation by ``angle`` [rad] about ``axis`` (shape (3,) or (N, 3), need not be unit)."""
+    ax = np.asarray(axis, dtype=np.float64)
+    ang = np.asarray(angle, dtype=np.float64)
+    ax = ax / np.linalg.norm(ax, axis=-1, keepdims=True)
+    half = 0.5 * ang[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * ax], axis=-1)
+
+
+def quat_to_matrix(q: npt.ArrayLike) -> FloatArray:
+    """Rotation matrix of unit quaternion(s). Shape (3, 3) or (N, 3, 3)."""
+    arr = _as_quat(q)
+    w, x, y, z = (arr[..., i] for i in range(4))
+    m = np.empty((*arr.shape[:-1], 3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def rotate(q: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
+    """Rotate vector(s) ``v`` by unit quaternion(s) ``q``."""
+    return np.einsum("...ij,...j->...i", quat_to_matrix(q), np.asarray(v, dtype=np.float64))
+
+
+def look_rotation(direction: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:
+    """The unit quaternion whose +x axis points along ``direction`` and whose z axis is
+    as close to ``up`` as possible. Shape (3,) -> (4,), or (N, 3) -> (N, 4).
+
+    Raises:
+        InputShapeError: if ``direction`` is zero.
+    """
+    from scipy.spatial.transform import Rotation
+
+    d = np.asarray(direction, dtype=np.float64)
+    single = d.ndim == 1
+    d = np.atleast_2d(d)
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    if np.any(n == 0) or not np.all(np.isfinite(n)):
+        raise InputShapeError("look_rotation needs a finite, non-zero direction")
+    x = d / n
+    upv = np.broadcast_to(np.asarray(up, dtype=np.float64), x.shape)
+    y = np.cross(upv, x)
+    ny = np.linalg.norm(y, axis=1, keepdims=True)
+    # Looking straight along `up`: any perpendicular will do.
+    alt = np.cross(np.array([0.0, 1.0, 0.0]), x)
+    y = np.where(ny < 1e-9, alt, y)
+    y = y / np.linalg.norm(y, axis=1, keepdims=True)
+    z = np.cross(x, y)
+    mats = np.stack([x, y, z], axis=2)
+    xyzw = Rotation.from_matrix(mats).as_quat()
+    out = xyzw_to_wxyz(xyzw)
+    return out[0] if single else out
+
+
+def same_rotation(q1: npt.ArrayLike, q2: npt.ArrayLike, atol: float = 1e-9) -> bool:
+    """True when two unit quaternions give the same rotation (q and -q are the same)."""
+    a = quat_normalize(q1)
+    b = quat_normalize(q2)
+    dot = np.abs(np.sum(a * b, axis=-1))
+    return bool(np.all(np.abs(1.0 - dot) <= atol))
