@@ -77,7 +77,7 @@ def unit_quaternions(q: FloatArray) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
         The unit quaternions component-major, shape (4, N), and which rows were valid,
         shape (N,). Invalid rows hold (1, 0, 0, 0).
     """
-    qt = np.ascontiguousarray(q.T)
+    qt = np.array(q.T, order="C")  # a copy: rows are normalised in place below
     w, x, y, z = qt
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
         n2 = w * w + x * x + y * y + z * z
@@ -115,6 +115,23 @@ def _within(p: FloatArray, lim: float) -> npt.NDArray[np.bool_] | bool:
 
 
 _CHUNK = 16384  # samples per chunk: a few hundred KB per temporary, so it stays in cache
+
+
+def _fused(lines: _Lines, window: _Window, good_t: npt.NDArray[np.bool_] | None) -> bool:
+    """Both passes chunk by chunk, so a chunk's intermediates are still in cache when the
+    second pass reads them. With ``good_t`` given, stop at the first chunk that holds a
+    rejected sample and return False."""
+    m = lines.dist.shape[0]
+    for lo in range(0, m, _CHUNK):
+        hi = min(lo + _CHUNK, m)
+        lines(lo, hi)
+        if good_t is not None and not (
+            good_t[lo:hi].all() and lines.head_ok[lo:hi].all() and lines.proxy_ok[lo:hi].all()
+        ):
+            return False
+        window.extend_sums(lo, hi)
+        window(lo, hi)
+    return True
 
 
 def _map_chunks(fn: Callable[[int, int], None], m: int) -> None:
@@ -171,19 +188,20 @@ class _Lines:
                 cfg.rays,
                 cfg.parallel_tol,
             )
-        inc = self.inc
-        for i in range(3):
-            mid = inc[i, lo:hi]
-            np.add(pa[i], pb[i], out=mid)
-            mid *= 0.5
-            np.multiply(mid, mid, out=inc[3 + i, lo:hi])
-        self.point[:, lo:hi] = inc[:3, lo:hi]
-        self.dist[lo:hi] = d
-        self.geo[lo:hi] = g
-        # Chunks start on block boundaries, so each chunk holds whole blocks.
-        end = -(-hi // WINDOW_BLOCK) * WINDOW_BLOCK
-        view = inc[:, lo:end].reshape(6, -1, WINDOW_BLOCK)
-        np.cumsum(view, axis=2, out=view)
+            # (The first, optimistic pass also meets rejected samples: hence the errstate.)
+            inc = self.inc
+            for i in range(3):
+                mid = inc[i, lo:hi]
+                np.add(pa[i], pb[i], out=mid)
+                mid *= 0.5
+                np.multiply(mid, mid, out=inc[3 + i, lo:hi])
+            self.point[:, lo:hi] = inc[:3, lo:hi]
+            self.dist[lo:hi] = d
+            self.geo[lo:hi] = g
+            # Chunks start on block boundaries, so each chunk holds whole blocks.
+            end = -(-hi // WINDOW_BLOCK) * WINDOW_BLOCK
+            view = inc[:, lo:end].reshape(6, -1, WINDOW_BLOCK)
+            np.cumsum(view, axis=2, out=view)
 
 
 class _Window:
@@ -196,23 +214,33 @@ class _Window:
         self.zero = inc.shape[1] - 1
         nb = self.zero // WINDOW_BLOCK
         self.totals = inc[:, WINDOW_BLOCK - 1 : self.zero : WINDOW_BLOCK]
+        # g[:, b]: the sum of the totals of the blocks before b, filled chunk by chunk.
         self.g = np.zeros((6, nb))
-        if nb > 1:
-            np.cumsum(self.totals[:, :-1], axis=1, out=self.g[:, 1:])
         self.count = np.empty(m, dtype=np.int64)
         self.target = np.empty((3, m))
         self.sigma = np.empty(m)
         self.alpha = np.empty(m)
         self.rubber = np.empty((3, m))
 
+    def extend_sums(self, lo: int, hi: int) -> None:
+        """Fill g for the blocks after those of samples [lo, hi), whose prefix sums are
+        done. Sequential adds, as the streaming form does them."""
+        b0 = lo // WINDOW_BLOCK
+        b1 = min(-(-hi // WINDOW_BLOCK), self.g.shape[1] - 1)
+        if b1 > b0:
+            g = self.g
+            run = np.concatenate([g[:, b0 : b0 + 1], self.totals[:, b0:b1]], axis=1)
+            g[:, b0 + 1 : b1 + 1] = np.cumsum(run, axis=1)[:, 1:]
+
     def __call__(self, lo: int, hi: int) -> None:
         cfg, t = self.cfg, self.t
         keys = t[lo:hi] - cfg.window_s
         # Both sorted: search a short stretch that is likely to be in cache.
-        first = int(np.searchsorted(t, keys[0], side="right"))
+        first = min(int(np.searchsorted(t, keys[0], side="right")), lo)
         start = np.searchsorted(t[first:hi], keys, side="right")
         start += first
         k = np.arange(lo, hi)
+        np.minimum(start, k, out=start)  # the current sample is always in its window
         if cfg.max_samples is not None:
             np.maximum(start, k - cfg.max_samples + 1, out=start)
         count = k - start
@@ -309,20 +337,22 @@ def infer_batch(
         np.maximum.accumulate(np.where(finite_t, ts, -np.inf)[:-1], out=prev_max[1:])
     good_t = finite_t & (ts > prev_max)
 
-    # Optimistic: compute every sample; redo on the accepted ones only if some are not.
-    lines = _Lines(cfg, hp, hq, pp, pq)
-    _map_chunks(lines, n)
-    head_ok, proxy_ok = lines.head_ok, lines.proxy_ok
-    accepted = good_t & head_ok & proxy_ok
-    all_ok = bool(accepted.all())
+    # Optimistic: one fused pass over all samples; if some are rejected, find them all and
+    # run again on the accepted ones.
     ta, p0 = ts, pp
+    lines = _Lines(cfg, hp, hq, pp, pq)
+    window = _Window(cfg, ts, lines, pp)
+    all_ok = _fused(lines, window, good_t)
     if not all_ok:
+        lines = _Lines(cfg, hp, hq, pp, pq)
+        _map_chunks(lines, n)
+        accepted = good_t & lines.head_ok & lines.proxy_ok
+        head_ok, proxy_ok = lines.head_ok, lines.proxy_ok
         idx = np.flatnonzero(accepted)
         ta, p0 = ts[idx], pp[idx]
         lines = _Lines(cfg, hp[idx], hq[idx], p0, pq[idx])
-        _map_chunks(lines, idx.shape[0])
-    window = _Window(cfg, ta, lines, p0)
-    _map_chunks(window, ta.shape[0])
+        window = _Window(cfg, ta, lines, p0)
+        _fused(lines, window, None)
 
     point = lines.point.T
     target, rubber, rubber_q = window.target.T, window.rubber.T, lines.qp.T

@@ -94,7 +94,7 @@ class HeadHandInference:
         >>> proxy = Pose((0.4, -0.5, 1.0), (0.92388, 0, 0, 0.38268))  # 45 deg to the left
         >>> est = inf.update(0.0, head, proxy)
         >>> round(est.distance, 3), round(est.alpha, 3)
-        (0.6, 0.984)
+        (0.6, 0.982)
     """
 
     def __init__(self, config: InferenceConfig | None = None):
@@ -214,10 +214,10 @@ class HeadHandInference:
         self._inc = inc
         self._block_count += 1
         entries = self._entries
-        entries.append((t, self._block, ex))
         lo = t - cfg.window_s
-        while entries[0][0] <= lo:
+        while entries and entries[0][0] <= lo:
             entries.popleft()
+        entries.append((t, self._block, ex))  # after the eviction: always in the window
         if cfg.max_samples is not None:
             while len(entries) > cfg.max_samples:
                 entries.popleft()

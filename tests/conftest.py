@@ -1,0 +1,31 @@
+"""Shared test helpers."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+
+settings.register_profile(
+    "default", max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.register_profile(
+    "thorough", max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+
+def require_or_skip(condition: bool, reason: str) -> None:
+    """Skip an integration test whose tool is missing, except in CI, where it fails."""
+    if condition:
+        return
+    if os.environ.get("AA_REQUIRE_INTEGRATION"):
+        pytest.fail(f"required in CI (AA_REQUIRE_INTEGRATION is set): {reason}")
+    pytest.skip(reason)
+
+
+def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)

@@ -1,0 +1,151 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from adaptive_autonomy import HeadHandInference, InferenceConfig, Pose, Status, infer_batch
+from adaptive_autonomy.errors import InputShapeError
+from adaptive_autonomy.synthetic import synthetic_session
+
+TOL = 1e-12
+
+
+def _stream(t, hp, hq, pp, pq, config=None):
+    inf = HeadHandInference(config)
+    return [inf.update(t[i], Pose(hp[i], hq[i]), Pose(pp[i], pq[i])) for i in range(len(t))]
+
+
+def assert_same(stream, batch):
+    assert len(stream) == len(batch)
+    for i, e in enumerate(stream):
+        assert int(e.status) == int(batch.status[i]), i
+        assert e.window_count == batch.window_count[i], i
+        for name, mine, theirs in (
+            ("t", e.t, batch.t[i]),
+            ("distance", e.distance, batch.distance[i]),
+            ("sigma_n", e.sigma_n, batch.sigma_n[i]),
+            ("alpha", e.alpha, batch.alpha[i]),
+        ):
+            assert abs(mine - theirs) <= TOL * max(1.0, abs(mine)), (i, name, mine, theirs)
+        for name, mine, theirs in (
+            ("point", e.point, batch.point[i]),
+            ("target", e.target, batch.target[i]),
+            ("rubber", e.rubber.position, batch.rubber[i]),
+            ("rubber_wxyz", e.rubber.wxyz, batch.rubber_wxyz[i]),
+        ):
+            scale = np.maximum(1.0, np.abs(mine))
+            assert np.all(np.abs(mine - theirs) <= TOL * scale), (i, name, mine, theirs)
+
+
+def test_streaming_equals_batch_on_a_session():
+    s = synthetic_session(seed=3).samples
+    for cfg in (
+        None,
+        InferenceConfig(rays=True, distance_scale=0.1, sigma_scale=0.1),
+        InferenceConfig(max_samples=7, window_s=1.0),
+        InferenceConfig(forward_axis="-z"),
+    ):
+        args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
+        assert_same(_stream(*args, config=cfg), infer_batch(*args, config=cfg))
+
+
+def test_streaming_equals_batch_across_many_blocks():
+    # 4000 Hz: a 0.5 s window holds 2000 samples, spanning up to 5 blocks of 512.
+    s = synthetic_session(seed=4, focused_s=1.0, distracted_s=1.0, rate_hz=4000.0).samples
+    args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
+    batch = infer_batch(*args)
+    assert batch.window_count.max() >= 2000
+    assert_same(_stream(*args), batch)
+
+
+def test_streaming_equals_batch_with_bad_samples_mixed_in():
+    rng = np.random.default_rng(7)
+    s = synthetic_session(seed=2).samples
+    t, hp, hq = s.t.copy(), s.head_pos.copy(), s.head_wxyz.copy()
+    pp, pq = s.proxy_pos.copy(), s.proxy_wxyz.copy()
+    n = len(t)
+    for arr, bad in ((hp, np.nan), (pq, 0.0), (hq, np.inf), (pp, 1e12)):
+        rows = rng.choice(n, size=40, replace=False)
+        arr[rows] = bad
+    t[rng.choice(n, 20, replace=False)] = np.nan
+    rows = rng.choice(np.arange(1, n), 20, replace=False)
+    t[rows] = t[rows - 1]  # repeats
+    pq[rng.choice(n, 30, replace=False)] *= 1e120  # huge but valid
+    args = (t, hp, hq, pp, pq)
+    batch = infer_batch(*args)
+    assert np.count_nonzero(batch.status & Status.rejected_mask()) > 100
+    assert_same(_stream(*args), batch)
+    assert np.all(np.isfinite(batch.alpha)) and np.all(np.isfinite(batch.rubber))
+
+
+sane = st.floats(-3, 3, allow_nan=False)
+wild = st.one_of(sane, st.sampled_from([0.0, math.nan, math.inf, -math.inf, 1e300, 1e-300]))
+row = st.tuples(
+    st.one_of(st.floats(0.0005, 0.3), st.sampled_from([0.0, -0.1, math.nan])),
+    st.tuples(wild, sane, sane),
+    st.tuples(wild, wild, sane, sane),
+    st.tuples(sane, wild, sane),
+    st.tuples(sane, sane, wild, wild),
+)
+
+
+@given(
+    st.lists(row, min_size=0, max_size=60),
+    st.booleans(),
+    st.sampled_from([None, 1, 5]),
+    st.sampled_from([0.05, 0.5]),
+)
+def test_streaming_equals_batch_property(rows, rays, max_samples, window_s):
+    cfg = InferenceConfig(rays=rays, max_samples=max_samples, window_s=window_s)
+    t = np.cumsum([r[0] if not math.isnan(r[0]) else 0.0 for r in rows]) if rows else np.zeros(0)
+    t = np.where([math.isnan(r[0]) for r in rows], np.nan, t) if rows else t
+    hp = np.array([r[1] for r in rows]).reshape(-1, 3)
+    hq = np.array([r[2] for r in rows]).reshape(-1, 4)
+    pp = np.array([r[3] for r in rows]).reshape(-1, 3)
+    pq = np.array([r[4] for r in rows]).reshape(-1, 4)
+    batch = infer_batch(t, hp, hq, pp, pq, config=cfg)
+    assert_same(_stream(t, hp, hq, pp, pq, cfg), batch)
+    for field in ("point", "target", "rubber", "rubber_wxyz", "distance", "sigma_n", "alpha"):
+        assert np.all(np.isfinite(getattr(batch, field)))
+    assert np.all((batch.alpha >= 0) & (batch.alpha <= 1))
+
+
+def test_inputs_are_not_modified():
+    rng = np.random.default_rng(0)
+    arrays = [np.arange(5.0), rng.normal(size=(5, 3)), rng.normal(size=(5, 4)) * 3,
+              rng.normal(size=(5, 3)), np.zeros((5, 4))]
+    arrays[2][1] = 0.0
+    arrays[2][2] = 1e-300
+    copies = [a.copy() for a in arrays]
+    infer_batch(*arrays)
+    infer_batch(*(a[:1] for a in arrays))  # (1, 4) transposes are views: still untouched
+    for a, c in zip(arrays, copies, strict=True):
+        np.testing.assert_array_equal(a, c)
+
+
+def test_empty_input():
+    z3, z4 = np.zeros((0, 3)), np.zeros((0, 4))
+    out = infer_batch(np.zeros(0), z3, z4, z3, z4)
+    assert len(out) == 0 and out.point.shape == (0, 3) and out.rubber_wxyz.shape == (0, 4)
+
+
+@pytest.mark.parametrize(
+    ("field", "shape"),
+    [("t", (5, 1)), ("head_pos", (5, 4)), ("head_wxyz", (5, 3)), ("proxy_pos", (4, 3)),
+     ("proxy_wxyz", (6, 4))],
+)
+def test_shape_errors_name_the_argument(field, shape):
+    args = {
+        "t": np.arange(5.0),
+        "head_pos": np.zeros((5, 3)),
+        "head_wxyz": np.ones((5, 4)),
+        "proxy_pos": np.zeros((5, 3)),
+        "proxy_wxyz": np.ones((5, 4)),
+    }
+    args[field] = np.zeros(shape)
+    with pytest.raises(InputShapeError, match=field):
+        infer_batch(**args)

@@ -1,0 +1,81 @@
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import numpy as np
+
+from adaptive_autonomy import infer_batch
+from adaptive_autonomy.cli import main
+from adaptive_autonomy.demo import run_demo
+from adaptive_autonomy.samples_io import SAMPLE_COLUMNS, read_estimates, write_samples
+from adaptive_autonomy.synthetic import synthetic_session
+
+AA = Path(sys.executable).with_name("aa")
+
+
+def _aa(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(AA), *args], capture_output=True, text=True, timeout=120)
+
+
+def test_help_says_what_the_commands_do():
+    out = _aa("--help")
+    assert out.returncode == 0
+    assert "infer" in out.stdout and "demo" in out.stdout
+    out = _aa("infer", "--help")
+    assert out.returncode == 0
+    for word in ("head_qw", "--window", "--distance-scale", "--sigma-scale", "--rays", "-o"):
+        assert word in out.stdout
+
+
+def test_infer_round_trip(tmp_path):
+    s = synthetic_session(seed=2, focused_s=1.0, distracted_s=1.0).samples
+    src, dst = tmp_path / "in.csv", tmp_path / "out.csv"
+    write_samples(src, s)
+    out = _aa("infer", str(src), "-o", str(dst), "--rays", "--distance-scale", "0.1")
+    assert out.returncode == 0, out.stderr
+    assert f"{len(s)} samples" in out.stdout
+    back = read_estimates(dst)
+    from adaptive_autonomy import InferenceConfig
+
+    want = infer_batch(
+        s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz,
+        InferenceConfig(rays=True, distance_scale=0.1),
+    )
+    np.testing.assert_array_equal(back["alpha"], want.alpha)
+    np.testing.assert_array_equal(back["target_x"], want.target[:, 0])
+
+
+def test_malformed_csv_gives_line_and_column_and_exit_2(tmp_path):
+    src = tmp_path / "bad.csv"
+    good = ["0.1"] * 15
+    bad = list(good)
+    bad[SAMPLE_COLUMNS.index("head_qx")] = "oops"
+    src.write_text("\n".join(",".join(r) for r in (SAMPLE_COLUMNS, good, bad)) + "\n")
+    out = _aa("infer", str(src), "-o", str(tmp_path / "o.csv"))
+    assert out.returncode == 2
+    assert "line 3" in out.stderr and "column 'head_qx'" in out.stderr and "'oops'" in out.stderr
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_missing_file_and_bad_option_exit_2(tmp_path):
+    out = _aa("infer", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "o.csv"))
+    assert out.returncode == 2 and "Traceback" not in out.stderr and "nope.csv" in out.stderr
+    out = _aa("infer", str(tmp_path / "nope.csv"), "-o", "x.csv", "--window", "-1")
+    assert out.returncode == 2 and "window_s must be finite and > 0" in out.stderr
+    assert main([]) == 2
+
+
+def test_demo_shows_the_readout_and_separates_focus_from_distraction():
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main(["demo", "--fast"]) == 0
+    text = buf.getvalue()
+    assert "alpha" in text and "sigma_n=" in text and "mean alpha" in text
+    result = run_demo(speed=0.0, out=io.StringIO())
+    assert result["calibrated_focused"] > 0.8 > 0.2 > result["calibrated_distracted"]
+    assert result["thesis_distracted"] < result["thesis_focused"]
