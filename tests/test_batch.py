@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from adaptive_autonomy import HeadHandInference, InferenceConfig, Pose, Status, infer_batch
@@ -93,6 +93,7 @@ row = st.tuples(
 )
 
 
+@settings(max_examples=1000)
 @given(
     st.lists(row, min_size=0, max_size=60),
     st.booleans(),
@@ -116,8 +117,13 @@ def test_streaming_equals_batch_property(rows, rays, max_samples, window_s):
 
 def test_inputs_are_not_modified():
     rng = np.random.default_rng(0)
-    arrays = [np.arange(5.0), rng.normal(size=(5, 3)), rng.normal(size=(5, 4)) * 3,
-              rng.normal(size=(5, 3)), np.zeros((5, 4))]
+    arrays = [
+        np.arange(5.0),
+        rng.normal(size=(5, 3)),
+        rng.normal(size=(5, 4)) * 3,
+        rng.normal(size=(5, 3)),
+        np.zeros((5, 4)),
+    ]
     arrays[2][1] = 0.0
     arrays[2][2] = 1e-300
     copies = [a.copy() for a in arrays]
@@ -135,8 +141,13 @@ def test_empty_input():
 
 @pytest.mark.parametrize(
     ("field", "shape"),
-    [("t", (5, 1)), ("head_pos", (5, 4)), ("head_wxyz", (5, 3)), ("proxy_pos", (4, 3)),
-     ("proxy_wxyz", (6, 4))],
+    [
+        ("t", (5, 1)),
+        ("head_pos", (5, 4)),
+        ("head_wxyz", (5, 3)),
+        ("proxy_pos", (4, 3)),
+        ("proxy_wxyz", (6, 4)),
+    ],
 )
 def test_shape_errors_name_the_argument(field, shape):
     args = {

@@ -42,7 +42,11 @@ def test_infer_round_trip(tmp_path):
     from adaptive_autonomy import InferenceConfig
 
     want = infer_batch(
-        s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz,
+        s.t,
+        s.head_pos,
+        s.head_wxyz,
+        s.proxy_pos,
+        s.proxy_wxyz,
         InferenceConfig(rays=True, distance_scale=0.1),
     )
     np.testing.assert_array_equal(back["alpha"], want.alpha)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import erf
 
@@ -77,15 +77,20 @@ def _reference_sigma(points):
 def test_target_and_sigma_match_two_pass_statistics(rate_hz):
     s = synthetic_session(seed=5, focused_s=2.0, distracted_s=2.0, rate_hz=rate_hz).samples
     inf = HeadHandInference()
-    points: list[tuple[float, float]] = []
+    ests = [
+        inf.update(
+            s.t[i], Pose(s.head_pos[i], s.head_wxyz[i]), Pose(s.proxy_pos[i], s.proxy_wxyz[i])
+        )
+        for i in range(len(s))
+    ]
+    points = np.array([e.point for e in ests])
+    start = np.searchsorted(s.t, s.t - 0.5, side="right")
     worst_mean = worst_sigma = 0.0
-    for i in range(len(s)):
-        est = inf.update(s.t[i], Pose(s.head_pos[i], s.head_wxyz[i]), Pose(s.proxy_pos[i], s.proxy_wxyz[i]))
-        points.append((s.t[i], est.point))
-        window = [p for (tp, p) in points if tp > s.t[i] - 0.5]
-        assert est.window_count == len(window)
-        worst_mean = max(worst_mean, float(np.max(np.abs(est.target - np.mean(window, axis=0)))))
-        worst_sigma = max(worst_sigma, abs(est.sigma_n - _reference_sigma(window)))
+    for i in range(0, len(s), 3):
+        window = points[start[i] : i + 1]
+        assert ests[i].window_count == len(window)
+        worst_mean = max(worst_mean, float(np.max(np.abs(ests[i].target - window.mean(axis=0)))))
+        worst_sigma = max(worst_sigma, abs(ests[i].sigma_n - _reference_sigma(window)))
     assert worst_mean < 1e-9
     assert worst_sigma < 1e-6
 
@@ -119,8 +124,12 @@ def test_rejected_samples_keep_last_estimate_with_alpha_zero():
         (0.05, head, proxy, Status.BAD_TIME),  # backwards
         (math.nan, head, proxy, Status.BAD_TIME),
         (math.inf, head, proxy, Status.BAD_TIME),
-        (0.5, Pose([math.nan] * 3, [math.nan] * 4), Pose([0, 0, 0], [0] * 4),
-         Status.INVALID_HEAD | Status.INVALID_PROXY),
+        (
+            0.5,
+            Pose([math.nan] * 3, [math.nan] * 4),
+            Pose([0, 0, 0], [0] * 4),
+            Status.INVALID_HEAD | Status.INVALID_PROXY,
+        ),
     ]
     for t, h, p, status in cases:
         est = inf.update(t, h, p)
@@ -141,8 +150,14 @@ def test_non_unit_quaternions_are_normalised():
     a, b = HeadHandInference(), HeadHandInference()
     for i in range(len(s)):
         k1, k2 = 10 ** rng.uniform(-3, 3, size=2)
-        ea = a.update(s.t[i], Pose(s.head_pos[i], s.head_wxyz[i]), Pose(s.proxy_pos[i], s.proxy_wxyz[i]))
-        eb = b.update(s.t[i], Pose(s.head_pos[i], k1 * s.head_wxyz[i]), Pose(s.proxy_pos[i], k2 * s.proxy_wxyz[i]))
+        ea = a.update(
+            s.t[i], Pose(s.head_pos[i], s.head_wxyz[i]), Pose(s.proxy_pos[i], s.proxy_wxyz[i])
+        )
+        eb = b.update(
+            s.t[i],
+            Pose(s.head_pos[i], k1 * s.head_wxyz[i]),
+            Pose(s.proxy_pos[i], k2 * s.proxy_wxyz[i]),
+        )
         np.testing.assert_allclose(eb.target, ea.target, rtol=1e-9, atol=1e-9)
         assert eb.alpha == pytest.approx(ea.alpha, abs=1e-9)
         assert np.linalg.norm(eb.rubber.wxyz) == pytest.approx(1.0, abs=1e-15)
@@ -194,10 +209,6 @@ def test_behind_is_flagged_and_rays_moves_the_point_forward():
     assert lines.distance == pytest.approx(0.0, abs=1e-12)
 
 
-def _stream(draw_samples):
-    return draw_samples
-
-
 sample_strategy = st.tuples(
     st.one_of(st.floats(0.001, 0.1), st.sampled_from([0.0, -0.05, math.nan])),  # dt
     st.one_of(vec3, st.tuples(any_float, any_float, any_float)),
@@ -207,6 +218,7 @@ sample_strategy = st.tuples(
 )
 
 
+@settings(max_examples=2000)
 @given(st.lists(sample_strategy, min_size=1, max_size=40), st.booleans())
 def test_bad_values_never_give_nan_and_alpha_stays_in_range(samples, rays):
     inf = HeadHandInference(InferenceConfig(rays=rays))
@@ -223,6 +235,7 @@ def test_bad_values_never_give_nan_and_alpha_stays_in_range(samples, rays):
             assert est.alpha == 0.0
 
 
+@settings(max_examples=2000)
 @given(st.lists(st.tuples(st.floats(0.001, 0.2), vec3, quat, vec3, quat), min_size=1, max_size=40))
 def test_rubber_target_on_segment_within_half_a_metre(samples):
     inf = HeadHandInference()

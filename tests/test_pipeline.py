@@ -89,7 +89,9 @@ class _FixedAutonomy:
         return Pose((1, 1, 1)), self.speed
 
 
-@pytest.mark.parametrize(("given", "expected"), [(0.4, 0.4), (7.0, 1.0), (-1.0, 0.0), (math.nan, 0.0)])
+@pytest.mark.parametrize(
+    ("given", "expected"), [(0.4, 0.4), (7.0, 1.0), (-1.0, 0.0), (math.nan, 0.0)]
+)
 def test_shared_mode_uses_the_seam_and_clamps_its_speed(given, expected):
     pipe = Pipeline("S", autonomy=_FixedAutonomy(given))
     cmd = pipe.step(Sample(0.0, HEAD, PROXY))
@@ -107,7 +109,11 @@ def test_every_mode_runs_finite_and_repeats_exactly(mode):
         out = []
         for i in range(len(s)):
             cmd = pipe.step(
-                Sample(s.t[i], Pose(s.head_pos[i], s.head_wxyz[i]), Pose(s.proxy_pos[i], s.proxy_wxyz[i]))
+                Sample(
+                    s.t[i],
+                    Pose(s.head_pos[i], s.head_wxyz[i]),
+                    Pose(s.proxy_pos[i], s.proxy_wxyz[i]),
+                )
             )
             out.append((cmd.speed, *cmd.target.position.tolist(), *cmd.target.wxyz.tolist()))
         return np.array(out)

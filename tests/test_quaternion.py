@@ -50,7 +50,9 @@ def test_axis_angle():
     np.testing.assert_allclose(rotate(q, [1.0, 0, 0]), [0, 1, 0], atol=1e-15)
 
 
-@given(st.lists(st.floats(-10, 10), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 1e-3))
+@given(
+    st.lists(st.floats(-10, 10), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 1e-3)
+)
 def test_look_rotation_points_x_along_direction(direction):
     q = look_rotation(direction)
     d = np.asarray(direction) / np.linalg.norm(direction)

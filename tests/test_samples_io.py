@@ -28,7 +28,7 @@ def test_samples_round_trip_exactly(tmp_path):
 
 
 def test_columns_in_any_order_and_extras_ignored(tmp_path):
-    cols = list(reversed(SAMPLE_COLUMNS)) + ["note"]
+    cols = [*reversed(SAMPLE_COLUMNS), "note"]
     row = {c: str(i) for i, c in enumerate(SAMPLE_COLUMNS)}
     row["note"] = "hello"
     path = tmp_path / "s.csv"
@@ -50,9 +50,19 @@ def test_nan_cells_are_read_for_the_inference_to_reject(tmp_path):
         ("t,head_x\n1,2\n", "line 1: missing columns"),
         ("HEADER\n", "missing columns"),
         (",".join(SAMPLE_COLUMNS) + "\n", "no data rows"),
-        (",".join(SAMPLE_COLUMNS) + "\n" + ",".join(["1"] * 15) + "\n" + ",".join(["1"] * 5 + ["x"] + ["1"] * 9) + "\n",
-         "line 3, column 'head_qx': cannot read 'x' as a number"),
-        (",".join(SAMPLE_COLUMNS) + "\n" + ",".join(["1"] * 14) + "\n", "line 2: expected 15 fields, found 14"),
+        (
+            ",".join(SAMPLE_COLUMNS)
+            + "\n"
+            + ",".join(["1"] * 15)
+            + "\n"
+            + ",".join(["1"] * 5 + ["x"] + ["1"] * 9)
+            + "\n",
+            "line 3, column 'head_qx': cannot read 'x' as a number",
+        ),
+        (
+            ",".join(SAMPLE_COLUMNS) + "\n" + ",".join(["1"] * 14) + "\n",
+            "line 2: expected 15 fields, found 14",
+        ),
     ],
 )
 def test_malformed_files_name_line_and_column(tmp_path, body, match):

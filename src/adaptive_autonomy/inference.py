@@ -33,35 +33,67 @@ _sqrt = math.sqrt
 _isfinite = math.isfinite
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False, repr=False)
 class UserEstimate:
     """What the inference says about one sample.
 
     Attributes:
         t: The sample's timestamp, [s].
-        point: The inferred point (midpoint of the shortest segment), shape (3,), [m].
         distance: The line distance d, [m].
-        target: The inferred target (mean of the window), shape (3,), [m].
         sigma_n: The nominal variance (mean per-axis standard deviation of the
             window), [m].
         alpha: The confidence, in [0, 1]. 0 for a rejected sample.
-        rubber: The rubber target: position on the way from the proxy to the inferred
-            target, orientation of the proxy.
         status: :class:`Status` flags. For a rejected sample (``status.rejected``) all
             other fields keep their last valid values (zeros before the first one) and
             alpha is 0.
         window_count: Samples in the window.
+        values: The vectors packed in one read-only array, shape (13,): the inferred
+            point (3) [m], the inferred target (3) [m], the rubber target's position (3)
+            [m] and orientation (4). :attr:`point`, :attr:`target` and :attr:`rubber`
+            are views of it. (One array instead of four keeps an update near 5 µs.)
     """
 
     t: float
-    point: FloatArray
     distance: float
-    target: FloatArray
     sigma_n: float
     alpha: float
-    rubber: Pose
     status: Status
     window_count: int
+    values: FloatArray
+
+    @property
+    def point(self) -> FloatArray:
+        """The inferred point (midpoint of the shortest segment), shape (3,), [m]."""
+        return self.values[0:3]
+
+    @property
+    def target(self) -> FloatArray:
+        """The inferred target (mean of the window), shape (3,), [m]."""
+        return self.values[3:6]
+
+    @property
+    def rubber(self) -> Pose:
+        """The rubber target: on the way from the proxy to the inferred target, at
+        ``atan(d_i) / pi`` from the proxy, with the proxy's orientation."""
+        pose = object.__new__(Pose)
+        object.__setattr__(pose, "position", self.values[6:9])
+        object.__setattr__(pose, "wxyz", self.values[9:13])
+        return pose
+
+    def __repr__(self) -> str:
+        def vec(v: FloatArray) -> str:
+            return "(" + ", ".join(f"{x:.6g}" for x in v.tolist()) + ")"
+
+        return (
+            f"UserEstimate(t={self.t:.6g}, point={vec(self.point)}, distance={self.distance:.6g}, "
+            f"target={vec(self.target)}, sigma_n={self.sigma_n:.6g}, alpha={self.alpha:.6g}, "
+            f"rubber={self.rubber!r}, status={self.status!r}, window_count={self.window_count})"
+        )
+
+
+_INITIAL = np.zeros(13)
+_INITIAL[9] = 1.0  # identity orientation
+_INITIAL.flags.writeable = False
 
 
 def unit_quaternion(
@@ -111,20 +143,7 @@ class HeadHandInference:
         self._inc: tuple[float, ...] = _ZERO6
         self._g_cur: tuple[float, ...] = _ZERO6
         self._totals: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
-        zero3 = np.zeros(3)
-        zero3.flags.writeable = False
-        self._last = UserEstimate(
-            t=0.0,
-            point=zero3,
-            distance=0.0,
-            target=zero3,
-            sigma_n=0.0,
-            alpha=0.0,
-            rubber=Pose.identity(),
-            status=Status.OK,
-            window_count=0,
-        )
-        self._has_valid = False
+        self._last = UserEstimate(0.0, 0.0, 0.0, 0.0, Status.OK, 0, _INITIAL)
 
     @property
     def last(self) -> UserEstimate:
@@ -135,14 +154,12 @@ class HeadHandInference:
         last = self._last
         return UserEstimate(
             t if _isfinite(t) else last.t,
-            last.point,
             last.distance,
-            last.target,
             last.sigma_n,
             0.0,
-            last.rubber,
             _STATUS[flags],
             last.window_count,
+            last.values,
         )
 
     def update(self, t: float, head: Pose, proxy: Pose) -> UserEstimate:
@@ -252,13 +269,9 @@ class HeadHandInference:
         rz = cz - pz
         d_i = _sqrt(rx * rx + ry * ry + rz * rz)
         k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
-        # One read-only buffer, four views: a third of the cost of four arrays.
-        buf = np.array((mx, my, mz, cx, cy, cz, px + k * rx, py + k * ry, pz + k * rz, *pq))
-        buf.flags.writeable = False
-        rubber = object.__new__(Pose)
-        object.__setattr__(rubber, "position", buf[6:9])
-        object.__setattr__(rubber, "wxyz", buf[9:13])
-        est = UserEstimate(t, buf[0:3], dist, buf[3:6], sigma, a_d * a_s, rubber, _STATUS[flags], n)
+        values = np.array((mx, my, mz, cx, cy, cz, px + k * rx, py + k * ry, pz + k * rz, *pq))
+        values.flags.writeable = False
+        est = UserEstimate(t, dist, sigma, a_d * a_s, _STATUS[flags], n, values)
         self._last = est
         return est
 

@@ -1,0 +1,248 @@
+"""Benchmarks of the head-hand inference: streaming latency and batch throughput.
+
+Each figure comes with a baseline measured in the same run, and the ratio between them,
+so that a shared, noisy machine still gives comparable numbers. Writes the figures to
+docs/performance.md (``--no-write`` to only print them).
+
+    make bench                      # or: .venv/bin/python benchmarks/bench_inference.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import statistics
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import scipy
+from scipy.spatial.transform import Rotation
+from scipy.special import erf
+
+from adaptive_autonomy import HeadHandInference, Pose, infer_batch
+from adaptive_autonomy.samples_io import SampleArrays
+from adaptive_autonomy.synthetic import synthetic_session
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class BaselineInference:
+    """The straightforward way: scipy Rotation for the forward axes, numpy.linalg.solve
+    for the 2x2 system, and numpy mean/std over a deque of points. Same method (thesis
+    defaults), written plainly; checked against ours below."""
+
+    def __init__(self, window_s: float = 0.5):
+        self.window_s = window_s
+        self.window: deque[tuple[float, np.ndarray]] = deque()
+
+    def update(self, t: float, head: Pose, proxy: Pose) -> tuple[float, np.ndarray]:
+        rot = Rotation.from_quat(np.stack([head.xyzw, proxy.xyzw]))
+        vh, vp = rot.apply(np.array([1.0, 0.0, 0.0]))
+        h0, p0 = head.position, proxy.position
+        a = np.array([[vp @ vh, -(vh @ vh)], [vp @ vp, -(vp @ vh)]])
+        b = np.array([(h0 - p0) @ vh, (h0 - p0) @ vp])
+        u, s = np.linalg.solve(a, b)
+        ph, pp = h0 + s * vh, p0 + u * vp
+        d = float(np.linalg.norm(pp - ph))
+        self.window.append((t, (ph + pp) / 2))
+        while self.window[0][0] <= t - self.window_s:
+            self.window.popleft()
+        pts = np.array([p for _, p in self.window])
+        target = pts.mean(axis=0)
+        sigma = float(np.std(pts, axis=0).mean())
+        alpha = (erf(1 / d) if d > 0 else 1.0) * (erf(1 / sigma) if sigma > 0 else 1.0)
+        d_i = float(np.linalg.norm(target - p0))
+        rubber = p0 + (target - p0) * (np.arctan(d_i) / np.pi / d_i if d_i > 0 else 0.0)
+        return float(alpha), rubber
+
+
+def session_of(n: int, seed: int = 0) -> SampleArrays:
+    """The synthetic session repeated (with time running on) to n samples."""
+    s = synthetic_session(seed=seed).samples
+    reps = -(-n // len(s))
+    span = s.t[-1] + (s.t[1] - s.t[0])
+    t = np.concatenate([s.t + i * span for i in range(reps)])[:n]
+
+    def tile(a: np.ndarray) -> np.ndarray:
+        return np.tile(a, (reps, 1))[:n]
+
+    return SampleArrays(
+        t, tile(s.head_pos), tile(s.head_wxyz), tile(s.proxy_pos), tile(s.proxy_wxyz)
+    )
+
+
+def poses(s: SampleArrays) -> list[tuple[float, Pose, Pose]]:
+    return [
+        (float(s.t[i]), Pose(s.head_pos[i], s.head_wxyz[i]), Pose(s.proxy_pos[i], s.proxy_wxyz[i]))
+        for i in range(len(s))
+    ]
+
+
+def latencies(update, items) -> list[int]:
+    clock = time.perf_counter_ns
+    out = []
+    for t, h, p in items:
+        t0 = clock()
+        update(t, h, p)
+        out.append(clock() - t0)
+    return out
+
+
+def pct(values: list[int], q: float) -> float:
+    return float(np.percentile(values, q)) / 1000.0  # [us]
+
+
+def bench_streaming(n: int, n_base: int) -> dict[str, float]:
+    items = poses(session_of(n))
+    # Check the baseline computes the same thing before timing it.
+    ours, base = HeadHandInference(), BaselineInference()
+    for t, h, p in items[:2000]:
+        a, r = base.update(t, h, p)
+        e = ours.update(t, h, p)
+        assert abs(a - e.alpha) < 1e-9 and np.allclose(r, e.rubber.position, atol=1e-9), "mismatch"
+    # Interleave rounds of ours and of the baseline so that the machine's noise falls on
+    # both alike.
+    rounds = 5
+    lat: list[int] = []
+    lat_base: list[int] = []
+    loop_times: list[float] = []
+    per, per_base = n // rounds, n_base // rounds
+    for r in range(rounds):
+        chunk = items[r * per : (r + 1) * per]
+        ours = HeadHandInference()
+        lat += latencies(ours.update, chunk)
+        base = BaselineInference()
+        lat_base += latencies(base.update, items[r * per_base : (r + 1) * per_base])
+        loop = HeadHandInference()
+        t0 = time.perf_counter()
+        for t, h, p in chunk:
+            loop.update(t, h, p)
+        loop_times.append((time.perf_counter() - t0) / len(chunk))
+    loop_rate = 1.0 / statistics.median(loop_times)
+    return {
+        "n": n,
+        "n_base": n_base,
+        "median_us": pct(lat, 50),
+        "p99_us": pct(lat, 99),
+        "base_median_us": pct(lat_base, 50),
+        "base_p99_us": pct(lat_base, 99),
+        "loop_rate": loop_rate,
+    }
+
+
+def bench_batch(n: int, repeats: int) -> dict[str, float]:
+    s = session_of(n)
+    args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
+    infer_batch(*args)  # warm up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        infer_batch(*args)
+        times.append(time.perf_counter() - t0)
+    return {"n": n, "best_s": min(times), "median_s": statistics.median(times)}
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (
+        f"{cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, "
+        f"numpy {np.__version__}, scipy {scipy.__version__}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--updates", type=int, default=100_000, help="streaming updates timed")
+    ap.add_argument("--baseline-updates", type=int, default=20_000)
+    ap.add_argument("--batch", type=int, default=1_000_000, help="samples per batch call")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--no-write", action="store_true", help="do not update docs/performance.md")
+    args = ap.parse_args(argv)
+
+    st = bench_streaming(args.updates, args.baseline_updates)
+    bt = bench_batch(args.batch, args.repeats)
+    rate = bt["n"] / bt["best_s"]
+    speedup = st["base_median_us"] / st["median_us"]
+    vs_loop = rate / st["loop_rate"]
+    rows = [
+        (
+            "Streaming update, median",
+            f"{st['median_us']:.2f} µs",
+            "≤ 10 µs",
+            "met" if st["median_us"] <= 10 else "NOT met",
+        ),
+        ("Streaming update, p99", f"{st['p99_us']:.2f} µs", "", ""),
+        (
+            "Baseline update, median (linalg.solve + Rotation)",
+            f"{st['base_median_us']:.2f} µs",
+            "",
+            "",
+        ),
+        (
+            "Streaming vs baseline (median)",
+            f"{speedup:.1f}x faster",
+            "≥ 5x",
+            "met" if speedup >= 5 else "NOT met",
+        ),
+        (
+            f"Batch throughput ({bt['n']:,} samples, best of {args.repeats})",
+            f"{rate / 1e6:.2f} M samples/s",
+            "≥ 10 M/s",
+            "met" if rate >= 1e7 else "NOT met",
+        ),
+        ("Streaming loop throughput", f"{st['loop_rate'] / 1e3:.0f} k samples/s", "", ""),
+        (
+            "Batch vs streaming loop",
+            f"{vs_loop:.0f}x",
+            "≥ 100x",
+            "met" if vs_loop >= 100 else "NOT met",
+        ),
+    ]
+    width = max(len(r[0]) for r in rows)
+    for name, value, goal, verdict in rows:
+        print(f"{name:<{width}}  {value:>22}  {goal:>9}  {verdict}")
+    if not args.no_write:
+        write_doc(rows, st, bt, args)
+    return 0
+
+
+def write_doc(rows, st, bt, args) -> None:
+    path = ROOT / "docs" / "performance.md"
+    text = path.read_text() if path.exists() else ""
+    start, end = "<!-- bench_inference:start -->", "<!-- bench_inference:end -->"
+    table = ["| figure | measured | goal | |", "| --- | --- | --- | --- |"]
+    table += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
+    block = "\n".join(
+        [
+            start,
+            f"Measured {datetime.date.today().isoformat()} on {machine()}, by "
+            f"`python benchmarks/bench_inference.py` ({st['n']:,} streaming updates, "
+            f"{st['n_base']:,} baseline updates, batch of {bt['n']:,}; input: the synthetic "
+            "session repeated).",
+            "",
+            *table,
+            end,
+        ]
+    )
+    if start in text and end in text:
+        text = text[: text.index(start)] + block + text[text.index(end) + len(end) :]
+    else:
+        text = (text.rstrip() + "\n\n" + block + "\n") if text else block + "\n"
+    path.write_text(text)
+    print(f"wrote {path.relative_to(ROOT)}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
