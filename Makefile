@@ -9,13 +9,14 @@ STAMP  := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "adaptive-autonomy needs Python 3.10 or newer; set PYTHON=python3.x")'
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,sim]'
 	@touch $(STAMP)
 
 venv: $(STAMP)
 
 demo: venv
 	$(BIN)/aa demo
+	$(BIN)/aa sim --mode I --seconds 10 --seed 0 --render artifacts/sim.png
 
 test: venv lint
 	$(BIN)/python -m pytest
@@ -31,6 +32,7 @@ format: venv
 
 bench: venv
 	$(BIN)/python benchmarks/bench_inference.py
+	$(BIN)/python benchmarks/bench_sim.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -219,23 +219,23 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def write_doc(rows, st, bt, args) -> None:
+    note = (
+        f"Measured on {machine()}, by `python benchmarks/bench_inference.py` "
+        f"({st['n']:,} streaming updates, {st['n_base']:,} baseline updates, batch of "
+        f"{bt['n']:,}; input: the synthetic session repeated)."
+    )
+    write_block("bench_inference", note, rows)
+
+
+def write_block(name: str, note: str, rows) -> None:
+    """Replace the block between this benchmark's markers in docs/performance.md."""
     path = ROOT / "docs" / "performance.md"
     text = path.read_text() if path.exists() else ""
-    start, end = "<!-- bench_inference:start -->", "<!-- bench_inference:end -->"
+    start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     table = ["| figure | measured | goal | |", "| --- | --- | --- | --- |"]
     table += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
-    block = "\n".join(
-        [
-            start,
-            f"Measured {datetime.date.today().isoformat()} on {machine()}, by "
-            f"`python benchmarks/bench_inference.py` ({st['n']:,} streaming updates, "
-            f"{st['n_base']:,} baseline updates, batch of {bt['n']:,}; input: the synthetic "
-            "session repeated).",
-            "",
-            *table,
-            end,
-        ]
-    )
+    stamp = f"{datetime.date.today().isoformat()}: {note}"
+    block = "\n".join([start, stamp, "", *table, end])
     if start in text and end in text:
         text = text[: text.index(start)] + block + text[text.index(end) + len(end) :]
     else:

@@ -13,6 +13,7 @@ settings.register_profile(
     max_examples=300,
     deadline=None,
     derandomize=True,  # CI runs the same cases every time; HYPOTHESIS_PROFILE=thorough explores
+    database=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.register_profile(

@@ -83,3 +83,37 @@ def test_demo_shows_the_readout_and_separates_focus_from_distraction():
     result = run_demo(speed=0.0, out=io.StringIO())
     assert result["calibrated_focused"] > 0.8 > 0.2 > result["calibrated_distracted"]
     assert result["thesis_distracted"] < result["thesis_focused"]
+
+
+def test_sim_runs_a_scripted_reach_and_writes_its_png(tmp_path):
+    import importlib.util
+
+    from .conftest import require_or_skip
+
+    require_or_skip(
+        importlib.util.find_spec("mujoco") is not None, "MuJoCo is not installed ([sim])"
+    )
+    png = tmp_path / "out" / "sim.png"
+    out = _aa(
+        "sim",
+        "--mode",
+        "I",
+        "--seconds",
+        "6",
+        "--seed",
+        "2",
+        "--render",
+        str(png),
+        "--width",
+        "200",
+        "--height",
+        "150",
+    )
+    assert out.returncode == 0, out.stderr
+    assert "success after" in out.stdout and "gripper path" in out.stdout
+    from adaptive_autonomy.sim.render import decode_png
+
+    img = decode_png(png.read_bytes())
+    assert img.shape == (150, 200, 3) and img.std() > 10
+    bad = _aa("sim", "--mode", "S")
+    assert bad.returncode == 2 and "autonomy" in bad.stderr and "Traceback" not in bad.stderr

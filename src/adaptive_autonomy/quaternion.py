@@ -129,33 +129,66 @@ def rotate(q: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
     return np.einsum("...ij,...j->...i", quat_to_matrix(q), np.asarray(v, dtype=np.float64))
 
 
+def matrix_to_quat(m: npt.ArrayLike) -> FloatArray:
+    """Unit quaternion(s) (w, x, y, z) with w >= 0 of rotation matrices, (3, 3) or
+    (N, 3, 3). Shepperd's method: the largest of the four candidates is divided by, so
+    every case is well conditioned."""
+    mat = np.asarray(m, dtype=np.float64)
+    single = mat.ndim == 2
+    mat = mat.reshape(-1, 3, 3)
+    m00, m11, m22 = mat[:, 0, 0], mat[:, 1, 1], mat[:, 2, 2]
+    cand = np.stack(
+        [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], 1
+    )
+    k = np.argmax(cand, axis=1)
+    r = 0.5 * np.sqrt(np.maximum(cand[np.arange(len(k)), k], 0.0))
+    s = 0.25 / r
+    q = np.empty((mat.shape[0], 4))
+    d21, d02, d10 = (
+        mat[:, 2, 1] - mat[:, 1, 2],
+        mat[:, 0, 2] - mat[:, 2, 0],
+        mat[:, 1, 0] - mat[:, 0, 1],
+    )
+    s21, s02, s10 = (
+        mat[:, 2, 1] + mat[:, 1, 2],
+        mat[:, 0, 2] + mat[:, 2, 0],
+        mat[:, 1, 0] + mat[:, 0, 1],
+    )
+    rows = [
+        np.stack([r, d21 * s, d02 * s, d10 * s], 1),
+        np.stack([d21 * s, r, s10 * s, s02 * s], 1),
+        np.stack([d02 * s, s10 * s, r, s21 * s], 1),
+        np.stack([d10 * s, s02 * s, s21 * s, r], 1),
+    ]
+    for i in range(4):
+        q[k == i] = rows[i][k == i]
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    return q[0] if single else q
+
+
 def look_rotation(direction: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:
     """The unit quaternion whose +x axis points along ``direction`` and whose z axis is
     as close to ``up`` as possible. Shape (3,) -> (4,), or (N, 3) -> (N, 4).
 
     Raises:
-        InputShapeError: if ``direction`` is zero.
+        InputShapeError: if ``direction`` is zero or not finite.
     """
-    from scipy.spatial.transform import Rotation
-
     d = np.asarray(direction, dtype=np.float64)
     single = d.ndim == 1
     d = np.atleast_2d(d)
-    n = np.linalg.norm(d, axis=1, keepdims=True)
+    n = np.sqrt(np.sum(d * d, axis=1, keepdims=True))
     if np.any(n == 0) or not np.all(np.isfinite(n)):
         raise InputShapeError("look_rotation needs a finite, non-zero direction")
     x = d / n
     upv = np.broadcast_to(np.asarray(up, dtype=np.float64), x.shape)
     y = np.cross(upv, x)
-    ny = np.linalg.norm(y, axis=1, keepdims=True)
+    ny = np.sqrt(np.sum(y * y, axis=1, keepdims=True))
     # Looking straight along `up`: any perpendicular will do.
     alt = np.cross(np.array([0.0, 1.0, 0.0]), x)
     y = np.where(ny < 1e-9, alt, y)
-    y = y / np.linalg.norm(y, axis=1, keepdims=True)
+    y = y / np.sqrt(np.sum(y * y, axis=1, keepdims=True))
     z = np.cross(x, y)
-    mats = np.stack([x, y, z], axis=2)
-    xyzw = Rotation.from_matrix(mats).as_quat()
-    out = xyzw_to_wxyz(xyzw)
+    out = matrix_to_quat(np.stack([x, y, z], axis=2))
     return out[0] if single else out
 
 

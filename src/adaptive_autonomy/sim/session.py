@@ -1,0 +1,194 @@
+"""The session loop: operator -> latency -> pipeline -> controller -> cell, on one
+simulated clock."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ..config import InferenceConfig
+from ..errors import ConfigError
+from ..geometry import Pose
+from ..operators.base import Operator
+from ..operators.latency import LatencyModel
+from ..pipeline import Command, Mode, Pipeline, Sample
+from .cell import DT, Cell
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """Options of a :class:`Session`.
+
+    Attributes:
+        mode: "D" (teleoperation) or "I" (inference).
+        seconds: Length of the episode, [s].
+        sample_rate_hz: The operator's (VR) sample rate, [Hz].
+        latency: Delay of the operator link.
+        inference: Options of the head-hand inference.
+        stop_on_success: End the episode when the task succeeds.
+        record: Keep a per-tick trace (joint positions, TCP, speed) in the result.
+    """
+
+    mode: str = "I"
+    seconds: float = 10.0
+    sample_rate_hz: float = 90.0
+    latency: LatencyModel = field(default_factory=LatencyModel)
+    inference: InferenceConfig = field(default_factory=InferenceConfig)
+    stop_on_success: bool = True
+    record: bool = False
+
+    def __post_init__(self) -> None:
+        Mode.parse(self.mode)
+        if not (math.isfinite(self.seconds) and self.seconds > 0):
+            raise ConfigError(f"seconds must be > 0, got {self.seconds!r}")
+        if not (math.isfinite(self.sample_rate_hz) and 0 < self.sample_rate_hz <= 1000):
+            raise ConfigError(f"sample_rate_hz must be in (0, 1000], got {self.sample_rate_hz!r}")
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    """The outcome of one episode.
+
+    Attributes:
+        success: The TCP came within the success radius of the cup.
+        time_s: Time of the first success (or the episode's end), [s].
+        path_length_m: Distance the TCP travelled, [m].
+        peak_speed_mps: Highest TCP speed, [m/s].
+        mean_alpha: Mean confidence over the delivered samples.
+        samples: Samples delivered to the pipeline.
+        ticks: Control ticks run.
+        trace: Per-tick arrays when recording: "t", "q" (ticks, 6), "tcp" (ticks, 3),
+            "speed" (the commanded speed scale).
+    """
+
+    success: bool
+    time_s: float
+    path_length_m: float
+    peak_speed_mps: float
+    mean_alpha: float
+    samples: int
+    ticks: int
+    trace: dict[str, npt.NDArray[np.floating]] = field(default_factory=dict)
+
+
+class Session:
+    """Runs one operator episode in the cell.
+
+    The operator makes a sample every ``1 / sample_rate_hz`` seconds from what it sees;
+    each sample reaches the pipeline after the link's delay (in order); the latest
+    command drives the controller at 500 Hz. Everything random draws from one seed.
+
+    Args:
+        cell: The work cell.
+        operator: The simulated operator.
+        config: Options.
+    """
+
+    def __init__(self, cell: Cell, operator: Operator, config: SessionConfig | None = None):
+        self.cell = cell
+        self.operator = operator
+        self.config = config if config is not None else SessionConfig()
+
+    def run(
+        self, seed: int = 0, progress: Callable[[float, float], None] | None = None
+    ) -> SessionResult:
+        """Run an episode; the same seed gives the same episode, bit for bit.
+
+        Args:
+            seed: Seeds the cup's pose, the operator's noise and the link's delays.
+            progress: Called with (simulated seconds done, total) every simulated second.
+        """
+        cfg = self.config
+        root = np.random.SeedSequence(seed)
+        cup_rng, op_rng, link_rng = (np.random.default_rng(s) for s in root.spawn(3))
+        cell = self.cell
+        state = cell.reset(cup_rng)
+        self.operator.reset(state.robot_state(), op_rng)
+        pipeline = Pipeline(cfg.mode, cfg.inference)
+        ticks = round(cfg.seconds / DT)
+        period = 1.0 / cfg.sample_rate_hz
+        n_samples = math.floor(cfg.seconds / period) + 1
+        sends = np.arange(n_samples) * period
+        arrivals = cfg.latency.arrivals(sends, link_rng)
+        hold = state.gripper
+        command = Command(0.0, pipeline.mode, hold, 0.0, False, pipeline.inference.last)
+        queue: deque[tuple[float, Sample]] = deque()
+        next_send = 0
+        delivered = 0
+        alpha_sum = 0.0
+        path = 0.0
+        peak = 0.0
+        success_t: float | None = None
+        prev = cell.tcp_position().copy()
+        rec_q = np.empty((ticks, 6)) if cfg.record else None
+        rec_tcp = np.empty((ticks, 3)) if cfg.record else None
+        rec_speed = np.empty(ticks) if cfg.record else None
+        done = 0
+        for tick in range(ticks):
+            now = tick * DT
+            if progress is not None and tick % 500 == 0:
+                progress(now, cfg.seconds)
+            if next_send < n_samples and sends[next_send] <= now + 1e-12:
+                robot = cell.robot_state()
+                while next_send < n_samples and sends[next_send] <= now + 1e-12:
+                    sample = self.operator.sample(float(sends[next_send]), robot)
+                    queue.append((float(arrivals[next_send]), sample))
+                    next_send += 1
+            if queue and queue[0][0] <= now + 1e-12:
+                robot = cell.robot_state()
+                while queue and queue[0][0] <= now + 1e-12:
+                    _, sample = queue.popleft()
+                    command = pipeline.step(sample, robot)
+                    delivered += 1
+                    alpha_sum += command.user.alpha
+                self._show(sample, command)
+            cell.step(command)
+            tcp = cell.tcp_position()
+            dx, dy, dz = (tcp - prev).tolist()
+            step = math.sqrt(dx * dx + dy * dy + dz * dz)
+            path += step
+            peak = max(peak, step / DT)
+            prev[:] = tcp
+            if rec_q is not None and rec_tcp is not None and rec_speed is not None:
+                rec_q[tick] = cell.data.qpos[cell.controller.qadr]
+                rec_tcp[tick] = tcp
+                rec_speed[tick] = command.speed
+            done = tick + 1
+            if success_t is None and cell.success():
+                success_t = (tick + 1) * DT
+                if cfg.stop_on_success:
+                    break
+        trace: dict[str, npt.NDArray[np.floating]] = {}
+        if rec_q is not None and rec_tcp is not None and rec_speed is not None:
+            trace = {
+                "t": (np.arange(done) + 1) * DT,
+                "q": rec_q[:done],
+                "tcp": rec_tcp[:done],
+                "speed": rec_speed[:done],
+            }
+        return SessionResult(
+            success=success_t is not None,
+            time_s=success_t if success_t is not None else done * DT,
+            path_length_m=path,
+            peak_speed_mps=peak,
+            mean_alpha=alpha_sum / delivered if delivered else 0.0,
+            samples=delivered,
+            ticks=done,
+            trace=trace,
+        )
+
+    def _show(self, sample: Sample, command: Command) -> None:
+        """Move the scene's markers to the latest sample and estimate."""
+        cell = self.cell
+        cell.set_marker("head", sample.head)
+        cell.set_marker("proxy", sample.proxy)
+        cell.set_marker("inferred_target", command.user.target)
+        rubber = command.user.rubber
+        cell.set_marker("rubber_target", Pose(rubber.position, rubber.wxyz))

@@ -1,0 +1,111 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.inference import HeadHandInference
+from adaptive_autonomy.pipeline import Command, Mode
+from adaptive_autonomy.sim import DT, CellConfig
+from adaptive_autonomy.sim.render import decode_png, encode_png, write_png
+
+FORWARD = np.array([1.0, 0.0, 0.0, 0.0])  # TCP +x along world +x, fingers open along y
+
+
+def _go(cell, target, speed=1.0, closed=False, seconds=4.0, tol=0.003):
+    for _ in range(int(seconds / DT)):
+        cell.step_toward(target, FORWARD, speed, closed)
+        if np.linalg.norm(cell.tcp_position() - target) < tol:
+            break
+
+
+def test_reset_places_a_reachable_cup_from_the_seed(cell):
+    cfg = CellConfig()
+    seen = []
+    for seed in range(10):
+        s = cell.reset(seed)
+        r = np.linalg.norm(s.cup.position[:2])
+        angle = np.arctan2(s.cup.position[1], s.cup.position[0])
+        assert cfg.cup_radius_range[0] <= r <= cfg.cup_radius_range[1]
+        assert cfg.cup_angle_range[0] <= angle <= cfg.cup_angle_range[1]
+        assert s.cup.position[2] == pytest.approx(cfg.scene.cup_half_height)
+        seen.append(s.cup.position.copy())
+    np.testing.assert_array_equal(cell.reset(3).cup.position, seen[3])
+    assert len({tuple(p) for p in seen}) == 10
+
+
+def test_state_reports_what_the_thesis_simulator_published(cell):
+    s = cell.state()
+    assert isinstance(s.gripper, Pose) and isinstance(s.cup, Pose)
+    assert s.q.shape == (6,) and s.qd.shape == (6,)
+    np.testing.assert_allclose(s.gripper.position, [0.5, 0.0, 0.35], atol=1e-3)
+    assert not s.grasped and not s.success
+    robot = s.robot_state()
+    assert robot.cups[0] is s.cup
+
+
+def test_success_when_the_tcp_is_within_3cm_of_the_grasp_point(cell):
+    cup = cell.place_cup(np.array([0.7, 0.0, 0.06])).cup.position
+    _go(cell, cup + np.array([-0.05, 0.0, 0.0]), tol=0.002)
+    assert not cell.success()
+    _go(cell, cup + np.array([-0.02, 0.0, 0.0]), tol=0.002)
+    assert cell.success() and cell.state().success
+
+
+def test_closing_on_the_cup_and_lifting_raises_it(cell):
+    cup = cell.place_cup(np.array([0.7, 0.0, 0.06])).cup.position.copy()
+    _go(cell, cup + np.array([-0.15, 0.0, 0.0]))  # in front of it, open
+    _go(cell, cup, speed=0.3)  # slide the open fingers around it
+    for _ in range(int(0.6 / DT)):  # close
+        cell.step_toward(cup, FORWARD, 1.0, True)
+    state = cell.state()
+    assert state.grasped
+    assert state.opening < 0.045  # stopped by the cup, not closed to 0
+    _go(cell, cup + np.array([0.0, 0.0, 0.2]), speed=0.5, closed=True, tol=0.005)
+    for _ in range(100):
+        cell.step_toward(cup + np.array([0.0, 0.0, 0.2]), FORWARD, 0.5, True)
+    lifted = cell.state().cup.position
+    assert lifted[2] > cup[2] + 0.15
+    assert cell.state().grasped
+
+
+def test_a_pipeline_command_drives_the_cell(cell):
+    target = Pose((0.6, -0.2, 0.3), FORWARD)
+    est = HeadHandInference().last
+    cmd = Command(0.0, Mode.TELEOPERATION, target, 1.0, False, est)
+    for _ in range(1500):
+        cell.step(cmd)
+    assert np.linalg.norm(cell.tcp_position() - target.position) < 0.005
+
+
+def test_markers(cell):
+    cell.set_marker("proxy", Pose((0.3, 0.1, 0.5)))
+    cell.set_marker("rubber_target", np.array([0.2, 0.2, 0.2]))
+    cell.set_marker("head", Pose((np.nan, 0, 0)))  # ignored, not NaN in the scene
+    m, d = cell.model, cell.data
+    np.testing.assert_allclose(d.mocap_pos[m.body_mocapid[m.body("proxy").id]], [0.3, 0.1, 0.5])
+    assert np.all(np.isfinite(d.mocap_pos))
+    cell.set_marker("proxy", None)
+    assert d.mocap_pos[m.body_mocapid[m.body("proxy").id]][2] < 0
+    with pytest.raises(ConfigError, match="available markers"):
+        cell.set_marker("nose", None)
+
+
+def test_rendering_writes_a_non_blank_png_of_the_expected_size(cell, tmp_path):
+    cell.set_marker("proxy", Pose((0.5, 0.0, 0.4)))
+    img = cell.render("front", 320, 240)
+    assert img.shape == (240, 320, 3) and img.dtype == np.uint8
+    path = write_png(tmp_path / "cell.png", img)
+    back = decode_png(path.read_bytes())
+    np.testing.assert_array_equal(back, img)
+    assert back.std() > 10 and len(np.unique(back.reshape(-1, 3), axis=0)) > 50
+    other = cell.render("top", 160, 120)
+    assert other.shape == (120, 160, 3) and not np.array_equal(other.mean(), img.mean())
+    with pytest.raises(ConfigError, match="available cameras"):
+        cell.render("ceiling")
+
+
+def test_png_encoder_round_trip():
+    img = np.random.default_rng(0).integers(0, 256, size=(7, 5, 3), dtype=np.uint8)
+    assert decode_png(encode_png(img)).tolist() == img.tolist()

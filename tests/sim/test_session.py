@@ -1,0 +1,79 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.operators.latency import LatencyModel
+from adaptive_autonomy.operators.scripted import ScriptedReach
+from adaptive_autonomy.sim import Session, SessionConfig
+
+
+@pytest.mark.parametrize("mode", ["D", "I"])
+def test_the_scripted_reach_succeeds_through_the_pipeline(cell, mode):
+    result = Session(cell, ScriptedReach(), SessionConfig(mode=mode, seconds=8.0)).run(seed=1)
+    assert result.success
+    assert 1.0 < result.time_s < 8.0
+    assert result.path_length_m > 0.1 and result.peak_speed_mps > 0.05
+    # 90 Hz samples, those sent more than the link's delay before the end delivered.
+    assert 90 * (result.time_s - 0.4) < result.samples <= 90 * result.time_s + 1
+    assert 0.0 <= result.mean_alpha <= 1.0
+
+
+def test_same_seed_same_trajectory_bit_for_bit(cell):
+    cfg = SessionConfig(mode="I", seconds=3.0, record=True, stop_on_success=False)
+    a = Session(cell, ScriptedReach(), cfg).run(seed=7)
+    b = Session(cell, ScriptedReach(), cfg).run(seed=7)
+    c = Session(cell, ScriptedReach(), cfg).run(seed=8)
+    assert a.trace["q"].shape == (1500, 6)
+    for key in ("q", "tcp", "speed"):
+        np.testing.assert_array_equal(a.trace[key], b.trace[key])
+    assert not np.array_equal(a.trace["q"], c.trace["q"])
+    assert (a.path_length_m, a.mean_alpha) == (b.path_length_m, b.mean_alpha)
+
+
+def test_latency_delays_the_first_motion(cell):
+    def first_motion(latency):
+        cfg = SessionConfig(
+            mode="D", seconds=1.0, record=True, latency=latency, stop_on_success=False
+        )
+        r = Session(cell, ScriptedReach(), cfg).run(seed=0)
+        moving = np.flatnonzero(r.trace["speed"] > 0)
+        return r.trace["t"][moving[0]]
+
+    assert first_motion(LatencyModel(0.0, 0.0)) < 0.01
+    assert first_motion(LatencyModel(0.3, 0.0)) == pytest.approx(0.3, abs=0.005)
+
+
+def test_mode_i_holds_while_the_operator_looks_away(cell):
+    class LookingAway(ScriptedReach):
+        def sample(self, t, robot):
+            s = super().sample(t, robot)
+            from adaptive_autonomy.geometry import Pose
+            from adaptive_autonomy.pipeline import Sample
+
+            # The head turned around: its line passes far from the proxy's.
+            back = Pose(s.head.position, (0.0, 0.0, 0.0, 1.0))
+            return Sample(s.t, back, s.proxy, s.tracking, s.gripper_closed)
+
+    from adaptive_autonomy.config import InferenceConfig
+
+    focused_cfg = InferenceConfig(distance_scale=0.05, sigma_scale=0.05, rays=True)
+    cfg = SessionConfig(mode="I", seconds=4.0, inference=focused_cfg, stop_on_success=False)
+    away = Session(cell, LookingAway(), cfg).run(seed=0)
+    focused = Session(cell, ScriptedReach(), cfg).run(seed=0)
+    assert away.mean_alpha < 0.2 < 0.8 < focused.mean_alpha
+    assert away.path_length_m < 0.5 * focused.path_length_m
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"mode": "Q"}, "valid modes"),
+        ({"seconds": 0}, "seconds"),
+        ({"sample_rate_hz": -1}, "sample_rate"),
+    ],
+)
+def test_session_config_errors(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        SessionConfig(**kwargs)
