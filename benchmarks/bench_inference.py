@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 from scipy.special import erf
 
 from adaptive_autonomy import HeadHandInference, Pose, infer_batch
+from adaptive_autonomy.batch import compiled_available
 from adaptive_autonomy.samples_io import SampleArrays
 from adaptive_autonomy.synthetic import synthetic_session
 
@@ -135,14 +136,14 @@ def bench_streaming(n: int, n_base: int) -> dict[str, float]:
     }
 
 
-def bench_batch(n: int, repeats: int) -> dict[str, float]:
+def bench_batch(n: int, repeats: int, engine: str) -> dict[str, float]:
     s = session_of(n)
     args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
-    infer_batch(*args)  # warm up
+    infer_batch(*args, engine=engine)  # warm up (and compile, for the compiled engine)
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        infer_batch(*args)
+        infer_batch(*args, engine=engine)
         times.append(time.perf_counter() - t0)
     return {"n": n, "best_s": min(times), "median_s": statistics.median(times)}
 
@@ -172,10 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     st = bench_streaming(args.updates, args.baseline_updates)
-    bt = bench_batch(args.batch, args.repeats)
-    rate = bt["n"] / bt["best_s"]
     speedup = st["base_median_us"] / st["median_us"]
-    vs_loop = rate / st["loop_rate"]
     rows = [
         (
             "Streaming update, median",
@@ -196,20 +194,29 @@ def main(argv: list[str] | None = None) -> int:
             "≥ 5x",
             "met" if speedup >= 5 else "NOT met",
         ),
-        (
-            f"Batch throughput ({bt['n']:,} samples, best of {args.repeats})",
-            f"{rate / 1e6:.2f} M samples/s",
-            "≥ 10 M/s",
-            "met" if rate >= 1e7 else "NOT met",
-        ),
         ("Streaming loop throughput", f"{st['loop_rate'] / 1e3:.0f} k samples/s", "", ""),
-        (
-            "Batch vs streaming loop",
-            f"{vs_loop:.0f}x",
-            "≥ 100x",
-            "met" if vs_loop >= 100 else "NOT met",
-        ),
     ]
+    engines = ["numpy"] + (["compiled"] if compiled_available() else [])
+    bt: dict[str, float] = {}
+    for engine in engines:
+        bt = bench_batch(args.batch, args.repeats, engine)
+        rate = bt["n"] / bt["best_s"]
+        vs_loop = rate / st["loop_rate"]
+        label = f"engine={engine!r}"
+        rows += [
+            (
+                f"Batch throughput, {label} ({bt['n']:,} samples, best of {args.repeats})",
+                f"{rate / 1e6:.2f} M samples/s",
+                "≥ 10 M/s",
+                "met" if rate >= 1e7 else "NOT met",
+            ),
+            (
+                f"Batch vs streaming loop, {label}",
+                f"{vs_loop:.0f}x",
+                "≥ 100x",
+                "met" if vs_loop >= 100 else "NOT met",
+            ),
+        ]
     width = max(len(r[0]) for r in rows)
     for name, value, goal, verdict in rows:
         print(f"{name:<{width}}  {value:>22}  {goal:>9}  {verdict}")

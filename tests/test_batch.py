@@ -8,10 +8,23 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from adaptive_autonomy import HeadHandInference, InferenceConfig, Pose, Status, infer_batch
-from adaptive_autonomy.errors import InputShapeError
+from adaptive_autonomy.errors import ConfigError, InputShapeError
 from adaptive_autonomy.synthetic import synthetic_session
 
 TOL = 1e-12
+
+ENGINES = ["numpy", "compiled"]
+
+
+@pytest.fixture(params=ENGINES)
+def engine(request):
+    if request.param == "compiled":
+        from adaptive_autonomy.batch import compiled_available
+
+        from .conftest import require_or_skip
+
+        require_or_skip(compiled_available(), "numba is not installed ([fast])")
+    return request.param
 
 
 def _stream(t, hp, hq, pp, pq, config=None):
@@ -19,11 +32,22 @@ def _stream(t, hp, hq, pp, pq, config=None):
     return [inf.update(t[i], Pose(hp[i], hq[i]), Pose(pp[i], pq[i])) for i in range(len(t))]
 
 
-def assert_same(stream, batch):
+def assert_same(stream, batch, exact=False):
     assert len(stream) == len(batch)
     for i, e in enumerate(stream):
         assert int(e.status) == int(batch.status[i]), i
         assert e.window_count == batch.window_count[i], i
+        if exact:  # the compiled engine: the streaming form's numbers, bit for bit
+            assert (e.t, e.distance, e.sigma_n, e.alpha) == (
+                batch.t[i],
+                batch.distance[i],
+                batch.sigma_n[i],
+                batch.alpha[i],
+            ), i
+            assert np.array_equal(e.rubber.position, batch.rubber[i]), i
+            assert np.array_equal(e.target, batch.target[i]), i
+            assert np.array_equal(e.point, batch.point[i]), i
+            assert np.array_equal(e.rubber.wxyz, batch.rubber_wxyz[i]), i
         for name, mine, theirs in (
             ("t", e.t, batch.t[i]),
             ("distance", e.distance, batch.distance[i]),
@@ -41,7 +65,7 @@ def assert_same(stream, batch):
             assert np.all(np.abs(mine - theirs) <= TOL * scale), (i, name, mine, theirs)
 
 
-def test_streaming_equals_batch_on_a_session():
+def test_streaming_equals_batch_on_a_session(engine):
     s = synthetic_session(seed=3).samples
     for cfg in (
         None,
@@ -50,19 +74,20 @@ def test_streaming_equals_batch_on_a_session():
         InferenceConfig(forward_axis="-z"),
     ):
         args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
-        assert_same(_stream(*args, config=cfg), infer_batch(*args, config=cfg))
+        batch = infer_batch(*args, config=cfg, engine=engine)
+        assert_same(_stream(*args, config=cfg), batch, exact=engine == "compiled")
 
 
-def test_streaming_equals_batch_across_many_blocks():
+def test_streaming_equals_batch_across_many_blocks(engine):
     # 4000 Hz: a 0.5 s window holds 2000 samples, spanning up to 5 blocks of 512.
     s = synthetic_session(seed=4, focused_s=1.0, distracted_s=1.0, rate_hz=4000.0).samples
     args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
-    batch = infer_batch(*args)
+    batch = infer_batch(*args, engine=engine)
     assert batch.window_count.max() >= 2000
-    assert_same(_stream(*args), batch)
+    assert_same(_stream(*args), batch, exact=engine == "compiled")
 
 
-def test_streaming_equals_batch_with_bad_samples_mixed_in():
+def test_streaming_equals_batch_with_bad_samples_mixed_in(engine):
     rng = np.random.default_rng(7)
     s = synthetic_session(seed=2).samples
     t, hp, hq = s.t.copy(), s.head_pos.copy(), s.head_wxyz.copy()
@@ -76,9 +101,9 @@ def test_streaming_equals_batch_with_bad_samples_mixed_in():
     t[rows] = t[rows - 1]  # repeats
     pq[rng.choice(n, 30, replace=False)] *= 1e120  # huge but valid
     args = (t, hp, hq, pp, pq)
-    batch = infer_batch(*args)
+    batch = infer_batch(*args, engine=engine)
     assert np.count_nonzero(batch.status & Status.rejected_mask()) > 100
-    assert_same(_stream(*args), batch)
+    assert_same(_stream(*args), batch, exact=engine == "compiled")
     assert np.all(np.isfinite(batch.alpha)) and np.all(np.isfinite(batch.rubber))
 
 
@@ -101,6 +126,26 @@ row = st.tuples(
     st.sampled_from([0.05, 0.5]),
 )
 def test_streaming_equals_batch_property(rows, rays, max_samples, window_s):
+    _property(rows, rays, max_samples, window_s, "numpy")
+
+
+@settings(max_examples=500)
+@given(
+    st.lists(row, min_size=0, max_size=60),
+    st.booleans(),
+    st.sampled_from([None, 1, 5]),
+    st.sampled_from([0.05, 0.5]),
+)
+def test_compiled_equals_streaming_property(rows, rays, max_samples, window_s):
+    from adaptive_autonomy.batch import compiled_available
+
+    from .conftest import require_or_skip
+
+    require_or_skip(compiled_available(), "numba is not installed ([fast])")
+    _property(rows, rays, max_samples, window_s, "compiled")
+
+
+def _property(rows, rays, max_samples, window_s, engine):
     cfg = InferenceConfig(rays=rays, max_samples=max_samples, window_s=window_s)
     t = np.cumsum([r[0] if not math.isnan(r[0]) else 0.0 for r in rows]) if rows else np.zeros(0)
     t = np.where([math.isnan(r[0]) for r in rows], np.nan, t) if rows else t
@@ -108,14 +153,14 @@ def test_streaming_equals_batch_property(rows, rays, max_samples, window_s):
     hq = np.array([r[2] for r in rows]).reshape(-1, 4)
     pp = np.array([r[3] for r in rows]).reshape(-1, 3)
     pq = np.array([r[4] for r in rows]).reshape(-1, 4)
-    batch = infer_batch(t, hp, hq, pp, pq, config=cfg)
-    assert_same(_stream(t, hp, hq, pp, pq, cfg), batch)
+    batch = infer_batch(t, hp, hq, pp, pq, config=cfg, engine=engine)
+    assert_same(_stream(t, hp, hq, pp, pq, cfg), batch, exact=engine == "compiled")
     for field in ("point", "target", "rubber", "rubber_wxyz", "distance", "sigma_n", "alpha"):
         assert np.all(np.isfinite(getattr(batch, field)))
     assert np.all((batch.alpha >= 0) & (batch.alpha <= 1))
 
 
-def test_inputs_are_not_modified():
+def test_inputs_are_not_modified(engine):
     rng = np.random.default_rng(0)
     arrays = [
         np.arange(5.0),
@@ -127,16 +172,30 @@ def test_inputs_are_not_modified():
     arrays[2][1] = 0.0
     arrays[2][2] = 1e-300
     copies = [a.copy() for a in arrays]
-    infer_batch(*arrays)
-    infer_batch(*(a[:1] for a in arrays))  # (1, 4) transposes are views: still untouched
+    infer_batch(*arrays, engine=engine)
+    infer_batch(
+        *(a[:1] for a in arrays), engine=engine
+    )  # (1, 4) transposes are views: still untouched
     for a, c in zip(arrays, copies, strict=True):
         np.testing.assert_array_equal(a, c)
 
 
-def test_empty_input():
+def test_empty_input(engine):
     z3, z4 = np.zeros((0, 3)), np.zeros((0, 4))
-    out = infer_batch(np.zeros(0), z3, z4, z3, z4)
+    out = infer_batch(np.zeros(0), z3, z4, z3, z4, engine=engine)
     assert len(out) == 0 and out.point.shape == (0, 3) and out.rubber_wxyz.shape == (0, 4)
+
+
+def test_engine_choice(monkeypatch):
+    import adaptive_autonomy.batch as batch_module
+
+    z = (np.arange(3.0), np.zeros((3, 3)), np.ones((3, 4)), np.zeros((3, 3)), np.ones((3, 4)))
+    with pytest.raises(ConfigError, match="valid engines"):
+        infer_batch(*z, engine="gpu")
+    monkeypatch.setattr(batch_module, "compiled_available", lambda: False)
+    with pytest.raises(ConfigError, match=r"\[fast\]"):
+        infer_batch(*z, engine="compiled")
+    assert len(infer_batch(*z, engine="auto")) == 3  # falls back to numpy
 
 
 @pytest.mark.parametrize(

@@ -8,6 +8,7 @@ different libraries: scipy here, ``math`` there).
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -16,7 +17,7 @@ import numpy.typing as npt
 from scipy.special import erf
 
 from .config import WINDOW_BLOCK, InferenceConfig
-from .errors import InputShapeError
+from .errors import ConfigError, InputShapeError
 from .geometry import closest_columns, forward_columns
 from .status import Status
 
@@ -304,11 +305,13 @@ def infer_batch(
     proxy_pos: npt.ArrayLike,
     proxy_wxyz: npt.ArrayLike,
     config: InferenceConfig | None = None,
+    engine: str = "auto",
 ) -> BatchEstimate:
     """Run the head-hand inference over N samples in order.
 
     Gives the numbers that feeding the same samples one by one to a fresh
-    :class:`~adaptive_autonomy.inference.HeadHandInference` gives (to ~1e-15).
+    :class:`~adaptive_autonomy.inference.HeadHandInference` gives (to ~1e-15 with the
+    numpy engine, bit for bit with the compiled one).
 
     Args:
         t: Timestamps, shape (N,), [s].
@@ -317,9 +320,14 @@ def infer_batch(
         proxy_pos: Proxy positions, shape (N, 3), [m].
         proxy_wxyz: Proxy quaternions (w, x, y, z), shape (N, 4).
         config: Inference options; the thesis's defaults when None.
+        engine: "numpy" (vectorised, always there), "compiled" (a numba loop, extra
+            ``[fast]``; several times faster on long recordings, a second or two to load
+            the first time), or "auto": compiled when numba is installed and N is at least
+            100,000, numpy otherwise.
 
     Raises:
         InputShapeError: if the arrays do not have the shapes above.
+        ConfigError: for an unknown engine, or "compiled" without numba.
     """
     cfg = config if config is not None else InferenceConfig()
     ts = _check("t", t, None, None)
@@ -328,6 +336,8 @@ def infer_batch(
     hq = _check("head_wxyz", head_wxyz, n, 4)
     pp = _check("proxy_pos", proxy_pos, n, 3)
     pq = _check("proxy_wxyz", proxy_wxyz, n, 4)
+    if _use_compiled(engine, n):
+        return _infer_compiled(cfg, ts, hp, hq, pp, pq)
 
     # A timestamp is good if finite and above every earlier finite one (see status.py).
     finite_t = np.isfinite(ts)
@@ -384,3 +394,62 @@ def infer_batch(
         status=np.where(accepted, spread(geo, 0), flags).astype(np.uint8),
         window_count=spread(count, 0),
     )
+
+
+#: With engine="auto", recordings at least this long use the compiled engine.
+AUTO_COMPILED_MIN = 100_000
+
+
+def compiled_available() -> bool:
+    """True if the compiled engine (numba) can be used."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def _use_compiled(engine: str, n: int) -> bool:
+    if engine == "numpy":
+        return False
+    if engine == "compiled":
+        if not compiled_available():
+            raise ConfigError(
+                "engine='compiled' needs numba: pip install 'adaptive-autonomy[fast]'"
+            )
+        return True
+    if engine == "auto":
+        return n >= AUTO_COMPILED_MIN and compiled_available()
+    raise ConfigError(f"unknown engine {engine!r}; valid engines: 'auto', 'numpy', 'compiled'")
+
+
+def _infer_compiled(
+    cfg: InferenceConfig,
+    ts: FloatArray,
+    hp: FloatArray,
+    hq: FloatArray,
+    pp: FloatArray,
+    pq: FloatArray,
+) -> BatchEstimate:
+    from . import batch_compiled as k
+
+    n = ts.shape[0]
+    hp, hq = np.ascontiguousarray(hp), np.ascontiguousarray(hq)
+    pp, pq = np.ascontiguousarray(pp), np.ascontiguousarray(pq)
+    point, target, rubber = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    quat = np.empty((n, 4))
+    dist, sigma, alpha = np.empty(n), np.empty(n), np.empty(n)
+    flags = np.empty(n, dtype=np.uint8)
+    geo = np.empty(n, dtype=np.uint8)
+    count = np.empty(n, dtype=np.int64)
+    last = np.empty(n, dtype=np.int64)  # written for rejected samples only
+    axis = np.asarray(cfg.axis, dtype=np.float64)
+    k.lines_kernel(hp, hq, pp, pq, cfg.rays, axis, cfg.parallel_tol, cfg.max_abs_position,
+                   flags, point, quat, dist, geo)  # fmt: skip
+    max_samples = cfg.max_samples if cfg.max_samples is not None else -1
+    rejected = k.window_kernel(
+        ts, cfg.window_s, max_samples, flags, point, target, sigma, count, last
+    )
+    k.finish_kernel(pp, cfg.distance_scale, cfg.sigma_scale, flags, target, dist, sigma, alpha,
+                    rubber)  # fmt: skip
+    out_t = ts.copy()
+    if rejected:
+        k.carry_kernel(ts, flags, last, point, target, rubber, quat, dist, sigma, alpha, geo,
+                       count, out_t)  # fmt: skip
+    return BatchEstimate(out_t, point, dist, target, sigma, alpha, rubber, quat, geo, count)

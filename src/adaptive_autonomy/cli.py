@@ -137,6 +137,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--forward-axis", default="+x", help="forward axis of the poses: +x (default), -z, +z, ..."
     )
+    p.add_argument(
+        "--engine",
+        default="auto",
+        choices=("auto", "numpy", "compiled"),
+        help="batch engine: numpy, compiled (needs the [fast] extra: numba), or auto "
+        "(compiled for long files when numba is installed; the default)",
+    )
     p.set_defaults(func=_infer)
 
     d = sub.add_parser(
