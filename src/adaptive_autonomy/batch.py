@@ -440,16 +440,31 @@ def _infer_compiled(
     count = np.empty(n, dtype=np.int64)
     last = np.empty(n, dtype=np.int64)  # written for rejected samples only
     axis = np.asarray(cfg.axis, dtype=np.float64)
-    k.lines_kernel(hp, hq, pp, pq, cfg.rays, axis, cfg.parallel_tol, cfg.max_abs_position,
-                   flags, point, quat, dist, geo)  # fmt: skip
+    k.lines_kernel(
+        hp,
+        hq,
+        pp,
+        pq,
+        cfg.rays,
+        axis,
+        cfg.parallel_tol,
+        cfg.max_abs_position,
+        flags,
+        point,
+        quat,
+        dist,
+        geo,
+    )
     max_samples = cfg.max_samples if cfg.max_samples is not None else -1
     rejected = k.window_kernel(
         ts, cfg.window_s, max_samples, flags, point, target, sigma, count, last
     )
-    k.finish_kernel(pp, cfg.distance_scale, cfg.sigma_scale, flags, target, dist, sigma, alpha,
-                    rubber)  # fmt: skip
+    k.finish_kernel(
+        pp, cfg.distance_scale, cfg.sigma_scale, flags, target, dist, sigma, alpha, rubber
+    )
     out_t = ts.copy()
     if rejected:
-        k.carry_kernel(ts, flags, last, point, target, rubber, quat, dist, sigma, alpha, geo,
-                       count, out_t)  # fmt: skip
+        k.carry_kernel(
+            ts, flags, last, point, target, rubber, quat, dist, sigma, alpha, geo, count, out_t
+        )
     return BatchEstimate(out_t, point, dist, target, sigma, alpha, rubber, quat, geo, count)

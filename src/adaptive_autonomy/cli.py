@@ -93,6 +93,80 @@ def _sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress_bar(stage: str, done: int, total: int) -> None:
+    if not sys.stderr.isatty():  # a log: one line per stage
+        if done == total:
+            print(f"{stage}: {total} trials done", file=sys.stderr, flush=True)
+        return
+    width = 30
+    full = int(width * done / max(total, 1))
+    end = "\n" if done == total else ""
+    bar = "#" * full + "." * (width - full)
+    print(f"\r{stage:<12} [{bar}] {done}/{total}", end=end, file=sys.stderr, flush=True)
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    import time
+
+    from .study.config import load_config
+    from .study.experiment import run_experiment
+
+    config = load_config(args.config)
+    if args.subjects or args.trials:
+        from dataclasses import replace
+
+        config = replace(
+            config,
+            subjects=args.subjects or config.subjects,
+            trials=args.trials or config.trials,
+        )
+    if args.no_calibration:
+        from dataclasses import replace
+
+        config = replace(config, calibrate=False)
+    t0 = time.monotonic()
+    summary = run_experiment(config, args.out, jobs=args.jobs, progress=_progress_bar)
+    took = time.monotonic() - t0
+    _print_summary(summary)
+    print(f"wrote {args.out}/: trials.csv, samples.csv, summary.json, report.html ({took:.1f} s)")
+    return 0
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    from .study.analysis import analyze
+
+    folder = Path(args.folder)
+    if not (folder / "trials.csv").exists():
+        raise _UsageError(f"{folder} has no trials.csv (run aa experiment first)")
+    summary = analyze(folder, figures=not args.no_figures)
+    _print_summary(summary)
+    print(f"wrote {folder}/summary.json" + ("" if args.no_figures else " and report.html"))
+    return 0
+
+
+def _print_summary(summary: dict) -> None:
+    for name, v in summary["variants"].items():
+        ct = {(t["a"], t["b"]): t for t in v["completion_time"]}
+        ma = {(t["a"], t["b"]): t for t in v["mean_alpha"]}
+        t_11 = ct[("1D", "1I")]
+        a_01 = ma[("0I", "1I")]
+        auc = v.get("auc")
+        auc_text = f"{auc:.3f}" if isinstance(auc, float) else "-"
+
+        def f(x: object, fmt: str) -> str:
+            return format(x, fmt) if isinstance(x, (int, float)) else "-"
+
+        sa = v["safety"]
+        print(
+            f"[{name}] {v['trials']} trials {v['counts']}: completion 1D "
+            f"{f(t_11['mean_a'], '.2f')} s vs 1I {f(t_11['mean_b'], '.2f')} s "
+            f"(p {f(t_11['p_student'], '.3g')}); mean alpha 0I {f(a_01['mean_a'], '.3f')} vs "
+            f"1I {f(a_01['mean_b'], '.3f')} (p {f(a_01['p_student'], '.3g')}); detection AUC "
+            f"{auc_text}; distracted path 1I {f(sa['path_1I_mean_m'], '.3f')} m vs 1D "
+            f"{f(sa['path_1D_mean_m'], '.3f')} m"
+        )
+
+
 class _UsageError(Exception):
     """A problem with the command line or the environment, reported without a traceback."""
 
@@ -182,6 +256,38 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--width", type=int, default=640, help="image width (default 640)")
     sm.add_argument("--height", type=int, default=480, help="image height (default 480)")
     sm.set_defaults(func=_sim)
+
+    ex = sub.add_parser(
+        "experiment",
+        help="run the thesis's 2x2 study on simulated operators and write a report",
+        description=(
+            "Run the thesis's study in silico: simulated subjects x trials with the "
+            "conditions (distractor 0/1 x mode D/I) drawn at random per trial and hidden "
+            "from the operator model, in the MuJoCo cell; calibrate d0 and s0 on separate "
+            "trials; write trials.csv, samples.csv, summary.json, figures and report.html. "
+            "Needs the [sim] and [study] extras."
+        ),
+    )
+    ex.add_argument("--config", help="study TOML (default: the built-in thesis study)")
+    ex.add_argument("--out", default="results", help="results folder (default results/)")
+    ex.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ex.add_argument("--subjects", type=int, help="override the number of subjects")
+    ex.add_argument("--trials", type=int, help="override the trials per subject")
+    ex.add_argument("--no-calibration", action="store_true", help="skip the calibrated variant")
+    ex.set_defaults(func=_experiment)
+
+    an = sub.add_parser(
+        "analyze",
+        help="rerun the statistics and the report on a results folder",
+        description=(
+            "Read trials.csv (and samples.csv) of a results folder, from aa experiment or "
+            "from the console's experiment mode, and write summary.json, figures and "
+            "report.html."
+        ),
+    )
+    an.add_argument("folder", help="results folder with trials.csv")
+    an.add_argument("--no-figures", action="store_true", help="statistics only (no matplotlib)")
+    an.set_defaults(func=_analyze)
     return parser
 
 

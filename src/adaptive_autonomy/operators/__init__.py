@@ -1,7 +1,50 @@
-"""Simulated operators and the model of the operator link (latency)."""
+"""Simulated operators and the model of the operator link (latency).
+
+:data:`OPERATORS` is the registry: every model takes a :class:`SubjectParams` and
+follows the :class:`~adaptive_autonomy.operators.base.Operator` protocol.
+"""
 
 from __future__ import annotations
 
-from .latency import LatencyModel
+from typing import Any
 
-__all__ = ["LatencyModel"]
+from ..errors import ConfigError
+from .base import Operator
+from .latency import LatencyModel
+from .models import DistractedOperator, Distraction, FocusedOperator
+from .scripted import ScriptedReach
+from .subject import SubjectParams, draw_subject
+
+#: The operator models by name.
+OPERATORS: dict[str, type] = {
+    "focused": FocusedOperator,
+    "distracted": DistractedOperator,
+}
+
+
+def make_operator(name: str, **kwargs: Any) -> Operator:
+    """Build a registered operator model.
+
+    Raises:
+        ConfigError: for an unknown name, listing the registered ones.
+    """
+    try:
+        cls = OPERATORS[name]
+    except KeyError:
+        raise ConfigError(f"unknown operator {name!r}; registered: {sorted(OPERATORS)}") from None
+    op: Operator = cls(**kwargs)
+    return op
+
+
+__all__ = [
+    "OPERATORS",
+    "DistractedOperator",
+    "Distraction",
+    "FocusedOperator",
+    "LatencyModel",
+    "Operator",
+    "ScriptedReach",
+    "SubjectParams",
+    "draw_subject",
+    "make_operator",
+]

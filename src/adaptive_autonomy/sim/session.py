@@ -65,7 +65,9 @@ class SessionResult:
         samples: Samples delivered to the pipeline.
         ticks: Control ticks run.
         trace: Per-tick arrays when recording: "t", "q" (ticks, 6), "tcp" (ticks, 3),
-            "speed" (the commanded speed scale).
+            "speed" (the commanded speed scale); and per delivered sample: "sample_t",
+            "alpha", "distance", "sigma_n", and "distracted" (1 while the operator looked
+            away, when the operator model says so; else 0).
     """
 
     success: bool
@@ -120,6 +122,8 @@ class Session:
         hold = state.gripper
         command = Command(0.0, pipeline.mode, hold, 0.0, False, pipeline.inference.last)
         queue: deque[tuple[float, Sample]] = deque()
+        per_sample: list[tuple[float, float, float, float, float]] = []
+        looks_away = getattr(self.operator, "distracted_at", None)
         next_send = 0
         delivered = 0
         alpha_sum = 0.0
@@ -148,6 +152,10 @@ class Session:
                     command = pipeline.step(sample, robot)
                     delivered += 1
                     alpha_sum += command.user.alpha
+                    if cfg.record:
+                        away = float(looks_away(sample.t)) if looks_away is not None else 0.0
+                        u = command.user
+                        per_sample.append((sample.t, u.alpha, u.distance, u.sigma_n, away))
                 self._show(sample, command)
             cell.step(command)
             tcp = cell.tcp_position()
@@ -167,11 +175,17 @@ class Session:
                     break
         trace: dict[str, npt.NDArray[np.floating]] = {}
         if rec_q is not None and rec_tcp is not None and rec_speed is not None:
+            samples = np.array(per_sample, dtype=np.float64).reshape(-1, 5)
             trace = {
                 "t": (np.arange(done) + 1) * DT,
                 "q": rec_q[:done],
                 "tcp": rec_tcp[:done],
                 "speed": rec_speed[:done],
+                "sample_t": samples[:, 0],
+                "alpha": samples[:, 1],
+                "distance": samples[:, 2],
+                "sigma_n": samples[:, 3],
+                "distracted": samples[:, 4],
             }
         return SessionResult(
             success=success_t is not None,

@@ -1,0 +1,255 @@
+"""The simulated operators of the study: focused and distracted.
+
+Both are open loop in the hand (they do not watch the arm, so they cannot know the
+condition: D or I is hidden from them, as from the thesis's subjects) and close the
+gripper once the reach is done. The distracted one hears a bell, turns to a distractor
+sphere, reads its colour and turns back, while its hand drifts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import ConfigError
+from ..geometry import Pose
+from ..pipeline import RobotState, Sample
+from ..quaternion import look_rotation, quat_from_axis_angle, quat_multiply
+from .scripted import min_jerk
+from .subject import SubjectParams
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Where the operator's head is: standing beside the table, eyes ~0.85 m above it.
+HEAD_POSITION = (-0.3, -0.7, 0.85)
+#: Fractions of the route on which the gaze anchors, ahead of the hand (Land & Hayhoe:
+#: the eyes lead the hand to intermediate points, then to the target).
+GAZE_ANCHORS = (0.35, 0.7, 1.0)
+
+
+@dataclass(frozen=True)
+class Distraction:
+    """The bell and the distractor of one trial (chosen by the protocol).
+
+    Attributes:
+        bell_s: When the bell rings, from the start of the trial, [s].
+        position: Where the distractor sphere appears, shape (3,), [m].
+        colour: Its colour (the subject says it), for the record.
+    """
+
+    bell_s: float
+    position: tuple[float, float, float]
+    colour: str = "red"
+
+
+def _smooth_noise(rng: np.random.Generator, n: int, sd: float, width: int) -> FloatArray:
+    raw = rng.normal(size=(n + width, 3))
+    kernel = np.ones(width) / width
+    out = np.stack([np.convolve(raw[:, i], kernel, mode="valid")[:n] for i in range(3)], 1)
+    return out * (sd * math.sqrt(width))
+
+
+@dataclass
+class FocusedOperator:
+    """Looks ahead along the route to the cup and moves the proxy there with a
+    minimum-jerk profile, its forward axis pointing along the way; closes the gripper
+    at the cup.
+
+    Attributes:
+        subject: How this person moves.
+        horizon_s: Length of the pre-drawn noise, [s] (longer trials repeat it).
+        close_after_s: Close the gripper this long after the reach ends, [s].
+    """
+
+    subject: SubjectParams = field(default_factory=SubjectParams)
+    horizon_s: float = 30.0
+    close_after_s: float = 0.3
+    _plan: dict | None = field(default=None, init=False, repr=False)
+
+    def reset(self, robot: RobotState, rng: np.random.Generator) -> None:
+        """Plan the episode: the route from the gripper to the first cup, and the noise."""
+        if not robot.cups:
+            raise ConfigError(f"{type(self).__name__} needs a cup in the robot state")
+        start = robot.gripper.position.copy()
+        goal = robot.cups[0].position.copy()
+        n = int(self.horizon_s * 100) + 1  # noise at 100 Hz, indexed by time
+        s = self.subject
+        self._plan = {
+            "start": start,
+            "goal": goal,
+            "head": np.asarray(HEAD_POSITION, dtype=np.float64),
+            "aim": look_rotation(goal - start)
+            if np.linalg.norm(goal - start) > 1e-6
+            else robot.gripper.wxyz,
+            "hand_noise": _smooth_noise(rng, n, s.hand_noise_m, 25),
+            "gaze_noise": _smooth_noise(rng, n, 1.0, 12),
+            "aim_noise": _smooth_noise(rng, n, 1.0, 25),
+            "rng": rng,
+        }
+        self._extra_reset(rng)
+
+    def _extra_reset(self, rng: np.random.Generator) -> None:
+        """Hook for subclasses."""
+
+    def _index(self, t: float) -> int:
+        assert self._plan is not None
+        n = self._plan["hand_noise"].shape[0]
+        return int(t * 100) % n
+
+    def _gaze_point(self, progress: float) -> FloatArray:
+        p = self._plan
+        assert p is not None
+        ahead = next((a for a in GAZE_ANCHORS if a > progress + 0.05), 1.0)
+        return p["start"] + ahead * (p["goal"] - p["start"])
+
+    def _head(self, t: float, gaze: FloatArray) -> Pose:
+        p = self._plan
+        assert p is not None
+        i = self._index(t)
+        base = look_rotation(gaze - p["head"])
+        wobble = p["gaze_noise"][i] * self.subject.head_noise_rad
+        angle = float(np.linalg.norm(wobble))
+        q = quat_multiply(quat_from_axis_angle(wobble, angle), base) if angle > 0 else base
+        return Pose(p["head"], q)
+
+    def _proxy(self, t: float, position: FloatArray) -> Pose:
+        p = self._plan
+        assert p is not None
+        i = self._index(t)
+        wobble = p["aim_noise"][i] * self.subject.aim_noise_rad
+        angle = float(np.linalg.norm(wobble))
+        aim = p["aim"]
+        q = quat_multiply(quat_from_axis_angle(wobble, angle), aim) if angle > 0 else aim
+        return Pose(position + p["hand_noise"][i], q)
+
+    def _see(self, robot: RobotState) -> None:
+        """Keep the goal on the cup where it is now: a person watches the cup (and aims
+        again if the arm has pushed it), though never the arm's mode."""
+        p = self._plan
+        assert p is not None
+        if robot.cups and robot.cups[0].is_valid():
+            cup = robot.cups[0].position
+            if float(np.linalg.norm(cup - p["goal"])) > 1e-4:
+                p["goal"] = cup.copy()
+                route = p["goal"] - p["start"]
+                if np.linalg.norm(route) > 1e-6:
+                    p["aim"] = look_rotation(route)
+
+    def progress(self, t: float) -> float:
+        """Fraction of the route done at time t (minimum jerk), in [0, 1]."""
+        return min_jerk(t / self.subject.reach_s)
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        """The head looks ahead on the route; the proxy moves along it."""
+        p = self._plan
+        if p is None:
+            raise ConfigError("call reset() before sample()")
+        self._see(robot)
+        s = self.progress(t)
+        hand = p["start"] + s * (p["goal"] - p["start"])
+        closed = t >= self.subject.reach_s + self.close_after_s
+        return Sample(t, self._head(t, self._gaze_point(s)), self._proxy(t, hand), True, closed)
+
+    def distracted_at(self, t: float) -> bool:
+        """Whether the operator is looking away at time t (never, for this one)."""
+        return False
+
+    def distraction_interval(self) -> tuple[float, float] | None:
+        """When the operator looks away, [s], or None."""
+        return None
+
+
+@dataclass
+class DistractedOperator(FocusedOperator):
+    """As :class:`FocusedOperator`, but a bell rings: after a reaction time the head
+    turns to the distractor, dwells there (reading its colour) and turns back. While it
+    is away the hand stops reaching, drifts toward where the head looks and wanders;
+    afterwards it resumes the reach from where it drifted to.
+
+    Attributes:
+        distraction: The bell and the distractor, set by the protocol per trial.
+    """
+
+    distraction: Distraction = field(default_factory=lambda: Distraction(1.0, (-0.5, 1.2, 1.2)))
+
+    def _extra_reset(self, rng: np.random.Generator) -> None:
+        s, d = self.subject, self.distraction
+        away = d.bell_s + s.reaction_s
+        back = away + s.turn_s + s.dwell_s + s.turn_s
+        assert self._plan is not None
+        self._plan["away"] = away
+        self._plan["back"] = back
+        n = self._plan["hand_noise"].shape[0]
+        self._plan["wander"] = _smooth_noise(rng, n, s.wander_m, 60)
+
+    def distraction_interval(self) -> tuple[float, float] | None:
+        p = self._plan
+        if p is None:
+            return None
+        return (p["away"], p["back"])
+
+    def distracted_at(self, t: float) -> bool:
+        interval = self.distraction_interval()
+        return interval is not None and interval[0] <= t < interval[1]
+
+    def _hand(self, t: float) -> FloatArray:
+        """Where the hand is at time t: reach, stop and drift, resume."""
+        p = self._plan
+        assert p is not None
+        s = self.subject
+        start, goal, away, back = p["start"], p["goal"], p["away"], p["back"]
+        route = goal - start
+        if t < away:
+            return start + self.progress(t) * route
+        held = start + self.progress(away) * route
+        toward = np.asarray(self.distraction.position) - held
+        toward /= max(float(np.linalg.norm(toward)), 1e-9)
+        drift_until = min(t, back)
+        drifted = held + toward * s.drift_mps * (drift_until - away)
+        drifted = drifted + p["wander"][self._index(drift_until)] - p["wander"][self._index(away)]
+        if t < back:
+            return drifted
+        # Resume: a new minimum-jerk reach from the drifted point, over the rest of the way.
+        left = max(1.0 - self.progress(away), 0.2)
+        dur = s.reach_s * left
+        return drifted + min_jerk((t - back) / dur) * (goal - drifted)
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        p = self._plan
+        if p is None:
+            raise ConfigError("call reset() before sample()")
+        self._see(robot)
+        s, d = self.subject, self.distraction
+        away, back = p["away"], p["back"]
+        hand = self._hand(t)
+        route_gaze = self._gaze_point(self.progress(min(t, away)))
+        target = np.asarray(d.position, dtype=np.float64)
+        if t < away or t >= back:
+            gaze = route_gaze if t < away else goal_gaze(p["goal"])
+        else:
+            # Turn toward the distractor, dwell, turn back.
+            into = (t - away) / s.turn_s
+            out = (back - t) / s.turn_s
+            w = min(1.0, min_jerk(into), min_jerk(out))
+            gaze = (1 - w) * route_gaze + w * target
+        done = self.reach_done_s()
+        closed = t >= done + self.close_after_s
+        return Sample(t, self._head(t, gaze), self._proxy(t, hand), True, closed)
+
+    def reach_done_s(self) -> float:
+        """When the hand arrives at the cup, [s]."""
+        p = self._plan
+        assert p is not None
+        s = self.subject
+        if p["away"] >= s.reach_s:
+            return s.reach_s
+        left = max(1.0 - self.progress(p["away"]), 0.2)
+        return p["back"] + s.reach_s * left
+
+
+def goal_gaze(goal: FloatArray) -> FloatArray:
+    """After the distraction, the gaze goes back to the cup."""
+    return goal

@@ -1,0 +1,150 @@
+"""`aa analyze`: the statistics of a results folder (trials.csv, samples.csv)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats as sps
+
+from ..errors import DataFormatError
+from .runner import SAMPLE_COLUMNS, TRIAL_COLUMNS
+from .stats import PAIRS, THESIS_ALPHA, as_dicts, detection_auc, pairwise, rank_tests
+
+
+def read_trials(path: Path) -> list[dict[str, str]]:
+    """trials.csv as rows of strings.
+
+    Raises:
+        DataFormatError: if the file lacks columns of the schema.
+    """
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in TRIAL_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise DataFormatError(f"{path.name} lacks columns {missing}", line=1)
+        return list(reader)
+
+
+def read_samples(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """samples.csv as arrays per variant: alpha, distracted, trial keys."""
+    out: dict[str, dict[str, list[Any]]] = {}
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in SAMPLE_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise DataFormatError(f"{path.name} lacks columns {missing}", line=1)
+        for row in reader:
+            v = out.setdefault(row["variant"], {"alpha": [], "distracted": [], "key": [], "t": []})
+            v["alpha"].append(float(row["alpha"]))
+            v["distracted"].append(int(row["distracted"]))
+            v["key"].append(f"{row['subject']}-{row['trial']}")
+            v["t"].append(float(row["t"]))
+    return {k: {kk: np.asarray(vv) for kk, vv in v.items()} for k, v in out.items()}
+
+
+def _floats(rows: list[dict[str, str]], col: str, cond: str | None = None) -> np.ndarray:
+    vals = [r[col] for r in rows if (cond is None or r["condition"] == cond) and r[col] != ""]
+    return np.asarray([float(v) for v in vals], dtype=np.float64)
+
+
+def _by_condition(rows: list[dict[str, str]], col: str) -> dict[str, np.ndarray]:
+    return {c: _floats(rows, col, c) for c in ("0D", "0I", "1D", "1I")}
+
+
+def analyze_variant(
+    rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None
+) -> dict[str, Any]:
+    """All the statistics of one variant's trials."""
+    counts = {c: sum(1 for r in rows if r["condition"] == c) for c in ("0D", "0I", "1D", "1I")}
+    out: dict[str, Any] = {
+        "trials": len(rows),
+        "counts": counts,
+        "success_rate": float(np.mean([int(r["success"]) for r in rows])) if rows else math.nan,
+        "completion_time": as_dicts(
+            pairwise(_by_condition(rows, "completion_time_s"), "completion_time_s")
+        ),
+        "mean_alpha": as_dicts(pairwise(_by_condition(rows, "mean_alpha"), "mean_alpha")),
+    }
+    for q in ("q1_ease", "q2_quality"):
+        vals = _by_condition(rows, q)
+        if any(v.size for v in vals.values()):
+            out[q] = rank_tests(vals, q)
+    path_i, path_d = (
+        _floats(rows, "distracted_path_m", "1I"),
+        _floats(rows, "distracted_path_m", "1D"),
+    )
+    peak_i = _floats(rows, "distracted_peak_speed_mps", "1I")
+    peak_d = _floats(rows, "distracted_peak_speed_mps", "1D")
+    safety: dict[str, Any] = {
+        "path_1I_mean_m": float(path_i.mean()) if path_i.size else math.nan,
+        "path_1D_mean_m": float(path_d.mean()) if path_d.size else math.nan,
+        "peak_1I_mean_mps": float(peak_i.mean()) if peak_i.size else math.nan,
+        "peak_1D_mean_mps": float(peak_d.mean()) if peak_d.size else math.nan,
+    }
+    if path_i.size >= 2 and path_d.size >= 2 and (path_i.std() > 0 or path_d.std() > 0):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            t, p = sps.ttest_ind(path_i, path_d, equal_var=False)
+        safety.update(t_welch=float(t), p_welch=float(p))
+    out["safety"] = safety
+    drops = [r["bell_to_alpha_drop_s"] for r in rows if r["distractor"] == "1" and r["mode"] == "I"]
+    got = [float(v) for v in drops if v != ""]
+    out["detection_time"] = {
+        "trials": len(drops),
+        "detected": len(got),
+        "median_s": float(np.median(got)) if got else math.nan,
+    }
+    if samples is not None:
+        out["auc"] = detection_auc(samples["alpha"], samples["distracted"])
+        out["samples"] = int(samples["alpha"].size)
+    return out
+
+
+def analyze(folder: str | Path, figures: bool = True) -> dict[str, Any]:
+    """Statistics (and, with ``figures``, the figures and report.html) of a results folder.
+
+    Writes summary.json. Raises FileNotFoundError without trials.csv.
+    """
+    folder = Path(folder)
+    rows = read_trials(folder / "trials.csv")
+    samples_path = folder / "samples.csv"
+    samples = read_samples(samples_path) if samples_path.exists() else {}
+    variants = sorted({r["variant"] for r in rows}, key=lambda v: (v != "thesis", v))
+    summary: dict[str, Any] = {
+        "pairs": [list(p) for p in PAIRS],
+        "threshold": THESIS_ALPHA,
+        "variants": {},
+    }
+    calib = folder / "calibration.json"
+    if calib.exists():
+        summary["calibration"] = json.loads(calib.read_text())
+    for v in variants:
+        summary["variants"][v] = analyze_variant(
+            [r for r in rows if r["variant"] == v], samples.get(v)
+        )
+    summary = _clean(summary)  # NaN -> None: the same object as the JSON file holds
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if figures:
+        from .report import write_report
+
+        write_report(folder, rows, samples, summary)
+    return summary
+
+
+def _clean(x: Any) -> Any:
+    """NaN -> None, for JSON."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return _clean(x.item())
+    return x

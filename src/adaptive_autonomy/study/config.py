@@ -1,0 +1,161 @@
+"""The study's configuration: every parameter in one TOML file."""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from ..config import InferenceConfig
+from ..errors import ConfigError
+from ..operators.latency import LatencyModel
+from ..pipeline import Mode
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Parameters of a simulated study (the thesis's defaults: 6 subjects x 20 trials).
+
+    Attributes:
+        seed: Seeds everything: subjects, conditions, cups, noise, latency.
+        subjects: Number of simulated subjects.
+        trials: Trials per subject.
+        modes: The robot modes drawn per trial ("D", "I"; "S" once the shared mode lands).
+        distractor_probability: Chance that a trial has the bell and the distractor.
+        time_limit_s: A trial ends at success or after this long, [s].
+        alpha_threshold: The bell-to-detection time is until alpha first drops below this.
+        bell_range_s: The bell rings at a uniform time in this range, [s].
+        latency: The operator link.
+        inference: The inference of the main ("thesis") variant.
+        calibrate: Also run a variant with d0 and s0 chosen on separate calibration trials.
+        calibration_seed: Seed of the calibration trials (never one the study reports).
+        calibration_subjects: Subjects in the calibration run.
+        calibration_trials: Trials per calibration subject.
+    """
+
+    seed: int = 2020
+    subjects: int = 6
+    trials: int = 20
+    modes: tuple[str, ...] = ("D", "I")
+    distractor_probability: float = 0.5
+    time_limit_s: float = 20.0
+    alpha_threshold: float = 0.5
+    bell_range_s: tuple[float, float] = (0.6, 2.2)
+    latency: LatencyModel = field(default_factory=LatencyModel)
+    inference: InferenceConfig = field(default_factory=InferenceConfig)
+    calibrate: bool = True
+    calibration_seed: int = 7
+    calibration_subjects: int = 3
+    calibration_trials: int = 8
+
+    def __post_init__(self) -> None:
+        for name in ("subjects", "trials", "calibration_subjects", "calibration_trials"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"{name} must be an int >= 1, got {v!r}")
+        if not self.modes:
+            raise ConfigError("modes must name at least one mode")
+        object.__setattr__(self, "modes", tuple(Mode.parse(m).value for m in self.modes))
+        if Mode.SHARED.value in self.modes:
+            raise ConfigError("mode S needs the autonomy side, which is not built yet; use D and I")
+        if not (0.0 <= self.distractor_probability <= 1.0):
+            raise ConfigError("distractor_probability must be in [0, 1]")
+        if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
+            raise ConfigError(f"time_limit_s must be > 0, got {self.time_limit_s!r}")
+        if not (0.0 < self.alpha_threshold < 1.0):
+            raise ConfigError("alpha_threshold must be in (0, 1)")
+        lo, hi = self.bell_range_s
+        if not (0 <= lo <= hi < self.time_limit_s):
+            raise ConfigError("bell_range_s must be 0 <= lo <= hi < time_limit_s")
+        if self.calibrate and self.calibration_seed == self.seed:
+            raise ConfigError("calibration_seed must differ from seed: calibrate on other trials")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The configuration as nested plain values (the TOML tables)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["latency"] = asdict(self.latency)
+        out["inference"] = self.inference.to_dict()
+        out["modes"] = list(self.modes)
+        out["bell_range_s"] = list(self.bell_range_s)
+        return out
+
+
+def config_from_dict(values: dict[str, Any]) -> StudyConfig:
+    """Build from the TOML tables: [study], [latency], [inference].
+
+    Raises:
+        ConfigError: naming unknown tables or keys.
+    """
+    unknown_tables = sorted(set(values) - {"study", "latency", "inference"})
+    if unknown_tables:
+        raise ConfigError(
+            f"unknown tables {unknown_tables}; valid: ['inference', 'latency', 'study']"
+        )
+    study = dict(values.get("study", {}))
+    known = {f.name for f in fields(StudyConfig)} - {"latency", "inference"}
+    bad = sorted(set(study) - known)
+    if bad:
+        raise ConfigError(f"unknown [study] keys {bad}; valid: {sorted(known)}")
+    for key in ("modes", "bell_range_s"):
+        if key in study:
+            study[key] = tuple(study[key])
+    lat = dict(values.get("latency", {}))
+    bad = sorted(set(lat) - {"mean_s", "sd_s"})
+    if bad:
+        raise ConfigError(f"unknown [latency] keys {bad}; valid: ['mean_s', 'sd_s']")
+    return StudyConfig(
+        **study,
+        latency=LatencyModel(**lat),
+        inference=InferenceConfig.from_dict(values.get("inference", {})),
+    )
+
+
+def load_config(path: str | Path | None) -> StudyConfig:
+    """Read a study TOML file; None gives the defaults.
+
+    Raises:
+        ConfigError: for a malformed file or bad values.
+        FileNotFoundError: if the file does not exist.
+    """
+    if path is None:
+        return StudyConfig()
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    return config_from_dict(data)
+
+
+def dump_toml(config: StudyConfig) -> str:
+    """The configuration as TOML text (written next to the results)."""
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return f'"{v}"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if v is None:
+            return '"none"'
+        return repr(v)
+
+    d = config.to_dict()
+    lines = ["[study]"]
+    for k, v in d.items():
+        if k in ("latency", "inference"):
+            continue
+        lines.append(f"{k} = {value(v)}")
+    lines += ["", "[latency]"] + [f"{k} = {value(v)}" for k, v in d["latency"].items()]
+    lines += ["", "[inference]"]
+    for k, v in d["inference"].items():
+        if v is not None:
+            lines.append(f"{k} = {value(v)}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,85 @@
+"""`aa experiment`: calibrate, run the study's variants, analyse, report."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .analysis import analyze
+from .config import StudyConfig, dump_toml
+from .protocol import plan_trials
+from .runner import run_trials, with_scales, write_samples, write_trials
+from .stats import best_scales
+
+Progress = Callable[[str, int, int], None]
+
+
+def run_experiment(
+    config: StudyConfig,
+    out: str | Path,
+    jobs: int = 1,
+    progress: Progress | None = None,
+    figures: bool = True,
+) -> dict[str, Any]:
+    """Run the study into folder ``out`` and return the summary.
+
+    Steps: (1) with ``config.calibrate``, calibration trials on their own seed choose d0
+    and s0 for the best detection AUC; (2) the trials of ``config.seed`` run with the
+    configured inference ("thesis") and, with calibration, again with the chosen scales
+    ("calibrated"), on identical trials; (3) trials.csv, samples.csv, config.toml,
+    summary.json, figures and report.html.
+    """
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "config.toml").write_text(dump_toml(config))
+
+    def step(name: str) -> Callable[[int, int], None] | None:
+        if progress is None:
+            return None
+        return lambda done, total: progress(name, done, total)
+
+    outcomes = []
+    specs = plan_trials(config)
+    thesis = run_trials(specs, config, "thesis", config.inference, jobs, step("thesis"))
+    outcomes += thesis
+    if config.calibrate:
+        cal_specs = plan_trials(
+            config,
+            seed=config.calibration_seed,
+            subjects=config.calibration_subjects,
+            trials=config.calibration_trials,
+        )
+        cal = run_trials(
+            cal_specs, config, "calibration", config.inference, jobs, step("calibration")
+        )
+        samples = np.concatenate([o.samples for o in cal])
+        d0, s0, auc = best_scales(samples[:, 2], samples[:, 3], samples[:, 4])
+        (folder / "calibration.json").write_text(
+            json.dumps(
+                {
+                    "seed": config.calibration_seed,
+                    "trials": len(cal_specs),
+                    "d0": d0,
+                    "s0": s0,
+                    "auc": auc,
+                },
+                indent=2,
+            )
+            + "\n"
+        )
+        calibrated = run_trials(
+            specs,
+            config,
+            "calibrated",
+            with_scales(config.inference, d0, s0),
+            jobs,
+            step("calibrated"),
+        )
+        outcomes += calibrated
+    write_trials(folder / "trials.csv", outcomes)
+    write_samples(folder / "samples.csv", outcomes)
+    return analyze(folder, figures=figures)

@@ -1,0 +1,101 @@
+"""The protocol: subjects x trials, conditions drawn at random per trial and hidden from
+the operator model, a random cup per trial."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..operators import (
+    DistractedOperator,
+    Distraction,
+    FocusedOperator,
+    Operator,
+    SubjectParams,
+    draw_subject,
+)
+from ..operators.models import HEAD_POSITION
+from .config import StudyConfig
+
+#: Colours of the distractor sphere (the subject says which).
+COLOURS = ("red", "green", "blue", "yellow", "magenta", "cyan", "white", "orange")
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One planned trial.
+
+    Attributes:
+        subject: Subject number, from 1.
+        trial: Trial number within the subject, from 1.
+        distractor: Whether the bell rings (condition 1) or not (0).
+        mode: The robot mode (D or I): hidden from the operator.
+        seed: Seeds the trial's cup, noise and latency.
+        params: The subject's movement parameters.
+        distraction: The bell and the distractor (None without a distractor).
+    """
+
+    subject: int
+    trial: int
+    distractor: bool
+    mode: str
+    seed: int
+    params: SubjectParams
+    distraction: Distraction | None
+
+    @property
+    def condition(self) -> str:
+        """The thesis's label: "0D", "0I", "1D", "1I"."""
+        return f"{int(self.distractor)}{self.mode}"
+
+    def operator(self) -> Operator:
+        """The operator model for this trial. It gets the subject and, when there is one,
+        the distraction: never the mode (the condition is hidden from it)."""
+        if self.distraction is not None:
+            return DistractedOperator(subject=self.params, distraction=self.distraction)
+        return FocusedOperator(subject=self.params)
+
+
+def _distractor_position(rng: np.random.Generator) -> tuple[float, float, float]:
+    """Somewhere around the operator, away from the table (which lies toward +x)."""
+    head = np.asarray(HEAD_POSITION)
+    azimuth = rng.uniform(math.radians(70), math.radians(290))  # not toward the table
+    dist = rng.uniform(1.5, 2.5)
+    height = rng.uniform(-0.3, 0.8)
+    p = head + np.array([dist * math.cos(azimuth), dist * math.sin(azimuth), height])
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+def plan_trials(
+    config: StudyConfig,
+    seed: int | None = None,
+    subjects: int | None = None,
+    trials: int | None = None,
+) -> list[TrialSpec]:
+    """Every trial of the study, in order. The same seed gives the same plan.
+
+    Args:
+        config: The study.
+        seed: Overrides ``config.seed`` (the calibration run uses its own).
+        subjects: Overrides ``config.subjects``.
+        trials: Overrides ``config.trials``.
+    """
+    root = np.random.SeedSequence(config.seed if seed is None else seed)
+    out: list[TrialSpec] = []
+    n_subjects = config.subjects if subjects is None else subjects
+    n_trials = config.trials if trials is None else trials
+    for s, child in enumerate(root.spawn(n_subjects), start=1):
+        rng = np.random.default_rng(child)
+        params = draw_subject(rng)
+        for k in range(1, n_trials + 1):
+            distractor = bool(rng.random() < config.distractor_probability)
+            mode = str(config.modes[int(rng.integers(len(config.modes)))])
+            trial_seed = int(rng.integers(0, 2**31 - 1))
+            bell = float(rng.uniform(*config.bell_range_s))
+            place = _distractor_position(rng)
+            colour = str(COLOURS[int(rng.integers(len(COLOURS)))])
+            distraction = Distraction(bell, place, colour) if distractor else None
+            out.append(TrialSpec(s, k, distractor, mode, trial_seed, params, distraction))
+    return out

@@ -1,0 +1,227 @@
+"""Figures (PNG) and report.html of a results folder (extra ``[study]``: matplotlib)."""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CONDITIONS = ("0D", "0I", "1D", "1I")
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _values(rows: list[dict[str, str]], variant: str, col: str, cond: str) -> np.ndarray:
+    return np.asarray(
+        [
+            float(r[col])
+            for r in rows
+            if r["variant"] == variant and r["condition"] == cond and r[col] != ""
+        ]
+    )
+
+
+def thesis_box(ax: Any, data: list[np.ndarray], labels: list[str]) -> None:
+    """The thesis's box plot: box centred on the mean, height one standard deviation each
+    way, whiskers from the minimum to the maximum."""
+    for i, v in enumerate(data, start=1):
+        if v.size == 0:
+            continue
+        m, s = float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
+        ax.add_patch(_rect(i, m, s))
+        ax.plot([i, i], [v.min(), m - s], color="k", lw=1)
+        ax.plot([i, i], [m + s, v.max()], color="k", lw=1)
+        ax.plot([i - 0.15, i + 0.15], [v.min()] * 2, color="k", lw=1)
+        ax.plot([i - 0.15, i + 0.15], [v.max()] * 2, color="k", lw=1)
+        ax.plot([i - 0.3, i + 0.3], [m, m], color="tab:red", lw=2)
+    ax.set_xticks(range(1, len(labels) + 1), labels)
+    ax.set_xlim(0.4, len(labels) + 0.6)
+    ax.autoscale_view()
+
+
+def _rect(i: int, m: float, s: float) -> Any:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((i - 0.3, m - s), 0.6, 2 * s, facecolor="tab:blue", alpha=0.35, edgecolor="k")
+
+
+def write_report(
+    folder: Path,
+    rows: list[dict[str, str]],
+    samples: dict[str, dict[str, np.ndarray]],
+    summary: dict[str, Any],
+) -> list[Path]:
+    """Write the figures and report.html; returns the figure paths."""
+    plt = _plt()
+    variants = list(summary["variants"])
+    figs: list[Path] = []
+
+    fig, axes = plt.subplots(len(variants), 2, figsize=(10, 3.6 * len(variants)), squeeze=False)
+    for r, v in enumerate(variants):
+        data = [_values(rows, v, "completion_time_s", c) for c in CONDITIONS]
+        thesis_box(axes[r][0], data, list(CONDITIONS))
+        axes[r][0].set_title(f"{v}: completion time (thesis style: mean ± sd, min–max)")
+        axes[r][1].boxplot(
+            [d if d.size else np.array([np.nan]) for d in data], tick_labels=list(CONDITIONS)
+        )
+        axes[r][1].set_title(f"{v}: completion time (standard box plot)")
+        for ax in axes[r]:
+            ax.set_ylabel("s")
+    fig.tight_layout()
+    figs.append(_save(fig, folder / "completion_time.png", plt))
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    data, labels = [], []
+    for v in variants:
+        for c in ("0I", "1I"):
+            data.append(_values(rows, v, "mean_alpha", c))
+            labels.append(f"{v}\n{c}")
+    thesis_box(ax, data, labels)
+    ax.set_ylabel("average alpha")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_title("Average confidence, no distractor (0I) vs distractor (1I)")
+    fig.tight_layout()
+    figs.append(_save(fig, folder / "confidence.png", plt))
+
+    fig, axes = plt.subplots(len(variants), 1, figsize=(9, 2.8 * len(variants)), squeeze=False)
+    for r, v in enumerate(variants):
+        ax = axes[r][0]
+        s = samples.get(v)
+        picks = [row for row in rows if row["variant"] == v and row["distractor"] == "1"][:3]
+        for row in picks:
+            if s is None:
+                break
+            key = f"{row['subject']}-{row['trial']}"
+            m = s["key"] == key
+            ax.plot(
+                s["t"][m],
+                s["alpha"][m],
+                lw=1.2,
+                label=f"subject {row['subject']} trial {row['trial']} ({row['mode']})",
+            )
+            if row["distraction_start_s"]:
+                ax.axvspan(
+                    float(row["distraction_start_s"]),
+                    float(row["distraction_end_s"]),
+                    color="tab:red",
+                    alpha=0.08,
+                )
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("alpha")
+        ax.set_title(f"{v}: alpha over distractor trials (shaded: the operator looks away)")
+        if picks:
+            ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    figs.append(_save(fig, folder / "alpha_traces.png", plt))
+
+    from .stats import roc_curve
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.2))
+    for v in variants:
+        s = samples.get(v)
+        if s is None:
+            continue
+        fpr, tpr = roc_curve(s["alpha"], s["distracted"])
+        auc = summary["variants"][v].get("auc")
+        ax.plot(fpr, tpr, label=f"{v} (AUC {auc:.3f})" if isinstance(auc, float) else v)
+    ax.plot([0, 1], [0, 1], color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("false positive rate")
+    ax.set_ylabel("true positive rate")
+    ax.set_title("alpha as a distraction detector")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figs.append(_save(fig, folder / "roc.png", plt))
+
+    (folder / "report.html").write_text(_html(summary, figs))
+    return figs
+
+
+def _save(fig: Any, path: Path, plt: Any) -> Path:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _num(x: Any, digits: int = 3) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        return f"{x:.{digits}g}" if abs(x) < 1e-3 and x != 0 else f"{x:.{digits}f}"
+    return html.escape(str(x))
+
+
+def _table(tests: list[dict[str, Any]]) -> str:
+    cols = [
+        "a",
+        "b",
+        "n_a",
+        "n_b",
+        "mean_a",
+        "mean_b",
+        "t_student",
+        "p_student",
+        "p_welch",
+        "p_welch_holm",
+        "cohens_d",
+        "significant_thesis",
+    ]
+    head = "".join(f"<th>{c}</th>" for c in cols)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{_num(t.get(c))}</td>" for c in cols) + "</tr>" for t in tests
+    )
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _html(summary: dict[str, Any], figs: list[Path]) -> str:
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+        "table{border-collapse:collapse;font-size:13px;margin:0.5em 0 1.5em}"
+        "td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}img{max-width:100%}"
+    )
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        f"<title>adaptive-autonomy study</title><style>{style}</style></head><body>",
+        "<h1>The thesis's study, in silico</h1>",
+        "<p>Two-tailed t-tests over the thesis's six pairs (Student, as the thesis; Welch; "
+        "Holm over the six Welch p-values; Cohen's d). The thesis judged significance at "
+        f"p &lt; {summary['threshold']}.</p>",
+    ]
+    if "calibration" in summary:
+        c = summary["calibration"]
+        parts.append(
+            f"<p>Calibrated variant: d0 = {_num(c.get('d0'))} m, s0 = {_num(c.get('s0'))} m, "
+            f"chosen for the best detection AUC ({_num(c.get('auc'))}) on {c.get('trials')} "
+            f"calibration trials of seed {c.get('seed')}, not on the trials reported here.</p>"
+        )
+    for name, v in summary["variants"].items():
+        sa, dt = v["safety"], v["detection_time"]
+        parts.append(f"<h2>Variant: {html.escape(name)}</h2>")
+        parts.append(
+            f"<p>{v['trials']} trials, counts {html.escape(str(v['counts']))}, success rate "
+            f"{_num(v['success_rate'])}; detection AUC of per-sample alpha "
+            f"{_num(v.get('auc'))}; gripper path while distracted: 1I "
+            f"{_num(sa['path_1I_mean_m'])} m vs 1D {_num(sa['path_1D_mean_m'])} m (Welch p "
+            f"{_num(sa.get('p_welch'))}); alpha fell below the threshold after the bell in "
+            f"{dt['detected']} of {dt['trials']} 1I trials (median "
+            f"{_num(dt['median_s'])} s).</p>"
+        )
+        parts.append("<h3>Completion time [s]</h3>" + _table(v["completion_time"]))
+        parts.append("<h3>Average confidence</h3>" + _table(v["mean_alpha"]))
+    for f in figs:
+        title = html.escape(f.stem.replace("_", " "))
+        parts.append(f"<h2>{title}</h2><img src='{html.escape(f.name)}'>")
+    parts.append("</body></html>")
+    return "\n".join(parts)

@@ -1,0 +1,203 @@
+"""Running the trials (in worker processes) and writing trials.csv and samples.csv."""
+
+from __future__ import annotations
+
+import csv
+import math
+import multiprocessing as mp
+import sys
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ..config import InferenceConfig
+from .config import StudyConfig
+from .protocol import TrialSpec
+
+FloatArray = npt.NDArray[np.float64]
+
+#: The columns of trials.csv, one row per trial. The console's experiment mode writes the
+#: same schema for real people (with the Likert answers filled in).
+TRIAL_COLUMNS = (
+    "variant",
+    "operator",
+    "subject",
+    "trial",
+    "condition",
+    "distractor",
+    "mode",
+    "seed",
+    "success",
+    "completion_time_s",
+    "mean_alpha",
+    "distracted_path_m",
+    "distracted_peak_speed_mps",
+    "bell_s",
+    "distraction_start_s",
+    "distraction_end_s",
+    "bell_to_alpha_drop_s",
+    "distractor_colour",
+    "q1_ease",
+    "q2_quality",
+)
+#: The columns of samples.csv: per delivered sample, for the ROC analysis of alpha.
+SAMPLE_COLUMNS = (
+    "variant",
+    "subject",
+    "trial",
+    "condition",
+    "t",
+    "alpha",
+    "distance",
+    "sigma_n",
+    "distracted",
+)
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """One trial's row of trials.csv and its per-sample arrays."""
+
+    row: dict[str, Any]
+    samples: FloatArray  # (n, 5): t, alpha, distance, sigma_n, distracted
+
+
+_CELL: Any = None
+
+
+def _cell() -> Any:
+    global _CELL
+    if _CELL is None:
+        from ..sim import Cell
+
+        _CELL = Cell()
+    return _CELL
+
+
+def run_trial(
+    spec: TrialSpec, config: StudyConfig, variant: str, inference: InferenceConfig
+) -> TrialOutcome:
+    """Run one trial in the simulated cell and measure it."""
+    from ..sim import Session, SessionConfig
+
+    cfg = SessionConfig(
+        mode=spec.mode,
+        seconds=config.time_limit_s,
+        latency=config.latency,
+        inference=inference,
+        stop_on_success=True,
+        record=True,
+    )
+    operator = spec.operator()
+    result = Session(_cell(), operator, cfg).run(seed=spec.seed)
+    tr = result.trace
+    row: dict[str, Any] = {c: "" for c in TRIAL_COLUMNS}
+    row.update(
+        variant=variant,
+        operator="simulated",
+        subject=spec.subject,
+        trial=spec.trial,
+        condition=spec.condition,
+        distractor=int(spec.distractor),
+        mode=spec.mode,
+        seed=spec.seed,
+        success=int(result.success),
+        completion_time_s=round(result.time_s if result.success else config.time_limit_s, 6),
+        mean_alpha=result.mean_alpha,
+    )
+    interval = getattr(operator, "distraction_interval", lambda: None)()
+    if spec.distraction is not None and interval is not None:
+        start, end = interval
+        t, tcp = tr["t"], tr["tcp"]
+        inside = (t >= start) & (t < end)
+        if inside.sum() >= 2:
+            idx = np.flatnonzero(inside)
+            seg = tcp[idx[0] - 1 if idx[0] > 0 else 0 : idx[-1] + 1]
+            steps = np.linalg.norm(np.diff(seg, axis=0), axis=1)
+            row["distracted_path_m"] = float(steps.sum())
+            row["distracted_peak_speed_mps"] = (
+                float(steps.max() / (t[1] - t[0])) if steps.size else 0.0
+            )
+        else:
+            row["distracted_path_m"] = 0.0
+            row["distracted_peak_speed_mps"] = 0.0
+        bell = spec.distraction.bell_s
+        row.update(
+            bell_s=bell,
+            distraction_start_s=start,
+            distraction_end_s=end,
+            distractor_colour=spec.distraction.colour,
+        )
+        st, alpha = tr["sample_t"], tr["alpha"]
+        drop = np.flatnonzero((st >= bell) & (alpha < config.alpha_threshold))
+        if drop.size:
+            row["bell_to_alpha_drop_s"] = float(st[drop[0]] - bell)
+    samples = np.column_stack(
+        [tr["sample_t"], tr["alpha"], tr["distance"], tr["sigma_n"], tr["distracted"]]
+    )
+    return TrialOutcome(row, samples)
+
+
+def _work(job: tuple[TrialSpec, StudyConfig, str, InferenceConfig]) -> TrialOutcome:
+    return run_trial(*job)
+
+
+def run_trials(
+    specs: Iterable[TrialSpec],
+    config: StudyConfig,
+    variant: str,
+    inference: InferenceConfig,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[TrialOutcome]:
+    """Run trials, in ``jobs`` worker processes; results in the order of ``specs``."""
+    work = [(s, config, variant, inference) for s in specs]
+    out: list[TrialOutcome] = []
+    if jobs <= 1:
+        for i, job in enumerate(work):
+            out.append(_work(job))
+            if progress is not None:
+                progress(i + 1, len(work))
+        return out
+    ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    with ctx.Pool(jobs) as pool:
+        for i, res in enumerate(pool.imap(_work, work, chunksize=2)):
+            out.append(res)
+            if progress is not None:
+                progress(i + 1, len(work))
+    return out
+
+
+def write_trials(path: Path, outcomes: list[TrialOutcome]) -> None:
+    """Write trials.csv."""
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=TRIAL_COLUMNS)
+        w.writeheader()
+        for o in outcomes:
+            w.writerow({k: _cell_text(v) for k, v in o.row.items()})
+
+
+def write_samples(path: Path, outcomes: list[TrialOutcome]) -> None:
+    """Write samples.csv (per delivered sample)."""
+    with path.open("w", newline="") as fh:
+        fh.write(",".join(SAMPLE_COLUMNS) + "\n")
+        for o in outcomes:
+            r = o.row
+            head = f"{r['variant']},{r['subject']},{r['trial']},{r['condition']}"
+            for t, a, d, s, away in o.samples.tolist():
+                fh.write(f"{head},{t!r},{a!r},{d!r},{s!r},{int(away)}\n")
+
+
+def _cell_text(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    return str(v)
+
+
+def with_scales(inference: InferenceConfig, d0: float, s0: float) -> InferenceConfig:
+    """The inference with other scales d0, s0."""
+    return replace(inference, distance_scale=d0, sigma_scale=s0)

@@ -1,0 +1,215 @@
+"""The statistics of the study: the thesis's pairwise t-tests and what it lacked.
+
+scipy.stats does the tests; written here are only what it does not have: Holm's
+adjustment and Cohen's d.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy import stats
+
+#: The thesis's six pairs, in its order.
+PAIRS: tuple[tuple[str, str], ...] = (
+    ("0D", "0I"),
+    ("0I", "1D"),
+    ("1D", "1I"),
+    ("1I", "0D"),
+    ("0D", "1D"),
+    ("0I", "1I"),
+)
+#: The thesis's significance threshold.
+THESIS_ALPHA = 0.125
+
+
+def holm(p_values: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (family-wise error), in the input order."""
+    p = np.asarray(p_values, dtype=np.float64)
+    m = p.size
+    order = np.argsort(p)
+    adjusted = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adjusted[i] = running
+    return adjusted.tolist()
+
+
+def cohens_d(x: npt.ArrayLike, y: npt.ArrayLike) -> float:
+    """Cohen's d with the pooled standard deviation (ddof 1): (mean x - mean y) / s_p."""
+    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    na, nb = a.size, b.size
+    if na < 2 or nb < 2:
+        return math.nan
+    pooled = ((na - 1) * a.var(ddof=1) + (nb - 1) * b.var(ddof=1)) / (na + nb - 2)
+    return float((a.mean() - b.mean()) / math.sqrt(pooled)) if pooled > 0 else math.nan
+
+
+@dataclass(frozen=True)
+class PairTest:
+    """One pairwise comparison of a metric between two conditions."""
+
+    metric: str
+    a: str
+    b: str
+    n_a: int
+    n_b: int
+    mean_a: float
+    mean_b: float
+    sd_a: float
+    sd_b: float
+    t_student: float
+    p_student: float
+    t_welch: float
+    p_welch: float
+    p_welch_holm: float
+    cohens_d: float
+    significant_thesis: bool  # Student p < 0.125, as the thesis judged
+
+
+def pairwise(
+    values: Mapping[str, npt.ArrayLike], metric: str, pairs: Sequence[tuple[str, str]] = PAIRS
+) -> list[PairTest]:
+    """The thesis's six two-tailed t-tests on a metric, with Welch, Holm and Cohen's d.
+
+    Args:
+        values: The metric per condition label ("0D", ...).
+        metric: Its name, for the record.
+    """
+    Row = tuple[
+        str, str, npt.NDArray[np.float64], npt.NDArray[np.float64], float, float, float, float
+    ]
+    rows: list[Row] = []
+    for a, b in pairs:
+        x = np.asarray(values.get(a, []), dtype=np.float64)
+        y = np.asarray(values.get(b, []), dtype=np.float64)
+        if x.size >= 2 and y.size >= 2 and (x.std() > 0 or y.std() > 0):
+            with warnings.catch_warnings():  # nearly equal groups: scipy warns, values stand
+                warnings.simplefilter("ignore", RuntimeWarning)
+                ts, ps = stats.ttest_ind(x, y, equal_var=True)
+                tw, pw = stats.ttest_ind(x, y, equal_var=False)
+        else:
+            ts = ps = tw = pw = math.nan
+        rows.append((a, b, x, y, float(ts), float(ps), float(tw), float(pw)))
+    finite = [r[7] for r in rows if math.isfinite(r[7])]
+    adjusted = iter(holm(finite)) if finite else iter([])
+    out = []
+    for a, b, x, y, ts, ps, tw, pw in rows:
+        ph = next(adjusted) if math.isfinite(pw) else math.nan
+        out.append(
+            PairTest(
+                metric,
+                a,
+                b,
+                int(x.size),
+                int(y.size),
+                float(x.mean()) if x.size else math.nan,
+                float(y.mean()) if y.size else math.nan,
+                float(x.std(ddof=1)) if x.size > 1 else math.nan,
+                float(y.std(ddof=1)) if y.size > 1 else math.nan,
+                ts,
+                ps,
+                tw,
+                pw,
+                ph,
+                cohens_d(x, y),
+                bool(math.isfinite(ps) and ps < THESIS_ALPHA),
+            )
+        )
+    return out
+
+
+def rank_tests(
+    values: Mapping[str, npt.ArrayLike], metric: str, pairs: Sequence[tuple[str, str]] = PAIRS
+) -> list[dict[str, Any]]:
+    """Two-sided Mann-Whitney U tests (for Likert answers), with Holm."""
+    rows: list[dict[str, Any]] = []
+    for a, b in pairs:
+        x = np.asarray(values.get(a, []), dtype=np.float64)
+        y = np.asarray(values.get(b, []), dtype=np.float64)
+        if x.size and y.size:
+            u, p = stats.mannwhitneyu(x, y, alternative="two-sided")
+        else:
+            u = p = math.nan
+        rows.append(
+            {
+                "metric": metric,
+                "a": a,
+                "b": b,
+                "n_a": int(x.size),
+                "n_b": int(y.size),
+                "median_a": float(np.median(x)) if x.size else math.nan,
+                "median_b": float(np.median(y)) if y.size else math.nan,
+                "U": float(u),
+                "p": float(p),
+            }
+        )
+    finite = [r["p"] for r in rows if math.isfinite(float(r["p"]))]
+    adj = iter(holm([float(v) for v in finite]))
+    for r in rows:
+        r["p_holm"] = next(adj) if math.isfinite(float(r["p"])) else math.nan
+    return rows
+
+
+def detection_auc(alpha: npt.ArrayLike, distracted: npt.ArrayLike) -> float:
+    """ROC AUC of alpha as a detector of distraction: the probability that a distracted
+    sample has a lower alpha than a focused one (ties count half), from the Mann-Whitney
+    U statistic. NaN if either class is empty."""
+    a = np.asarray(alpha, dtype=np.float64)
+    lab = np.asarray(distracted).astype(bool)
+    pos, neg = a[lab], a[~lab]
+    if pos.size == 0 or neg.size == 0:
+        return math.nan
+    u, _ = stats.mannwhitneyu(-pos, -neg, alternative="two-sided")
+    return float(u / (pos.size * neg.size))
+
+
+def roc_curve(
+    alpha: npt.ArrayLike, distracted: npt.ArrayLike, points: int = 101
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """False and true positive rates of "alpha < threshold" over thresholds in [0, 1]."""
+    a = np.asarray(alpha, dtype=np.float64)
+    lab = np.asarray(distracted).astype(bool)
+    thresholds = np.linspace(0.0, 1.0 + 1e-12, points)
+    tpr = np.array([(a[lab] < th).mean() if lab.any() else math.nan for th in thresholds])
+    fpr = np.array([(a[~lab] < th).mean() if (~lab).any() else math.nan for th in thresholds])
+    return fpr, tpr
+
+
+def best_scales(
+    distance: npt.ArrayLike,
+    sigma: npt.ArrayLike,
+    distracted: npt.ArrayLike,
+    grid: Sequence[float] | None = None,
+) -> tuple[float, float, float]:
+    """The scales (d0, s0) on a log grid that give alpha the best detection AUC.
+
+    Returns (d0, s0, auc). Used on calibration trials only.
+    """
+    from scipy.special import erf
+
+    d = np.asarray(distance, dtype=np.float64)
+    s = np.asarray(sigma, dtype=np.float64)
+    grid = list(grid) if grid is not None else np.geomspace(0.005, 2.0, 18).tolist()
+    best: tuple[float, float, float] = (1.0, 1.0, -1.0)
+    with np.errstate(divide="ignore"):
+        for d0 in grid:
+            a_d = np.where(d > 0, erf(d0 / d), 1.0)
+            for s0 in grid:
+                alpha = a_d * np.where(s > 0, erf(s0 / s), 1.0)
+                auc = detection_auc(alpha, distracted)
+                if auc > best[2]:
+                    best = (float(d0), float(s0), auc)
+    return best
+
+
+def as_dicts(tests: Sequence[PairTest]) -> list[dict[str, object]]:
+    """For JSON."""
+    return [asdict(t) for t in tests]

@@ -1,0 +1,83 @@
+"""Every operator model runs, is finite, has unit quaternions and repeats exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.operators import (
+    OPERATORS,
+    Distraction,
+    SubjectParams,
+    draw_subject,
+    make_operator,
+)
+from adaptive_autonomy.pipeline import RobotState
+
+ROBOT = RobotState(0.0, Pose((0.5, 0.0, 0.35)), (Pose((0.75, 0.2, 0.06)),))
+
+
+def _trace(name, seed):
+    op = make_operator(name, subject=draw_subject(np.random.default_rng(seed)))
+    op.reset(ROBOT, np.random.default_rng(seed))
+    rows = []
+    for t in np.arange(0, 12.0, 1 / 90):
+        s = op.sample(float(t), ROBOT)
+        rows.append(
+            [*s.head.position, *s.head.wxyz, *s.proxy.position, *s.proxy.wxyz, s.gripper_closed]
+        )
+    return np.array(rows, dtype=float)
+
+
+@pytest.mark.parametrize("name", sorted(OPERATORS))
+def test_every_model_is_finite_unit_and_repeatable(name):
+    a, b, c = _trace(name, 1), _trace(name, 1), _trace(name, 2)
+    assert np.all(np.isfinite(a))
+    np.testing.assert_allclose(np.linalg.norm(a[:, 3:7], axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(a[:, 10:14], axis=1), 1.0, atol=1e-12)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert a[-1, 14] == 1.0  # gripper closed by the end
+
+
+def test_focused_reaches_the_cup_and_looks_ahead():
+    op = make_operator("focused", subject=SubjectParams(reach_s=3.0, hand_noise_m=0.0))
+    op.reset(ROBOT, np.random.default_rng(0))
+    end = op.sample(3.5, ROBOT)
+    np.testing.assert_allclose(end.proxy.position, ROBOT.cups[0].position, atol=1e-9)
+    # Early on, the gaze anchors ahead of the hand on the route, not at the hand.
+    early = op.sample(0.3, ROBOT)
+    route = ROBOT.cups[0].position - ROBOT.gripper.position
+    gaze = early.head.forward()
+    to_hand = early.proxy.position - early.head.position
+    to_anchor = ROBOT.gripper.position + 0.35 * route - early.head.position
+    assert gaze @ to_anchor / np.linalg.norm(to_anchor) > gaze @ to_hand / np.linalg.norm(to_hand)
+
+
+def test_distracted_turns_to_the_distractor_and_the_hand_drifts():
+    subject = SubjectParams(reach_s=3.0, reaction_s=0.4, turn_s=0.3, dwell_s=2.0, drift_mps=0.05)
+    distraction = Distraction(1.0, (-0.5, 1.2, 1.2), "green")
+    op = make_operator("distracted", subject=subject, distraction=distraction)
+    op.reset(ROBOT, np.random.default_rng(0))
+    away, back = op.distraction_interval()
+    assert away == pytest.approx(1.4) and back == pytest.approx(1.4 + 0.3 + 2.0 + 0.3)
+    mid = op.sample(2.5, ROBOT)
+    to_distractor = np.asarray(distraction.position) - mid.head.position
+    cos = mid.head.forward() @ to_distractor / np.linalg.norm(to_distractor)
+    assert cos > 0.99  # looking at it
+    assert op.distracted_at(2.5) and not op.distracted_at(1.0) and not op.distracted_at(4.5)
+    moved = np.linalg.norm(
+        op.sample(3.9, ROBOT).proxy.position - op.sample(1.45, ROBOT).proxy.position
+    )
+    assert moved > 0.05  # the hand did not stay still
+    done = op.sample(op.reach_done_s() + 0.5, ROBOT)
+    np.testing.assert_allclose(done.proxy.position, ROBOT.cups[0].position, atol=0.02)
+
+
+def test_unknown_operator():
+    with pytest.raises(ConfigError, match="registered"):
+        make_operator("sleepy")
+    with pytest.raises(ConfigError):
+        SubjectParams(reach_s=0)

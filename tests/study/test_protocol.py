@@ -1,0 +1,82 @@
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.pipeline import RobotState
+from adaptive_autonomy.study import StudyConfig, load_config, plan_trials
+from adaptive_autonomy.study.config import dump_toml
+
+
+def test_the_default_is_the_thesis_study():
+    specs = plan_trials(StudyConfig())
+    assert len(specs) == 120
+    assert {s.subject for s in specs} == set(range(1, 7))
+    assert [s.trial for s in specs if s.subject == 1] == list(range(1, 21))
+
+
+def test_plan_is_reproducible_and_seed_dependent():
+    a, b = plan_trials(StudyConfig(seed=5)), plan_trials(StudyConfig(seed=5))
+    assert a == b
+    c = plan_trials(StudyConfig(seed=6))
+    assert [s.condition for s in a] != [s.condition for s in c]
+
+
+def test_conditions_are_drawn_at_random_per_trial():
+    specs = plan_trials(StudyConfig(subjects=20, trials=50))
+    counts = Counter(s.condition for s in specs)
+    assert set(counts) == {"0D", "0I", "1D", "1I"}
+    for c in counts.values():  # 1000 trials, p = 1/4 each: within 5 sd
+        assert abs(c - 250) < 5 * np.sqrt(1000 * 0.25 * 0.75)
+    # Not a fixed pattern: subjects get different sequences, with runs as chance makes them.
+    seqs = {tuple(s.condition for s in specs if s.subject == k) for k in range(1, 21)}
+    assert len(seqs) == 20
+    # Each trial has its own seed and, with a distractor, its own bell and place.
+    assert len({s.seed for s in specs}) == len(specs)
+    bells = [s.distraction.bell_s for s in specs if s.distraction]
+    assert len(set(bells)) == len(bells)
+
+
+def test_the_mode_is_hidden_from_the_operator():
+    robot = RobotState(0.0, Pose((0.5, 0.0, 0.35)), (Pose((0.7, 0.2, 0.06)),))
+    spec = next(s for s in plan_trials(StudyConfig()) if s.distractor)
+    twins = [replace(spec, mode=m) for m in ("D", "I")]
+    traces = []
+    for s in twins:
+        op = s.operator()
+        assert "mode" not in vars(op)
+        op.reset(robot, np.random.default_rng(s.seed))
+        traces.append([op.sample(t, robot) for t in np.arange(0, 8, 0.05)])
+    for a, b in zip(*traces, strict=True):
+        np.testing.assert_array_equal(a.proxy.position, b.proxy.position)
+        np.testing.assert_array_equal(a.head.wxyz, b.head.wxyz)
+
+
+def test_toml_round_trip_and_errors(tmp_path):
+    cfg = StudyConfig(subjects=2, trials=3, time_limit_s=12.0)
+    path = tmp_path / "study.toml"
+    path.write_text(dump_toml(cfg))
+    assert load_config(path) == cfg
+    path.write_text("[study]\nsubjectz = 3\n")
+    with pytest.raises(ConfigError, match="unknown \\[study\\] keys"):
+        load_config(path)
+    path.write_text("[study\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(path)
+    with pytest.raises(ConfigError, match="mode S"):
+        StudyConfig(modes=("D", "S"))
+    with pytest.raises(ConfigError, match="calibration_seed"):
+        StudyConfig(seed=7, calibration_seed=7)
+    assert load_config(None) == StudyConfig()
+
+
+def test_the_example_config_is_the_default():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "study.toml"
+    assert load_config(path) == StudyConfig()

@@ -1,0 +1,66 @@
+"""The statistics against values worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.study.stats import (
+    PAIRS,
+    best_scales,
+    cohens_d,
+    detection_auc,
+    holm,
+    pairwise,
+    rank_tests,
+)
+
+
+def test_holm_by_hand():
+    # Sorted 0.01, 0.03, 0.04 -> 3 * 0.01, max(0.03, 2 * 0.03), max(0.06, 1 * 0.04).
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
+
+
+def test_cohens_d_by_hand():
+    # Means 2.5 and 4.5, both variances 5/3: pooled sd sqrt(5/3); d = -2 / 1.291 = -1.549.
+    assert cohens_d([1, 2, 3, 4], [3, 4, 5, 6]) == pytest.approx(-2 / math.sqrt(5 / 3))
+
+
+def test_t_tests_by_hand():
+    x, y = [1.0, 2.0, 3.0, 4.0], [2.0, 4.0, 6.0, 8.0]
+    res = {(t.a, t.b): t for t in pairwise({"0D": x, "0I": y}, "m")}
+    t = res[("0D", "0I")]
+    # Student: s_p^2 = (3 * 5/3 + 3 * 20/3) / 6 = 25/6; se = sqrt(25/6 * (1/4 + 1/4)).
+    assert t.t_student == pytest.approx((2.5 - 5.0) / math.sqrt(25 / 6 * 0.5))
+    # Welch: se = sqrt(5/3 / 4 + 20/3 / 4) = sqrt(25/12): the same t here (equal n).
+    assert t.t_welch == pytest.approx((2.5 - 5.0) / math.sqrt(25 / 12))
+    assert 0.1 < t.p_student < 0.2 and t.significant_thesis == (t.p_student < 0.125)
+    assert [(r.a, r.b) for r in pairwise({}, "m")] == list(PAIRS)
+    assert math.isnan(res[("0I", "1D")].p_student)  # a missing group: no test, no crash
+
+
+def test_auc_by_hand():
+    assert detection_auc([0.1, 0.2, 0.9, 0.8], [1, 1, 0, 0]) == 1.0  # lower alpha when away
+    assert detection_auc([0.9, 0.8, 0.1, 0.2], [1, 1, 0, 0]) == 0.0
+    assert detection_auc([0.5, 0.5, 0.5, 0.5], [1, 1, 0, 0]) == 0.5
+    # One distracted 0.3 vs focused 0.2, 0.4: beats one of two -> 0.5.
+    assert detection_auc([0.3, 0.2, 0.4], [1, 0, 0]) == 0.5
+    assert math.isnan(detection_auc([0.3], [1]))
+
+
+def test_rank_tests_for_likert():
+    rows = rank_tests({"0D": [5, 4, 5, 4, 5], "0I": [2, 3, 2, 1, 2]}, "q1")
+    r = next(r for r in rows if (r["a"], r["b"]) == ("0D", "0I"))
+    assert r["U"] == 25.0 and r["p"] < 0.05  # every D answer above every I answer
+
+
+def test_best_scales_finds_the_separating_scale():
+    rng = np.random.default_rng(0)
+    d = np.concatenate([rng.uniform(0.0, 0.02, 500), rng.uniform(0.1, 0.5, 500)])
+    s = np.full(1000, 0.01)
+    lab = np.r_[np.zeros(500), np.ones(500)]
+    d0, _s0, auc = best_scales(d, s, lab)
+    assert auc > 0.99 and d0 < 0.5  # any scale below the distracted distances separates
