@@ -85,3 +85,40 @@ def test_same_config_same_results(results, tmp_path):
         tmp_path / "b" / "trials.csv"
     ).read_text()
     assert a == b
+
+
+def test_analyze_uses_rank_tests_for_likert_answers(tmp_path):
+    """A folder as the console's experiment mode will write it for people (no samples.csv)."""
+    from adaptive_autonomy.study.analysis import analyze
+
+    rows = []
+    rng = __import__("numpy").random.default_rng(0)
+    for k in range(24):
+        cond = ("0D", "0I", "1D", "1I")[k % 4]
+        row = {c: "" for c in TRIAL_COLUMNS}
+        row.update(
+            variant="people",
+            operator="person",
+            subject=1 + k // 12,
+            trial=k + 1,
+            condition=cond,
+            distractor=cond[0],
+            mode=cond[1],
+            seed=k,
+            success=1,
+            completion_time_s=float(5 + rng.normal() + (3 if cond[1] == "I" else 0)),
+            mean_alpha=float(0.9 - 0.3 * int(cond[0])),
+            q1_ease=5 if cond[1] == "D" else 2,
+            q2_quality=4 if cond[1] == "D" else 3,
+        )
+        rows.append(row)
+    with (tmp_path / "trials.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=TRIAL_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    summary = analyze(tmp_path, figures=False)
+    people = summary["variants"]["people"]
+    q1 = {(r["a"], r["b"]): r for r in people["q1_ease"]}
+    assert q1[("0D", "0I")]["U"] == 36.0  # every D answer (5) above every I answer (2)
+    assert q1[("0D", "0I")]["p_holm"] is not None
+    assert "auc" not in people  # no per-sample data: no ROC
