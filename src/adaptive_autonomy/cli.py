@@ -27,15 +27,22 @@ def _infer(args: argparse.Namespace) -> int:
         rays=args.rays,
         forward_axis=args.forward_axis,
     )
-    samples = read_samples(args.input)
-    est = infer_batch(
-        samples.t,
-        samples.head_pos,
-        samples.head_wxyz,
-        samples.proxy_pos,
-        samples.proxy_wxyz,
-        config=cfg,
-    )
+    source = Path(args.input)
+    if source.is_dir() or source.suffix in (".mcap", ".bag", ".db3"):
+        from .transport.replay import infer_bag
+
+        _, est = infer_bag(source, cfg, engine=args.engine)
+    else:
+        samples = read_samples(source)
+        est = infer_batch(
+            samples.t,
+            samples.head_pos,
+            samples.head_wxyz,
+            samples.proxy_pos,
+            samples.proxy_wxyz,
+            config=cfg,
+            engine=args.engine,
+        )
     progress = None
     if sys.stderr.isatty() and len(est) > 200_000:
 
@@ -75,7 +82,19 @@ def _sim(args: argparse.Namespace) -> int:
         def progress(done: float, total: float) -> None:
             print(f"\rsimulated {done:6.1f} / {total:.1f} s", end="", file=sys.stderr, flush=True)
 
-    result = Session(cell, ScriptedReach(), config).run(seed=args.seed, progress=progress)
+    recorder = None
+    if args.record:
+        from .transport.record import BagRecorder
+
+        recorder = BagRecorder(args.record)
+    try:
+        result = Session(cell, ScriptedReach(), config, recorder).run(
+            seed=args.seed, progress=progress
+        )
+    finally:
+        if recorder is not None:
+            recorder.close()
+            print(f"recorded {recorder.message_count} messages to {args.record}")
     if progress is not None:
         print(file=sys.stderr)
     outcome = "success" if result.success else "no success"
@@ -167,6 +186,21 @@ def _print_summary(summary: dict) -> None:
         )
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from .config import InferenceConfig
+    from .transport.replay import replay
+
+    report = replay(args.bag, mode=args.mode, config=InferenceConfig(window_s=args.window))
+    same = report.first_difference_t is None
+    print(
+        f"{args.bag}: {report.samples} samples replayed, {report.compared} compared with the "
+        f"recording: max |alpha diff| {report.max_alpha_diff:.3g}, max target diff "
+        f"{report.max_target_diff_m:.3g} m; "
+        + ("identical" if same else f"first difference at t = {report.first_difference_t:.6f} s")
+    )
+    return 0 if same or not args.strict else 1
+
+
 class _UsageError(Exception):
     """A problem with the command line or the environment, reported without a traceback."""
 
@@ -188,14 +222,17 @@ def build_parser() -> argparse.ArgumentParser:
         "infer",
         help="run the head-hand inference over a CSV of samples",
         description=(
-            "Run the head-hand inference over a CSV of operator samples and write the "
+            "Run the head-hand inference over a CSV of operator samples (or the head and "
+            "proxy topics of a bag) and write the "
             "per-sample estimates (inferred point, line distance d, inferred target, "
             "sigma_n, alpha, rubber target, status) as CSV. Input columns: t, head_x, "
             "head_y, head_z, head_qw, head_qx, head_qy, head_qz, proxy_x, ..., proxy_qz "
             "(metres, seconds, quaternions w x y z). The defaults are the thesis's method."
         ),
     )
-    p.add_argument("input", type=Path, help="samples CSV")
+    p.add_argument(
+        "input", type=Path, help="samples CSV, or a bag (ROS 2 folder, .mcap, ROS 1 .bag)"
+    )
     p.add_argument("-o", "--output", type=Path, required=True, help="estimates CSV to write")
     p.add_argument("--window", type=float, default=0.5, help="window length [s] (default 0.5)")
     p.add_argument("--max-samples", type=int, default=None, help="cap on samples in the window")
@@ -252,10 +289,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="no delay on the operator link (default: mean 140.9 ms, sd 70.2 ms)",
     )
     sm.add_argument("--render", metavar="PNG", help="write the final frame to this PNG file")
+    sm.add_argument(
+        "--record", metavar="BAG", help="record every topic to a new ROS 2 MCAP bag folder"
+    )
     sm.add_argument("--camera", default="front", help="front (default), side or top")
     sm.add_argument("--width", type=int, default=640, help="image width (default 640)")
     sm.add_argument("--height", type=int, default=480, help="image height (default 480)")
     sm.set_defaults(func=_sim)
+
+    rp = sub.add_parser(
+        "replay",
+        help="replay a bag through the pipeline and compare with what it recorded",
+        description=(
+            "Read the head and proxy poses of a bag (a ROS 2 MCAP or SQLite bag folder, a "
+            ".mcap file, or a ROS 1 .bag), run them through a fresh pipeline as fast as "
+            "possible, and report where the recomputed user_alpha and user_target differ "
+            "from the recorded ones."
+        ),
+    )
+    rp.add_argument("bag", help="bag folder, .mcap or .bag file")
+    rp.add_argument("--mode", default="I", help="pipeline mode (default I)")
+    rp.add_argument("--window", type=float, default=0.5, help="inference window [s]")
+    rp.add_argument("--strict", action="store_true", help="exit 1 if anything differs")
+    rp.set_defaults(func=_replay)
 
     ex = sub.add_parser(
         "experiment",

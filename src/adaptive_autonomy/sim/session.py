@@ -7,6 +7,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -17,6 +18,8 @@ from ..geometry import Pose
 from ..operators.base import Operator
 from ..operators.latency import LatencyModel
 from ..pipeline import Command, Mode, Pipeline, Sample
+from ..transport import topics
+from ..transport.messages import stamp_seconds
 from .cell import DT, Cell
 
 FloatArray = npt.NDArray[np.float64]
@@ -91,12 +94,21 @@ class Session:
         cell: The work cell.
         operator: The simulated operator.
         config: Options.
+        recorder: A :class:`~adaptive_autonomy.transport.record.BagRecorder` to record
+            every topic of the thesis's graph to (stamped with the simulated clock).
     """
 
-    def __init__(self, cell: Cell, operator: Operator, config: SessionConfig | None = None):
+    def __init__(
+        self,
+        cell: Cell,
+        operator: Operator,
+        config: SessionConfig | None = None,
+        recorder: Any = None,
+    ):
         self.cell = cell
         self.operator = operator
         self.config = config if config is not None else SessionConfig()
+        self.recorder = recorder
 
     def run(
         self, seed: int = 0, progress: Callable[[float, float], None] | None = None
@@ -117,7 +129,8 @@ class Session:
         ticks = round(cfg.seconds / DT)
         period = 1.0 / cfg.sample_rate_hz
         n_samples = math.floor(cfg.seconds / period) + 1
-        sends = np.arange(n_samples) * period
+        # Sample times as a message header holds them, so that a recording replays exactly.
+        sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
         arrivals = cfg.latency.arrivals(sends, link_rng)
         hold = state.gripper
         command = Command(0.0, pipeline.mode, hold, 0.0, False, pipeline.inference.last)
@@ -145,6 +158,9 @@ class Session:
                     sample = self.operator.sample(float(sends[next_send]), robot)
                     queue.append((float(arrivals[next_send]), sample))
                     next_send += 1
+                    if self.recorder is not None:
+                        self.recorder.pose(topics.HEAD, sample.t, sample.head)
+                        self.recorder.pose(topics.PROXY, sample.t, sample.proxy)
             if queue and queue[0][0] <= now + 1e-12:
                 robot = cell.robot_state()
                 while queue and queue[0][0] <= now + 1e-12:
@@ -152,6 +168,8 @@ class Session:
                     command = pipeline.step(sample, robot)
                     delivered += 1
                     alpha_sum += command.user.alpha
+                    if self.recorder is not None:
+                        self._record(sample, command, robot)
                     if cfg.record:
                         away = float(looks_away(sample.t)) if looks_away is not None else 0.0
                         u = command.user
@@ -197,6 +215,16 @@ class Session:
             ticks=done,
             trace=trace,
         )
+
+    def _record(self, sample: Sample, command: Command, robot: Any) -> None:
+        rec, u = self.recorder, command.user
+        rec.pose(topics.USER_TARGET, sample.t, Pose(u.target, u.rubber.wxyz))
+        rec.value(topics.USER_ALPHA, sample.t, u.alpha)
+        rec.pose(topics.SHARED_TARGET, sample.t, command.target)
+        rec.value(topics.SHARED_CONFIDENCE, sample.t, command.speed)
+        rec.pose(topics.GRIPPER, robot.t, robot.gripper)
+        if robot.cups:
+            rec.pose(topics.CUP1, robot.t, robot.cups[0])
 
     def _show(self, sample: Sample, command: Command) -> None:
         """Move the scene's markers to the latest sample and estimate."""

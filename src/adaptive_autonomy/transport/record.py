@@ -1,0 +1,208 @@
+"""Recording to ROS 2 bags in MCAP (extra ``[record]``: rosbags, mcap).
+
+A bag is a folder with ``metadata.yaml`` and one ``.mcap`` file, as rosbag2 writes it:
+ROS 2 tools, rosbags and the ``mcap`` package open it. The MCAP is written in chunks and
+flushed to disk at least once a second of message time, so a process killed with SIGKILL
+leaves a file that the ``mcap`` package reads up to its last second (``read_messages``
+here reads such a file too). ``metadata.yaml`` is rewritten at every flush.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from ..errors import ConfigError
+from .messages import float_to_msg, pose_to_msg, typestore
+from .topics import topic
+
+#: Flush a chunk to disk at least this often, in message time [s].
+FLUSH_EVERY_S = 0.5
+
+
+class BagRecorder:
+    """Write messages of the topic table to a ROS 2 MCAP bag.
+
+    Args:
+        path: The bag's folder; must not exist yet.
+        flush_every_s: Longest stretch of message time kept only in memory, [s].
+
+    Example:
+        >>> with BagRecorder(tmp / "run") as bag:          # doctest: +SKIP
+        ...     bag.pose("/vr_rig/head_pose", t, head_pose)
+        ...     bag.value("/aa_user_inference/user_alpha", t, 0.93)
+    """
+
+    def __init__(self, path: str | Path, flush_every_s: float = FLUSH_EVERY_S):
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise ConfigError(f"{self.path} exists already: a bag needs a new folder")
+        self.path.mkdir(parents=True)
+        self._ts = typestore()
+        self._file = (self.path / f"{self.path.name}.mcap").open("wb")
+        self._writer = Writer(self._file, chunk_size=1 << 20, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="adaptive-autonomy")
+        self._channels: dict[str, int] = {}
+        self._counts: dict[str, int] = {}
+        self._first_ns: int | None = None
+        self._last_ns = 0
+        self._flushed_ns = 0
+        self._flush_ns = int(flush_every_s * 1e9)
+        self._closed = False
+        self._write_metadata()
+
+    # -- writing ------------------------------------------------------------------------
+
+    def _channel(self, name: str) -> int:
+        if name in self._channels:
+            return self._channels[name]
+        entry = topic(name)
+        msgdef, _ = self._ts.generate_msgdef(entry.msgtype, ros_version=2)
+        schema = self._writer.register_schema(entry.msgtype, "ros2msg", msgdef.encode())
+        cid = self._writer.register_channel(name, "cdr", schema, {"offered_qos_profiles": "[]"})
+        self._channels[name] = cid
+        self._counts[name] = 0
+        return cid
+
+    def write(self, name: str, t: float, msg: Any) -> None:
+        """Write a message (a typestore object of the topic's type) stamped t [s]."""
+        if self._closed:
+            raise ConfigError("the bag is closed")
+        entry = topic(name)
+        cid = self._channel(name)
+        ns = max(round(t * 1e9), 0)
+        data = self._ts.serialize_cdr(msg, entry.msgtype)
+        self._writer.add_message(cid, log_time=ns, data=bytes(data), publish_time=ns)
+        self._counts[name] += 1
+        if self._first_ns is None:
+            self._first_ns = ns
+            self._flushed_ns = ns
+        self._last_ns = max(self._last_ns, ns)
+        if self._last_ns - self._flushed_ns >= self._flush_ns:
+            self.flush()
+
+    def pose(self, name: str, t: float, pose: Any, frame_id: str = "world") -> None:
+        """Write a PoseStamped of a :class:`~adaptive_autonomy.geometry.Pose`."""
+        self.write(name, t, pose_to_msg(self._ts, pose, t, frame_id))
+
+    def value(self, name: str, t: float, value: float) -> None:
+        """Write a Float64."""
+        self.write(name, t, float_to_msg(self._ts, value))
+
+    def flush(self) -> None:
+        """Finish the chunk in progress and push it (and metadata.yaml) to disk."""
+        self._writer.flush()
+        self._flushed_ns = self._last_ns
+        self._write_metadata()
+
+    def close(self) -> None:
+        """Finish the file: summary, indexes, footer, metadata.yaml."""
+        if self._closed:
+            return
+        self._writer.finish()
+        self._file.close()
+        self._closed = True
+        self._write_metadata()
+
+    def __enter__(self) -> BagRecorder:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return sum(self._counts.values())
+
+    def _write_metadata(self) -> None:
+        first = self._first_ns or 0
+        duration = max(self._last_ns - first, 0)
+        topics = []
+        for name, count in self._counts.items():
+            entry = topic(name)
+            digest = self._ts.hash_rihs01(entry.msgtype)
+            topics.append(
+                f"  - message_count: {count}\n    topic_metadata:\n      name: {name}\n"
+                "      offered_qos_profiles: []\n      serialization_format: cdr\n"
+                f"      type: {entry.msgtype}\n      type_description_hash: {digest}\n"
+            )
+        fname = f"{self.path.name}.mcap"
+        text = (
+            "rosbag2_bagfile_information:\n"
+            "  compression_format: ''\n  compression_mode: ''\n  custom_data: null\n"
+            f"  duration:\n    nanoseconds: {duration}\n"
+            f"  files:\n  - duration:\n      nanoseconds: {duration}\n"
+            f"    message_count: {self.message_count}\n    path: {fname}\n"
+            f"    starting_time:\n      nanoseconds_since_epoch: {first}\n"
+            f"  message_count: {self.message_count}\n"
+            f"  relative_file_paths:\n  - {fname}\n"
+            "  ros_distro: adaptive-autonomy\n"
+            f"  starting_time:\n    nanoseconds_since_epoch: {first}\n"
+            "  storage_identifier: mcap\n"
+            "  topics_with_message_count:"
+            + ("\n" + "".join(topics) if topics else " []\n")
+            + "  version: 9\n"
+        )
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(text)
+        tmp.replace(self.path / "metadata.yaml")
+
+
+def read_messages(path: str | Path) -> Iterator[tuple[str, float, Any]]:
+    """(topic, stamp of the log time [s], message) of every message in a bag, in order.
+
+    Reads ROS 2 bags (folders, MCAP or SQLite) and ROS 1 ``.bag`` files through rosbags;
+    a lone ``.mcap`` whose writer died (no summary) through the ``mcap`` streaming
+    reader, up to its last complete chunk.
+    """
+    p = Path(path)
+    mcap_file = p if p.suffix == ".mcap" else None
+    if mcap_file is None and p.is_dir() and not (p / "metadata.yaml").exists():
+        found = sorted(p.glob("*.mcap"))
+        mcap_file = found[0] if found else None
+    if mcap_file is not None:
+        yield from _read_mcap(mcap_file)
+        return
+    from rosbags.highlevel import AnyReader
+
+    ts = typestore()
+    with AnyReader([p], default_typestore=ts) as reader:
+        for conn, stamp, raw in reader.messages():
+            yield conn.topic, stamp * 1e-9, reader.deserialize(raw, conn.msgtype)
+
+
+def _read_mcap(path: Path) -> Iterator[tuple[str, float, Any]]:
+    """Stream the records in file order, so that a file cut off by a crash yields all it
+    holds up to the cut (a reader that sorts by time or wants the summary would not)."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    ts = typestore()
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, int]] = {}
+    with path.open("rb") as fh:
+        try:
+            for rec in StreamReader(fh, skip_magic=False).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, rec.schema_id)
+                elif isinstance(rec, Message) and rec.channel_id in channels:
+                    name, sid = channels[rec.channel_id]
+                    yield name, rec.log_time * 1e-9, ts.deserialize_cdr(rec.data, schemas[sid])
+        except (McapError, EOFError, ValueError):
+            return  # cut off by a crash: everything before the cut has been read
+
+
+def wall_time() -> float:
+    """Seconds since the epoch (for live recordings; simulated ones pass their clock)."""
+    return time.time()

@@ -1,0 +1,148 @@
+"""Replaying a bag through the pipeline, and batch inference on a bag."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..batch import BatchEstimate, infer_batch
+from ..config import InferenceConfig
+from ..errors import DataFormatError
+from ..geometry import Pose
+from ..pipeline import Pipeline, Sample
+from .messages import msg_to_pose, pose_arrays
+from .record import read_messages
+from .topics import HEAD, PROXY, USER_ALPHA, USER_TARGET
+
+
+@dataclass(frozen=True)
+class OperatorStream:
+    """Head and proxy poses paired as the inference node pairs them: each proxy message
+    with the latest head message at or before its stamp.
+
+    Attributes:
+        t: Stamps of the proxy messages, shape (N,), [s].
+        head_pos, head_wxyz, proxy_pos, proxy_wxyz: Shapes (N, 3), (N, 4), (N, 3), (N, 4).
+        recorded_alpha: The user_alpha recorded at each stamp (NaN where none).
+        recorded_target: The user_target position recorded at each stamp (NaN where none).
+    """
+
+    t: np.ndarray
+    head_pos: np.ndarray
+    head_wxyz: np.ndarray
+    proxy_pos: np.ndarray
+    proxy_wxyz: np.ndarray
+    recorded_alpha: np.ndarray
+    recorded_target: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+def operator_stream(path: str | Path) -> OperatorStream:
+    """Read a bag's head and proxy topics (and any recorded inference outputs).
+
+    Raises:
+        DataFormatError: if the bag has no proxy or no head messages.
+    """
+    heads: list[Any] = []
+    proxies: list[Any] = []
+    alpha: dict[float, float] = {}
+    target: dict[float, tuple[float, float, float]] = {}
+    for name, stamp, msg in read_messages(path):
+        if name == HEAD:
+            heads.append(msg)
+        elif name == PROXY:
+            proxies.append(msg)
+        elif name == USER_ALPHA:
+            alpha[round(stamp, 9)] = float(msg.data)
+        elif name == USER_TARGET:
+            st, pose = msg_to_pose(msg)
+            x, y, z = pose.position.tolist()
+            target[round(st, 9)] = (x, y, z)
+    if not proxies or not heads:
+        raise DataFormatError(
+            f"{path}: needs {HEAD} and {PROXY} messages; found {len(heads)} and {len(proxies)}"
+        )
+    th, hp, hq = pose_arrays(heads)
+    tp, pp, pq = pose_arrays(proxies)
+    order = np.argsort(th, kind="stable")
+    th, hp, hq = th[order], hp[order], hq[order]
+    idx = np.searchsorted(th, tp, side="right") - 1
+    keep = idx >= 0  # proxies before the first head have no head to pair with
+    idx = idx[keep]
+    tp, pp, pq = tp[keep], pp[keep], pq[keep]
+    rec_alpha = np.array([alpha.get(round(float(t), 9), math.nan) for t in tp])
+    rec_target = np.array([target.get(round(float(t), 9), (math.nan,) * 3) for t in tp]).reshape(
+        -1, 3
+    )
+    return OperatorStream(tp, hp[idx], hq[idx], pp, pq, rec_alpha, rec_target)
+
+
+def infer_bag(
+    path: str | Path, config: InferenceConfig | None = None, engine: str = "auto"
+) -> tuple[OperatorStream, BatchEstimate]:
+    """Batch inference over a bag's operator stream."""
+    s = operator_stream(path)
+    est = infer_batch(s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config, engine)
+    return s, est
+
+
+@dataclass(frozen=True)
+class ReplayReport:
+    """How a replay compares with what was recorded.
+
+    Attributes:
+        samples: Operator samples replayed.
+        compared: Samples that had a recorded user_alpha to compare with.
+        max_alpha_diff: Largest |recomputed - recorded| alpha.
+        max_target_diff_m: Largest distance between recomputed and recorded targets, [m].
+        first_difference_t: Stamp of the first sample that differs by more than the
+            tolerance, or None.
+    """
+
+    samples: int
+    compared: int
+    max_alpha_diff: float
+    max_target_diff_m: float
+    first_difference_t: float | None
+
+
+def replay(
+    path: str | Path,
+    mode: str = "I",
+    config: InferenceConfig | None = None,
+    tolerance: float = 1e-9,
+) -> ReplayReport:
+    """Run a bag's operator stream through a fresh pipeline, as fast as possible, and
+    compare its outputs with the recorded ones."""
+    s = operator_stream(path)
+    pipe = Pipeline(mode, config)
+    alpha = np.empty(len(s))
+    target = np.empty((len(s), 3))
+    for i in range(len(s)):
+        cmd = pipe.step(
+            Sample(
+                float(s.t[i]),
+                Pose(s.head_pos[i], s.head_wxyz[i]),
+                Pose(s.proxy_pos[i], s.proxy_wxyz[i]),
+            )
+        )
+        alpha[i] = cmd.user.alpha
+        target[i] = cmd.user.target
+    have = np.isfinite(s.recorded_alpha)
+    da = np.abs(alpha - s.recorded_alpha)
+    dt = np.linalg.norm(target - s.recorded_target, axis=1)
+    bad = have & ((da > tolerance) | (np.nan_to_num(dt, nan=0.0) > tolerance))
+    first = float(s.t[np.flatnonzero(bad)[0]]) if bad.any() else None
+    return ReplayReport(
+        samples=len(s),
+        compared=int(have.sum()),
+        max_alpha_diff=float(da[have].max()) if have.any() else 0.0,
+        max_target_diff_m=float(np.nanmax(dt[have])) if have.any() else 0.0,
+        first_difference_t=first,
+    )

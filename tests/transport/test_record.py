@@ -1,0 +1,145 @@
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from adaptive_autonomy.transport.record import BagRecorder, read_messages
+
+from ..conftest import require_or_skip
+
+AA = Path(sys.executable).with_name("aa")
+
+
+@pytest.fixture(scope="module")
+def session_bag(tmp_path_factory):
+    require_or_skip(
+        importlib.util.find_spec("mujoco") is not None, "MuJoCo is not installed ([sim])"
+    )
+    bag = tmp_path_factory.mktemp("bags") / "session"
+    out = subprocess.run([str(AA), "sim", "--seconds", "4", "--record", str(bag)],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    n = int(out.stdout.split("recorded ")[1].split(" messages")[0])
+    return bag, n
+
+
+def test_the_mcap_package_reads_every_message(session_bag):
+    from mcap.reader import make_reader
+
+    bag, n = session_bag
+    with (bag / f"{bag.name}.mcap").open("rb") as fh:
+        reader = make_reader(fh)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == n
+        schemas = {s.name: s.encoding for s in summary.schemas.values()}
+        assert schemas == {
+            "geometry_msgs/msg/PoseStamped": "ros2msg",
+            "std_msgs/msg/Float64": "ros2msg",
+        }
+        topics = Counter(c.topic for _, c, _ in reader.iter_messages())
+    assert sum(topics.values()) == n
+    assert topics["/vr_rig/head_pose"] == topics["/vr_rig/interaction_proxy_pose"] > 200
+    assert topics["/aa_user_inference/user_alpha"] == topics["/aa_shared/target"] > 200
+
+
+def test_rosbags_reads_every_message(session_bag):
+    from rosbags.highlevel import AnyReader
+
+    bag, n = session_bag
+    with AnyReader([bag]) as reader:
+        assert reader.message_count == n
+        msgs = list(reader.messages())
+        first = reader.deserialize(msgs[0][2], msgs[0][0].msgtype)
+    assert len(msgs) == n and hasattr(first, "header")
+
+
+def test_replay_is_identical_and_sees_a_changed_method(session_bag, tmp_path):
+    bag, _ = session_bag
+    same = subprocess.run([str(AA), "replay", str(bag), "--strict"], capture_output=True, text=True)
+    assert same.returncode == 0, same.stdout + same.stderr
+    assert "identical" in same.stdout
+    other = subprocess.run([str(AA), "replay", str(bag), "--window", "0.2", "--strict"],
+                           capture_output=True, text=True)  # fmt: skip
+    assert other.returncode == 1 and "first difference at t =" in other.stdout
+
+
+def test_a_ros1_bag_gives_the_same_inference(session_bag, tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    bag, _ = session_bag
+    ros1 = tmp_path / "session.bag"
+    ts1 = get_typestore(Stores.ROS1_NOETIC)
+    with AnyReader([bag]) as reader, Writer(ros1) as writer:
+        conns = {}
+        for c in reader.connections:
+            conns[c.topic] = writer.add_connection(c.topic, c.msgtype, typestore=ts1)
+        for c, stamp, raw in reader.messages():
+            writer.write(conns[c.topic], stamp, reader.typestore.cdr_to_ros1(raw, c.msgtype))
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    for src, dst in ((bag, a), (ros1, b)):
+        out = subprocess.run(
+            [str(AA), "infer", str(src), "-o", str(dst)], capture_output=True, text=True
+        )
+        assert out.returncode == 0, out.stderr
+    assert a.read_text() == b.read_text()
+
+
+WRITER = r"""
+import sys, time
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.transport.record import BagRecorder
+bag = BagRecorder(sys.argv[1])
+t0 = time.time()
+i = 0
+while True:
+    t = time.time()
+    bag.pose("/vr_rig/head_pose", t, Pose((0, 0, 1.5)))
+    i += 1
+    if i % 20 == 0:
+        print(i, t, flush=True)
+    time.sleep(0.005)
+"""
+
+
+def test_sigkill_loses_at_most_the_last_second(tmp_path):
+    bag = tmp_path / "live"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(bag)], stdout=subprocess.PIPE, text=True
+    )
+    lines = []
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line.split())
+        if float(lines[-1][1]) - float(lines[0][1]) > 2.5:
+            break
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    proc.stdout.close()
+    written, last_t = int(lines[-1][0]), float(lines[-1][1])
+    got = list(read_messages(bag / "live.mcap"))
+    assert got, "nothing readable after SIGKILL"
+    newest = max(stamp for _, stamp, _ in got)
+    assert newest >= last_t - 1.0  # at most the last second is lost
+    assert len(got) <= written + 20
+    assert all(name == "/vr_rig/head_pose" for name, _, _ in got)
+
+
+def test_recorder_refuses_an_existing_folder(tmp_path):
+    from adaptive_autonomy.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="exists"):
+        BagRecorder(tmp_path)
