@@ -190,15 +190,58 @@ def _replay(args: argparse.Namespace) -> int:
     from .config import InferenceConfig
     from .transport.replay import replay
 
-    report = replay(args.bag, mode=args.mode, config=InferenceConfig(window_s=args.window))
-    same = report.first_difference_t is None
+    report = replay(
+        args.bag, mode=args.mode, config=InferenceConfig(window_s=args.window), settle_s=args.settle
+    )
+    same = report.first_difference_t is None and report.compared > 0
     print(
         f"{args.bag}: {report.samples} samples replayed, {report.compared} compared with the "
         f"recording: max |alpha diff| {report.max_alpha_diff:.3g}, max target diff "
         f"{report.max_target_diff_m:.3g} m; "
-        + ("identical" if same else f"first difference at t = {report.first_difference_t:.6f} s")
+        + (
+            "identical"
+            if same
+            else "nothing recorded to compare with"
+            if report.first_difference_t is None
+            else f"first difference at t = {report.first_difference_t:.6f} s"
+        )
     )
     return 0 if same or not args.strict else 1
+
+
+def _ros1(args: argparse.Namespace) -> int:
+    from .transport import ros1
+
+    if args.ros1_command == "doctor":
+        try:
+            d = ros1.doctor(fix=True)
+        except AdaptiveAutonomyError as exc:
+            raise _UsageError(str(exc)) from None
+
+        def state(missing: tuple[str, ...]) -> str:
+            return "ok" if not missing else "missing " + ", ".join(missing)
+
+        lines = [
+            f"Debian ROS packages: {state(d.missing_debian)}",
+            f"pip modules (the [ros1] extra): {state(d.missing_pip)}",
+            f"commands: {state(d.missing_commands)}",
+            f"shim: {d.shim or 'not installed'}",
+            f"rospy importable: {'yes' if d.importable else 'no'}",
+        ]
+        print("\n".join(lines))
+        if d.missing_debian or d.missing_commands:
+            print(
+                "install with: apt-get install -y ros-core python3-rospy python3-rosbag "
+                "python3-geometry-msgs python3-std-msgs"
+            )
+        if d.missing_pip:
+            print("install with: pip install 'adaptive-autonomy[ros1]'")
+        return 0 if d.ok else 1
+    try:
+        ros1.run_node(args.node)
+    except AdaptiveAutonomyError as exc:
+        raise _UsageError(str(exc)) from None
+    return 0
 
 
 class _UsageError(Exception):
@@ -311,7 +354,34 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--mode", default="I", help="pipeline mode (default I)")
     rp.add_argument("--window", type=float, default=0.5, help="inference window [s]")
     rp.add_argument("--strict", action="store_true", help="exit 1 if anything differs")
+    rp.add_argument(
+        "--settle",
+        type=float,
+        default=0.0,
+        help="skip comparing the first SETTLE seconds (a bag that started mid-stream "
+        "differs until one window has passed)",
+    )
     rp.set_defaults(func=_replay)
+
+    r1 = sub.add_parser(
+        "ros1",
+        help="ROS 1 nodes with the thesis's names and topics",
+        description=(
+            "ROS 1 interoperability. 'doctor' makes Debian's rospy importable from this "
+            "environment (a narrow shim) and says what is missing; 'run NODE' runs one of "
+            "the thesis's nodes (aa_user_inference, aa_shared, sim_ros_interface, vr_rig) "
+            "against ROS_MASTER_URI (default http://127.0.0.1:11311); node parameters are "
+            "private rosparams, e.g. _window_s:=0.3."
+        ),
+    )
+    r1sub = r1.add_subparsers(dest="ros1_command", metavar="ROS1_COMMAND", required=True)
+    r1sub.add_parser("doctor", help="set up the rospy shim, or say what is missing")
+    rn = r1sub.add_parser("run", help="run a node")
+    rn.add_argument(
+        "node", choices=("aa_user_inference", "aa_shared", "sim_ros_interface", "vr_rig")
+    )
+    rn.add_argument("ros_args", nargs=argparse.REMAINDER, help="ROS remappings and _param:=value")
+    r1.set_defaults(func=_ros1)
 
     ex = sub.add_parser(
         "experiment",

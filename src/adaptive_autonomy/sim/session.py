@@ -218,7 +218,7 @@ class Session:
 
     def _record(self, sample: Sample, command: Command, robot: Any) -> None:
         rec, u = self.recorder, command.user
-        rec.pose(topics.USER_TARGET, sample.t, Pose(u.target, u.rubber.wxyz))
+        rec.pose(topics.USER_TARGET, sample.t, u.rubber)  # the target the user side asks for
         rec.value(topics.USER_ALPHA, sample.t, u.alpha)
         rec.pose(topics.SHARED_TARGET, sample.t, command.target)
         rec.value(topics.SHARED_CONFIDENCE, sample.t, command.speed)

@@ -28,7 +28,8 @@ class OperatorStream:
         t: Stamps of the proxy messages, shape (N,), [s].
         head_pos, head_wxyz, proxy_pos, proxy_wxyz: Shapes (N, 3), (N, 4), (N, 3), (N, 4).
         recorded_alpha: The user_alpha recorded at each stamp (NaN where none).
-        recorded_target: The user_target position recorded at each stamp (NaN where none).
+        recorded_target: The user_target (the rubber target) position recorded at each
+            stamp (NaN where none).
     """
 
     t: np.ndarray
@@ -51,19 +52,28 @@ def operator_stream(path: str | Path) -> OperatorStream:
     """
     heads: list[Any] = []
     proxies: list[Any] = []
-    alpha: dict[float, float] = {}
-    target: dict[float, tuple[float, float, float]] = {}
-    for name, stamp, msg in read_messages(path):
+    alphas: list[tuple[float, float]] = []  # (log time, value): Float64 has no stamp
+    targets: list[tuple[float, float, tuple[float, float, float]]] = []  # log time, stamp
+    for name, logged, msg in read_messages(path):
         if name == HEAD:
             heads.append(msg)
         elif name == PROXY:
             proxies.append(msg)
         elif name == USER_ALPHA:
-            alpha[round(stamp, 9)] = float(msg.data)
+            alphas.append((logged, float(msg.data)))
         elif name == USER_TARGET:
             st, pose = msg_to_pose(msg)
             x, y, z = pose.position.tolist()
-            target[round(st, 9)] = (x, y, z)
+            targets.append((logged, st, (x, y, z)))
+    # The node publishes, for each input, a target stamped with the input's stamp and then
+    # an alpha: give each alpha the stamp of the target logged just before it.
+    target = {round(st, 9): xyz for _, st, xyz in targets}
+    logged_t = np.array([lg for lg, _, _ in targets])
+    alpha: dict[float, float] = {}
+    for lg, a in alphas:
+        j = int(np.searchsorted(logged_t, lg + 1e-3, side="right")) - 1
+        if j >= 0 and lg - logged_t[j] < 0.05:
+            alpha[round(targets[j][1], 9)] = a
     if not proxies or not heads:
         raise DataFormatError(
             f"{path}: needs {HEAD} and {PROXY} messages; found {len(heads)} and {len(proxies)}"
@@ -100,7 +110,8 @@ class ReplayReport:
         samples: Operator samples replayed.
         compared: Samples that had a recorded user_alpha to compare with.
         max_alpha_diff: Largest |recomputed - recorded| alpha.
-        max_target_diff_m: Largest distance between recomputed and recorded targets, [m].
+        max_target_diff_m: Largest distance between recomputed and recorded user targets
+            (rubber targets), [m].
         first_difference_t: Stamp of the first sample that differs by more than the
             tolerance, or None.
     """
@@ -117,9 +128,16 @@ def replay(
     mode: str = "I",
     config: InferenceConfig | None = None,
     tolerance: float = 1e-9,
+    settle_s: float = 0.0,
 ) -> ReplayReport:
     """Run a bag's operator stream through a fresh pipeline, as fast as possible, and
-    compare its outputs with the recorded ones."""
+    compare its outputs with the recorded ones.
+
+    Args:
+        settle_s: Do not compare the first ``settle_s`` seconds of the bag. A recording
+            that started while the node was already running misses samples that the
+            node's window held; one window length later they agree again.
+    """
     s = operator_stream(path)
     pipe = Pipeline(mode, config)
     alpha = np.empty(len(s))
@@ -133,11 +151,15 @@ def replay(
             )
         )
         alpha[i] = cmd.user.alpha
-        target[i] = cmd.user.target
+        target[i] = cmd.user.rubber.position
     have = np.isfinite(s.recorded_alpha)
+    if len(s):
+        have &= s.t >= s.t[0] + settle_s
     da = np.abs(alpha - s.recorded_alpha)
     dt = np.linalg.norm(target - s.recorded_target, axis=1)
     bad = have & ((da > tolerance) | (np.nan_to_num(dt, nan=0.0) > tolerance))
+    if len(s) and not have.any():
+        bad[:] = False
     first = float(s.t[np.flatnonzero(bad)[0]]) if bad.any() else None
     return ReplayReport(
         samples=len(s),

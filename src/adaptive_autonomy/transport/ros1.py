@@ -1,0 +1,319 @@
+"""ROS 1 nodes with the thesis's names and topics (extra ``[ros1]``; ROS 1 itself from
+Debian: ros-core, python3-rospy, python3-rosbag, python3-geometry-msgs, python3-std-msgs).
+
+rospy is not on PyPI. Debian builds it for its Python 3.11; :func:`install_shim` makes it
+importable from this project's virtual environment through a narrow shim: a folder of
+links to just the ROS packages below, named by a ``.pth`` file. The rest of Debian's
+dist-packages stays out of the way.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import site
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..config import InferenceConfig
+from ..errors import ConfigError
+from ..geometry import Pose
+from . import topics
+
+#: Where Debian installs the ROS 1 Python packages.
+DEBIAN_DIST = Path("/usr/lib/python3/dist-packages")
+#: The ROS packages the nodes need from Debian (pip provides rospkg, catkin_pkg, yaml,
+#: Cryptodome and gnupg: the [ros1] extra).
+ROS_PACKAGES = (
+    "catkin",
+    "genmsg",
+    "genpy",
+    "geometry_msgs",
+    "message_filters",
+    "rosbag",
+    "roscpp",
+    "rosgraph",
+    "rosgraph_msgs",
+    "roslib",
+    "roslz4",
+    "rospy",
+    "std_msgs",
+)
+PIP_MODULES = ("rospkg", "catkin_pkg", "yaml", "Cryptodome", "gnupg")
+COMMANDS = ("roscore", "rostopic", "rosbag")
+NODES = ("aa_user_inference", "aa_shared", "sim_ros_interface", "vr_rig")
+
+
+def _shim_dir() -> Path:
+    return Path(sys.prefix) / "aa-ros1-shim"
+
+
+@dataclass(frozen=True)
+class Doctor:
+    """What ``aa ros1 doctor`` found."""
+
+    missing_debian: tuple[str, ...]
+    missing_pip: tuple[str, ...]
+    missing_commands: tuple[str, ...]
+    shim: Path | None
+    importable: bool
+
+    @property
+    def ok(self) -> bool:
+        return self.importable and not self.missing_commands
+
+
+def install_shim() -> Path:
+    """Link the ROS packages into a folder of the environment and name it in a .pth file.
+
+    Raises:
+        ConfigError: when Debian's ROS packages are missing, naming the apt packages.
+    """
+    missing = [p for p in ROS_PACKAGES if not (DEBIAN_DIST / p).exists()]
+    if missing:
+        raise ConfigError(
+            f"Debian's ROS 1 packages are missing ({missing}): apt-get install -y ros-core "
+            "python3-rospy python3-rosbag python3-geometry-msgs python3-std-msgs"
+        )
+    shim = _shim_dir()
+    shim.mkdir(exist_ok=True)
+    for name in ROS_PACKAGES:
+        link = shim / name
+        if not link.exists():
+            link.symlink_to(DEBIAN_DIST / name)
+    pth = Path(site.getsitepackages()[0]) / "aa_ros1_shim.pth"
+    pth.write_text(str(shim) + "\n")
+    if str(shim) not in sys.path:
+        sys.path.append(str(shim))
+    return shim
+
+
+def doctor(fix: bool = True) -> Doctor:
+    """Check (and with ``fix``, set up) everything the ROS 1 nodes need."""
+    import importlib.util
+
+    missing_debian = tuple(p for p in ROS_PACKAGES if not (DEBIAN_DIST / p).exists())
+    missing_pip = tuple(m for m in PIP_MODULES if importlib.util.find_spec(m) is None)
+    missing_cmd = tuple(c for c in COMMANDS if shutil.which(c) is None)
+    shim = None
+    if fix and not missing_debian:
+        shim = install_shim()
+    try:
+        importable = (
+            not missing_pip
+            and importlib.util.find_spec("rospy") is not None
+            and importlib.util.find_spec("geometry_msgs") is not None
+        )
+    except (ImportError, ValueError):
+        importable = False
+    return Doctor(missing_debian, missing_pip, missing_cmd, shim, importable)
+
+
+# -- message conversion (rospy messages have the same fields as the typestore's) ----------
+
+
+def _pose_of(msg: Any) -> tuple[float, Pose] | None:
+    """(stamp, pose) of a rospy PoseStamped, or None if a field is not finite."""
+    p, q, st = msg.pose.position, msg.pose.orientation, msg.header.stamp
+    values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+    if not all(isinstance(v, float | int) and math.isfinite(v) for v in values):
+        return None
+    return st.secs + st.nsecs * 1e-9, Pose((p.x, p.y, p.z), (q.w, q.x, q.y, q.z))
+
+
+def _fill(msg: Any, pose: Pose, stamp: Any, frame_id: str = "world") -> Any:
+    w, x, y, z = (float(v) for v in pose.wxyz)
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (
+        float(v) for v in pose.position
+    )
+    msg.pose.orientation.x, msg.pose.orientation.y = x, y
+    msg.pose.orientation.z, msg.pose.orientation.w = z, w
+    return msg
+
+
+def _params() -> InferenceConfig:
+    import rospy
+
+    keys = ("window_s", "max_samples", "distance_scale", "sigma_scale", "rays", "forward_axis")
+    values = {k: rospy.get_param("~" + k) for k in keys if rospy.has_param("~" + k)}
+    return InferenceConfig.from_dict(values)
+
+
+# -- the nodes ----------------------------------------------------------------------------
+
+
+def run_user_inference() -> None:
+    """/aa_user_inference: head and proxy in, user_target (the rubber target) and
+    user_alpha out, stamped with the input's stamp. Head and proxy are paired by equal
+    stamps (``~sync: exact``, message_filters) or each proxy with the latest head
+    (``~sync: latest``). Messages with non-finite fields are dropped with a warning."""
+    import message_filters
+    import rospy
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64
+
+    from ..inference import HeadHandInference
+
+    rospy.init_node("aa_user_inference")
+    inference = HeadHandInference(_params())
+    pub_target = rospy.Publisher(topics.USER_TARGET, PoseStamped, queue_size=50)
+    pub_alpha = rospy.Publisher(topics.USER_ALPHA, Float64, queue_size=50)
+
+    def infer(head_msg: Any, proxy_msg: Any) -> None:
+        head, proxy = _pose_of(head_msg), _pose_of(proxy_msg)
+        if head is None or proxy is None:
+            rospy.logwarn("dropped a head/proxy pair with non-finite fields")
+            return
+        est = inference.update(proxy[0], head[1], proxy[1])
+        pub_target.publish(_fill(PoseStamped(), est.rubber, proxy_msg.header.stamp))
+        pub_alpha.publish(Float64(data=est.alpha))
+
+    sync = rospy.get_param("~sync", "exact")
+    if sync == "exact":
+        subs = [
+            message_filters.Subscriber(topics.HEAD, PoseStamped),
+            message_filters.Subscriber(topics.PROXY, PoseStamped),
+        ]
+        message_filters.TimeSynchronizer(subs, 200).registerCallback(infer)
+    elif sync == "latest":
+        latest: dict[str, Any] = {}
+        rospy.Subscriber(topics.HEAD, PoseStamped, lambda m: latest.__setitem__("head", m))
+        rospy.Subscriber(
+            topics.PROXY,
+            PoseStamped,
+            lambda m: infer(latest["head"], m) if "head" in latest else None,
+        )
+    else:
+        raise ConfigError(f"~sync must be 'exact' or 'latest', got {sync!r}")
+    rospy.spin()
+
+
+def run_shared() -> None:
+    """/aa_shared: until the autonomy side lands, passes the user's target and alpha on
+    as /aa_shared/target and /aa_shared/confidence."""
+    import rospy
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64
+
+    rospy.init_node("aa_shared")
+    pub_target = rospy.Publisher(topics.SHARED_TARGET, PoseStamped, queue_size=50)
+    pub_conf = rospy.Publisher(topics.SHARED_CONFIDENCE, Float64, queue_size=50)
+
+    def on_alpha(msg: Any) -> None:
+        a = msg.data
+        pub_conf.publish(Float64(data=min(max(a, 0.0), 1.0) if math.isfinite(a) else 0.0))
+
+    def on_target(msg: Any) -> None:
+        if _pose_of(msg) is None:
+            rospy.logwarn("dropped a target with non-finite fields")
+            return
+        pub_target.publish(msg)
+
+    rospy.Subscriber(topics.USER_TARGET, PoseStamped, on_target)
+    rospy.Subscriber(topics.USER_ALPHA, Float64, on_alpha)
+    rospy.spin()
+
+
+def run_sim_interface() -> None:
+    """/sim_ros_interface: the MuJoCo cell as a node. Follows /aa_shared/target at the
+    speed /aa_shared/confidence sets (holding until both have arrived), steps at 500 Hz
+    in real time, publishes GripperPose and Cup1Pose at ``~rate`` Hz (default 50)."""
+    import rospy
+    from geometry_msgs.msg import PoseStamped
+
+    from ..sim import DT, Cell
+
+    rospy.init_node("sim_ros_interface")
+    cell = Cell()
+    cell.reset(int(rospy.get_param("~seed", 0)))
+    state: dict[str, Any] = {"target": None, "speed": 0.0}
+
+    def on_target(msg: Any) -> None:
+        got = _pose_of(msg)
+        if got is not None:
+            state["target"] = got[1]
+
+    def on_conf(msg: Any) -> None:
+        state["speed"] = msg.data if math.isfinite(msg.data) else 0.0
+
+    from std_msgs.msg import Float64
+
+    rospy.Subscriber(topics.SHARED_TARGET, PoseStamped, on_target)
+    rospy.Subscriber(topics.SHARED_CONFIDENCE, Float64, on_conf)
+    pub_g = rospy.Publisher(topics.GRIPPER, PoseStamped, queue_size=10)
+    pub_c = rospy.Publisher(topics.CUP1, PoseStamped, queue_size=10)
+    every = max(1, round(1.0 / (DT * float(rospy.get_param("~rate", 50.0)))))
+    rate = rospy.Rate(1.0 / DT)
+    tick = 0
+    while not rospy.is_shutdown():
+        target = state["target"]
+        if target is None:
+            hold = cell.tcp_pose()
+            cell.step_toward(hold.position, hold.wxyz, 0.0, False)
+        else:
+            cell.step_toward(target.position, target.wxyz, state["speed"], False)
+        tick += 1
+        if tick % every == 0:
+            now = rospy.Time.now()
+            pub_g.publish(_fill(PoseStamped(), cell.tcp_pose(), now))
+            pub_c.publish(_fill(PoseStamped(), cell.cup_pose(), now))
+        rate.sleep()
+
+
+def run_vr_rig() -> None:
+    """/vr_rig: until the console lands, publishes a simulated focused operator reaching
+    for a cup at ``~cup`` ([x, y, z], default [0.7, 0.2, 0.06]) from ``~start``, at 90 Hz,
+    head and proxy with equal stamps."""
+    import numpy as np
+    import rospy
+    from geometry_msgs.msg import PoseStamped
+
+    from ..operators import FocusedOperator
+    from ..pipeline import RobotState
+
+    rospy.init_node("vr_rig")
+    cup = Pose(tuple(rospy.get_param("~cup", [0.7, 0.2, 0.06])))
+    start = Pose(tuple(rospy.get_param("~start", [0.5, 0.0, 0.35])))
+    robot = RobotState(0.0, start, (cup,))
+    op = FocusedOperator()
+    op.reset(robot, np.random.default_rng(int(rospy.get_param("~seed", 0))))
+    pub_h = rospy.Publisher(topics.HEAD, PoseStamped, queue_size=50)
+    pub_p = rospy.Publisher(topics.PROXY, PoseStamped, queue_size=50)
+    rate = rospy.Rate(float(rospy.get_param("~rate", 90.0)))
+    t0 = rospy.Time.now()
+    while not rospy.is_shutdown():
+        now = rospy.Time.now()
+        s = op.sample((now - t0).to_sec(), robot)
+        pub_h.publish(_fill(PoseStamped(), s.head, now))
+        pub_p.publish(_fill(PoseStamped(), s.proxy, now))
+        rate.sleep()
+
+
+RUNNERS = {
+    "aa_user_inference": run_user_inference,
+    "aa_shared": run_shared,
+    "sim_ros_interface": run_sim_interface,
+    "vr_rig": run_vr_rig,
+}
+
+
+def run_node(name: str) -> None:
+    """Run one node until ROS shuts it down.
+
+    Raises:
+        ConfigError: for an unknown node, or when rospy cannot be imported.
+    """
+    if name not in RUNNERS:
+        raise ConfigError(f"unknown node {name!r}; nodes: {list(RUNNERS)}")
+    os.environ.setdefault("ROS_MASTER_URI", "http://127.0.0.1:11311")
+    os.environ.setdefault("ROS_IP", "127.0.0.1")
+    try:
+        import rospy  # noqa: F401
+    except ImportError:
+        raise ConfigError("rospy is not importable: run `aa ros1 doctor`") from None
+    RUNNERS[name]()

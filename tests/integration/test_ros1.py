@@ -1,0 +1,221 @@
+"""The ROS 1 nodes on a real roscore (Debian's ros-core), driven by the ROS tools."""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy import HeadHandInference, Pose
+
+from ..conftest import require_or_skip
+
+AA = str(Path(sys.executable).with_name("aa"))
+STAMP = "header: {stamp: {secs: 5, nsecs: 0}, frame_id: world}"
+HEAD = "{" + STAMP + ", pose: {position: {x: 0, y: 0, z: 1.6}, orientation: {w: 1}}}"
+PROXY = (
+    "{" + STAMP + ", pose: {position: {x: 0.4, y: -0.5, z: 1.0}, "
+    "orientation: {x: 0, y: 0, z: 0.3826834, w: 0.9238795}}}"
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def ros(tmp_path_factory):
+    from adaptive_autonomy.transport import ros1
+
+    require_or_skip(shutil.which("roscore") is not None, "roscore is not installed (apt ros-core)")
+    doc = ros1.doctor(fix=True)
+    require_or_skip(doc.importable, f"rospy is not importable: {doc}")
+    port = _free_port()
+    home = tmp_path_factory.mktemp("roshome")
+    env = dict(
+        os.environ,
+        ROS_MASTER_URI=f"http://127.0.0.1:{port}",
+        ROS_IP="127.0.0.1",
+        ROS_HOME=str(home),
+        ROS_LOG_DIR=str(home / "log"),
+    )
+    core = subprocess.Popen(
+        ["roscore", "-p", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 40
+    while time.time() < deadline:
+        probe = subprocess.run(["rostopic", "list"], env=env, capture_output=True, timeout=20)
+        if probe.returncode == 0:
+            break
+        time.sleep(0.5)
+    else:
+        os.killpg(core.pid, signal.SIGKILL)
+        pytest.fail("roscore did not come up")
+    procs: list[subprocess.Popen] = []
+    handles = []
+
+    def start(*args: str, log: str = "node.log") -> subprocess.Popen:
+        fh = (home / log).open("w")
+        handles.append(fh)
+        p = subprocess.Popen(
+            list(args), env=env, stdout=fh, stderr=subprocess.STDOUT, start_new_session=True
+        )
+        procs.append(p)
+        return p
+
+    yield env, start, home
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+    for fh in handles:
+        fh.close()
+    os.killpg(core.pid, signal.SIGINT)
+    try:
+        core.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        os.killpg(core.pid, signal.SIGKILL)
+
+
+def _wait_topic(env, name, timeout=20.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        out = subprocess.run(["rostopic", "list"], env=env, capture_output=True, text=True)
+        if name in out.stdout.split():
+            return
+        time.sleep(0.3)
+    pytest.fail(f"{name} did not appear")
+
+
+def _echo(env, topic, timeout=20):
+    return subprocess.Popen(
+        ["rostopic", "echo", "-n", "1", topic],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+
+
+def test_rostopic_pub_through_our_node_gives_the_core_values(ros):
+    env, start, _ = ros
+    start(AA, "ros1", "run", "aa_user_inference", log="inference.log")
+    _wait_topic(env, "/aa_user_inference/user_alpha")
+    alpha_echo = _echo(env, "/aa_user_inference/user_alpha")
+    target_echo = _echo(env, "/aa_user_inference/user_target")
+    time.sleep(1.0)
+    pubs = [
+        subprocess.Popen(
+            ["rostopic", "pub", "-1", topic, "geometry_msgs/PoseStamped", msg],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for topic, msg in (("/vr_rig/head_pose", HEAD), ("/vr_rig/interaction_proxy_pose", PROXY))
+    ]
+    alpha_text, _ = alpha_echo.communicate(timeout=30)
+    target_text, _ = target_echo.communicate(timeout=30)
+    for p in pubs:
+        p.wait(timeout=30)
+    want = HeadHandInference().update(
+        5.0, Pose((0, 0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.3826834))
+    )
+    alpha = float(alpha_text.split("data:")[1].split()[0])
+    assert alpha == pytest.approx(want.alpha, abs=1e-12)
+    xs = [
+        float(line.split(":")[1])
+        for line in target_text.splitlines()
+        if line.strip().startswith(("x:", "y:", "z:"))
+    ]
+    np.testing.assert_allclose(xs[:3], want.rubber.position, atol=1e-9)
+    assert "secs: 5" in target_text  # stamped with the input's stamp
+
+
+def test_malformed_messages_are_dropped_with_a_log_line(ros):
+    env, _, home = ros
+    _wait_topic(env, "/aa_user_inference/user_alpha")
+    echo = subprocess.Popen(
+        ["rostopic", "echo", "-n", "1", "/aa_user_inference/user_alpha"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    time.sleep(1.0)
+    bad = PROXY.replace("x: 0.4", "x: .nan").replace("secs: 5", "secs: 7")
+    head = HEAD.replace("secs: 5", "secs: 7")
+    for topic, msg in (("/vr_rig/head_pose", head), ("/vr_rig/interaction_proxy_pose", bad)):
+        subprocess.run(
+            ["rostopic", "pub", "-1", topic, "geometry_msgs/PoseStamped", msg],
+            env=env,
+            capture_output=True,
+            timeout=30,
+        )
+    time.sleep(2.0)
+    assert echo.poll() is None  # nothing was published for the NaN pair
+    echo.kill()
+    echo.communicate()
+    log = (home / "inference.log").read_text() + "".join(
+        p.read_text(errors="replace") for p in (home / "log").rglob("*.log")
+    )
+    assert "dropped" in log
+
+
+def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
+    env, start, _ = ros
+    start(AA, "ros1", "run", "aa_user_inference", log="inference2.log")  # (replaces any other)
+    _wait_topic(env, "/aa_user_inference/user_alpha")
+    bag = tmp_path / "session.bag"
+    rec = subprocess.Popen(
+        [
+            "rosbag",
+            "record",
+            "-O",
+            str(bag),
+            "/vr_rig/head_pose",
+            "/vr_rig/interaction_proxy_pose",
+            "/aa_user_inference/user_alpha",
+            "/aa_user_inference/user_target",
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    time.sleep(3.0)  # let rosbag subscribe before the operator starts: a replay needs it all
+    start(AA, "ros1", "run", "vr_rig", log="vr_rig.log")
+    _wait_topic(env, "/vr_rig/interaction_proxy_pose")
+    time.sleep(5.0)
+    os.killpg(rec.pid, signal.SIGINT)
+    rec.wait(timeout=30)
+    assert bag.exists()
+    info = subprocess.run(["rosbag", "info", str(bag)], env=env, capture_output=True, text=True)
+    assert "geometry_msgs/PoseStamped" in info.stdout
+    # rosbag subscribes to the operator a moment after our node does, so the bag misses the
+    # first samples the node's window held: compare after one window.
+    out = subprocess.run(
+        [AA, "replay", str(bag), "--strict", "--settle", "0.5"], capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "identical" in out.stdout
+    compared = int(out.stdout.split(" compared")[0].split(", ")[-1])
+    assert compared > 100 and not math.isnan(compared)
