@@ -244,6 +244,25 @@ def _ros1(args: argparse.Namespace) -> int:
     return 0
 
 
+def _zenoh(args: argparse.Namespace) -> int:
+    from .config import InferenceConfig
+
+    try:
+        from .transport.zenoh_nodes import run_nodes
+    except ImportError as exc:
+        raise _UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
+    cfg = InferenceConfig(
+        window_s=args.window, distance_scale=args.distance_scale, sigma_scale=args.sigma_scale
+    )
+    cup = tuple(float(v) for v in args.cup.split(","))
+    if len(cup) != 3:
+        raise _UsageError("--cup takes x,y,z")
+    run_nodes(
+        args.nodes, args.listen or [], args.connect or [], args.mode, cfg, (cup[0], cup[1], cup[2])
+    )
+    return 0
+
+
 class _UsageError(Exception):
     """A problem with the command line or the environment, reported without a traceback."""
 
@@ -382,6 +401,32 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rn.add_argument("ros_args", nargs=argparse.REMAINDER, help="ROS remappings and _param:=value")
     r1.set_defaults(func=_ros1)
+
+    zn = sub.add_parser(
+        "zenoh",
+        help="run nodes over Zenoh, to spread the parts over machines without ROS",
+        description=(
+            "Run one or more of the thesis's nodes (vr_rig, aa_user_inference, aa_shared, "
+            "sim_ros_interface) in one process over one Zenoh session, with the topics laid "
+            "out as rmw_zenoh does (docs/deploy.md). Endpoints are explicit: nothing listens "
+            "on every interface, and multicast scouting is off."
+        ),
+    )
+    znsub = zn.add_subparsers(dest="zenoh_command", metavar="ZENOH_COMMAND", required=True)
+    zr = znsub.add_parser("run", help="run nodes")
+    zr.add_argument("nodes", nargs="+", help="node names")
+    zr.add_argument(
+        "--listen", action="append", help="endpoint to listen on, e.g. tcp/10.0.0.2:7447"
+    )
+    zr.add_argument("--connect", action="append", help="endpoint to connect to")
+    zr.add_argument("--mode", default="peer", choices=("peer", "client", "router"))
+    zr.add_argument("--window", type=float, default=0.5, help="inference window [s]")
+    zr.add_argument("--distance-scale", type=float, default=1.0, help="d0 [m]")
+    zr.add_argument("--sigma-scale", type=float, default=1.0, help="s0 [m]")
+    zr.add_argument(
+        "--cup", default="0.7,0.2,0.1", help="vr_rig: where the operator reaches, x,y,z"
+    )
+    zn.set_defaults(func=_zenoh)
 
     ex = sub.add_parser(
         "experiment",

@@ -219,3 +219,41 @@ def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
     assert "identical" in out.stdout
     compared = int(out.stdout.split(" compared")[0].split(", ")[-1])
     assert compared > 100 and not math.isnan(compared)
+
+
+def test_the_whole_graph_moves_the_simulated_arm(ros):
+    """vr_rig -> aa_user_inference -> aa_shared -> sim_ros_interface, all as ROS nodes."""
+    require_or_skip(
+        __import__("importlib").util.find_spec("mujoco") is not None, "MuJoCo is not installed"
+    )
+    env, start, _ = ros
+    start(AA, "ros1", "run", "aa_user_inference", log="inference3.log")
+    start(AA, "ros1", "run", "aa_shared", log="shared.log")
+    start(AA, "ros1", "run", "sim_ros_interface", log="sim.log")
+    _wait_topic(env, "/sim_ros_interface/GripperPose", timeout=60)
+
+    def gripper() -> np.ndarray:
+        out = subprocess.run(
+            ["rostopic", "echo", "-n", "1", "/sim_ros_interface/GripperPose"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        xs = [
+            float(v.split(":")[1])
+            for v in out.stdout.splitlines()
+            if v.strip()[:2] in ("x:", "y:", "z:")
+        ]
+        return np.array(xs[:3])
+
+    before = gripper()
+    np.testing.assert_allclose(before, [0.5, 0.0, 0.35], atol=0.01)  # holds at home
+    start(AA, "ros1", "run", "vr_rig", "_cup:=[0.7, 0.2, 0.1]", log="vr_rig2.log")
+    goal = np.array([0.7, 0.2, 0.1])
+    deadline = time.time() + 40
+    dist = np.linalg.norm(before - goal)
+    while time.time() < deadline and dist > 0.05:
+        time.sleep(1.0)
+        dist = np.linalg.norm(gripper() - goal)
+    assert dist < 0.05, f"the arm did not reach the operator's cup: {dist:.3f} m away"

@@ -1,0 +1,188 @@
+"""The thesis's nodes over Zenoh (``aa zenoh run NODE [NODE ...]``): several nodes may
+share one process and one session, e.g. a router that runs the inference."""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections import OrderedDict
+from typing import Any
+
+import numpy as np
+
+from ..config import InferenceConfig
+from ..errors import ConfigError
+from ..geometry import Pose
+from ..pipeline import RobotState
+from . import topics
+from .messages import float_to_msg, msg_to_pose, pose_to_msg, typestore
+from .zenoh_link import ZenohNode
+
+NODES = ("vr_rig", "aa_user_inference", "aa_shared", "sim_ros_interface")
+
+
+def _finite_pose(msg: Any) -> tuple[float, Pose] | None:
+    t, pose = msg_to_pose(msg)
+    ok = all(math.isfinite(v) for v in (*pose.position.tolist(), *pose.wxyz.tolist()))
+    return (t, pose) if ok else None
+
+
+def start_user_inference(node: ZenohNode, config: InferenceConfig) -> None:
+    """Head and proxy in (paired by equal stamps, else each proxy with the latest head),
+    user_target (rubber target) and user_alpha out, stamped as the input."""
+    from ..inference import HeadHandInference
+
+    ts = typestore()
+    inference = HeadHandInference(config)
+    heads: OrderedDict[float, Pose] = OrderedDict()
+    lock = threading.Lock()
+
+    def on_head(msg: Any, _: float) -> None:
+        got = _finite_pose(msg)
+        if got is None:
+            node.dropped += 1
+            return
+        with lock:
+            heads[got[0]] = got[1]
+            while len(heads) > 200:
+                heads.popitem(last=False)
+
+    def on_proxy(msg: Any, _: float) -> None:
+        got = _finite_pose(msg)
+        if got is None:
+            node.dropped += 1
+            return
+        t, proxy = got
+        with lock:
+            head = heads.get(t)
+            if head is None:
+                older = [k for k in heads if k <= t]
+                head = heads[older[-1]] if older else None
+            if head is None:
+                return
+            est = inference.update(t, head, proxy)
+        node.publish(topics.USER_TARGET, pose_to_msg(ts, est.rubber, t), t)
+        node.publish(topics.USER_ALPHA, float_to_msg(ts, est.alpha), t)
+
+    node.subscribe(topics.HEAD, on_head)
+    node.subscribe(topics.PROXY, on_proxy)
+
+
+def start_shared(node: ZenohNode) -> None:
+    """Pass the user side on as /aa_shared (until the autonomy side lands)."""
+    ts = typestore()
+
+    def on_target(msg: Any, stamp: float) -> None:
+        if _finite_pose(msg) is not None:
+            node.publish(topics.SHARED_TARGET, msg, stamp)
+
+    def on_alpha(msg: Any, stamp: float) -> None:
+        a = float(msg.data)
+        node.publish(
+            topics.SHARED_CONFIDENCE, float_to_msg(ts, a if math.isfinite(a) else 0.0), stamp
+        )
+
+    node.subscribe(topics.USER_TARGET, on_target)
+    node.subscribe(topics.USER_ALPHA, on_alpha)
+
+
+def run_vr_rig(node: ZenohNode, cup: tuple[float, float, float], stop: threading.Event) -> None:
+    """A simulated focused operator reaching for ``cup`` at 90 Hz (wall-clock stamps)."""
+    from ..operators import FocusedOperator
+
+    ts = typestore()
+    robot = RobotState(0.0, Pose((0.5, 0.0, 0.35)), (Pose(cup),))
+    op = FocusedOperator()
+    op.reset(robot, np.random.default_rng(0))
+    t0 = time.time()
+    while not stop.is_set():
+        now = time.time()
+        s = op.sample(now - t0, robot)
+        node.publish(topics.HEAD, pose_to_msg(ts, s.head, now), now)
+        node.publish(topics.PROXY, pose_to_msg(ts, s.proxy, now), now)
+        stop.wait(1 / 90)
+
+
+def run_sim(node: ZenohNode, stop: threading.Event, report_every_s: float = 0.5) -> None:
+    """The MuJoCo cell following /aa_shared in real time; prints the gripper position."""
+    from ..sim import DT, Cell
+
+    ts = typestore()
+    cell = Cell()
+    cell.reset(0)
+    state: dict[str, Any] = {"target": None, "speed": 0.0}
+
+    def on_target(msg: Any, _: float) -> None:
+        got = _finite_pose(msg)
+        if got is not None:
+            state["target"] = got[1]
+
+    def on_conf(msg: Any, _: float) -> None:
+        v = float(msg.data)
+        state["speed"] = v if math.isfinite(v) else 0.0
+
+    node.subscribe(topics.SHARED_TARGET, on_target)
+    node.subscribe(topics.SHARED_CONFIDENCE, on_conf)
+    start = time.monotonic()
+    tick = 0
+    last_report = 0.0
+    while not stop.is_set():
+        target = state["target"]
+        if target is None:
+            hold = cell.tcp_pose()
+            cell.step_toward(hold.position, hold.wxyz, 0.0, False)
+        else:
+            cell.step_toward(target.position, target.wxyz, state["speed"], False)
+        tick += 1
+        now = time.monotonic() - start
+        if tick % 25 == 0:
+            pose = cell.tcp_pose()
+            node.publish(topics.GRIPPER, pose_to_msg(ts, pose, time.time()), time.time())
+        if now - last_report >= report_every_s:
+            last_report = now
+            x, y, z = cell.tcp_position().tolist()
+            print(f"gripper {x:.4f} {y:.4f} {z:.4f}", flush=True)
+        lag = tick * DT - (time.monotonic() - start)
+        if lag > 0:
+            time.sleep(lag)
+
+
+def run_nodes(
+    names: list[str],
+    listen: list[str],
+    connect: list[str],
+    mode: str,
+    config: InferenceConfig,
+    cup: tuple[float, float, float],
+) -> None:
+    """Run the named nodes on one session until SIGINT or SIGTERM."""
+    bad = [n for n in names if n not in NODES]
+    if bad or not names:
+        raise ConfigError(f"unknown nodes {bad}; nodes: {list(NODES)}")
+    node = ZenohNode("_".join(names), listen=listen, connect=connect, mode=mode)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    if "aa_user_inference" in names:
+        start_user_inference(node, config)
+    if "aa_shared" in names:
+        start_shared(node)
+    loops = []
+    if "vr_rig" in names:
+        loops.append(threading.Thread(target=run_vr_rig, args=(node, cup, stop), daemon=True))
+    if "sim_ros_interface" in names:
+        loops.append(threading.Thread(target=run_sim, args=(node, stop), daemon=True))
+    for th in loops:
+        th.start()
+    print(f"zenoh nodes {names} up ({mode}; listen {listen}, connect {connect})", flush=True)
+    try:
+        while not stop.is_set():
+            stop.wait(0.2)
+    finally:
+        for th in loops:
+            th.join(timeout=2)
+        node.close()
+        sys.stdout.flush()

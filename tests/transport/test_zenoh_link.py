@@ -1,0 +1,76 @@
+from __future__ import annotations
+
+import importlib.util
+import time
+
+import pytest
+
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.geometry import Pose
+
+from ..conftest import require_or_skip
+
+
+@pytest.fixture(autouse=True)
+def _needs_zenoh():
+    require_or_skip(
+        importlib.util.find_spec("zenoh") is not None, "eclipse-zenoh is not installed ([zenoh])"
+    )
+
+
+def test_key_expressions_follow_rmw_zenoh():
+    from adaptive_autonomy.transport.zenoh_link import key_expr
+
+    ke = key_expr("/vr_rig/head_pose", domain=3)
+    assert ke.startswith("3/vr_rig/head_pose/geometry_msgs::msg::dds_::PoseStamped_/RIHS01_")
+    assert len(ke.rsplit("RIHS01_", 1)[1]) == 64
+    assert (
+        key_expr("/aa_user_inference/user_alpha").split("/")[3] == "std_msgs::msg::dds_::Float64_"
+    )
+
+
+def test_attachment_round_trip_and_malformed():
+    from adaptive_autonomy.transport.zenoh_link import decode_attachment, encode_attachment
+
+    gid = bytes(range(16))
+    raw = encode_attachment(42, 1_700_000_000_123_456_789, gid)
+    assert raw.startswith(b"\x0fsequence_number")  # LEB128 length, then the key
+    assert decode_attachment(raw) == (42, 1_700_000_000_123_456_789, gid)
+    for bad in (raw[:-3], raw.replace(b"source_gid", b"source_gix"), b""):
+        with pytest.raises(ValueError):
+            decode_attachment(bad)
+
+
+def test_never_listens_on_every_interface():
+    from adaptive_autonomy.transport.zenoh_link import session_config
+
+    with pytest.raises(ConfigError, match="every interface"):
+        session_config(["tcp/0.0.0.0:7447"], [])
+    with pytest.raises(ConfigError, match="every interface"):
+        session_config(["tcp/[::]:7447"], [])
+    cfg = session_config(["tcp/127.0.0.1:17449"], [])
+    assert cfg.get_json("scouting/multicast/enabled") == "false"
+
+
+def test_pub_sub_on_loopback_drops_malformed_samples():
+    from adaptive_autonomy.transport.messages import pose_to_msg, typestore
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode, key_expr
+
+    a = ZenohNode("a", listen=["tcp/127.0.0.1:17448"])
+    b = ZenohNode("b", connect=["tcp/127.0.0.1:17448"])
+    try:
+        got = []
+        b.subscribe("/vr_rig/head_pose", lambda m, t: got.append((m.pose.position.z, t)))
+        time.sleep(1.0)
+        ts = typestore()
+        for i in range(3):
+            a.publish("/vr_rig/head_pose", pose_to_msg(ts, Pose((0, 0, 1.0 + i)), 5.0 + i), 5.0 + i)
+        a.session.put(key_expr("/vr_rig/head_pose"), b"\x00\x01\x00\x00\x7f")  # truncated CDR
+        deadline = time.time() + 5
+        while time.time() < deadline and (len(got) < 3 or b.dropped < 1):
+            time.sleep(0.05)
+        assert got == [(1.0, 5.0), (2.0, 6.0), (3.0, 7.0)]
+        assert b.dropped == 1
+    finally:
+        a.close()
+        b.close()
