@@ -18,6 +18,33 @@ def _needs_zenoh():
     )
 
 
+def test_hand_written_cdr_equals_rosbags():
+    from adaptive_autonomy.transport.cdr import (
+        decode_float64,
+        decode_pose_stamped,
+        encode_float64,
+        encode_pose_stamped,
+    )
+    from adaptive_autonomy.transport.messages import float_to_msg, pose_to_msg, typestore
+
+    ts = typestore()
+    pose = Pose((1.5, -2.0, 3.0), (0.5, 0.1, -0.2, 0.8))
+    for frame in ("", "w", "world", "abcdefgh", "robot_base_link"):
+        ours = encode_pose_stamped(12.5, pose, frame)
+        theirs = bytes(
+            ts.serialize_cdr(pose_to_msg(ts, pose, 12.5, frame), "geometry_msgs/msg/PoseStamped")
+        )
+        assert ours == theirs
+        assert decode_pose_stamped(theirs) == (12.5, pose, frame)
+    assert encode_float64(0.3) == bytes(
+        ts.serialize_cdr(float_to_msg(ts, 0.3), "std_msgs/msg/Float64")
+    )
+    assert decode_float64(encode_float64(0.3)) == 0.3
+    for bad in (ours[:-1], ours[:10], b"\x01\x00" + ours[2:], b""):
+        with pytest.raises(ValueError):
+            decode_pose_stamped(bad)
+
+
 def test_key_expressions_follow_rmw_zenoh():
     from adaptive_autonomy.transport.zenoh_link import key_expr
 
@@ -60,11 +87,12 @@ def test_pub_sub_on_loopback_drops_malformed_samples():
     b = ZenohNode("b", connect=["tcp/127.0.0.1:17448"])
     try:
         got = []
-        b.subscribe("/vr_rig/head_pose", lambda m, t: got.append((m.pose.position.z, t)))
+        b.subscribe("/vr_rig/head_pose", lambda v, t: got.append((float(v[1].position[2]), t)))
         time.sleep(1.0)
         ts = typestore()
-        for i in range(3):
-            a.publish("/vr_rig/head_pose", pose_to_msg(ts, Pose((0, 0, 1.0 + i)), 5.0 + i), 5.0 + i)
+        a.publish("/vr_rig/head_pose", pose_to_msg(ts, Pose((0, 0, 1.0)), 5.0), 5.0)  # typestore
+        for i in range(1, 3):
+            a.publish_pose("/vr_rig/head_pose", Pose((0, 0, 1.0 + i)), 5.0 + i)  # fast path
         a.session.put(key_expr("/vr_rig/head_pose"), b"\x00\x01\x00\x00\x7f")  # truncated CDR
         deadline = time.time() + 5
         while time.time() < deadline and (len(got) < 3 or b.dropped < 1):

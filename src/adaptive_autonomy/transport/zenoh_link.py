@@ -35,8 +35,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
+from .cdr import decode_float64, decode_pose_stamped, encode_float64, encode_pose_stamped
 from .messages import typestore
-from .topics import topic
+from .topics import POSE_STAMPED, topic
 
 log = logging.getLogger("adaptive_autonomy.zenoh")
 
@@ -184,16 +185,13 @@ class ZenohNode:
         self._lock = threading.Lock()
         self.dropped = 0
 
-    def publish(self, name: str, msg: Any, stamp: float) -> None:
-        """Publish a typestore message on a topic of the table, stamped [s]."""
-        entry = topic(name)
+    def _publisher(self, name: str) -> Any:
         with self._lock:
             if name not in self._pubs:
                 ke = key_expr(name, self.domain)
                 self._pubs[name] = self.session.declare_publisher(ke)
                 mangled = name.replace("/", "%")
-                pkg_type = ke.split("/")[-2]
-                digest = ke.split("/")[-1]
+                pkg_type, digest = ke.split("/")[-2:]
                 self._tokens.append(
                     self.session.liveliness().declare_token(
                         f"@ros2_lv/{self.domain}/{self.session.zid()}/0/{len(self._pubs)}/MP/%/%/"
@@ -202,28 +200,49 @@ class ZenohNode:
                 )
                 self._seq[name] = 0
             self._seq[name] += 1
-            seq = self._seq[name]
-        data = bytes(self._ts.serialize_cdr(msg, entry.msgtype))
+            return self._pubs[name], self._seq[name]
+
+    def _put(self, name: str, data: bytes, stamp: float) -> None:
+        pub, seq = self._publisher(name)
         ns = int(stamp * 1e9) if math.isfinite(stamp) else 0
-        self._pubs[name].put(data, attachment=encode_attachment(seq, ns, self._gid))
+        pub.put(data, attachment=encode_attachment(seq, ns, self._gid))
+
+    def publish(self, name: str, msg: Any, stamp: float) -> None:
+        """Publish a typestore message on a topic of the table, stamped [s]."""
+        self._put(name, bytes(self._ts.serialize_cdr(msg, topic(name).msgtype)), stamp)
+
+    def publish_pose(self, name: str, pose: Any, stamp: float, frame_id: str = "world") -> None:
+        """Publish a :class:`~adaptive_autonomy.geometry.Pose` as a PoseStamped (fast path)."""
+        self._put(name, encode_pose_stamped(stamp, pose, frame_id), stamp)
+
+    def publish_value(self, name: str, value: float, stamp: float) -> None:
+        """Publish a Float64 (fast path)."""
+        self._put(name, encode_float64(value), stamp)
 
     def subscribe(self, name: str, callback: Callable[[Any, float], None]) -> None:
-        """Call ``callback(message, source_timestamp_s)`` for each valid sample; samples
-        that do not decode (truncated CDR, bad attachment) are dropped with a log line."""
+        """Call ``callback(value, source_timestamp_s)`` for each valid sample: a
+        (stamp, Pose) for PoseStamped topics, a float for Float64 ones. Samples that do
+        not decode (truncated CDR, bad attachment) are dropped with a log line."""
         entry = topic(name)
+        pose_topic = entry.msgtype == POSE_STAMPED
 
         def on_sample(sample: Any) -> None:
             try:
-                msg = self._ts.deserialize_cdr(bytes(sample.payload.to_bytes()), entry.msgtype)
+                data = bytes(sample.payload.to_bytes())
+                if pose_topic:
+                    st, pose, _ = decode_pose_stamped(data)
+                    value: Any = (st, pose)
+                else:
+                    value = decode_float64(data)
                 att = sample.attachment
-                stamp = (
-                    decode_attachment(bytes(att.to_bytes()))[1] * 1e-9 if att is not None else 0.0
-                )
+                stamp = 0.0
+                if att is not None:
+                    stamp = decode_attachment(bytes(att.to_bytes()))[1] * 1e-9
             except Exception as exc:  # anything that does not decode is dropped
                 self.dropped += 1
                 log.warning("dropped a malformed sample on %s: %s", name, exc)
                 return
-            callback(msg, stamp)
+            callback(value, stamp)
 
         self._subs.append(self.session.declare_subscriber(key_expr(name, self.domain), on_sample))
 

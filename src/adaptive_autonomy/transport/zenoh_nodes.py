@@ -18,16 +18,14 @@ from ..errors import ConfigError
 from ..geometry import Pose
 from ..pipeline import RobotState
 from . import topics
-from .messages import float_to_msg, msg_to_pose, pose_to_msg, typestore
+from .cdr import finite_pose
 from .zenoh_link import ZenohNode
 
 NODES = ("vr_rig", "aa_user_inference", "aa_shared", "sim_ros_interface")
 
 
-def _finite_pose(msg: Any) -> tuple[float, Pose] | None:
-    t, pose = msg_to_pose(msg)
-    ok = all(math.isfinite(v) for v in (*pose.position.tolist(), *pose.wxyz.tolist()))
-    return (t, pose) if ok else None
+def _finite_pose(value: tuple[float, Pose]) -> tuple[float, Pose] | None:
+    return value if finite_pose(value[1]) else None
 
 
 def start_user_inference(node: ZenohNode, config: InferenceConfig) -> None:
@@ -35,7 +33,6 @@ def start_user_inference(node: ZenohNode, config: InferenceConfig) -> None:
     user_target (rubber target) and user_alpha out, stamped as the input."""
     from ..inference import HeadHandInference
 
-    ts = typestore()
     inference = HeadHandInference(config)
     heads: OrderedDict[float, Pose] = OrderedDict()
     lock = threading.Lock()
@@ -64,8 +61,8 @@ def start_user_inference(node: ZenohNode, config: InferenceConfig) -> None:
             if head is None:
                 return
             est = inference.update(t, head, proxy)
-        node.publish(topics.USER_TARGET, pose_to_msg(ts, est.rubber, t), t)
-        node.publish(topics.USER_ALPHA, float_to_msg(ts, est.alpha), t)
+        node.publish_pose(topics.USER_TARGET, est.rubber, t)
+        node.publish_value(topics.USER_ALPHA, est.alpha, t)
 
     node.subscribe(topics.HEAD, on_head)
     node.subscribe(topics.PROXY, on_proxy)
@@ -73,17 +70,13 @@ def start_user_inference(node: ZenohNode, config: InferenceConfig) -> None:
 
 def start_shared(node: ZenohNode) -> None:
     """Pass the user side on as /aa_shared (until the autonomy side lands)."""
-    ts = typestore()
 
-    def on_target(msg: Any, stamp: float) -> None:
-        if _finite_pose(msg) is not None:
-            node.publish(topics.SHARED_TARGET, msg, stamp)
+    def on_target(value: tuple[float, Pose], stamp: float) -> None:
+        if _finite_pose(value) is not None:
+            node.publish_pose(topics.SHARED_TARGET, value[1], value[0])
 
-    def on_alpha(msg: Any, stamp: float) -> None:
-        a = float(msg.data)
-        node.publish(
-            topics.SHARED_CONFIDENCE, float_to_msg(ts, a if math.isfinite(a) else 0.0), stamp
-        )
+    def on_alpha(a: float, stamp: float) -> None:
+        node.publish_value(topics.SHARED_CONFIDENCE, a if math.isfinite(a) else 0.0, stamp)
 
     node.subscribe(topics.USER_TARGET, on_target)
     node.subscribe(topics.USER_ALPHA, on_alpha)
@@ -93,7 +86,6 @@ def run_vr_rig(node: ZenohNode, cup: tuple[float, float, float], stop: threading
     """A simulated focused operator reaching for ``cup`` at 90 Hz (wall-clock stamps)."""
     from ..operators import FocusedOperator
 
-    ts = typestore()
     robot = RobotState(0.0, Pose((0.5, 0.0, 0.35)), (Pose(cup),))
     op = FocusedOperator()
     op.reset(robot, np.random.default_rng(0))
@@ -101,8 +93,8 @@ def run_vr_rig(node: ZenohNode, cup: tuple[float, float, float], stop: threading
     while not stop.is_set():
         now = time.time()
         s = op.sample(now - t0, robot)
-        node.publish(topics.HEAD, pose_to_msg(ts, s.head, now), now)
-        node.publish(topics.PROXY, pose_to_msg(ts, s.proxy, now), now)
+        node.publish_pose(topics.HEAD, s.head, now)
+        node.publish_pose(topics.PROXY, s.proxy, now)
         stop.wait(1 / 90)
 
 
@@ -110,18 +102,15 @@ def run_sim(node: ZenohNode, stop: threading.Event, report_every_s: float = 0.5)
     """The MuJoCo cell following /aa_shared in real time; prints the gripper position."""
     from ..sim import DT, Cell
 
-    ts = typestore()
     cell = Cell()
     cell.reset(0)
     state: dict[str, Any] = {"target": None, "speed": 0.0}
 
-    def on_target(msg: Any, _: float) -> None:
-        got = _finite_pose(msg)
-        if got is not None:
-            state["target"] = got[1]
+    def on_target(value: tuple[float, Pose], _: float) -> None:
+        if _finite_pose(value) is not None:
+            state["target"] = value[1]
 
-    def on_conf(msg: Any, _: float) -> None:
-        v = float(msg.data)
+    def on_conf(v: float, _: float) -> None:
         state["speed"] = v if math.isfinite(v) else 0.0
 
     node.subscribe(topics.SHARED_TARGET, on_target)
@@ -139,8 +128,8 @@ def run_sim(node: ZenohNode, stop: threading.Event, report_every_s: float = 0.5)
         tick += 1
         now = time.monotonic() - start
         if tick % 25 == 0:
-            pose = cell.tcp_pose()
-            node.publish(topics.GRIPPER, pose_to_msg(ts, pose, time.time()), time.time())
+            now_s = time.time()
+            node.publish_pose(topics.GRIPPER, cell.tcp_pose(), now_s)
         if now - last_report >= report_every_s:
             last_report = now
             x, y, z = cell.tcp_position().tolist()

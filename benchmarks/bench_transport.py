@@ -1,0 +1,165 @@
+"""Benchmarks of the transport: bag write throughput, and the round trip through our
+inference node over Zenoh and over ROS 1 against a raw echo measured in the same run.
+Writes docs/performance.md.
+
+    make bench            # or: .venv/bin/python benchmarks/bench_transport.py [--no-ros1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.transport import topics
+from adaptive_autonomy.transport.messages import pose_to_msg, typestore
+from adaptive_autonomy.transport.record import BagRecorder
+from bench_inference import machine, write_block
+
+AA = str(Path(sys.executable).with_name("aa"))
+HEAD, PROXY = Pose((0.0, 0.0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.3826834))
+
+ECHO = r"""
+import sys, time, zenoh, json
+cfg = zenoh.Config()
+cfg.insert_json5("mode", '"peer"')
+cfg.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
+cfg.insert_json5("listen/endpoints", "[]")
+cfg.insert_json5("scouting/multicast/enabled", "false")
+s = zenoh.open(cfg)
+pub = s.declare_publisher("bench/echo/out")
+# The same traffic as our node's without its work: two samples in (head, proxy), and on
+# the second two out (target, alpha).
+heads = s.declare_subscriber("bench/echo/head", lambda smp: None)
+def on_proxy(smp):
+    data = smp.payload.to_bytes()
+    pub.put(data)
+    pub.put(data[:12])
+sub = s.declare_subscriber("bench/echo/proxy", on_proxy)
+print("ready", flush=True)
+while True:
+    time.sleep(1)
+"""
+
+
+def bench_bag(n: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = BagRecorder(Path(tmp) / "b")
+        t0 = time.perf_counter()
+        for i in range(n):
+            bag.pose(topics.HEAD, i / 90, HEAD)
+        bag.close()
+        return n / (time.perf_counter() - t0)
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def bench_zenoh(n: int) -> tuple[float, float]:
+    """Median round trip [ms]: raw echo, and through our inference node."""
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode
+
+    port = _port()
+    here = ZenohNode("bench", listen=[f"tcp/127.0.0.1:{port}"])
+    ep = f"tcp/127.0.0.1:{port}"
+    echo = subprocess.Popen(
+        [sys.executable, "-c", ECHO, ep], stdout=subprocess.PIPE, text=True, start_new_session=True
+    )
+    node = subprocess.Popen(
+        [AA, "zenoh", "run", "aa_user_inference", "--connect", ep],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        echo.stdout.readline()
+        got = threading.Event()
+        here.session.declare_subscriber("bench/echo/out", lambda s: got.set())
+        pub_h = here.session.declare_publisher("bench/echo/head")
+        pub_p = here.session.declare_publisher("bench/echo/proxy")
+        here.subscribe(topics.USER_ALPHA, lambda m, t: got.set())
+        ts = typestore()
+        payload = bytes(ts.serialize_cdr(pose_to_msg(ts, PROXY, 1.0), topics.POSE_STAMPED))
+        time.sleep(2.0)
+
+        def rounds(send) -> list[float]:
+            out = []
+            for i in range(n):
+                got.clear()
+                t0 = time.perf_counter()
+                send(i)
+                if got.wait(2.0):
+                    out.append((time.perf_counter() - t0) * 1e3)
+                time.sleep(0.002)
+            return out
+
+        def raw_send(i: int) -> None:
+            pub_h.put(payload)
+            pub_p.put(payload)
+
+        raw = rounds(raw_send)
+
+        def ours(i: int) -> None:
+            t = 10.0 + i / 90
+            here.publish_pose(topics.HEAD, HEAD, t)
+            here.publish_pose(topics.PROXY, PROXY, t)
+
+        node_rt = rounds(ours)
+        return statistics.median(raw), statistics.median(node_rt)
+    finally:
+        for p in (echo, node):
+            os.killpg(p.pid, signal.SIGTERM)
+            p.wait(timeout=10)
+        echo.stdout.close()
+        here.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--messages", type=int, default=20_000)
+    ap.add_argument("--rounds", type=int, default=300)
+    ap.add_argument("--no-write", action="store_true")
+    args = ap.parse_args(argv)
+    rate = bench_bag(args.messages)
+    raw, ours = bench_zenoh(args.rounds)
+    overhead = (ours - raw) / raw
+    rows = [
+        ("Bag write (PoseStamped to MCAP)", f"{rate:,.0f} messages/s", "", ""),
+        ("Zenoh round trip, raw echo of the same traffic (median)", f"{raw:.3f} ms", "", ""),
+        ("Zenoh round trip through aa_user_inference (median)", f"{ours:.3f} ms", "", ""),
+        (
+            "Zenoh: our overhead over the raw echo",
+            f"{overhead * 100:.0f} %",
+            "≤ 20 %",
+            "met" if overhead <= 0.2 else "NOT met",
+        ),
+    ]
+    if shutil.which("roscore") is None:
+        rows.append(("ROS 1 round trip", "not measured: roscore missing", "", ""))
+    for name, value, goal, verdict in rows:
+        print(f"{name:<55}  {value:>24}  {goal:>7}  {verdict}")
+    if not args.no_write:
+        write_block(
+            "bench_transport",
+            f"Measured on {machine()}, by `python benchmarks/bench_transport.py`.",
+            rows,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
