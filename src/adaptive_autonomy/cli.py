@@ -263,6 +263,16 @@ def _zenoh(args: argparse.Namespace) -> int:
     return 0
 
 
+def _record(args: argparse.Namespace) -> int:
+    try:
+        from .transport.zenoh_nodes import record
+    except ImportError as exc:
+        raise _UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh,record]'") from None
+    n = record(args.output, args.listen or [], args.connect or [], args.mode, args.seconds)
+    print(f"recorded {n} messages to {args.output}")
+    return 0
+
+
 class _UsageError(Exception):
     """A problem with the command line or the environment, reported without a traceback."""
 
@@ -358,6 +368,22 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--width", type=int, default=640, help="image width (default 640)")
     sm.add_argument("--height", type=int, default=480, help="image height (default 480)")
     sm.set_defaults(func=_sim)
+
+    rc = sub.add_parser(
+        "record",
+        help="record the thesis's topics from Zenoh to a ROS 2 MCAP bag",
+        description=(
+            "Subscribe to every topic of the thesis's graph on Zenoh and write them to a new "
+            "ROS 2 MCAP bag (crash-safe: at most the last second is lost) until Ctrl-C or "
+            "--seconds. ROS 1 graphs record with rosbag record; aa replay reads both."
+        ),
+    )
+    rc.add_argument("-o", "--output", required=True, help="new bag folder")
+    rc.add_argument("--listen", action="append", help="endpoint to listen on")
+    rc.add_argument("--connect", action="append", help="endpoint to connect to")
+    rc.add_argument("--mode", default="peer", choices=("peer", "client", "router"))
+    rc.add_argument("--seconds", type=float, help="stop after this long")
+    rc.set_defaults(func=_record)
 
     rp = sub.add_parser(
         "replay",

@@ -102,3 +102,33 @@ def test_pub_sub_on_loopback_drops_malformed_samples():
     finally:
         a.close()
         b.close()
+
+
+def test_aa_record_writes_what_zenoh_carries(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from adaptive_autonomy.transport.record import read_messages
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode
+
+    aa = str(Path(sys.executable).with_name("aa"))
+    bag = tmp_path / "live"
+    rec = subprocess.Popen([aa, "record", "-o", str(bag), "--listen", "tcp/127.0.0.1:17461",
+                            "--seconds", "4"], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    assert "recording" in rec.stdout.readline()
+    pub = ZenohNode("pub", connect=["tcp/127.0.0.1:17461"])
+    try:
+        time.sleep(1.0)
+        for i in range(10):
+            pub.publish_pose("/vr_rig/head_pose", Pose((0, 0, 1.0 + i)), 20.0 + i / 90)
+            pub.publish_value("/aa_user_inference/user_alpha", 0.5, 20.0 + i / 90)
+            time.sleep(0.01)
+    finally:
+        pub.close()
+    out, _ = rec.communicate(timeout=30)
+    rec.stdout.close()
+    assert "recorded 20 messages" in out
+    msgs = list(read_messages(bag))
+    heads = [m for name, _, m in msgs if name == "/vr_rig/head_pose"]
+    assert [h.pose.position.z for h in heads] == [1.0 + i for i in range(10)]

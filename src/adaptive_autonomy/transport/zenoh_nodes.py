@@ -175,3 +175,41 @@ def run_nodes(
             th.join(timeout=2)
         node.close()
         sys.stdout.flush()
+
+
+def record(bag_path: str, listen: list[str], connect: list[str], mode: str = "peer",
+           seconds: float | None = None) -> int:  # fmt: skip
+    """Record every topic of the table seen on Zenoh to a new MCAP bag until SIGINT or
+    SIGTERM (or ``seconds``); returns the number of messages written."""
+    from .record import BagRecorder
+    from .topics import TOPICS
+
+    node = ZenohNode("aa_record", listen=listen, connect=connect, mode=mode)
+    bag = BagRecorder(bag_path)
+    lock = threading.Lock()
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+
+    def writer(name: str, is_pose: bool) -> Any:
+        def on(value: Any, stamp: float) -> None:
+            with lock:
+                if is_pose:
+                    bag.pose(name, value[0], value[1])
+                else:
+                    bag.value(name, stamp, value)
+
+        return on
+
+    for entry in TOPICS:
+        node.subscribe(entry.name, writer(entry.name, entry.msgtype == topics.POSE_STAMPED))
+    print(f"recording {len(TOPICS)} topics to {bag_path}", flush=True)
+    deadline = time.monotonic() + seconds if seconds else None
+    try:
+        while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+            stop.wait(0.1)
+    finally:
+        node.close()
+        with lock:
+            bag.close()
+    return bag.message_count
