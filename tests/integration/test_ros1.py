@@ -78,6 +78,19 @@ def ros(tmp_path_factory):
         procs.append(p)
         return p
 
+    def stop_nodes() -> None:
+        """End the nodes earlier tests started (roscore stays)."""
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+    start.stop_nodes = stop_nodes  # type: ignore[attr-defined]
     yield env, start, home
     for p in procs:
         if p.poll() is None:
@@ -207,7 +220,12 @@ def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
     time.sleep(5.0)
     os.killpg(rec.pid, signal.SIGINT)
     rec.wait(timeout=30)
-    assert bag.exists()
+    # rosbag's recorder is a child process that finishes the file after its parent exits.
+    deadline = time.time() + 30
+    active = bag.with_name(bag.name + ".active")
+    while time.time() < deadline and (not bag.exists() or active.exists()):
+        time.sleep(0.2)
+    assert bag.exists() and not active.exists()
     info = subprocess.run(["rosbag", "info", str(bag)], env=env, capture_output=True, text=True)
     assert "geometry_msgs/PoseStamped" in info.stdout
     # rosbag subscribes to the operator a moment after our node does, so the bag misses the
@@ -227,6 +245,7 @@ def test_the_whole_graph_moves_the_simulated_arm(ros):
         __import__("importlib").util.find_spec("mujoco") is not None, "MuJoCo is not installed"
     )
     env, start, _ = ros
+    start.stop_nodes()  # a fresh graph: no operator from an earlier test
     start(AA, "ros1", "run", "aa_user_inference", log="inference3.log")
     start(AA, "ros1", "run", "aa_shared", log="shared.log")
     start(AA, "ros1", "run", "sim_ros_interface", log="sim.log")
