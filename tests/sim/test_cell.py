@@ -109,3 +109,14 @@ def test_rendering_writes_a_non_blank_png_of_the_expected_size(cell, tmp_path):
 def test_png_encoder_round_trip():
     img = np.random.default_rng(0).integers(0, 256, size=(7, 5, 3), dtype=np.uint8)
     assert decode_png(encode_png(img)).tolist() == img.tolist()
+
+
+def test_follow_holds_without_a_target_and_moves_with_one(cell):
+    q0 = cell.data.qpos[cell.controller.qadr].copy()
+    for _ in range(250):
+        cell.follow(None, 1.0)
+    assert np.max(np.abs(cell.data.qpos[cell.controller.qadr] - q0)) < 1e-9
+    target = Pose((0.6, 0.1, 0.3), FORWARD)
+    for _ in range(1500):
+        cell.follow(target, 1.0)
+    assert np.linalg.norm(cell.tcp_position() - target.position) < 0.005

@@ -184,6 +184,17 @@ class Cell:
         mujoco.mj_step(self.model, self.data)
         return status
 
+    def follow(
+        self, target: Pose | None, speed: float, gripper_closed: bool = False
+    ) -> ControlStatus:
+        """One tick toward ``target`` at ``speed``; with no target yet, hold where the
+        gripper is (what a node does before its first command arrives)."""
+        if target is None:
+            return self.step_toward(
+                self.tcp_position().copy(), self.tcp_pose().wxyz, 0.0, gripper_closed
+            )
+        return self.step_toward(target.position, target.wxyz, speed, gripper_closed)
+
     def tcp_position(self) -> FloatArray:
         """The TCP position (a view: copy it to keep it), shape (3,), [m]."""
         return self.data.site_xpos[self._tcp]

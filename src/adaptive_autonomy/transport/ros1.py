@@ -251,12 +251,7 @@ def run_sim_interface() -> None:
     rate = rospy.Rate(1.0 / DT)
     tick = 0
     while not rospy.is_shutdown():
-        target = state["target"]
-        if target is None:
-            hold = cell.tcp_pose()
-            cell.step_toward(hold.position, hold.wxyz, 0.0, False)
-        else:
-            cell.step_toward(target.position, target.wxyz, state["speed"], False)
+        cell.follow(state["target"], state["speed"])
         tick += 1
         if tick % every == 0:
             now = rospy.Time.now()

@@ -119,12 +119,7 @@ def run_sim(node: ZenohNode, stop: threading.Event, report_every_s: float = 0.5)
     tick = 0
     last_report = 0.0
     while not stop.is_set():
-        target = state["target"]
-        if target is None:
-            hold = cell.tcp_pose()
-            cell.step_toward(hold.position, hold.wxyz, 0.0, False)
-        else:
-            cell.step_toward(target.position, target.wxyz, state["speed"], False)
+        cell.follow(state["target"], state["speed"])
         tick += 1
         now = time.monotonic() - start
         if tick % 25 == 0:
