@@ -144,7 +144,9 @@ def _experiment(args: argparse.Namespace) -> int:
 
         config = replace(config, calibrate=False)
     t0 = time.monotonic()
-    summary = run_experiment(config, args.out, jobs=args.jobs, progress=_progress_bar)
+    summary = run_experiment(
+        config, args.out, jobs=args.jobs, progress=_progress_bar, record=args.record
+    )
     took = time.monotonic() - t0
     _print_summary(summary)
     print(f"wrote {args.out}/: trials.csv, samples.csv, summary.json, report.html ({took:.1f} s)")
@@ -471,6 +473,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--subjects", type=int, help="override the number of subjects")
     ex.add_argument("--trials", type=int, help="override the trials per subject")
     ex.add_argument("--no-calibration", action="store_true", help="skip the calibrated variant")
+    ex.add_argument(
+        "--record", action="store_true", help="also record every trial to a bag under OUT/bags/"
+    )
     ex.set_defaults(func=_experiment)
 
     an = sub.add_parser(

@@ -76,6 +76,18 @@ def test_analyze_reruns_the_statistics(results):
     assert bad.returncode == 2 and "trials.csv" in bad.stderr and "Traceback" not in bad.stderr
 
 
+def test_trials_can_be_recorded_and_replayed(tmp_path):
+    require_or_skip(importlib.util.find_spec("rosbags") is not None, "rosbags is not installed")
+    cfg = StudyConfig(seed=3, subjects=1, trials=2, calibrate=False, time_limit_s=10.0)
+    run_experiment(cfg, tmp_path, jobs=1, figures=False, record=True)
+    bags = sorted((tmp_path / "bags" / "thesis").iterdir())
+    assert [b.name for b in bags] == ["s01_t01", "s01_t02"]
+    out = subprocess.run(
+        [str(AA), "replay", str(bags[0]), "--strict"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and "identical" in out.stdout, out.stdout
+
+
 def test_same_config_same_results(results, tmp_path):
     _out, _ = results
     cfg = StudyConfig(seed=11, subjects=1, trials=2, calibrate=False, time_limit_s=14.0)

@@ -24,6 +24,7 @@ def run_experiment(
     jobs: int = 1,
     progress: Progress | None = None,
     figures: bool = True,
+    record: bool = False,
 ) -> dict[str, Any]:
     """Run the study into folder ``out`` and return the summary.
 
@@ -31,7 +32,8 @@ def run_experiment(
     and s0 for the best detection AUC; (2) the trials of ``config.seed`` run with the
     configured inference ("thesis") and, with calibration, again with the chosen scales
     ("calibrated"), on identical trials; (3) trials.csv, samples.csv, config.toml,
-    summary.json, figures and report.html.
+    summary.json, figures and report.html. With ``record``, every trial of the reported
+    variants is also recorded to a ROS 2 MCAP bag under ``out/bags/<variant>/``.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -44,7 +46,8 @@ def run_experiment(
 
     outcomes = []
     specs = plan_trials(config)
-    thesis = run_trials(specs, config, "thesis", config.inference, jobs, step("thesis"))
+    bags = str(folder / "bags") if record else None
+    thesis = run_trials(specs, config, "thesis", config.inference, jobs, step("thesis"), bags)
     outcomes += thesis
     if config.calibrate:
         cal_specs = plan_trials(
@@ -78,6 +81,7 @@ def run_experiment(
             with_scales(config.inference, d0, s0),
             jobs,
             step("calibrated"),
+            bags,
         )
         outcomes += calibrated
     write_trials(folder / "trials.csv", outcomes)

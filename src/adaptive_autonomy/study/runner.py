@@ -79,9 +79,14 @@ def _cell() -> Any:
 
 
 def run_trial(
-    spec: TrialSpec, config: StudyConfig, variant: str, inference: InferenceConfig
+    spec: TrialSpec,
+    config: StudyConfig,
+    variant: str,
+    inference: InferenceConfig,
+    record_dir: str | None = None,
 ) -> TrialOutcome:
-    """Run one trial in the simulated cell and measure it."""
+    """Run one trial in the simulated cell and measure it; with ``record_dir``, record
+    every topic to the bag ``<record_dir>/<variant>/s<subject>_t<trial>``."""
     from ..sim import Session, SessionConfig
 
     cfg = SessionConfig(
@@ -93,7 +98,18 @@ def run_trial(
         record=True,
     )
     operator = spec.operator()
-    result = Session(_cell(), operator, cfg).run(seed=spec.seed)
+    recorder = None
+    if record_dir is not None:
+        from ..transport.record import BagRecorder
+
+        recorder = BagRecorder(
+            Path(record_dir) / variant / f"s{spec.subject:02d}_t{spec.trial:02d}"
+        )
+    try:
+        result = Session(_cell(), operator, cfg, recorder).run(seed=spec.seed)
+    finally:
+        if recorder is not None:
+            recorder.close()
     tr = result.trace
     row: dict[str, Any] = {c: "" for c in TRIAL_COLUMNS}
     row.update(
@@ -142,7 +158,7 @@ def run_trial(
     return TrialOutcome(row, samples)
 
 
-def _work(job: tuple[TrialSpec, StudyConfig, str, InferenceConfig]) -> TrialOutcome:
+def _work(job: tuple[TrialSpec, StudyConfig, str, InferenceConfig, str | None]) -> TrialOutcome:
     return run_trial(*job)
 
 
@@ -153,9 +169,10 @@ def run_trials(
     inference: InferenceConfig,
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    record_dir: str | None = None,
 ) -> list[TrialOutcome]:
     """Run trials, in ``jobs`` worker processes; results in the order of ``specs``."""
-    work = [(s, config, variant, inference) for s in specs]
+    work = [(s, config, variant, inference, record_dir) for s in specs]
     out: list[TrialOutcome] = []
     if jobs <= 1:
         for i, job in enumerate(work):
