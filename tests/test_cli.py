@@ -117,3 +117,19 @@ def test_sim_runs_a_scripted_reach_and_writes_its_png(tmp_path):
     assert img.shape == (150, 200, 3) and img.std() > 10
     bad = _aa("sim", "--mode", "S")
     assert bad.returncode == 2 and "autonomy" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_missing_extra_gives_an_install_hint(monkeypatch, capsys):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_rosbags(name, *args, **kwargs):
+        if name.startswith("rosbags"):
+            raise ModuleNotFoundError("No module named 'rosbags'", name="rosbags")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_rosbags)
+    assert main(["replay", "nowhere.bag"]) == 2
+    err = capsys.readouterr().err
+    assert "adaptive-autonomy[record]" in err and "Traceback" not in err

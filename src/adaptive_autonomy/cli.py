@@ -513,6 +513,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         print(f"aa {args.command}: error: {where}{exc}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as exc:
+        extra = {
+            "mujoco": "sim",
+            "matplotlib": "study",
+            "rosbags": "record",
+            "mcap": "record",
+            "zenoh": "zenoh",
+            "numba": "fast",
+            "rospy": "ros1",
+        }.get(exc.name or "", "")
+        hint = f": pip install 'adaptive-autonomy[{extra}]'" if extra else ""
+        print(f"aa {args.command}: error: needs the module {exc.name!r}{hint}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(file=sys.stderr)
         return 130
