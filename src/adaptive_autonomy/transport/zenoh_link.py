@@ -189,7 +189,8 @@ class ZenohNode:
         with self._lock:
             if name not in self._pubs:
                 ke = key_expr(name, self.domain)
-                self._pubs[name] = self.session.declare_publisher(ke)
+                # express: send at once, no batching (a control loop wants latency)
+                self._pubs[name] = self.session.declare_publisher(ke, express=True)
                 mangled = name.replace("/", "%")
                 pkg_type, digest = ke.split("/")[-2:]
                 self._tokens.append(
