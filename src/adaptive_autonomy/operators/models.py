@@ -228,7 +228,7 @@ class DistractedOperator(FocusedOperator):
         route_gaze = self._gaze_point(self.progress(min(t, away)))
         target = np.asarray(d.position, dtype=np.float64)
         if t < away or t >= back:
-            gaze = route_gaze if t < away else goal_gaze(p["goal"])
+            gaze = route_gaze if t < away else p["goal"]  # back on the cup
         else:
             # Turn toward the distractor, dwell, turn back.
             into = (t - away) / s.turn_s
@@ -248,8 +248,3 @@ class DistractedOperator(FocusedOperator):
             return s.reach_s
         left = max(1.0 - self.progress(p["away"]), 0.2)
         return p["back"] + s.reach_s * left
-
-
-def goal_gaze(goal: FloatArray) -> FloatArray:
-    """After the distraction, the gaze goes back to the cup."""
-    return goal

@@ -9,7 +9,6 @@ here reads such a file too). ``metadata.yaml`` is rewritten at every flush.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
@@ -201,8 +200,3 @@ def _read_mcap(path: Path) -> Iterator[tuple[str, float, Any]]:
                     yield name, rec.log_time * 1e-9, ts.deserialize_cdr(rec.data, schemas[sid])
         except (McapError, EOFError, ValueError):
             return  # cut off by a crash: everything before the cut has been read
-
-
-def wall_time() -> float:
-    """Seconds since the epoch (for live recordings; simulated ones pass their clock)."""
-    return time.time()
