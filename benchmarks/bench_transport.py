@@ -128,11 +128,101 @@ def bench_zenoh(n: int) -> tuple[float, float]:
         here.close()
 
 
+ROS_ECHO = r"""
+import rospy
+from geometry_msgs.msg import PoseStamped
+from std_msgs.msg import Float64
+rospy.init_node("raw_echo")
+pt = rospy.Publisher("/bench/target", PoseStamped, queue_size=50)
+pa = rospy.Publisher("/bench/alpha", Float64, queue_size=50)
+rospy.Subscriber("/bench/head", PoseStamped, lambda m: None)
+def on_proxy(m):
+    pt.publish(m)
+    pa.publish(Float64(data=0.5))
+rospy.Subscriber("/bench/proxy", PoseStamped, on_proxy)
+rospy.spin()
+"""
+
+
+def bench_ros1(n: int) -> tuple[float, float] | None:
+    """Median round trip [ms] on a roscore of its own: a raw rospy echo of the same
+    traffic, and our aa_user_inference node. None when ROS 1 is not installed."""
+    from adaptive_autonomy.transport import ros1
+
+    if shutil.which("roscore") is None or not ros1.doctor(fix=True).importable:
+        return None
+    port = _port()
+    home = tempfile.mkdtemp()
+    env = dict(
+        os.environ,
+        ROS_MASTER_URI=f"http://127.0.0.1:{port}",
+        ROS_IP="127.0.0.1",
+        ROS_HOME=home,
+        ROS_LOG_DIR=home,
+    )
+    os.environ.update({k: env[k] for k in ("ROS_MASTER_URI", "ROS_IP", "ROS_HOME", "ROS_LOG_DIR")})
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+    core = subprocess.Popen(["roscore", "-p", str(port)], env=env, **quiet)
+    procs = [core]
+    try:
+        for _ in range(80):
+            if subprocess.run(["rostopic", "list"], env=env, capture_output=True).returncode == 0:
+                break
+            time.sleep(0.5)
+        procs.append(subprocess.Popen([sys.executable, "-c", ROS_ECHO], env=env, **quiet))
+        procs.append(subprocess.Popen([AA, "ros1", "run", "aa_user_inference"], env=env, **quiet))
+        import rospy
+        from geometry_msgs.msg import PoseStamped
+        from std_msgs.msg import Float64
+
+        from adaptive_autonomy.transport.ros1 import _fill
+
+        rospy.init_node("bench_client", disable_signals=True)
+        got = threading.Event()
+        rospy.Subscriber("/bench/alpha", Float64, lambda m: got.set())
+        rospy.Subscriber(topics.USER_ALPHA, Float64, lambda m: got.set())
+        pubs = {
+            k: rospy.Publisher(k, PoseStamped, queue_size=50)
+            for k in ("/bench/head", "/bench/proxy", topics.HEAD, topics.PROXY)
+        }
+        time.sleep(3.0)
+
+        def rounds(head: str, proxy: str) -> list[float]:
+            out = []
+            for i in range(n):
+                stamp = rospy.Time.from_sec(100.0 + i / 90)
+                h, p = _fill(PoseStamped(), HEAD, stamp), _fill(PoseStamped(), PROXY, stamp)
+                got.clear()
+                t0 = time.perf_counter()
+                pubs[head].publish(h)
+                pubs[proxy].publish(p)
+                if got.wait(2.0):
+                    out.append((time.perf_counter() - t0) * 1e3)
+                time.sleep(0.003)
+            return out
+
+        raw = rounds("/bench/head", "/bench/proxy")
+        ours = rounds(topics.HEAD, topics.PROXY)
+        rospy.signal_shutdown("done")
+        return statistics.median(raw), statistics.median(ours)
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+        shutil.rmtree(home, ignore_errors=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=20_000)
     ap.add_argument("--rounds", type=int, default=300)
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--no-ros1", action="store_true", help="skip the ROS 1 round trip")
     args = ap.parse_args(argv)
     rate = bench_bag(args.messages)
     raw, ours = bench_zenoh(args.rounds)
@@ -148,8 +238,27 @@ def main(argv: list[str] | None = None) -> int:
             "met" if overhead <= 0.2 else "NOT met",
         ),
     ]
-    if shutil.which("roscore") is None:
-        rows.append(("ROS 1 round trip", "not measured: roscore missing", "", ""))
+    ros = None if args.no_ros1 else bench_ros1(args.rounds)
+    if ros is None:
+        rows.append(("ROS 1 round trip", "not measured (no ROS 1 here, or --no-ros1)", "", ""))
+    else:
+        r_raw, r_ours = ros
+        r_over = (r_ours - r_raw) / r_raw
+        rows += [
+            (
+                "ROS 1 round trip, raw rospy echo of the same traffic (median)",
+                f"{r_raw:.3f} ms",
+                "",
+                "",
+            ),
+            ("ROS 1 round trip through aa_user_inference (median)", f"{r_ours:.3f} ms", "", ""),
+            (
+                "ROS 1: our overhead over the raw echo",
+                f"{r_over * 100:.0f} %",
+                "≤ 20 %",
+                "met" if r_over <= 0.2 else "NOT met",
+            ),
+        ]
     for name, value, goal, verdict in rows:
         print(f"{name:<55}  {value:>24}  {goal:>7}  {verdict}")
     if not args.no_write:
