@@ -294,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "infer",
-        help="run the head-hand inference over a CSV of samples",
+        help="run the head-hand inference over a CSV of samples or a bag",
         description=(
             "Run the head-hand inference over a CSV of operator samples (or the head and "
             "proxy topics of a bag) and write the "
