@@ -92,14 +92,7 @@ def ros(tmp_path_factory):
 
     start.stop_nodes = stop_nodes  # type: ignore[attr-defined]
     yield env, start, home
-    for p in procs:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGINT)
-    for p in procs:
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
+    stop_nodes()
     for fh in handles:
         fh.close()
     os.killpg(core.pid, signal.SIGINT)
