@@ -4,19 +4,21 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint format bench venv clean
+.PHONY: demo test lint format bench screenshot venv clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "adaptive-autonomy needs Python 3.10 or newer; set PYTHON=python3.x")'
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,sim,fast,study,record,ros1,zenoh]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,sim,fast,study,record,ros1,zenoh,console]'
 	@touch $(STAMP)
 
 venv: $(STAMP)
 
+# The console on the simulated arm: open the printed URL; Ctrl-C stops it.
+# (`make demo DEMO_ARGS="--seconds 60"` stops by itself; `aa demo` and `aa sim` are the
+# terminal-only demos.)
 demo: venv
-	$(BIN)/aa demo
-	$(BIN)/aa sim --mode I --seconds 10 --seed 0 --render artifacts/sim.png
+	$(BIN)/aa console $(DEMO_ARGS)
 
 test: venv lint
 	$(BIN)/python -m pytest
@@ -35,6 +37,11 @@ bench: venv
 	$(BIN)/python benchmarks/bench_sim.py
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_transport.py
+	$(BIN)/python benchmarks/bench_console.py
+
+# The README's picture of the console (needs chromium: apt-get install -y chromium).
+screenshot: venv
+	$(BIN)/python benchmarks/console_screenshot.py docs/images/console.png
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from adaptive_autonomy import HeadHandInference, Pose
+from adaptive_autonomy.transport import topics
 
 from ..conftest import require_or_skip
 
@@ -269,3 +270,31 @@ def test_the_whole_graph_moves_the_simulated_arm(ros):
         time.sleep(1.0)
         dist = np.linalg.norm(gripper() - goal)
     assert dist < 0.05, f"the arm did not reach the operator's cup: {dist:.3f} m away"
+
+
+def test_the_console_is_the_vr_rig_and_feeds_the_graph(ros):
+    """`aa console --publish ros1` publishes the head and proxy it feeds its own pipeline;
+    our aa_user_inference node infers from them."""
+    require_or_skip(
+        __import__("importlib").util.find_spec("viser") is not None, "viser is not installed"
+    )
+    env, start, _ = ros
+    start.stop_nodes()
+    start(AA, "ros1", "run", "aa_user_inference", log="inference4.log")
+    start(
+        AA, "console", "--port", "0", "--operator", "simulated", "--publish", "ros1",
+        "--seconds", "60", log="console.log",
+    )  # fmt: skip
+    _wait_topic(env, topics.HEAD, timeout=60)
+    head = _echo(env, topics.HEAD)
+    alpha = _echo(env, "/aa_user_inference/user_alpha")
+    head_out, _ = head.communicate(timeout=30)
+    alpha_out, _ = alpha.communicate(timeout=30)
+    assert 'frame_id: "world"' in head_out or "frame_id: world" in head_out, head_out
+    values = [float(v.split(":")[1]) for v in head_out.splitlines() if v.strip()[:2] == "w:"]
+    assert values and all(math.isfinite(v) for v in values)
+    data = float(alpha_out.split("data:")[1].split()[0])
+    assert 0.0 <= data <= 1.0
+    nodes = subprocess.run(["rosnode", "list"], env=env, capture_output=True, text=True)
+    assert "/vr_rig" in nodes.stdout.split()
+    start.stop_nodes()

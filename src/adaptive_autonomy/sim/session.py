@@ -18,8 +18,8 @@ from ..geometry import Pose
 from ..operators.base import Operator
 from ..operators.latency import LatencyModel
 from ..pipeline import Command, Mode, Pipeline, Sample
-from ..transport import topics
 from ..transport.messages import stamp_seconds
+from ..transport.record import record_inputs, record_outputs
 from .cell import DT, Cell
 
 FloatArray = npt.NDArray[np.float64]
@@ -159,8 +159,7 @@ class Session:
                     queue.append((float(arrivals[next_send]), sample))
                     next_send += 1
                     if self.recorder is not None:
-                        self.recorder.pose(topics.HEAD, sample.t, sample.head)
-                        self.recorder.pose(topics.PROXY, sample.t, sample.proxy)
+                        record_inputs(self.recorder, sample)
             if queue and queue[0][0] <= now + 1e-12:
                 robot = cell.robot_state()
                 while queue and queue[0][0] <= now + 1e-12:
@@ -169,7 +168,7 @@ class Session:
                     delivered += 1
                     alpha_sum += command.user.alpha
                     if self.recorder is not None:
-                        self._record(sample, command, robot)
+                        record_outputs(self.recorder, sample, command, robot)
                     if cfg.record:
                         away = float(looks_away(sample.t)) if looks_away is not None else 0.0
                         u = command.user
@@ -215,16 +214,6 @@ class Session:
             ticks=done,
             trace=trace,
         )
-
-    def _record(self, sample: Sample, command: Command, robot: Any) -> None:
-        rec, u = self.recorder, command.user
-        rec.pose(topics.USER_TARGET, sample.t, u.rubber)  # the target the user side asks for
-        rec.value(topics.USER_ALPHA, sample.t, u.alpha)
-        rec.pose(topics.SHARED_TARGET, sample.t, command.target)
-        rec.value(topics.SHARED_CONFIDENCE, sample.t, command.speed)
-        rec.pose(topics.GRIPPER, robot.t, robot.gripper)
-        if robot.cups:
-            rec.pose(topics.CUP1, robot.t, robot.cups[0])
 
     def _show(self, sample: Sample, command: Command) -> None:
         """Move the scene's markers to the latest sample and estimate."""

@@ -43,6 +43,7 @@ TRIAL_COLUMNS = (
     "distractor_colour",
     "q1_ease",
     "q2_quality",
+    "colour_answer",
 )
 #: The columns of samples.csv: per delivered sample, for the ROC analysis of alpha.
 SAMPLE_COLUMNS = (

@@ -15,6 +15,7 @@ from types import TracebackType
 from typing import Any
 
 from ..errors import ConfigError
+from . import topics
 from .messages import float_to_msg, pose_to_msg, typestore
 from .topics import topic
 
@@ -153,6 +154,32 @@ class BagRecorder:
         tmp = self.path / "metadata.yaml.tmp"
         tmp.write_text(text)
         tmp.replace(self.path / "metadata.yaml")
+
+
+def record_inputs(recorder: BagRecorder, sample: Any) -> None:
+    """Record an operator sample's head and proxy poses (the /vr_rig topics)."""
+    recorder.pose(topics.HEAD, sample.t, sample.head)
+    recorder.pose(topics.PROXY, sample.t, sample.proxy)
+
+
+def record_outputs(recorder: BagRecorder, sample: Any, command: Any, robot: Any) -> None:
+    """Record what the pipeline made of a sample (user and shared topics) and the robot
+    state it saw (gripper and cup poses)."""
+    u = command.user
+    recorder.pose(topics.USER_TARGET, sample.t, u.rubber)  # the target the user side asks for
+    recorder.value(topics.USER_ALPHA, sample.t, u.alpha)
+    recorder.pose(topics.SHARED_TARGET, sample.t, command.target)
+    recorder.value(topics.SHARED_CONFIDENCE, sample.t, command.speed)
+    if robot is not None:
+        recorder.pose(topics.GRIPPER, robot.t, robot.gripper)
+        if robot.cups:
+            recorder.pose(topics.CUP1, robot.t, robot.cups[0])
+
+
+def record_step(recorder: BagRecorder, sample: Any, command: Any, robot: Any) -> None:
+    """Record one pipeline step: its inputs and its outputs."""
+    record_inputs(recorder, sample)
+    record_outputs(recorder, sample, command, robot)
 
 
 def read_messages(path: str | Path) -> Iterator[tuple[str, float, Any]]:

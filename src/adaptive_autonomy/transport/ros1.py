@@ -261,7 +261,8 @@ def run_sim_interface() -> None:
 
 
 def run_vr_rig() -> None:
-    """/vr_rig: until the console lands, publishes a simulated focused operator reaching
+    """/vr_rig without a console (``aa console --publish ros1`` is the console's own
+    bridge): publishes a simulated focused operator reaching
     for a cup at ``~cup`` ([x, y, z], default [0.7, 0.2, 0.06]) from ``~start``, at 90 Hz,
     head and proxy with equal stamps."""
     import numpy as np
@@ -287,6 +288,38 @@ def run_vr_rig() -> None:
         pub_h.publish(_fill(PoseStamped(), s.head, now))
         pub_p.publish(_fill(PoseStamped(), s.proxy, now))
         rate.sleep()
+
+
+class VrRigPublisher:
+    """The console as /vr_rig on ROS 1: publishes each sample's head and proxy poses,
+    stamped with the sample's time. Call it as a console sample listener.
+
+    Args:
+        node_name: The ROS node name.
+    """
+
+    def __init__(self, node_name: str = "vr_rig"):
+        os.environ.setdefault("ROS_MASTER_URI", "http://127.0.0.1:11311")
+        os.environ.setdefault("ROS_IP", "127.0.0.1")
+        try:
+            import rospy
+            from geometry_msgs.msg import PoseStamped
+        except ImportError:
+            raise ConfigError("rospy is not importable: run `aa ros1 doctor`") from None
+        # The console owns the process's signals (Ctrl-C stops the console).
+        rospy.init_node(node_name, disable_signals=True)
+        self._rospy, self._msg = rospy, PoseStamped
+        self._head = rospy.Publisher(topics.HEAD, PoseStamped, queue_size=50)
+        self._proxy = rospy.Publisher(topics.PROXY, PoseStamped, queue_size=50)
+
+    def __call__(self, sample: Any, command: Any = None) -> None:
+        stamp = self._rospy.Time.from_sec(sample.t)
+        self._head.publish(_fill(self._msg(), sample.head, stamp))
+        self._proxy.publish(_fill(self._msg(), sample.proxy, stamp))
+
+    def close(self) -> None:
+        """Leave the ROS graph."""
+        self._rospy.signal_shutdown("console stopped")
 
 
 RUNNERS = {

@@ -98,6 +98,28 @@ def run_vr_rig(node: ZenohNode, cup: tuple[float, float, float], stop: threading
         stop.wait(1 / 90)
 
 
+class VrRigZenoh:
+    """The console as /vr_rig on Zenoh: publishes each sample's head and proxy poses,
+    stamped with the sample's time. Call it as a console sample listener.
+
+    Args:
+        listen: Endpoints to listen on (never all interfaces).
+        connect: Endpoints to connect to.
+        mode: "peer", "client" or "router".
+    """
+
+    def __init__(self, listen: list[str], connect: list[str], mode: str = "peer"):
+        self.node = ZenohNode("vr_rig", listen=listen, connect=connect, mode=mode)
+
+    def __call__(self, sample: Any, command: Any = None) -> None:
+        self.node.publish_pose(topics.HEAD, sample.head, sample.t)
+        self.node.publish_pose(topics.PROXY, sample.proxy, sample.t)
+
+    def close(self) -> None:
+        """Close the Zenoh session."""
+        self.node.close()
+
+
 def run_sim(node: ZenohNode, stop: threading.Event, report_every_s: float = 0.5) -> None:
     """The MuJoCo cell following /aa_shared in real time; prints the gripper position."""
     from ..sim import DT, Cell

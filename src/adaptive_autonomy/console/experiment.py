@@ -1,0 +1,363 @@
+"""Experiment mode: the thesis's protocol for real people, in the console.
+
+A subject enters an id and runs ``trials`` trials. The conditions (distractor or not,
+mode D or I) are drawn by the study's own :func:`~adaptive_autonomy.study.protocol.plan_trials`
+and never shown. On a distractor trial a bell rings at a random moment (a sound and a
+banner) and a sphere of a random colour appears; the subject picks its colour. After each
+trial come Q1 and Q2 (1-5). Each trial appends one row to ``trials.csv`` (the study's
+schema, so ``aa analyze`` reads it) and its samples to ``samples.csv``, at once: a crash
+loses at most the trial in progress.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import zlib
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from ..pipeline import Command, Sample
+from ..study.config import StudyConfig
+from ..study.protocol import COLOURS, TrialSpec, plan_trials
+from ..study.runner import SAMPLE_COLUMNS, TRIAL_COLUMNS
+from .bell import bell_html
+
+#: When the bell may ring for a person (desktop reaches take several seconds), [s].
+HUMAN_BELL_RANGE_S = (1.0, 5.0)
+SUBJECT_ID = re.compile(r"^[A-Za-z0-9_.-]{1,32}$")
+Q1 = "Q1: How easy was it to perform the task? (1 very hard - 5 very easy)"
+Q2 = (
+    "Q2: How good is the system? How well does it respond to your expectation? "
+    "(1 very bad - 5 very good)"
+)
+LIKERT = ("-", "1", "2", "3", "4", "5")
+#: RGB of the distractor colours.
+RGB = {
+    "red": (230, 30, 30),
+    "green": (30, 190, 60),
+    "blue": (40, 80, 240),
+    "yellow": (245, 220, 30),
+    "magenta": (220, 40, 220),
+    "cyan": (30, 220, 230),
+    "white": (250, 250, 250),
+    "orange": (250, 140, 20),
+}
+
+
+def check_results(folder: Path, name: str, columns: tuple[str, ...]) -> None:
+    """Raise if ``folder/name`` exists with another header (appending would corrupt it)."""
+    path = folder / name
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with path.open(newline="") as fh:
+        header = next(csv.reader(fh), [])
+    if tuple(header) != columns:
+        raise ConfigError(
+            f"{path} exists with other columns; choose another --results folder "
+            f"(found {header[:4]}..., expected {list(columns[:4])}...)"
+        )
+
+
+def _append(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+    new = not path.exists() or path.stat().st_size == 0
+    with path.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns)
+        if new:
+            w.writeheader()
+        for r in rows:
+            w.writerow({k: _text(r.get(k, "")) for k in columns})
+        fh.flush()
+
+
+def _text(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    return str(v)
+
+
+class Experiment:
+    """The protocol's state: ``idle`` -> (``ready`` -> ``running`` -> ``questions``) per
+    trial -> ``done``. Driven by the subject's GUI and by the console's loop
+    (:meth:`poll`, under the console's lock).
+
+    Args:
+        console: The console it runs in.
+    """
+
+    def __init__(self, console: Any):
+        self.console = console
+        cfg = console.config
+        self.folder = Path(cfg.results)
+        self.simulated = cfg.operator == "simulated"
+        self.study = StudyConfig(
+            seed=cfg.seed,
+            subjects=1,
+            trials=cfg.trials,
+            time_limit_s=cfg.time_limit_s,
+            calibrate=False,
+            calibration_seed=cfg.seed + 1,
+        )
+        if not self.simulated:
+            self.study = replace(self.study, bell_range_s=HUMAN_BELL_RANGE_S)
+        self.state = "idle"
+        self.subject = ""
+        self.plan: list[TrialSpec] = []
+        self.index = -1
+        self.operator: Any = None
+        self.rows: list[dict[str, Any]] = []
+        self.ui: Any = None
+        self._ring = 0
+        self._reset_trial()
+        console.on_sample(self._on_sample)
+        console.on_tick(self._on_tick)
+
+    # -- protocol ---------------------------------------------------------------------
+
+    @property
+    def spec(self) -> TrialSpec | None:
+        """The current trial, or None."""
+        return self.plan[self.index] if 0 <= self.index < len(self.plan) else None
+
+    def start(self, subject: str) -> None:
+        """Plan the subject's trials and get the first one ready.
+
+        Raises:
+            ConfigError: for an id that is not 1-32 of A-Z a-z 0-9 _ . -, or a results
+                folder whose files have another schema.
+        """
+        subject = subject.strip()
+        if not SUBJECT_ID.match(subject):
+            raise ConfigError("the subject id must be 1-32 letters, digits, '_', '.' or '-'")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        check_results(self.folder, "trials.csv", TRIAL_COLUMNS)
+        check_results(self.folder, "samples.csv", SAMPLE_COLUMNS)
+        with self.console.lock:
+            self.subject = subject
+            seed = (self.study.seed * 1_000_003 + zlib.crc32(subject.encode())) % (2**31 - 1)
+            self.plan = plan_trials(self.study, seed=seed)
+            self.index = -1
+            self._next()
+
+    def _next(self) -> None:
+        self.index += 1
+        if self.index >= len(self.plan):
+            self.state = "done"
+            self._show()
+            return
+        self.state = "ready"
+        self._show()
+        if self.simulated:
+            self.begin()
+
+    def begin(self) -> None:
+        """Start the current trial: a new cup, the hidden mode, the clock at 0."""
+        spec = self.spec
+        if spec is None or self.state != "ready":
+            return
+        with self.console.lock:
+            self.operator = spec.operator() if self.simulated else None
+            self._reset_trial()
+            self.state = "running"
+            self.console.reset(seed=spec.seed, mode=spec.mode)
+            if self.simulated:  # a simulated operator holds the tracking button
+                self.console.input.tracking = True
+            self._show()
+
+    def _reset_trial(self) -> None:
+        self.samples: list[tuple[float, float, float, float, int]] = []
+        self.alpha_sum = 0.0
+        self.rung_at: float | None = None
+        self.answer: str = ""
+        self.answered_at: float | None = None
+        self.ended_at: float | None = None
+        self.success = False
+        self.path = 0.0
+        self.peak = 0.0
+        self._prev: Any = None
+        self.alpha_drop: float | None = None
+
+    def _distracted(self, t: float) -> bool:
+        if self.simulated and self.operator is not None:
+            at = getattr(self.operator, "distracted_at", None)
+            return bool(at(t)) if at is not None else False
+        return self.rung_at is not None and t >= self.rung_at and self.answered_at is None
+
+    def _on_sample(self, sample: Sample, command: Command) -> None:
+        if self.state != "running":
+            return
+        t = self.console.episode_time
+        u = command.user
+        self.samples.append((t, u.alpha, u.distance, u.sigma_n, int(self._distracted(t))))
+        self.alpha_sum += u.alpha
+        spec = self.spec
+        if (
+            spec is not None
+            and spec.distraction is not None
+            and self.alpha_drop is None
+            and t >= spec.distraction.bell_s
+            and u.alpha < self.study.alpha_threshold
+        ):
+            self.alpha_drop = t - spec.distraction.bell_s
+
+    def _on_tick(self, t: float, tcp: Any) -> None:
+        if self.state != "running":
+            return
+        if self._distracted(t):
+            if self._prev is not None:
+                step = math.dist(tcp.tolist(), self._prev)
+                self.path += step
+                self.peak = max(self.peak, step / 0.002)
+            self._prev = tcp.tolist()
+        else:
+            self._prev = None
+
+    def poll(self) -> None:
+        """Ring the bell, end the trial (success or time limit); called by the loop."""
+        console = self.console
+        t = console.episode_time
+        if self.state != "running":
+            return
+        spec = self.spec
+        assert spec is not None
+        d = spec.distraction
+        if d is not None and self.rung_at is None and t >= d.bell_s:
+            self.rung_at = t
+            self._distractor(d.position, RGB.get(d.colour, (255, 0, 0)))
+            self._ring += 1
+            self._show()
+        if self.simulated and d is not None and self.answered_at is None:
+            interval = self.operator.distraction_interval()
+            if interval is not None and t >= interval[1]:  # the operator "says" it
+                self.answer, self.answered_at = d.colour, t
+                self._distractor(None, None)
+        if console.cell.success():
+            self._end(t, True)
+        elif t >= self.study.time_limit_s:
+            self._end(t, False)
+
+    def _end(self, t: float, success: bool) -> None:
+        self.ended_at, self.success = t, success
+        self.console.input.tracking = False
+        self._distractor(None, None)
+        if self.simulated:
+            self._write(q1="", q2="")
+            return
+        self.state = "questions"
+        self._show()
+
+    def answer_colour(self, colour: str) -> None:
+        """The subject names the sphere's colour (ends the distraction)."""
+        if colour not in COLOURS:
+            raise ConfigError(f"unknown colour {colour!r}")
+        with self.console.lock:
+            if self.rung_at is None or self.answered_at is not None:
+                return
+            self.answer = colour
+            self.answered_at = (
+                self.console.episode_time if self.state == "running" else self.ended_at
+            )
+            self._distractor(None, None)
+            self._show()
+
+    def submit(self, q1: int, q2: int) -> None:
+        """The two Likert answers (1-5); writes the trial and moves on.
+
+        Raises:
+            ConfigError: for answers outside 1-5, or a distractor trial whose colour is
+                not answered yet.
+        """
+        if not (1 <= int(q1) <= 5 and 1 <= int(q2) <= 5):
+            raise ConfigError("answer both questions with 1-5")
+        with self.console.lock:
+            if self.state != "questions":
+                return
+            if self.rung_at is not None and self.answered_at is None:
+                raise ConfigError("first say the sphere's colour")
+            self._write(q1=int(q1), q2=int(q2))
+
+    def _write(self, q1: Any, q2: Any) -> None:
+        spec = self.spec
+        assert spec is not None and self.ended_at is not None
+        limit = self.study.time_limit_s
+        row: dict[str, Any] = {c: "" for c in TRIAL_COLUMNS}
+        row.update(
+            variant="console",
+            operator=self.console.config.operator,
+            subject=self.subject,
+            trial=spec.trial,
+            condition=spec.condition,
+            distractor=int(spec.distractor),
+            mode=spec.mode,
+            seed=spec.seed,
+            success=int(self.success),
+            completion_time_s=round(self.ended_at if self.success else limit, 6),
+            mean_alpha=self.alpha_sum / len(self.samples) if self.samples else 0.0,
+            q1_ease=q1,
+            q2_quality=q2,
+        )
+        d = spec.distraction
+        if d is not None:
+            start = self.rung_at if self.rung_at is not None else d.bell_s
+            if self.simulated and self.operator is not None:
+                interval = self.operator.distraction_interval()
+                if interval is not None:
+                    start = interval[0]
+            end = self.answered_at if self.answered_at is not None else self.ended_at
+            row.update(
+                distracted_path_m=self.path,
+                distracted_peak_speed_mps=self.peak,
+                bell_s=d.bell_s,
+                distraction_start_s=start,
+                distraction_end_s=end,
+                bell_to_alpha_drop_s=self.alpha_drop if self.alpha_drop is not None else "",
+                distractor_colour=d.colour,
+                colour_answer=self.answer,
+            )
+        self.rows.append(row)
+        _append(self.folder / "trials.csv", TRIAL_COLUMNS, [row])
+        head = {
+            "variant": "console",
+            "subject": self.subject,
+            "trial": spec.trial,
+            "condition": spec.condition,
+        }
+        _append(
+            self.folder / "samples.csv",
+            SAMPLE_COLUMNS,
+            [
+                {**head, "t": t, "alpha": a, "distance": dd, "sigma_n": s, "distracted": x}
+                for t, a, dd, s, x in self.samples
+            ],
+        )
+        self._next()
+
+    def _distractor(self, position: Any, rgb: Any) -> None:
+        view = self.console.view
+        self.console.post(lambda: view.show_distractor(position, rgb))
+
+    def close(self) -> None:
+        """Nothing is buffered (rows are written when a trial ends); kept for symmetry
+        with the console's other parts."""
+
+    # -- GUI --------------------------------------------------------------------------
+
+    def attach(self, client: Any) -> Any:
+        """Build the subject's controls in ``client``'s GUI."""
+        from .experiment_ui import ExperimentUI
+
+        self.ui = ExperimentUI(self, client)
+        self._show()
+        return self.ui
+
+    def _show(self) -> None:
+        ui = self.ui
+        if ui is not None:
+            self.console.post(ui.show)
+
+    def bell(self) -> str:
+        """The bell's HTML for the current ring."""
+        return bell_html(self._ring)

@@ -1,0 +1,171 @@
+"""What one browser sees: the controls (for the one client in control) or a watcher's
+read-out, and, for the controller, the proxy gizmo."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..geometry import Pose
+from .app import LIVE_MODES, WORKSPACE
+
+#: Length of the gizmo's arrows, [m].
+GIZMO_SCALE = 0.25
+
+
+class ClientView:
+    """One client's GUI (client-scoped: each browser gets its own).
+
+    Args:
+        console: The console.
+        client: viser's client handle.
+        controls: True for the client in control.
+    """
+
+    def __init__(self, console: Any, client: Any, controls: bool):
+        self.console = console
+        self.client = client
+        self.controls = False
+        self.closed = False
+        self.gizmo: Any = None
+        self._handles: list[Any] = []
+        self._frame = 0
+        gui = client.gui
+        self.status = gui.add_markdown("")
+        self.readout = gui.add_markdown("")
+        self._handles += [self.status, self.readout]
+        self.plot: Any = None
+        if console.experiment is None:
+            self.plot = self._add_plot()
+        self.experiment_ui: Any = None
+        if controls:
+            self.take_control()
+        else:
+            self.status.content = "**Watching**: another client controls the arm."
+
+    # -- building ---------------------------------------------------------------------
+
+    def _add_plot(self) -> Any:
+        from viser import uplot
+
+        empty = tuple(np.zeros(1) for _ in range(4))
+        return self.client.gui.add_uplot(
+            data=empty,
+            series=(
+                uplot.Series(label="t [s]"),
+                uplot.Series(label="alpha", stroke="#e03131", width=2, scale="a"),
+                uplot.Series(label="d [m]", stroke="#1c7ed6", width=1.5, scale="m"),
+                uplot.Series(label="sigma_n [m]", stroke="#2f9e44", width=1.5, scale="m"),
+            ),
+            scales={"x": uplot.Scale(time=False), "a": uplot.Scale(range=(0.0, 1.0))},
+            title="confidence (last 10 s)",
+            aspect=1.6,
+        )
+
+    def take_control(self) -> None:
+        """Make this client the one in control: its camera is the head, it gets the
+        gizmo and the buttons."""
+        if self.controls or self.closed:
+            return
+        self.controls = True
+        console, gui = self.console, self.client.gui
+        self.status.content = "**In control**: your view is the operator's head."
+        self.tracking = gui.add_checkbox(
+            "Tracking", initial_value=False, hint="The arm follows only while this is on"
+        )
+        self.gripper = gui.add_button("Close gripper", hint="The proxy's gripper button")
+        self._handles += [self.tracking, self.gripper]
+
+        @self.tracking.on_update
+        def _(event: Any) -> None:
+            console.on_button(self.client.client_id, "tracking", bool(self.tracking.value))
+
+        @self.gripper.on_click
+        def _(event: Any) -> None:
+            closed = not console.input.gripper_closed
+            if console.on_button(self.client.client_id, "gripper", closed):
+                self.gripper.label = "Open gripper" if closed else "Close gripper"
+
+        if console.experiment is None:
+            self.mode = gui.add_dropdown(
+                "Mode", options=LIVE_MODES, initial_value=console.pipeline.mode.value
+            )
+            self.reset = gui.add_button("New cup (reset)")
+            self._handles += [self.mode, self.reset]
+
+            @self.mode.on_update
+            def _(event: Any) -> None:
+                console.on_button(self.client.client_id, "mode", str(self.mode.value))
+
+            @self.reset.on_click
+            def _(event: Any) -> None:
+                console.on_button(self.client.client_id, "reset")
+        else:
+            self.experiment_ui = console.experiment.attach(self.client)
+        if console.config.operator == "human":
+            self._add_gizmo(console.input.proxy)
+        else:
+            self.status.content = "**Watching a simulated operator** (it drives the arm)."
+
+    def _add_gizmo(self, proxy: Pose | None) -> None:
+        console = self.console
+        pose = proxy if proxy is not None else Pose.identity()
+        self.gizmo = self.client.scene.add_transform_controls(
+            "/proxy_gizmo",
+            scale=GIZMO_SCALE,
+            line_width=3.0,
+            position=tuple(pose.position.tolist()),
+            wxyz=tuple(pose.wxyz.tolist()),
+            translation_limits=WORKSPACE,
+            depth_test=False,
+        )
+
+        @self.gizmo.on_update
+        def _(event: Any) -> None:
+            g = self.gizmo
+            if not console.on_proxy(self.client.client_id, g.position, g.wxyz):
+                last = console.input.proxy
+                if last is not None:  # snap back to the last pose taken
+
+                    def snap() -> None:
+                        g.position, g.wxyz = last.position, last.wxyz
+
+                    console.post(snap)
+
+    # -- updates ----------------------------------------------------------------------
+
+    def on_reset(self, proxy: Pose | None) -> None:
+        """A new episode: the gizmo back at the gripper, the buttons released."""
+        if self.closed or not self.controls:
+            return
+        if self.gizmo is not None and proxy is not None:
+            self.gizmo.position, self.gizmo.wxyz = proxy.position, proxy.wxyz
+        self.tracking.value = False
+        self.gripper.label = "Close gripper"
+
+    def notify(self, title: str, body: str) -> None:
+        """Show a notice in this browser."""
+        if not self.closed:
+            self.client.add_notification(title, body, auto_close_seconds=4.0, color="yellow")
+
+    def refresh(self, command: Any) -> None:
+        """Update the read-out (every 3rd frame) and the plot (every 8th)."""
+        if self.closed:
+            return
+        console = self.console
+        self._frame += 1
+        if console.experiment is not None:
+            return  # no cue to the hidden condition
+        if command is not None and self._frame % 3 == 0:
+            u = command.user
+            why = f" · holds: {command.hold_reason}" if command.hold_reason else ""
+            self.readout.content = (
+                f"mode **{command.mode.value}** · alpha **{u.alpha:.3f}** · "
+                f"d {u.distance:.3f} m · sigma_n {u.sigma_n:.3f} m · "
+                f"speed {command.speed:.2f}{why}"
+            )
+        if self.plot is not None and self._frame % 8 == 0:
+            data = console.plot_data()
+            if data[0].size >= 2:
+                self.plot.data = data

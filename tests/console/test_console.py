@@ -1,0 +1,385 @@
+"""The console without a browser: configuration, input checks, the token gate, the
+loop, recording, and experiment mode with a simulated operator."""
+
+from __future__ import annotations
+
+import csv
+import http.server
+import io
+import itertools
+import socket
+import threading
+import time
+import urllib.error
+import urllib.request
+import wave
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("viser")
+
+from adaptive_autonomy.console import Console, ConsoleConfig
+from adaptive_autonomy.console.bell import LENGTH_S, RATE, bell_html, bell_wav
+from adaptive_autonomy.console.gate import COOKIE, TokenGate, check_request
+from adaptive_autonomy.console.scene import geom_mesh
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.sim import Cell
+from adaptive_autonomy.study.runner import TRIAL_COLUMNS
+
+
+@pytest.fixture(scope="module")
+def cell() -> Cell:
+    return Cell()
+
+
+def _wait(cond: Any, timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _port_free(port: int) -> bool:
+    """True when nothing listens on the port (connections in TIME_WAIT may remain, as a
+    restarted server's SO_REUSEADDR allows)."""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+            s.listen()
+        except OSError:
+            return False
+    return True
+
+
+# -- configuration -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"mode": "S"}, "mode S"),
+        ({"mode": "X"}, "unknown mode"),
+        ({"operator": "robot"}, "operator"),
+        ({"port": 70000}, "port"),
+        ({"sample_rate_hz": 0.0}, "sample_rate_hz"),
+        ({"stream_hz": 500.0}, "stream_hz"),
+        ({"trials": 0}, "trials"),
+        ({"time_limit_s": float("nan")}, "time_limit_s"),
+        ({"token": "short"}, "8 characters"),
+        ({"time_scale": 100.0}, "time_scale"),
+    ],
+)
+def test_bad_options_are_refused_with_a_clear_error(kwargs: dict[str, Any], match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        ConsoleConfig(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "host, needs",
+    [("127.0.0.1", False), ("localhost", False), ("::1", False), ("127.0.0.2", False),
+     ("0.0.0.0", True), ("192.168.1.20", True), ("::", True), ("my-host", True)],
+)  # fmt: skip
+def test_a_token_is_required_beyond_loopback(host: str, needs: bool) -> None:
+    assert ConsoleConfig(host=host).needs_token() is needs
+    assert ConsoleConfig(host=host, token="given-token").needs_token() is True
+
+
+# -- the token gate ----------------------------------------------------------------------
+
+
+def test_the_gate_decides_on_the_url_token_and_the_cookie() -> None:
+    tok = "abcdefgh12345"
+    get = "GET {} HTTP/1.1\r\nHost: x\r\n{}\r\n"
+    assert check_request(get.format("/", ""), tok) == ("refuse", None)
+    assert check_request(get.format("/?token=wrong", ""), tok) == ("refuse", None)
+    assert check_request(get.format("/?token=" + tok, ""), tok) == ("redirect", "/")
+    assert check_request(get.format(f"/?a=1&token={tok}", ""), tok) == ("redirect", "/?a=1")
+    cookie = f"Cookie: other=1; {COOKIE}={tok}\r\n"
+    assert check_request(get.format("/", cookie), tok) == ("pass", None)
+    bad_cookie = f"Cookie: {COOKIE}=nope\r\n"
+    assert check_request(get.format("/", bad_cookie), tok) == ("refuse", None)
+    assert check_request("garbage\r\n\r\n", tok) == ("refuse", None)
+
+
+class _Upstream(http.server.BaseHTTPRequestHandler):
+    def do_GET(self) -> None:
+        body = b"upstream says hi"
+        self.send_response(200)
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, *args: Any) -> None:
+        pass
+
+
+def test_the_gate_refuses_redirects_with_a_cookie_and_passes_through() -> None:
+    up = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Upstream)
+    threading.Thread(target=up.serve_forever, daemon=True).start()
+    tok = "gate-test-token"
+    gate = TokenGate("127.0.0.1", 0, up.server_address[1], tok)
+    try:
+        base = f"http://127.0.0.1:{gate.port}"
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(base + "/", timeout=5)
+        assert err.value.code == 403
+        err.value.close()
+        # The right token: 303 with an HttpOnly cookie, to the URL without the token.
+        conn = socket.create_connection(("127.0.0.1", gate.port), timeout=5)
+        conn.sendall(f"GET /?token={tok} HTTP/1.1\r\nHost: x\r\n\r\n".encode())
+        reply = conn.recv(4096).decode()
+        conn.close()
+        assert reply.startswith("HTTP/1.1 303")
+        assert "Location: /\r\n" in reply
+        assert f"Set-Cookie: {COOKIE}={tok}; HttpOnly" in reply
+        req = urllib.request.Request(base + "/page", headers={"Cookie": f"{COOKIE}={tok}"})
+        with urllib.request.urlopen(req, timeout=5) as resp:
+            assert resp.read() == b"upstream says hi"
+        assert gate.refused == 1
+    finally:
+        gate.stop()
+        up.shutdown()
+        up.server_close()
+    assert _port_free(gate.port)
+
+
+# -- the console's input checks ----------------------------------------------------------
+
+
+@pytest.fixture
+def console(cell: Cell) -> Any:
+    c = Console(ConsoleConfig(port=0, mode="D"), cell=cell)
+    c.controller_id = 0  # as if a browser had connected and taken control
+    yield c
+    c.stop()
+
+
+def test_malformed_or_out_of_range_input_is_ignored(console: Console) -> None:
+    before = console.input.proxy
+    bad = [
+        ((np.nan, 0.0, 0.5), (1.0, 0.0, 0.0, 0.0)),
+        ((5.0, 0.0, 0.5), (1.0, 0.0, 0.0, 0.0)),  # outside the workspace
+        ((0.5, 0.0, 0.5), (0.0, 0.0, 0.0, 0.0)),  # not a rotation
+        ((0.5, 0.0, 0.5), (np.inf, 0.0, 0.0, 0.0)),
+        ((0.5, 0.0), (1.0, 0.0, 0.0, 0.0)),  # malformed
+        ("abc", (1.0, 0.0, 0.0, 0.0)),
+    ]
+    for position, wxyz in bad:
+        assert console.on_proxy(0, position, wxyz) is False
+    assert console.input.proxy is before
+    for position, wxyz in [((np.nan, 0, 1), (1, 0, 0, 0)), ((100.0, 0, 1), (1, 0, 0, 0))]:
+        assert console.on_camera(0, position, wxyz) is False
+    assert console.input.head is None
+    assert console.ignored_inputs == len(bad) + 2
+    assert console.on_button(0, "mode", "S") is False  # not offered
+    assert console.on_button(0, "tracking", "yes") is False  # not a bool
+    assert console.on_button(0, "warp", True) is False
+    # Good input is taken, normalised.
+    assert console.on_proxy(0, (0.6, 0.1, 0.4), (1.2, 0.0, 0.0, 0.0)) is True
+    np.testing.assert_allclose(console.input.proxy.wxyz, (1.0, 0.0, 0.0, 0.0))  # type: ignore[union-attr]
+    assert console.on_camera(0, (-1.0, -1.0, 1.0), (1.0, 0.0, 0.0, 0.0)) is True
+    assert console.on_button(0, "mode", "I") is True and console.pipeline.mode.value == "I"
+
+
+def test_only_the_controller_is_heard(console: Console) -> None:
+    assert console.on_proxy(1, (0.6, 0.1, 0.4), (1.0, 0.0, 0.0, 0.0)) is False
+    assert console.on_camera(1, (-1.0, -1.0, 1.0), (1.0, 0.0, 0.0, 0.0)) is False
+    assert console.on_button(1, "tracking", True) is False
+    assert console.input.tracking is False and console.input.head is None
+
+
+def test_the_arm_holds_until_tracking_is_on_and_then_follows(console: Console) -> None:
+    cell = console.cell
+    goal = cell.tcp_position() + np.array([0.1, 0.1, -0.05])
+    console.on_proxy(0, goal, console.input.proxy.wxyz)  # type: ignore[union-attr]
+    console.start()
+    _wait(lambda: console.command is not None, 5, "the first command")
+    start = cell.tcp_position().copy()
+    time.sleep(0.4)
+    assert console.command.hold_reason == "tracking off"  # type: ignore[union-attr]
+    assert np.linalg.norm(cell.tcp_position() - start) < 1e-3
+    console.on_button(0, "tracking", True)
+    _wait(lambda: np.linalg.norm(cell.tcp_position() - goal) < 0.01, 10, "the arm to follow")
+    lat = list(console.latency)
+    assert lat and all(r.applied >= r.received for r in lat)
+    assert all(r.applied - r.received < 1.0 for r in lat)
+
+
+def test_the_port_is_freed_on_stop_and_a_busy_port_is_an_error(cell: Cell) -> None:
+    c = Console(ConsoleConfig(port=0), cell=cell).start()
+    port = c.port
+    with pytest.raises(ConfigError, match="in use"):
+        Console(ConsoleConfig(port=port), cell=cell)
+    c.stop()
+    assert _port_free(port)
+
+
+def test_a_console_session_records_a_bag(cell: Cell, tmp_path: Path) -> None:
+    pytest.importorskip("mcap")
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.record import read_messages
+
+    bag = tmp_path / "console_bag"
+    c = Console(ConsoleConfig(port=0, operator="simulated", record=str(bag)), cell=cell).start()
+    time.sleep(1.5)
+    c.stop()
+    msgs = list(read_messages(bag))
+    names = {m[0] for m in msgs}
+    assert {topics.HEAD, topics.PROXY, topics.USER_ALPHA, topics.SHARED_TARGET} <= names
+    stamps = [t for name, t, _ in msgs if name == topics.HEAD]
+    assert len(stamps) > 60 and all(b > a for a, b in itertools.pairwise(stamps))
+
+
+# -- experiment mode ---------------------------------------------------------------------
+
+
+def test_experiment_input_is_checked(cell: Cell, tmp_path: Path) -> None:
+    c = Console(ConsoleConfig(port=0, experiment=True, results=str(tmp_path)), cell=cell)
+    try:
+        exp = c.experiment
+        for bad in ("", "has space", "x" * 40, "semi;colon"):
+            with pytest.raises(ConfigError, match="subject id"):
+                exp.start(bad)
+        with pytest.raises(ConfigError, match="1-5"):
+            exp.submit(0, 3)
+        with pytest.raises(ConfigError, match="colour"):
+            exp.answer_colour("purple")
+        c.controller_id = 0
+        assert c.on_button(0, "reset") is False  # the protocol places the cups
+        assert c.on_button(0, "mode", "D") is False  # and hides the mode
+    finally:
+        c.stop()
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "trials.csv").write_text("a,b,c\n1,2,3\n")
+    c = Console(ConsoleConfig(port=0, experiment=True, results=str(other)), cell=cell)
+    try:
+        with pytest.raises(ConfigError, match="other columns"):
+            c.experiment.start("p01")
+    finally:
+        c.stop()
+
+
+def test_a_simulated_subject_runs_the_protocol_and_aa_analyze_reads_it(
+    cell: Cell, tmp_path: Path
+) -> None:
+    from adaptive_autonomy.cli import main
+
+    cfg = ConsoleConfig(
+        port=0,
+        operator="simulated",
+        experiment=True,
+        trials=3,
+        seed=11,
+        results=str(tmp_path),
+        time_scale=8.0,
+    )
+    c = Console(cfg, cell=cell).start()
+    try:
+        c.experiment.start("sim01")
+        _wait(lambda: c.experiment.state == "done", 120, "the protocol to finish")
+    finally:
+        c.stop()
+    with (tmp_path / "trials.csv").open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        assert tuple(reader.fieldnames or ()) == TRIAL_COLUMNS
+        rows = list(reader)
+    assert [r["trial"] for r in rows] == ["1", "2", "3"]
+    assert all(r["operator"] == "simulated" and r["subject"] == "sim01" for r in rows)
+    assert all(r["q1_ease"] == "" for r in rows)  # a simulated subject answers nothing
+    plan = c.experiment.plan
+    assert [r["condition"] for r in rows] == [s.condition for s in plan]
+    for r, s in zip(rows, plan, strict=True):
+        if s.distractor:
+            assert r["colour_answer"] == s.distraction.colour  # type: ignore[union-attr]
+            assert float(r["distraction_end_s"]) > float(r["distraction_start_s"])
+    assert any(r["success"] == "1" for r in rows)
+    assert main(["analyze", str(tmp_path), "--no-figures"]) == 0
+
+
+# -- pieces ------------------------------------------------------------------------------
+
+
+def test_the_bell_is_a_real_sound() -> None:
+    with wave.open(io.BytesIO(bell_wav())) as w:
+        assert (w.getnchannels(), w.getsampwidth(), w.getframerate()) == (1, 2, RATE)
+        pcm = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2")
+    assert len(pcm) == int(RATE * LENGTH_S)
+    assert np.abs(pcm[:2000]).max() > 10000  # loud at the strike ...
+    assert np.abs(pcm[-500:]).max() < np.abs(pcm[:2000]).max() / 4  # ... then it decays
+    html = bell_html(3)
+    assert 'data-bell="3"' in html and "autoplay" in html and "data:audio/wav;base64," in html
+
+
+def test_meshes_are_the_model_geoms(cell: Cell) -> None:
+    import mujoco
+
+    m = cell.model
+    kinds = {}
+    for g in range(m.ngeom):
+        mesh = geom_mesh(m, g)
+        kind = int(m.geom_type[g])
+        if kind == mujoco.mjtGeom.mjGEOM_PLANE:
+            assert mesh is None
+            continue
+        assert mesh is not None
+        kinds[kind] = g
+        centre = (mesh.bounds[0] + mesh.bounds[1]) / 2
+        np.testing.assert_allclose(centre, m.geom_pos[g], atol=1e-6)  # placed at the geom
+    box = kinds[int(mujoco.mjtGeom.mjGEOM_BOX)]
+    mesh = geom_mesh(m, box)
+    assert mesh is not None
+    assert np.isclose(mesh.volume, 8 * np.prod(m.geom_size[box]), rtol=1e-6)
+
+
+def test_aa_console_serves_then_stops(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    from adaptive_autonomy.cli import main
+
+    bag = tmp_path / "bag"
+    args = ["console", "--port", "0", "--seconds", "1.5", "--operator", "simulated"]
+    assert main([*args, "--record", str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "open http://127.0.0.1:" in out and "operator: simulated" in out
+    assert f"recorded to {bag}" in out and bag.exists()
+    assert main(["console", "--mode", "S", "--port", "0"]) == 2
+    assert "mode S" in capsys.readouterr().err
+    assert main(["console", "--host", "127.0.0.1", "--token", "abc", "--port", "0"]) == 2
+
+
+def test_the_console_publishes_the_vr_rig_on_zenoh(cell: Cell) -> None:
+    pytest.importorskip("zenoh")
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    listener = ZenohNode("test_listener", listen=[endpoint])
+    got: list[tuple[Any, float]] = []
+    listener.subscribe(topics.HEAD, lambda value, stamp: got.append((value, stamp)))
+    cfg = ConsoleConfig(port=0, operator="simulated", publish="zenoh", zenoh_connect=(endpoint,))
+    c = Console(cfg, cell=cell).start()
+    seen: list[Any] = []
+    c.on_sample(lambda sample, command: seen.append(sample))
+    try:
+        _wait(lambda: len(got) > 20, 20, "head poses over Zenoh")
+    finally:
+        c.stop()
+        listener.close()
+    stamps = [st for (st, _), _ in got]  # the header stamps
+    assert all(b > a for a, b in itertools.pairwise(stamps))
+    times = np.array([s.t for s in seen])
+    matched = 0
+    for (st, pose), _ in got:
+        i = int(np.argmin(np.abs(times - st)))
+        if abs(times[i] - st) < 1e-6:  # a header stamp holds nanoseconds
+            np.testing.assert_allclose(pose.position, seen[i].head.position, atol=1e-12)
+            matched += 1
+    assert matched > 10, "the published poses are not the console's samples"

@@ -1,0 +1,103 @@
+"""Helpers for the console's real-browser tests: Debian's chromium through playwright."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..conftest import require_or_skip
+
+#: Where tests leave screenshots (CI keeps the folder).
+ARTIFACTS = Path(os.environ.get("AA_ARTIFACTS", Path(__file__).parents[2] / "artifacts"))
+VIEWPORT = {"width": 1200, "height": 800}
+
+
+def require_browser() -> None:
+    """Skip (or, in CI, fail) without chromium and playwright."""
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        require_or_skip(False, "python playwright is not installed (pip install playwright)")
+    from adaptive_autonomy.console.headless import CHROMIUM, chromium_path
+
+    require_or_skip(
+        chromium_path() is not None,
+        f"chromium not found at {CHROMIUM} (apt-get install -y chromium)",
+    )
+
+
+@contextmanager
+def browser() -> Iterator[Any]:
+    """A headless chromium that may play sound without a click (the bell test)."""
+    from adaptive_autonomy.console.headless import headless_chromium
+
+    with headless_chromium(["--autoplay-policy=no-user-gesture-required"]) as b:
+        yield b
+
+
+def wait_for(cond: Callable[[], Any], timeout: float = 30.0, what: str = "condition") -> Any:
+    """Poll ``cond`` until it is truthy; fail with ``what`` after ``timeout`` seconds."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = cond()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def open_console(b: Any, url: str, requests: list[str] | None = None) -> Any:
+    """A page on the console, loaded and connected (the canvas is there)."""
+    page = b.new_page(viewport=VIEWPORT)
+    if requests is not None:
+        page.on("request", lambda r: requests.append(r.url))
+        page.on("websocket", lambda w: requests.append(w.url))
+    page.goto(url)
+    page.wait_for_selector("canvas", timeout=90_000)
+    return page
+
+
+def project(camera: Any, point: Any, box: dict[str, float]) -> tuple[float, float]:
+    """Page coordinates of a world point seen by a viser client's camera (OpenCV
+    pinhole: x right, y down, looking along +z; ``fov`` is vertical) on a canvas whose
+    bounding box is ``box``. (viser reports its render size, which it lowers when the
+    frame rate drops: the canvas's CSS box is what the mouse uses.)"""
+    w, x, y, z = (float(v) for v in camera.wxyz)
+    r = Rotation.from_quat([x, y, z, w]).as_matrix()
+    pc = r.T @ (np.asarray(point, dtype=np.float64) - camera.position)
+    f = (box["height"] / 2) / np.tan(camera.fov / 2)
+    return (
+        float(box["x"] + box["width"] / 2 + f * pc[0] / pc[2]),
+        float(box["y"] + box["height"] / 2 + f * pc[1] / pc[2]),
+    )
+
+
+def canvas_box(page: Any) -> dict[str, float]:
+    """The bounding box of the page's 3D canvas."""
+    box = page.locator("canvas").first.bounding_box()
+    assert box is not None, "no canvas on the page"
+    return dict(box)
+
+
+def set_camera(client: Any, position: Any, look_at: Any, settle: Callable[[], bool]) -> None:
+    """Move a client's camera from the server and wait until the browser reports it."""
+    client.camera.position = tuple(position)
+    client.camera.look_at = tuple(look_at)
+    wait_for(settle, 30.0, "the browser to report the new camera")
+
+
+def not_blank(png: Path) -> bool:
+    """True when a screenshot has real content: many colours, not one flat fill."""
+    from PIL import Image  # comes with matplotlib (the [study] extra)
+
+    with Image.open(png) as im:
+        rgb = np.asarray(im.convert("RGB"), dtype=np.uint8)
+    colours = np.unique(rgb[::4, ::4].reshape(-1, 3), axis=0)
+    return bool(rgb.std() > 10 and len(colours) > 200)
