@@ -38,14 +38,16 @@ cfg.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
 cfg.insert_json5("listen/endpoints", "[]")
 cfg.insert_json5("scouting/multicast/enabled", "false")
 s = zenoh.open(cfg)
-pub = s.declare_publisher("bench/echo/out")
 # The same traffic as our node's without its work: two samples in (head, proxy), and on
-# the second two out (target, alpha).
+# the second two out (target, then alpha; the client waits for alpha), with the same
+# publisher options as our nodes (express: no batching).
+pub_t = s.declare_publisher("bench/echo/target", express=True)
+pub_a = s.declare_publisher("bench/echo/alpha", express=True)
 heads = s.declare_subscriber("bench/echo/head", lambda smp: None)
 def on_proxy(smp):
     data = smp.payload.to_bytes()
-    pub.put(data)
-    pub.put(data[:12])
+    pub_t.put(data)
+    pub_a.put(data[:12])
 sub = s.declare_subscriber("bench/echo/proxy", on_proxy)
 print("ready", flush=True)
 while True:
@@ -88,9 +90,9 @@ def bench_zenoh(n: int) -> tuple[float, float]:
     try:
         echo.stdout.readline()
         got = threading.Event()
-        here.session.declare_subscriber("bench/echo/out", lambda s: got.set())
-        pub_h = here.session.declare_publisher("bench/echo/head")
-        pub_p = here.session.declare_publisher("bench/echo/proxy")
+        here.session.declare_subscriber("bench/echo/alpha", lambda s: got.set())
+        pub_h = here.session.declare_publisher("bench/echo/head", express=True)
+        pub_p = here.session.declare_publisher("bench/echo/proxy", express=True)
         here.subscribe(topics.USER_ALPHA, lambda m, t: got.set())
         ts = typestore()
         payload = bytes(ts.serialize_cdr(pose_to_msg(ts, PROXY, 1.0), topics.POSE_STAMPED))
