@@ -115,8 +115,8 @@ def test_sim_runs_a_scripted_reach_and_writes_its_png(tmp_path):
 
     img = decode_png(png.read_bytes())
     assert img.shape == (150, 200, 3) and img.std() > 10
-    bad = _aa("sim", "--mode", "S")
-    assert bad.returncode == 2 and "autonomy" in bad.stderr and "Traceback" not in bad.stderr
+    bad = _aa("sim", "--mode", "X")
+    assert bad.returncode == 2 and "valid modes" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_a_missing_extra_gives_an_install_hint(monkeypatch, capsys):

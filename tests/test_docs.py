@@ -36,3 +36,11 @@ def test_every_module_is_in_design_md():
 def test_performance_md_holds_measured_figures():
     text = (ROOT / "docs" / "performance.md").read_text()
     assert "<!-- bench_inference:start -->" in text and "µs" in text and "M samples/s" in text
+
+
+def test_every_autonomy_option_is_in_method_md():
+    from adaptive_autonomy.autonomy import AutonomyConfig
+
+    text = (ROOT / "docs" / "method.md").read_text()
+    for field in dataclasses.fields(AutonomyConfig):
+        assert f"`{field.name}`" in text, field.name

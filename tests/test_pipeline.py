@@ -71,12 +71,14 @@ def test_tracking_off_holds():
         assert cmd.gripper_closed
 
 
-def test_shared_mode_needs_an_autonomy_source():
-    with pytest.raises(ConfigError, match="autonomy"):
-        Pipeline("S")
+def test_shared_mode_brings_the_built_in_arbitration():
+    from adaptive_autonomy.arbitration import SharedAutonomy
+
+    assert isinstance(Pipeline("S").autonomy, SharedAutonomy)
     pipe = Pipeline("I")
-    with pytest.raises(ConfigError):
-        pipe.mode = "S"
+    assert pipe.autonomy is None  # made only when mode S is chosen
+    pipe.mode = "S"
+    assert isinstance(pipe.autonomy, SharedAutonomy)
 
 
 class _FixedAutonomy:

@@ -391,7 +391,9 @@ def build_parser() -> argparse.ArgumentParser:
             "thesis's link latency, and print the outcome. Needs the [sim] extra."
         ),
     )
-    sm.add_argument("--mode", default="I", help="D (teleoperation) or I (inference); default I")
+    sm.add_argument(
+        "--mode", default="I", help="D (teleoperation), I (inference) or S (shared); default I"
+    )
     sm.add_argument("--seconds", type=float, default=10.0, help="episode length [s] (default 10)")
     sm.add_argument("--seed", type=int, default=0, help="seed of the cup pose, noise, latency")
     sm.add_argument(

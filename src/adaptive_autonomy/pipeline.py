@@ -10,7 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from .config import InferenceConfig
 from .errors import ConfigError
@@ -80,10 +80,13 @@ class RobotState:
 
 
 class Autonomy(Protocol):
-    """The seam for the autonomy side and the arbitration (mode S; a later issue).
+    """The seam for the autonomy side and the arbitration (mode S). The built-in one is
+    :class:`~adaptive_autonomy.arbitration.SharedAutonomy`.
 
     An implementation gets the sample, the user's estimate and the robot state and
-    returns the blended target and the speed scale in [0, 1].
+    returns the blended target and the speed scale in [0, 1]. It may have ``reset()``
+    (called by :meth:`Pipeline.reset`) and ``last`` (put into the command as
+    ``Command.shared``).
     """
 
     def blend(
@@ -106,6 +109,8 @@ class Command:
         user: The user-side estimate for this sample (logged and published as
             /aa_user_inference).
         hold_reason: Why the arm holds ("tracking off", "invalid proxy", ...), or None.
+        shared: In mode S, the autonomy's step (its estimate, the blend; an
+            :class:`~adaptive_autonomy.arbitration.SharedStep` for the built-in one), or None.
     """
 
     t: float
@@ -115,6 +120,7 @@ class Command:
     gripper_closed: bool
     user: UserEstimate
     hold_reason: str | None = None
+    shared: Any = None
 
     @property
     def holds(self) -> bool:
@@ -126,12 +132,14 @@ class Pipeline:
     """Operator samples in, robot commands out.
 
     Args:
-        mode: "D" (teleoperation), "I" (inference) or "S" (shared; needs ``autonomy``).
+        mode: "D" (teleoperation), "I" (inference) or "S" (shared).
         config: Options of the head-hand inference.
-        autonomy: The autonomy side for mode S.
+        autonomy: The autonomy side and arbitration for mode S; None: the built-in
+            :class:`~adaptive_autonomy.arbitration.SharedAutonomy` with its defaults,
+            made when mode S is first selected.
 
     Raises:
-        ConfigError: for an unknown mode, or mode S without an autonomy source.
+        ConfigError: for an unknown mode.
     """
 
     def __init__(
@@ -154,16 +162,18 @@ class Pipeline:
     def mode(self, value: str | Mode) -> None:
         mode = Mode.parse(value)
         if mode is Mode.SHARED and self.autonomy is None:
-            raise ConfigError(
-                "mode S (shared) needs an autonomy source: pass autonomy=... to Pipeline; "
-                "modes D and I work without one"
-            )
+            from .arbitration import SharedAutonomy
+
+            self.autonomy = SharedAutonomy()
         self._mode = mode
 
     def reset(self) -> None:
-        """Forget all samples and the last target."""
+        """Forget all samples and the last target (and the autonomy's episode)."""
         self.inference.reset()
         self._last_target = None
+        reset = getattr(self.autonomy, "reset", None)
+        if callable(reset):
+            reset()
 
     def step(self, sample: Sample, robot: RobotState | None = None) -> Command:
         """Take one operator sample and return the command for the robot.
@@ -175,6 +185,7 @@ class Pipeline:
         target: Pose | None
         speed = 0.0
         reason: str | None = None
+        shared = None
         if self._mode is Mode.TELEOPERATION:
             target = _clean(sample.proxy)
             if target is None:
@@ -189,6 +200,11 @@ class Pipeline:
             assert self.autonomy is not None  # guaranteed by the mode setter
             target, speed = self.autonomy.blend(sample, user, robot)
             speed = min(max(float(speed), 0.0), 1.0) if math.isfinite(speed) else 0.0
+            shared = getattr(self.autonomy, "last", None)
+            if target is not None:
+                target = _clean(target)
+                if target is None:
+                    reason = "invalid shared target"
         if not sample.tracking:
             reason, speed = "tracking off", 0.0
             target = None
@@ -197,7 +213,9 @@ class Pipeline:
             target = self._hold_target(robot)
         else:
             self._last_target = target
-        return Command(t, self._mode, target, speed, bool(sample.gripper_closed), user, reason)
+        return Command(
+            t, self._mode, target, speed, bool(sample.gripper_closed), user, reason, shared
+        )
 
     def _hold_target(self, robot: RobotState | None) -> Pose:
         if self._last_target is not None:

@@ -9,7 +9,7 @@ from adaptive_autonomy.operators.scripted import ScriptedReach
 from adaptive_autonomy.sim import Session, SessionConfig
 
 
-@pytest.mark.parametrize("mode", ["D", "I"])
+@pytest.mark.parametrize("mode", ["D", "I", "S"])
 def test_the_scripted_reach_succeeds_through_the_pipeline(cell, mode):
     result = Session(cell, ScriptedReach(), SessionConfig(mode=mode, seconds=8.0)).run(seed=1)
     assert result.success
@@ -64,6 +64,35 @@ def test_mode_i_holds_while_the_operator_looks_away(cell):
     focused = Session(cell, ScriptedReach(), cfg).run(seed=0)
     assert away.mean_alpha < 0.2 < 0.8 < focused.mean_alpha
     assert away.path_length_m < 0.5 * focused.path_length_m
+
+
+def test_mode_s_reaches_and_reports_its_metrics_and_holds_when_the_operator_looks_away(cell):
+    from adaptive_autonomy.config import InferenceConfig
+
+    focused_cfg = InferenceConfig(distance_scale=0.05, sigma_scale=0.05, rays=True)
+    cfg = SessionConfig(mode="S", seconds=6.0, inference=focused_cfg, record=True)
+    r = Session(cell, ScriptedReach(), cfg).run(seed=2)
+    assert r.success
+    tr = r.trace
+    assert np.all(np.isfinite(tr["auto_alpha"])) and np.all(tr["predicted_goal"] == 0)
+    assert np.all((tr["helpfulness"] >= -1) & (tr["helpfulness"] <= 1))
+    assert np.all((tr["friendliness"] >= -1 - 1e-12) & (tr["friendliness"] <= 1 + 1e-12))
+    assert tr["helpfulness"].max() > 0.3  # the autonomy heads for the cup
+    # The safety property in the simulator: looking away stops the arm in mode S too.
+    held = SessionConfig(mode="S", seconds=4.0, inference=focused_cfg, stop_on_success=False)
+    away = Session(cell, _LookingAway(), held).run(seed=0)
+    focused = Session(cell, ScriptedReach(), held).run(seed=0)
+    assert away.path_length_m < 0.5 * focused.path_length_m
+
+
+class _LookingAway(ScriptedReach):
+    def sample(self, t, robot):
+        from adaptive_autonomy.geometry import Pose
+        from adaptive_autonomy.pipeline import Sample
+
+        s = super().sample(t, robot)
+        back = Pose(s.head.position, (0.0, 0.0, 0.0, 1.0))  # the head turned around
+        return Sample(s.t, back, s.proxy, s.tracking, s.gripper_closed)
 
 
 @pytest.mark.parametrize(

@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..arbitration import SharedAutonomy, SpeedPolicy, friendliness, helpfulness
+from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
@@ -30,13 +32,15 @@ class SessionConfig:
     """Options of a :class:`Session`.
 
     Attributes:
-        mode: "D" (teleoperation) or "I" (inference).
+        mode: "D" (teleoperation), "I" (inference) or "S" (shared).
         seconds: Length of the episode, [s].
         sample_rate_hz: The operator's (VR) sample rate, [Hz].
         latency: Delay of the operator link.
         inference: Options of the head-hand inference.
         stop_on_success: End the episode when the task succeeds.
         record: Keep a per-tick trace (joint positions, TCP, speed) in the result.
+        autonomy: Options of the autonomy side (mode S).
+        policy: The speed policy of the arbitration (mode S).
     """
 
     mode: str = "I"
@@ -46,6 +50,8 @@ class SessionConfig:
     inference: InferenceConfig = field(default_factory=InferenceConfig)
     stop_on_success: bool = True
     record: bool = False
+    autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
+    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
 
     def __post_init__(self) -> None:
         Mode.parse(self.mode)
@@ -69,8 +75,10 @@ class SessionResult:
         ticks: Control ticks run.
         trace: Per-tick arrays when recording: "t", "q" (ticks, 6), "tcp" (ticks, 3),
             "speed" (the commanded speed scale); and per delivered sample: "sample_t",
-            "alpha", "distance", "sigma_n", and "distracted" (1 while the operator looked
-            away, when the operator model says so; else 0).
+            "alpha", "distance", "sigma_n", "distracted" (1 while the operator looked
+            away, when the operator model says so; else 0), and in mode S "auto_alpha",
+            "helpfulness", "friendliness" and "predicted_goal" (index of the most probable
+            cup; the operator reaches cup 0), NaN in the other modes.
     """
 
     success: bool
@@ -125,7 +133,10 @@ class Session:
         cell = self.cell
         state = cell.reset(cup_rng)
         self.operator.reset(state.robot_state(), op_rng)
-        pipeline = Pipeline(cfg.mode, cfg.inference)
+        shared = None
+        if Mode.parse(cfg.mode) is Mode.SHARED:
+            shared = SharedAutonomy(cfg.autonomy, cfg.policy)
+        pipeline = Pipeline(cfg.mode, cfg.inference, autonomy=shared)
         ticks = round(cfg.seconds / DT)
         period = 1.0 / cfg.sample_rate_hz
         n_samples = math.floor(cfg.seconds / period) + 1
@@ -135,7 +146,7 @@ class Session:
         hold = state.gripper
         command = Command(0.0, pipeline.mode, hold, 0.0, False, pipeline.inference.last)
         queue: deque[tuple[float, Sample]] = deque()
-        per_sample: list[tuple[float, float, float, float, float]] = []
+        per_sample: list[tuple[float, ...]] = []
         looks_away = getattr(self.operator, "distracted_at", None)
         next_send = 0
         delivered = 0
@@ -172,7 +183,16 @@ class Session:
                     if cfg.record:
                         away = float(looks_away(sample.t)) if looks_away is not None else 0.0
                         u = command.user
-                        per_sample.append((sample.t, u.alpha, u.distance, u.sigma_n, away))
+                        per_sample.append(
+                            (
+                                sample.t,
+                                u.alpha,
+                                u.distance,
+                                u.sigma_n,
+                                away,
+                                *_shared_metrics(command, robot),
+                            )
+                        )
                 self._show(sample, command)
             cell.step(command)
             tcp = cell.tcp_position()
@@ -192,7 +212,7 @@ class Session:
                     break
         trace: dict[str, npt.NDArray[np.floating]] = {}
         if rec_q is not None and rec_tcp is not None and rec_speed is not None:
-            samples = np.array(per_sample, dtype=np.float64).reshape(-1, 5)
+            samples = np.array(per_sample, dtype=np.float64).reshape(-1, 9)
             trace = {
                 "t": (np.arange(done) + 1) * DT,
                 "q": rec_q[:done],
@@ -203,6 +223,10 @@ class Session:
                 "distance": samples[:, 2],
                 "sigma_n": samples[:, 3],
                 "distracted": samples[:, 4],
+                "auto_alpha": samples[:, 5],
+                "helpfulness": samples[:, 6],
+                "friendliness": samples[:, 7],
+                "predicted_goal": samples[:, 8],
             }
         return SessionResult(
             success=success_t is not None,
@@ -223,3 +247,19 @@ class Session:
         cell.set_marker("inferred_target", command.user.target)
         rubber = command.user.rubber
         cell.set_marker("rubber_target", Pose(rubber.position, rubber.wxyz))
+
+
+_NO_SHARED = (math.nan, math.nan, math.nan, math.nan)
+
+
+def _shared_metrics(command: Command, robot: Any) -> tuple[float, float, float, float]:
+    """auto_alpha, helpfulness, friendliness and the predicted goal of a mode-S command
+    (the true goal is the first cup); NaN outside mode S."""
+    step = command.shared
+    if step is None or step.auto is None or not robot.cups:
+        return _NO_SHARED
+    grip = robot.gripper.position
+    auto = step.auto
+    help_ = helpfulness(auto.alpha, auto.target.position, grip, robot.cups[0].position)
+    friend = friendliness(command.user.rubber.position, command.target.position, grip)
+    return (auto.alpha, help_, friend, float(auto.goal))
