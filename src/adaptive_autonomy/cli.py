@@ -456,7 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "ROS 1 interoperability. 'doctor' makes Debian's rospy importable from this "
             "environment (a narrow shim) and says what is missing; 'run NODE' runs one of "
-            "the thesis's nodes (aa_user_inference, aa_shared, sim_ros_interface, vr_rig) "
+            "the thesis's nodes (aa_user_inference, aa_auto_inference, aa_shared, "
+            "sim_ros_interface, vr_rig) "
             "against ROS_MASTER_URI (default http://127.0.0.1:11311); node parameters are "
             "private rosparams, e.g. _window_s:=0.3."
         ),
@@ -465,7 +466,14 @@ def build_parser() -> argparse.ArgumentParser:
     r1sub.add_parser("doctor", help="set up the rospy shim, or say what is missing")
     rn = r1sub.add_parser("run", help="run a node")
     rn.add_argument(
-        "node", choices=("aa_user_inference", "aa_shared", "sim_ros_interface", "vr_rig")
+        "node",
+        choices=(
+            "aa_user_inference",
+            "aa_auto_inference",
+            "aa_shared",
+            "sim_ros_interface",
+            "vr_rig",
+        ),
     )
     rn.add_argument("ros_args", nargs=argparse.REMAINDER, help="ROS remappings and _param:=value")
     r1.set_defaults(func=_ros1)

@@ -298,3 +298,102 @@ def test_the_console_is_the_vr_rig_and_feeds_the_graph(ros):
     nodes = subprocess.run(["rosnode", "list"], env=env, capture_output=True, text=True)
     assert "/vr_rig" in nodes.stdout.split()
     start.stop_nodes()
+
+
+def _pose_msg(x: float, y: float, z: float, secs: int = 7) -> str:
+    return (
+        f"{{header: {{stamp: {{secs: {secs}, nsecs: 0}}, frame_id: world}}, pose: "
+        f"{{position: {{x: {x!r}, y: {y!r}, z: {z!r}}}, orientation: {{w: 1}}}}}}"
+    )
+
+
+def _end(*procs) -> None:
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.wait(timeout=15)
+
+
+def _positions(text: str) -> np.ndarray:
+    return np.array(
+        [
+            float(line.split(":")[1])
+            for line in text.splitlines()
+            if line.strip().startswith(("x:", "y:", "z:"))
+        ][:3]
+    )
+
+
+def _pub(env, topic, typ, msg, rate=None):
+    args = ["rostopic", "pub"] + (["-r", str(rate)] if rate else ["-1"]) + [topic, typ, msg]
+    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def test_aa_shared_publishes_the_blended_target_and_the_speed_policy(ros):
+    from adaptive_autonomy.arbitration import SpeedPolicy, blend
+
+    env, start, _ = ros
+    start.stop_nodes()
+    start(AA, "ros1", "run", "aa_shared", log="shared2.log")
+    _wait_topic(env, topics.SHARED_TARGET)
+    time.sleep(1.0)
+    feeders = [
+        _pub(env, topics.AUTO_TARGET, "geometry_msgs/PoseStamped", _pose_msg(1.0, 0.4, 0.2), 10),
+        _pub(env, topics.AUTO_ALPHA, "std_msgs/Float64", "{data: 0.25}", 10),
+        _pub(env, topics.USER_ALPHA, "std_msgs/Float64", "{data: 0.55}", 10),
+    ]
+    try:
+        time.sleep(2.0)  # the node has the autonomy's target and alpha, and user_alpha
+        target = _echo(env, topics.SHARED_TARGET)
+        conf = _echo(env, topics.SHARED_CONFIDENCE)
+        time.sleep(1.0)
+        user = _pub(
+            env, topics.USER_TARGET, "geometry_msgs/PoseStamped", _pose_msg(0.2, 0.0, 0.6), 5
+        )
+        target_text, _ = target.communicate(timeout=30)
+        conf_text, _ = conf.communicate(timeout=30)
+        _end(user)
+    finally:
+        _end(*feeders)
+    want = blend(Pose((0.2, 0.0, 0.6)), Pose((1.0, 0.4, 0.2)), 0.25)
+    np.testing.assert_allclose(_positions(target_text), want.position, atol=1e-9)
+    assert "secs: 7" in target_text  # the user target's stamp
+    speed = float(conf_text.split("data:")[1].split()[0])
+    assert speed == pytest.approx(SpeedPolicy().speed(0.55))  # user alpha alone: 0.5
+    start.stop_nodes()
+
+
+def test_aa_auto_inference_predicts_the_cup_and_scores_it(ros):
+    from adaptive_autonomy.autonomy import AutonomyInference, cup_goal
+
+    env, start, _ = ros
+    start.stop_nodes()
+    start(AA, "ros1", "run", "aa_auto_inference", log="auto.log")
+    _wait_topic(env, topics.AUTO_ALPHA)
+    time.sleep(1.0)
+    cup, grip, proxy = (0.9, 0.1, 0.05), (0.5, 0.0, 0.35), (0.6, 0.0, 0.3)
+    feeders = [
+        _pub(env, topics.CUP1, "geometry_msgs/PoseStamped", _pose_msg(*cup), 10),
+        _pub(env, topics.GRIPPER, "geometry_msgs/PoseStamped", _pose_msg(*grip), 10),
+        _pub(env, topics.USER_ALPHA, "std_msgs/Float64", "{data: 1.0}", 10),
+        _pub(env, topics.USER_TARGET, "geometry_msgs/PoseStamped", _pose_msg(*cup), 10),
+    ]
+    try:
+        time.sleep(2.0)
+        target = _echo(env, topics.AUTO_TARGET)
+        alpha = _echo(env, topics.AUTO_ALPHA)
+        time.sleep(1.0)
+        p = _pub(env, topics.PROXY, "geometry_msgs/PoseStamped", _pose_msg(*proxy), 5)
+        target_text, _ = target.communicate(timeout=30)
+        alpha_text, _ = alpha.communicate(timeout=30)
+        _end(p)
+    finally:
+        _end(*feeders)
+    np.testing.assert_allclose(_positions(target_text), cup, atol=1e-9)
+    inf = AutonomyInference()  # one cup, the same inputs: the same confidence
+    inf.reset([cup_goal("cup1", Pose(cup))], np.array(proxy))
+    want = inf.update(7.0, proxy, grip, nominal=cup, user_alpha=1.0)
+    got = float(alpha_text.split("data:")[1].split()[0])
+    assert want is not None and got == pytest.approx(want.alpha, abs=1e-9)
+    assert 0.5 < got <= 1.0
+    start.stop_nodes()
