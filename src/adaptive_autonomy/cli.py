@@ -522,7 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--token",
         help="secret required in the URL (default: none on loopback, a random one elsewhere)",
     )
-    co.add_argument("--mode", default="I", help="starting mode: D or I (default I)")
+    co.add_argument("--mode", default="I", help="starting mode: D, I or S (default I)")
     co.add_argument(
         "--operator",
         default="human",

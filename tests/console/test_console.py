@@ -64,7 +64,6 @@ def _port_free(port: int) -> bool:
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"mode": "S"}, "mode S"),
         ({"mode": "X"}, "unknown mode"),
         ({"operator": "robot"}, "operator"),
         ({"port": 70000}, "port"),
@@ -178,7 +177,7 @@ def test_malformed_or_out_of_range_input_is_ignored(console: Console) -> None:
         assert console.on_camera(0, position, wxyz) is False
     assert console.input.head is None
     assert console.ignored_inputs == len(bad) + 2
-    assert console.on_button(0, "mode", "S") is False  # not offered
+    assert console.on_button(0, "mode", "Q") is False  # not offered
     assert console.on_button(0, "tracking", "yes") is False  # not a bool
     assert console.on_button(0, "warp", True) is False
     # Good input is taken, normalised.
@@ -186,6 +185,7 @@ def test_malformed_or_out_of_range_input_is_ignored(console: Console) -> None:
     np.testing.assert_allclose(console.input.proxy.wxyz, (1.0, 0.0, 0.0, 0.0))  # type: ignore[union-attr]
     assert console.on_camera(0, (-1.0, -1.0, 1.0), (1.0, 0.0, 0.0, 0.0)) is True
     assert console.on_button(0, "mode", "I") is True and console.pipeline.mode.value == "I"
+    assert console.on_button(0, "mode", "S") is True and console.pipeline.mode.value == "S"
 
 
 def test_only_the_controller_is_heard(console: Console) -> None:
@@ -348,8 +348,8 @@ def test_aa_console_serves_then_stops(capsys: pytest.CaptureFixture[str], tmp_pa
     out = capsys.readouterr().out
     assert "open http://127.0.0.1:" in out and "operator: simulated" in out
     assert f"recorded to {bag}" in out and bag.exists()
-    assert main(["console", "--mode", "S", "--port", "0"]) == 2
-    assert "mode S" in capsys.readouterr().err
+    assert main(["console", "--mode", "Q", "--port", "0"]) == 2
+    assert "valid modes" in capsys.readouterr().err
     assert main(["console", "--host", "127.0.0.1", "--token", "abc", "--port", "0"]) == 2
 
 
@@ -383,3 +383,14 @@ def test_the_console_publishes_the_vr_rig_on_zenoh(cell: Cell) -> None:
             np.testing.assert_allclose(pose.position, seen[i].head.position, atol=1e-12)
             matched += 1
     assert matched > 10, "the published poses are not the console's samples"
+
+
+def test_mode_s_in_the_console_reaches_the_cup_with_a_simulated_operator(cell: Cell) -> None:
+    cfg = ConsoleConfig(port=0, mode="S", operator="simulated", time_scale=5.0, seed=2)
+    c = Console(cfg, cell=cell).start()
+    try:
+        _wait(lambda: c.cell.success(), 30, "the shared-mode reach")
+        assert c.command is not None and c.command.shared is not None
+        assert c.command.shared.auto is not None
+    finally:
+        c.stop()

@@ -209,6 +209,17 @@ def test_tracking_gates_the_arm_and_the_gizmo_drives_it(live: Any) -> None:
     assert np.linalg.norm(cell.tcp_position() - held) < 2e-3
 
 
+def test_the_mode_control_switches_to_shared_and_back(live: Any) -> None:
+    console, page, _ = live
+    for mode in ("S", "D"):
+        page.get_by_role("combobox").first.click()
+        page.get_by_role("option", name=mode, exact=True).click()
+        wait_for(lambda m=mode: console.pipeline.mode.value == m, 10, f"mode {mode}")
+        wait_for(lambda m=mode: console.command.mode.value == m, 10, f"a mode-{mode} command")  # type: ignore[union-attr]
+        if mode == "S":
+            assert console.command.shared is not None  # type: ignore[union-attr]
+
+
 def test_a_second_client_watches_and_cannot_take_control(live: Any, chromium: Any) -> None:
     console, _, _ = live
     first = console.controller_id

@@ -30,9 +30,10 @@ def test_plan_is_reproducible_and_seed_dependent():
 def test_conditions_are_drawn_at_random_per_trial():
     specs = plan_trials(StudyConfig(subjects=20, trials=50))
     counts = Counter(s.condition for s in specs)
-    assert set(counts) == {"0D", "0I", "1D", "1I"}
-    for c in counts.values():  # 1000 trials, p = 1/4 each: within 5 sd
-        assert abs(c - 250) < 5 * np.sqrt(1000 * 0.25 * 0.75)
+    assert set(counts) == {"0D", "0I", "0S", "1D", "1I", "1S"}
+    p = 1 / 6  # 1000 trials, six conditions equally likely: each within 5 sd
+    for c in counts.values():
+        assert abs(c - 1000 * p) < 5 * np.sqrt(1000 * p * (1 - p))
     # Not a fixed pattern: subjects get different sequences, with runs as chance makes them.
     seqs = {tuple(s.condition for s in specs if s.subject == k) for k in range(1, 21)}
     assert len(seqs) == 20
@@ -68,8 +69,9 @@ def test_toml_round_trip_and_errors(tmp_path):
     path.write_text("[study\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_config(path)
-    with pytest.raises(ConfigError, match="mode S"):
-        StudyConfig(modes=("D", "S"))
+    with pytest.raises(ConfigError, match="valid modes"):
+        StudyConfig(modes=("D", "Q"))
+    assert StudyConfig(modes=("d", "S")).modes == ("D", "S")
     with pytest.raises(ConfigError, match="calibration_seed"):
         StudyConfig(seed=7, calibration_seed=7)
     assert load_config(None) == StudyConfig()

@@ -43,8 +43,8 @@ log = logging.getLogger(__name__)
 WORKSPACE = ((-1.6, 1.6), (-1.6, 1.6), (-0.3, 2.0))
 #: Camera (head) positions farther than this from the origin are ignored, [m].
 MAX_HEAD_DISTANCE = 20.0
-#: Modes offered in the live view (S joins when the shared mode lands).
-LIVE_MODES = ("D", "I")
+#: Modes offered in the live view.
+LIVE_MODES = ("D", "I", "S")
 #: Where the browser's camera (the operator's head) starts: behind and above the
 #: operator's place, so that the arm does not hide the table, [m].
 CAMERA_START = (-0.9, -1.3, 1.2)
@@ -70,7 +70,7 @@ class ConsoleConfig:
         port: Port (0: any free port).
         token: Secret the URL must carry (``?token=...``). None: none on loopback, a
             fresh random one elsewhere.
-        mode: Starting mode, "D" or "I".
+        mode: Starting mode, "D", "I" or "S".
         operator: "human" (the browser drives) or "simulated" (a simulated operator
             drives; people watch).
         seed: Seeds the cups (and the simulated operator).
@@ -115,8 +115,7 @@ class ConsoleConfig:
     def __post_init__(self) -> None:
         if self.publish not in (None, "ros1", "zenoh"):
             raise ConfigError(f"publish must be 'ros1' or 'zenoh', got {self.publish!r}")
-        if Mode.parse(self.mode) is Mode.SHARED:
-            raise ConfigError("the console offers modes D and I; mode S lands with the autonomy")
+        Mode.parse(self.mode)
         if self.operator not in ("human", "simulated"):
             raise ConfigError(f"operator must be 'human' or 'simulated', got {self.operator!r}")
         if not (0 <= self.port <= 65535):
@@ -607,7 +606,7 @@ class Console:
             with self._server.atomic():
                 self.view.update(xpos, xquat)
                 if sample is not None and command is not None and self.experiment is None:
-                    self.view.show_estimate(sample.head, sample.proxy, command.user)
+                    self.view.show_estimate(sample.head, sample.proxy, command.user, command.shared)
                 for view in list(self._views.values()):
                     view.refresh(command)
         finally:

@@ -30,6 +30,7 @@ COLOURS = {
     "inferred_target": (220, 40, 40),
     "rubber_target": (40, 180, 70),
     "segment": (150, 60, 200),
+    "auto_target": (30, 110, 230),
 }
 #: How far the head and proxy rays are drawn, [m].
 RAY_LENGTH = 2.5
@@ -121,10 +122,12 @@ class CellView:
             b.handle.position = xpos[b.id]
             b.handle.wxyz = xquat[b.id]
 
-    def show_estimate(self, head: Pose, proxy: Pose, user: UserEstimate) -> None:
+    def show_estimate(
+        self, head: Pose, proxy: Pose, user: UserEstimate, shared: Any = None
+    ) -> None:
         """Move the markers: head and proxy rays, their shortest segment, the inferred and
-        the rubber target."""
-        self._markers.update(head, proxy, user)
+        the rubber target, and in mode S the autonomy's target."""
+        self._markers.update(head, proxy, user, shared)
 
     def show_distractor(self, position: tuple[float, float, float] | None, rgb: Any) -> None:
         """Show the distractor sphere at ``position`` in colour ``rgb``; None hides it."""
@@ -149,11 +152,24 @@ class _Markers:
         self.lines = scene.add_line_segments(
             "/markers/lines", points=pts, colors=colours, thickness=2.5, thickness_units="screen"
         )
+        self.auto = scene.add_icosphere(
+            "/markers/auto_target",
+            radius=0.03,
+            color=c["auto_target"],
+            opacity=0.6,
+            visible=False,
+        )
         self.sphere: Any = None
 
-    def update(self, head: Pose, proxy: Pose, user: UserEstimate) -> None:
+    def update(self, head: Pose, proxy: Pose, user: UserEstimate, shared: Any = None) -> None:
         if not (head.is_valid() and proxy.is_valid()):
             return
+        auto = getattr(shared, "auto", None)
+        if auto is not None and np.all(np.isfinite(auto.target.position)):
+            self.auto.position = auto.target.position
+            self.auto.visible = True
+        elif self.auto.visible:
+            self.auto.visible = False
         self.head.position, self.head.wxyz = head.position, head.wxyz
         self.proxy.position, self.proxy.wxyz = proxy.position, proxy.wxyz
         target = user.target

@@ -14,7 +14,18 @@ from scipy import stats as sps
 
 from ..errors import DataFormatError
 from .runner import SAMPLE_COLUMNS, TRIAL_COLUMNS
-from .stats import PAIRS, THESIS_ALPHA, as_dicts, detection_auc, pairwise, rank_tests
+from .stats import (
+    PAIRS,
+    SHARED_PAIRS,
+    THESIS_ALPHA,
+    as_dicts,
+    detection_auc,
+    pairwise,
+    rank_tests,
+)
+
+#: Every condition the protocol can draw.
+CONDITIONS = ("0D", "0I", "0S", "1D", "1I", "1S")
 
 
 def read_trials(path: Path) -> list[dict[str, str]]:
@@ -53,15 +64,20 @@ def _floats(rows: list[dict[str, str]], col: str, cond: str | None = None) -> np
     return np.asarray([float(v) for v in vals], dtype=np.float64)
 
 
+def _floats_mode(rows: list[dict[str, str]], col: str, mode: str) -> np.ndarray:
+    vals = [r[col] for r in rows if r["mode"] == mode and r.get(col, "") != ""]
+    return np.asarray([float(v) for v in vals], dtype=np.float64)
+
+
 def _by_condition(rows: list[dict[str, str]], col: str) -> dict[str, np.ndarray]:
-    return {c: _floats(rows, col, c) for c in ("0D", "0I", "1D", "1I")}
+    return {c: _floats(rows, col, c) for c in CONDITIONS}
 
 
 def analyze_variant(
     rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None
 ) -> dict[str, Any]:
     """All the statistics of one variant's trials."""
-    counts = {c: sum(1 for r in rows if r["condition"] == c) for c in ("0D", "0I", "1D", "1I")}
+    counts = {c: sum(1 for r in rows if r["condition"] == c) for c in CONDITIONS}
     out: dict[str, Any] = {
         "trials": len(rows),
         "counts": counts,
@@ -71,6 +87,21 @@ def analyze_variant(
         ),
         "mean_alpha": as_dicts(pairwise(_by_condition(rows, "mean_alpha"), "mean_alpha")),
     }
+    shared = counts["0S"] + counts["1S"] > 0
+    if shared:
+        out["completion_time_shared"] = as_dicts(
+            pairwise(_by_condition(rows, "completion_time_s"), "completion_time_s", SHARED_PAIRS)
+        )
+        out["shared"] = {
+            col: float(np.mean(v)) if (v := _floats_mode(rows, col, "S")).size else math.nan
+            for col in (
+                "mean_auto_alpha",
+                "mean_helpfulness",
+                "mean_friendliness",
+                "prediction_accuracy",
+                "prediction_settle_s",
+            )
+        }
     for q in ("q1_ease", "q2_quality"):
         vals = _by_condition(rows, q)
         if any(v.size for v in vals.values()):
@@ -87,11 +118,21 @@ def analyze_variant(
         "peak_1I_mean_mps": float(peak_i.mean()) if peak_i.size else math.nan,
         "peak_1D_mean_mps": float(peak_d.mean()) if peak_d.size else math.nan,
     }
-    if path_i.size >= 2 and path_d.size >= 2 and (path_i.std() > 0 or path_d.std() > 0):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            t, p = sps.ttest_ind(path_i, path_d, equal_var=False)
-        safety.update(t_welch=float(t), p_welch=float(p))
+    path_s = _floats(rows, "distracted_path_m", "1S")
+    if path_s.size:
+        safety["path_1S_mean_m"] = float(path_s.mean())
+        peak_s = _floats(rows, "distracted_peak_speed_mps", "1S")
+        safety["peak_1S_mean_mps"] = float(peak_s.mean()) if peak_s.size else math.nan
+    for name, a, b in (
+        ("", path_i, path_d),
+        ("_1S_1I", path_s, path_i),
+        ("_1S_1D", path_s, path_d),
+    ):
+        if a.size >= 2 and b.size >= 2 and (a.std() > 0 or b.std() > 0):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                t, p = sps.ttest_ind(a, b, equal_var=False)
+            safety.update({f"t_welch{name}": float(t), f"p_welch{name}": float(p)})
     out["safety"] = safety
     drops = [r["bell_to_alpha_drop_s"] for r in rows if r["distractor"] == "1" and r["mode"] == "I"]
     got = [float(v) for v in drops if v != ""]

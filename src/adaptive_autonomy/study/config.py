@@ -27,7 +27,8 @@ class StudyConfig:
         seed: Seeds everything: subjects, conditions, cups, noise, latency.
         subjects: Number of simulated subjects.
         trials: Trials per subject.
-        modes: The robot modes drawn per trial ("D", "I"; "S" once the shared mode lands).
+        modes: The robot modes drawn per trial: the thesis's "D" and "I", and the shared
+            mode "S".
         distractor_probability: Chance that a trial has the bell and the distractor.
         time_limit_s: A trial ends at success or after this long, [s].
         alpha_threshold: The bell-to-detection time is until alpha first drops below this.
@@ -43,7 +44,7 @@ class StudyConfig:
     seed: int = 2020
     subjects: int = 6
     trials: int = 20
-    modes: tuple[str, ...] = ("D", "I")
+    modes: tuple[str, ...] = ("D", "I", "S")
     distractor_probability: float = 0.5
     time_limit_s: float = 20.0
     alpha_threshold: float = 0.5
@@ -63,8 +64,6 @@ class StudyConfig:
         if not self.modes:
             raise ConfigError("modes must name at least one mode")
         object.__setattr__(self, "modes", tuple(Mode.parse(m).value for m in self.modes))
-        if Mode.SHARED.value in self.modes:
-            raise ConfigError("mode S needs the autonomy side, which is not built yet; use D and I")
         if not (0.0 <= self.distractor_probability <= 1.0):
             raise ConfigError("distractor_probability must be in [0, 1]")
         if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):

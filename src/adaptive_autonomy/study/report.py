@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-CONDITIONS = ("0D", "0I", "1D", "1I")
+from .analysis import CONDITIONS
 
 
 def _plt() -> Any:
@@ -218,6 +218,18 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
             f"{dt['detected']} of {dt['trials']} 1I trials (median "
             f"{_num(dt['median_s'])} s).</p>"
         )
+        if "shared" in v:
+            sh = v["shared"]
+            parts.append(
+                "<h3>Mode S (shared)</h3>"
+                f"<p>Gripper path while distracted: 1S {_num(sa.get('path_1S_mean_m'))} m "
+                f"(Welch p vs 1I {_num(sa.get('p_welch_1S_1I'))}, vs 1D "
+                f"{_num(sa.get('p_welch_1S_1D'))}); mean autonomy alpha "
+                f"{_num(sh['mean_auto_alpha'])}, helpfulness {_num(sh['mean_helpfulness'])}, "
+                f"friendliness {_num(sh['mean_friendliness'])}, prediction accuracy "
+                f"{_num(sh['prediction_accuracy'])}.</p>"
+                + _table(v["completion_time_shared"])
+            )
         parts.append("<h3>Completion time [s]</h3>" + _table(v["completion_time"]))
         parts.append("<h3>Average confidence</h3>" + _table(v["mean_alpha"]))
     for f in figs:

@@ -44,6 +44,11 @@ TRIAL_COLUMNS = (
     "q1_ease",
     "q2_quality",
     "colour_answer",
+    "mean_auto_alpha",
+    "mean_helpfulness",
+    "mean_friendliness",
+    "prediction_accuracy",
+    "prediction_settle_s",
 )
 #: The columns of samples.csv: per delivered sample, for the ROC analysis of alpha.
 SAMPLE_COLUMNS = (
@@ -153,10 +158,38 @@ def run_trial(
         drop = np.flatnonzero((st >= bell) & (alpha < config.alpha_threshold))
         if drop.size:
             row["bell_to_alpha_drop_s"] = float(st[drop[0]] - bell)
+    if spec.mode == "S":
+        row.update(shared_metrics(tr))
     samples = np.column_stack(
         [tr["sample_t"], tr["alpha"], tr["distance"], tr["sigma_n"], tr["distracted"]]
     )
     return TrialOutcome(row, samples)
+
+
+def shared_metrics(trace: dict[str, Any]) -> dict[str, float | str]:
+    """Per-trial means of a mode-S trace: autonomy alpha, helpfulness, friendliness; the
+    fraction of samples whose most probable goal is the true one (the first cup), and
+    the time from which the prediction stays on it ("" if it never settles)."""
+    goal = trace["predicted_goal"]
+    ok = np.isfinite(goal)
+    if not ok.any():
+        return {}
+    right = goal[ok] == 0
+    t = trace["sample_t"][ok]
+    wrong = np.flatnonzero(~right)
+    if wrong.size == 0:
+        settle: float | str = float(t[0] - trace["sample_t"][0])
+    elif wrong[-1] + 1 < right.size:
+        settle = float(t[wrong[-1] + 1] - trace["sample_t"][0])
+    else:
+        settle = ""
+    return {
+        "mean_auto_alpha": float(np.nanmean(trace["auto_alpha"])),
+        "mean_helpfulness": float(np.nanmean(trace["helpfulness"])),
+        "mean_friendliness": float(np.nanmean(trace["friendliness"])),
+        "prediction_accuracy": float(right.mean()),
+        "prediction_settle_s": settle,
+    }
 
 
 def _work(job: tuple[TrialSpec, StudyConfig, str, InferenceConfig, str | None]) -> TrialOutcome:

@@ -25,6 +25,14 @@ PAIRS: tuple[tuple[str, str], ...] = (
     ("0D", "1D"),
     ("0I", "1I"),
 )
+#: Mode S against the thesis's modes: speed when focused (0S with 0D, 0I) and safety
+#: when distracted (1S with 1I, 1D).
+SHARED_PAIRS: tuple[tuple[str, str], ...] = (
+    ("0S", "0D"),
+    ("0S", "0I"),
+    ("1S", "1I"),
+    ("1S", "1D"),
+)
 #: The thesis's significance threshold.
 THESIS_ALPHA = 0.125
 
