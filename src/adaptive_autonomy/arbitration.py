@@ -9,7 +9,7 @@ whatever the autonomy thinks (docs/method.md, "Arbitration").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -114,12 +114,15 @@ class SharedStep:
         target: The shared target.
         speed: The speed scale.
         alpha: The autonomy's share used in the blend.
+        compared: With ``SharedAutonomy(compare=True)``: the most probable goal by each
+            predictor ("memory", "amnesic") on the same inputs, for comparing them.
     """
 
     auto: AutonomyEstimate | None
     target: Pose
     speed: float
     alpha: float
+    compared: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -134,13 +137,25 @@ class SharedAutonomy:
     Args:
         config: The autonomy's options.
         policy: The speed policy.
+        compare: Also run both predictors (memory-based and amnesic) on the same inputs,
+            beside the one that drives, and report their predictions in
+            ``SharedStep.compared`` (the study's paired comparison).
     """
 
     config: AutonomyConfig = field(default_factory=AutonomyConfig)
     policy: SpeedPolicy = field(default_factory=SpeedPolicy)
+    compare: bool = False
 
     def __post_init__(self) -> None:
         self.inference = AutonomyInference(self.config)
+        self.shadows = (
+            {
+                name: AutonomyInference(replace(self.config, predictor=name))
+                for name in ("memory", "amnesic")
+            }
+            if self.compare
+            else {}
+        )
         self.last: SharedStep | None = None
         self._started = False
 
@@ -162,15 +177,18 @@ class SharedAutonomy:
             self.last = SharedStep(None, x, speed, 0.0)
             return x, speed
         if not self._started:
-            self.inference.reset(self.goals_of(robot), sample.proxy.position)
+            goals = self.goals_of(robot)
+            for inf in (self.inference, *self.shadows.values()):
+                inf.reset(goals, sample.proxy.position)
             self._started = True
-        auto = self.inference.update(
-            sample.t,
-            sample.proxy.position,
-            robot.gripper.position,
-            nominal=None if user.status.rejected else user.target,
-            user_alpha=user.alpha,
-        )
+        args = (sample.t, sample.proxy.position, robot.gripper.position)
+        nominal = None if user.status.rejected else user.target
+        auto = self.inference.update(*args, nominal=nominal, user_alpha=user.alpha)
+        compared = {}
+        for name, inf in self.shadows.items():
+            est = inf.update(*args, nominal=nominal, user_alpha=user.alpha)
+            if est is not None:
+                compared[name] = est.goal
         if auto is None:
             self.last = SharedStep(None, x, speed, 0.0)
             return x, speed
@@ -178,5 +196,5 @@ class SharedAutonomy:
         if self.inference.goals[auto.goal].any_approach:
             y = Pose(y.position, x.wxyz)  # where to go is the autonomy's; how, the operator's
         target = blend(x, y, auto.alpha)
-        self.last = SharedStep(auto, target, speed, auto.alpha)
+        self.last = SharedStep(auto, target, speed, auto.alpha, compared)
         return target, speed

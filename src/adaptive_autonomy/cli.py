@@ -482,10 +482,10 @@ def build_parser() -> argparse.ArgumentParser:
         "zenoh",
         help="run nodes over Zenoh, to spread the parts over machines without ROS",
         description=(
-            "Run one or more of the thesis's nodes (vr_rig, aa_user_inference, aa_shared, "
-            "sim_ros_interface) in one process over one Zenoh session, with the topics laid "
-            "out as rmw_zenoh does (docs/deploy.md). Endpoints are explicit: nothing listens "
-            "on every interface, and multicast scouting is off."
+            "Run one or more of the thesis's nodes (vr_rig, aa_user_inference, "
+            "aa_auto_inference, aa_shared, sim_ros_interface) in one process over one Zenoh "
+            "session, with the topics laid out as rmw_zenoh does (docs/deploy.md). Endpoints "
+            "are explicit: nothing listens on every interface, and multicast scouting is off."
         ),
     )
     znsub = zn.add_subparsers(dest="zenoh_command", metavar="ZENOH_COMMAND", required=True)

@@ -120,3 +120,29 @@ def test_follow_holds_without_a_target_and_moves_with_one(cell):
     for _ in range(1500):
         cell.follow(target, 1.0)
     assert np.linalg.norm(cell.tcp_position() - target.position) < 0.005
+
+
+def test_several_cups_stand_apart_and_the_first_is_the_single_cup_case():
+    from adaptive_autonomy.errors import ConfigError
+    from adaptive_autonomy.sim import Cell, CellConfig
+    from adaptive_autonomy.sim.scene import SceneConfig
+
+    three = Cell(CellConfig(scene=SceneConfig(cups=3)))
+    one = Cell()
+    for seed in range(5):
+        st = three.reset(seed)
+        assert len(st.cups) == 3 and len(st.robot_state().cups) == 3
+        np.testing.assert_array_equal(st.cups[0].position, one.reset(seed).cup.position)
+        xy = np.array([c.position[:2] for c in st.cups])
+        gaps = [np.linalg.norm(xy[i] - xy[j]) for i in range(3) for j in range(i + 1, 3)]
+        assert min(gaps) >= three.config.cup_separation
+        r = np.linalg.norm(xy, axis=1)
+        assert np.all((r >= 0.55 - 1e-9) & (r <= 0.9 + 1e-9))
+    for _ in range(200):  # they stand still on the table
+        three.step_toward(three.tcp_position().copy(), three.tcp_pose().wxyz, 0.0, False)
+    after = three.state().cups
+    np.testing.assert_allclose(
+        [c.position for c in after], [c.position for c in st.cups], atol=1e-3
+    )
+    with pytest.raises(ConfigError, match="cups"):
+        SceneConfig(cups=4)

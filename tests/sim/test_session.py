@@ -106,3 +106,19 @@ class _LookingAway(ScriptedReach):
 def test_session_config_errors(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         SessionConfig(**kwargs)
+
+
+def test_mode_s_on_three_cups_compares_the_predictors_on_the_same_inputs():
+    from adaptive_autonomy.sim import Cell, CellConfig
+    from adaptive_autonomy.sim.scene import SceneConfig
+
+    cell3 = Cell(CellConfig(scene=SceneConfig(cups=3)))
+    cfg = SessionConfig(mode="S", seconds=8.0, record=True, compare_predictors=True)
+    r = Session(cell3, ScriptedReach(), cfg).run(seed=4)
+    tr = r.trace
+    assert r.success  # the operator's cup: the first
+    for key in ("predicted_goal", "predicted_goal_memory", "predicted_goal_amnesic"):
+        assert np.all(np.isin(tr[key], [0, 1, 2])), key
+    np.testing.assert_array_equal(tr["predicted_goal"], tr["predicted_goal_memory"])
+    assert tr["predicted_goal_memory"][-1] == 0  # at the end, both know the goal
+    assert tr["predicted_goal_amnesic"][-1] == 0

@@ -13,7 +13,7 @@ from ..errors import ConfigError
 from ..geometry import Pose
 from ..pipeline import Command, RobotState
 from .controller import ControllerConfig, ControlStatus, IKController
-from .scene import FINGER_OPEN, MARKERS, SceneConfig, cell_mjcf
+from .scene import CUP_NAMES, FINGER_OPEN, MARKERS, SceneConfig, cell_mjcf
 from .ur10 import JOINTS
 
 FloatArray = npt.NDArray[np.float64]
@@ -33,6 +33,8 @@ class CellConfig:
             point, [m].
         cup_radius_range: The cup's distance from the base is drawn from this range, [m].
         cup_angle_range: Its bearing from the base's +x axis, [rad].
+        cup_separation: With several cups (``scene.cups``), the least distance between
+            their centres, [m].
     """
 
     scene: SceneConfig = field(default_factory=SceneConfig)
@@ -40,6 +42,7 @@ class CellConfig:
     success_radius: float = 0.03
     cup_radius_range: tuple[float, float] = (0.55, 0.9)
     cup_angle_range: tuple[float, float] = (-0.7, 0.7)
+    cup_separation: float = 0.2
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.success_radius) and self.success_radius > 0):
@@ -60,6 +63,7 @@ class CellState:
         grasped: Both finger pads touch the cup.
         success: The TCP is within ``success_radius`` of the cup's grasp point.
         status: The controller's flags on this tick.
+        cups: Every cup's pose (Cup1Pose, Cup2Pose, ...); the first is ``cup``.
     """
 
     t: float
@@ -71,10 +75,11 @@ class CellState:
     grasped: bool
     success: bool
     status: ControlStatus
+    cups: tuple[Pose, ...] = ()
 
     def robot_state(self) -> RobotState:
         """The part the pipeline takes."""
-        return RobotState(self.t, self.gripper, (self.cup,))
+        return RobotState(self.t, self.gripper, self.cups if self.cups else (self.cup,))
 
 
 class Cell:
@@ -100,6 +105,8 @@ class Cell:
         self._cup_qadr = m.joint("cup").qposadr[0]
         self._pads = {m.geom("pad_left").id, m.geom("pad_right").id}
         self._cup_geom = m.geom("cup").id
+        names = CUP_NAMES[: self.config.scene.cups]
+        self._cups = [(m.site(f"{n}_grasp").id, m.body(n).id, m.joint(n).qposadr[0]) for n in names]
         self._fingers = np.array([m.actuator("finger_left").id, m.actuator("finger_right").id])
         self._finger_q = np.array(
             [m.joint("finger_left").qposadr[0], m.joint("finger_right").qposadr[0]]
@@ -145,6 +152,20 @@ class Cell:
         adr = self._cup_qadr
         d.qpos[adr : adr + 3] = (r * math.cos(a), r * math.sin(a), d.qpos[adr + 2])
         d.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        placed = [d.qpos[adr : adr + 2].copy()]
+        for _, _, qadr in self._cups[1:]:  # the others: drawn after the first, apart
+            for _ in range(1000):
+                r = rng.uniform(*self.config.cup_radius_range)
+                a = rng.uniform(*self.config.cup_angle_range)
+                yaw = rng.uniform(-math.pi, math.pi)
+                xy = np.array([r * math.cos(a), r * math.sin(a)])
+                if all(np.linalg.norm(xy - p) >= self.config.cup_separation for p in placed):
+                    break
+            else:
+                raise ConfigError("cannot place the cups apart: lower cup_separation")
+            placed.append(xy)
+            d.qpos[qadr : qadr + 2] = xy
+            d.qpos[qadr + 3 : qadr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         for name in MARKERS:
             d.mocap_pos[self._mocap[name]] = (0.0, 0.0, -1.0)
         mujoco.mj_forward(m, d)
@@ -247,10 +268,17 @@ class Cell:
             self.data.xquat[self._cup_body].copy(),
         )
 
+    def cup_poses(self) -> tuple[Pose, ...]:
+        """Every cup's grasp point and orientation; the first is the operator's goal."""
+        d = self.data
+        return tuple(
+            Pose(d.site_xpos[site].copy(), d.xquat[body].copy()) for site, body, _ in self._cups
+        )
+
     def robot_state(self) -> RobotState:
-        """What the pipeline and the operator see: the gripper and the cup (cheaper than
+        """What the pipeline and the operator see: the gripper and the cups (cheaper than
         :meth:`state`)."""
-        return RobotState(float(self.data.time), self.tcp_pose(), (self.cup_pose(),))
+        return RobotState(float(self.data.time), self.tcp_pose(), self.cup_poses())
 
     def grasped(self) -> bool:
         """True while both finger pads touch the cup."""
@@ -278,6 +306,7 @@ class Cell:
             grasped=self.grasped(),
             success=self.success(),
             status=self.controller.status,
+            cups=self.cup_poses(),
         )
 
     # -- rendering ----------------------------------------------------------------------

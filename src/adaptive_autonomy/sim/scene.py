@@ -17,6 +17,12 @@ MARKERS = {
     "rubber_target": "1 0.9 0.1 0.9",
     "distractor": "1 0 0 0",
 }
+#: Body (and free joint, geom; site "<name>_grasp") names of the cups, in order, and their
+#: colours: the first is the operator's goal.
+CUP_NAMES = ("cup", "cup2", "cup3")
+CUP_RGBA = ("0.85 0.85 0.9 1", "0.55 0.75 0.95 1", "0.95 0.75 0.55 1")
+#: Where the extra cups stand in the home keyframe (reset moves them), [m].
+_CUP_HOME = ((0.7, 0.0), (0.7, 0.35), (0.7, -0.35))
 #: Joint torque limits of the UR10 [N m] (size 4, 4, 3, 2, 2, 2 joints).
 TORQUE_LIMITS = (330, 330, 150, 56, 56, 56)
 #: Named cameras for rendering.
@@ -32,12 +38,21 @@ class SceneConfig:
         cup_half_height: [m].
         cup_mass: [kg].
         table_top: Height of the table top; the robot base stands on it, [m].
+        cups: How many cups stand on the table (1-3). The first is the one the operator
+            reaches for; the others make the goal ambiguous for the autonomy side.
     """
 
     cup_radius: float = 0.04
     cup_half_height: float = 0.06
     cup_mass: float = 0.2
     table_top: float = 0.0
+    cups: int = 1
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.cups, int) and 1 <= self.cups <= len(CUP_NAMES)):
+            from ..errors import ConfigError
+
+            raise ConfigError(f"cups must be 1 to {len(CUP_NAMES)}, got {self.cups!r}")
 
 
 def _gripper() -> str:
@@ -87,6 +102,20 @@ def _markers() -> str:
     return "".join(out)
 
 
+def _cups(c: SceneConfig) -> str:
+    out = []
+    for name, rgba, (x, y) in zip(CUP_NAMES[: c.cups], CUP_RGBA, _CUP_HOME, strict=False):
+        out.append(
+            f'<body name="{name}" pos="{x} {y} {c.table_top + c.cup_half_height}">'
+            f'<freejoint name="{name}"/>'
+            f'<geom name="{name}" type="cylinder" size="{c.cup_radius} {c.cup_half_height}" '
+            f'mass="{c.cup_mass}" friction="1.5 0.02 0.002" condim="4" rgba="{rgba}"/>'
+            f'<site name="{name}_grasp" pos="0 0 0" size="0.005" rgba="1 0 0 1"/>'
+            "</body>"
+        )
+    return "".join(out)
+
+
 def cell_mjcf(config: SceneConfig | None = None) -> str:
     """The MJCF of the whole cell."""
     c = config if config is not None else SceneConfig()
@@ -96,6 +125,9 @@ def cell_mjcf(config: SceneConfig | None = None) -> str:
     )
     home = " ".join(repr(q) for q in HOME)
     top = c.table_top
+    cups_home = " ".join(
+        f"{x} {y} {top + c.cup_half_height} 1 0 0 0" for x, y in _CUP_HOME[: c.cups]
+    )
     return f"""
 <mujoco model="adaptive_autonomy_cell">
   <compiler angle="radian" autolimits="true"/>
@@ -131,11 +163,7 @@ def cell_mjcf(config: SceneConfig | None = None) -> str:
     <body name="robot" pos="0 0 {top}">
       {arm_mjcf(_gripper())}
     </body>
-    <body name="cup" pos="0.7 0 {top + c.cup_half_height}">
-      <freejoint name="cup"/>
-      <geom name="cup" type="cylinder" size="{c.cup_radius} {c.cup_half_height}" mass="{c.cup_mass}" friction="1.5 0.02 0.002" condim="4" rgba="0.85 0.85 0.9 1"/>
-      <site name="cup_grasp" pos="0 0 0" size="0.005" rgba="1 0 0 1"/>
-    </body>
+    {_cups(c)}
     {_markers()}
   </worldbody>
   <actuator>
@@ -144,7 +172,7 @@ def cell_mjcf(config: SceneConfig | None = None) -> str:
     <position name="finger_right" joint="finger_right" class="finger"/>
   </actuator>
   <keyframe>
-    <key name="home" qpos="{home} {FINGER_OPEN} {FINGER_OPEN} 0.7 0 {top + c.cup_half_height} 1 0 0 0"
+    <key name="home" qpos="{home} {FINGER_OPEN} {FINGER_OPEN} {cups_home}"
          ctrl="{home} {FINGER_OPEN} {FINGER_OPEN}"/>
   </keyframe>
 </mujoco>

@@ -41,6 +41,8 @@ class SessionConfig:
         record: Keep a per-tick trace (joint positions, TCP, speed) in the result.
         autonomy: Options of the autonomy side (mode S).
         policy: The speed policy of the arbitration (mode S).
+        compare_predictors: In mode S, also run the memory-based and the amnesic
+            predictor on the same inputs and trace their predictions.
     """
 
     mode: str = "I"
@@ -52,6 +54,7 @@ class SessionConfig:
     record: bool = False
     autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
     policy: SpeedPolicy = field(default_factory=SpeedPolicy)
+    compare_predictors: bool = False
 
     def __post_init__(self) -> None:
         Mode.parse(self.mode)
@@ -78,7 +81,8 @@ class SessionResult:
             "alpha", "distance", "sigma_n", "distracted" (1 while the operator looked
             away, when the operator model says so; else 0), and in mode S "auto_alpha",
             "helpfulness", "friendliness" and "predicted_goal" (index of the most probable
-            cup; the operator reaches cup 0), NaN in the other modes.
+            cup; the operator reaches cup 0), and with ``compare_predictors``
+            "predicted_goal_memory" and "predicted_goal_amnesic"; NaN where not computed.
     """
 
     success: bool
@@ -135,7 +139,7 @@ class Session:
         self.operator.reset(state.robot_state(), op_rng)
         shared = None
         if Mode.parse(cfg.mode) is Mode.SHARED:
-            shared = SharedAutonomy(cfg.autonomy, cfg.policy)
+            shared = SharedAutonomy(cfg.autonomy, cfg.policy, compare=cfg.compare_predictors)
         pipeline = Pipeline(cfg.mode, cfg.inference, autonomy=shared)
         ticks = round(cfg.seconds / DT)
         period = 1.0 / cfg.sample_rate_hz
@@ -212,7 +216,7 @@ class Session:
                     break
         trace: dict[str, npt.NDArray[np.floating]] = {}
         if rec_q is not None and rec_tcp is not None and rec_speed is not None:
-            samples = np.array(per_sample, dtype=np.float64).reshape(-1, 9)
+            samples = np.array(per_sample, dtype=np.float64).reshape(-1, 11)
             trace = {
                 "t": (np.arange(done) + 1) * DT,
                 "q": rec_q[:done],
@@ -227,6 +231,8 @@ class Session:
                 "helpfulness": samples[:, 6],
                 "friendliness": samples[:, 7],
                 "predicted_goal": samples[:, 8],
+                "predicted_goal_memory": samples[:, 9],
+                "predicted_goal_amnesic": samples[:, 10],
             }
         return SessionResult(
             success=success_t is not None,
@@ -249,12 +255,13 @@ class Session:
         cell.set_marker("rubber_target", Pose(rubber.position, rubber.wxyz))
 
 
-_NO_SHARED = (math.nan, math.nan, math.nan, math.nan)
+_NO_SHARED = (math.nan,) * 6
 
 
-def _shared_metrics(command: Command, robot: Any) -> tuple[float, float, float, float]:
-    """auto_alpha, helpfulness, friendliness and the predicted goal of a mode-S command
-    (the true goal is the first cup); NaN outside mode S."""
+def _shared_metrics(command: Command, robot: Any) -> tuple[float, ...]:
+    """auto_alpha, helpfulness, friendliness, the predicted goal, and the goals the two
+    compared predictors pick, of a mode-S command (the true goal is the first cup); NaN
+    where not computed."""
     step = command.shared
     if step is None or step.auto is None or not robot.cups:
         return _NO_SHARED
@@ -262,4 +269,12 @@ def _shared_metrics(command: Command, robot: Any) -> tuple[float, float, float, 
     auto = step.auto
     help_ = helpfulness(auto.alpha, auto.target.position, grip, robot.cups[0].position)
     friend = friendliness(command.user.rubber.position, command.target.position, grip)
-    return (auto.alpha, help_, friend, float(auto.goal))
+    c = step.compared
+    return (
+        auto.alpha,
+        help_,
+        friend,
+        float(auto.goal),
+        float(c.get("memory", math.nan)),
+        float(c.get("amnesic", math.nan)),
+    )

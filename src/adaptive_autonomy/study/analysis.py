@@ -64,6 +64,30 @@ def _floats(rows: list[dict[str, str]], col: str, cond: str | None = None) -> np
     return np.asarray([float(v) for v in vals], dtype=np.float64)
 
 
+def _compare_predictors(rows: list[dict[str, str]]) -> dict[str, Any]:
+    """Memory-based vs amnesic prediction accuracy on the same S trials: paired
+    Wilcoxon signed-rank test (two-sided)."""
+    pairs = [
+        (float(r["prediction_accuracy_memory"]), float(r["prediction_accuracy_amnesic"]))
+        for r in rows
+        if r["mode"] == "S"
+        and r.get("prediction_accuracy_memory", "") != ""
+        and r.get("prediction_accuracy_amnesic", "") != ""
+    ]
+    out: dict[str, Any] = {"trials": len(pairs)}
+    if not pairs:
+        return out
+    m, a = np.array(pairs).T
+    out.update(memory_mean=float(m.mean()), amnesic_mean=float(a.mean()))
+    if np.any(m != a):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = sps.wilcoxon(m, a)
+        out.update(wilcoxon_p=float(res.pvalue), memory_better=int(np.sum(m > a)))
+        out["amnesic_better"] = int(np.sum(a > m))
+    return out
+
+
 def _floats_mode(rows: list[dict[str, str]], col: str, mode: str) -> np.ndarray:
     vals = [r[col] for r in rows if r["mode"] == mode and r.get(col, "") != ""]
     return np.asarray([float(v) for v in vals], dtype=np.float64)
@@ -100,8 +124,11 @@ def analyze_variant(
                 "mean_friendliness",
                 "prediction_accuracy",
                 "prediction_settle_s",
+                "prediction_accuracy_memory",
+                "prediction_accuracy_amnesic",
             )
         }
+        out["shared"]["predictors"] = _compare_predictors(rows)
     for q in ("q1_ease", "q2_quality"):
         vals = _by_condition(rows, q)
         if any(v.size for v in vals.values()):

@@ -39,6 +39,8 @@ class StudyConfig:
         calibration_seed: Seed of the calibration trials (never one the study reports).
         calibration_subjects: Subjects in the calibration run.
         calibration_trials: Trials per calibration subject.
+        cups: Cups on the table (1-3); the first is the operator's goal, the others make
+            the goal ambiguous for the autonomy side (mode S).
     """
 
     seed: int = 2020
@@ -55,8 +57,11 @@ class StudyConfig:
     calibration_seed: int = 7
     calibration_subjects: int = 3
     calibration_trials: int = 8
+    cups: int = 1
 
     def __post_init__(self) -> None:
+        if isinstance(self.cups, bool) or not isinstance(self.cups, int) or not 1 <= self.cups <= 3:
+            raise ConfigError(f"cups must be 1, 2 or 3, got {self.cups!r}")
         for name in ("subjects", "trials", "calibration_subjects", "calibration_trials"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

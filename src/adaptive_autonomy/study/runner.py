@@ -49,6 +49,8 @@ TRIAL_COLUMNS = (
     "mean_friendliness",
     "prediction_accuracy",
     "prediction_settle_s",
+    "prediction_accuracy_memory",
+    "prediction_accuracy_amnesic",
 )
 #: The columns of samples.csv: per delivered sample, for the ROC analysis of alpha.
 SAMPLE_COLUMNS = (
@@ -72,16 +74,17 @@ class TrialOutcome:
     samples: FloatArray  # (n, 5): t, alpha, distance, sigma_n, distracted
 
 
-_CELL: Any = None
+_CELLS: dict[int, Any] = {}
 
 
-def _cell() -> Any:
-    global _CELL
-    if _CELL is None:
-        from ..sim import Cell
+def _cell(cups: int = 1) -> Any:
+    """The worker's cell with this many cups (made once per process)."""
+    if cups not in _CELLS:
+        from ..sim import Cell, CellConfig
+        from ..sim.scene import SceneConfig
 
-        _CELL = Cell()
-    return _CELL
+        _CELLS[cups] = Cell(CellConfig(scene=SceneConfig(cups=cups)))
+    return _CELLS[cups]
 
 
 def run_trial(
@@ -102,6 +105,7 @@ def run_trial(
         inference=inference,
         stop_on_success=True,
         record=True,
+        compare_predictors=spec.mode == "S",
     )
     operator = spec.operator()
     recorder = None
@@ -112,7 +116,7 @@ def run_trial(
             Path(record_dir) / variant / f"s{spec.subject:02d}_t{spec.trial:02d}"
         )
     try:
-        result = Session(_cell(), operator, cfg, recorder).run(seed=spec.seed)
+        result = Session(_cell(config.cups), operator, cfg, recorder).run(seed=spec.seed)
     finally:
         if recorder is not None:
             recorder.close()
@@ -183,13 +187,18 @@ def shared_metrics(trace: dict[str, Any]) -> dict[str, float | str]:
         settle = float(t[wrong[-1] + 1] - trace["sample_t"][0])
     else:
         settle = ""
-    return {
+    out: dict[str, float | str] = {
         "mean_auto_alpha": float(np.nanmean(trace["auto_alpha"])),
         "mean_helpfulness": float(np.nanmean(trace["helpfulness"])),
         "mean_friendliness": float(np.nanmean(trace["friendliness"])),
         "prediction_accuracy": float(right.mean()),
         "prediction_settle_s": settle,
     }
+    for name in ("memory", "amnesic"):
+        g = trace.get(f"predicted_goal_{name}")
+        if g is not None and np.isfinite(g).any():
+            out[f"prediction_accuracy_{name}"] = float(np.mean(g[np.isfinite(g)] == 0))
+    return out
 
 
 def _work(job: tuple[TrialSpec, StudyConfig, str, InferenceConfig, str | None]) -> TrialOutcome:

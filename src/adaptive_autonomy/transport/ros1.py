@@ -14,6 +14,7 @@ import os
 import shutil
 import site
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -206,76 +207,51 @@ def _autonomy_params() -> Any:
 def run_auto_inference() -> None:
     """/aa_auto_inference: the autonomy side. In: the operator's proxy, the gripper, the
     cups (/sim_ros_interface/Cup1Pose), and the user side (user_target as the nominal
-    target, user_alpha as its weight). Out, on each proxy message: auto_target (the most
-    probable cup's grasp point, with the proxy's orientation: a cup is round) and
-    auto_alpha. Parameters: the fields of ``AutonomyConfig`` (``~predictor``,
-    ``~rationality``, ...). The episode starts at the first proxy after the cups are
-    known; publishing an empty ``~reset`` is not needed: a cup that moves more than
-    ``~reset_distance`` (0.2 m) starts a new one."""
-    import numpy as np
+    target, user_alpha as its weight). Out, on each proxy message, stamped with it:
+    auto_target (the most probable cup's grasp point, with the proxy's orientation: a cup
+    is round) and auto_alpha. Parameters: the fields of ``AutonomyConfig``
+    (``~predictor``, ``~rationality``, ...) and ``~reset_distance`` (a cup moving farther
+    than this, 0.2 m, starts a new episode)."""
     import rospy
     from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import Float64
 
-    from ..autonomy import AutonomyInference, cup_goal
+    from .logic import AutoInferenceLogic
 
     rospy.init_node("aa_auto_inference")
-    auto = AutonomyInference(_autonomy_params())
-    reset_distance = float(rospy.get_param("~reset_distance", 0.2))
+    logic = AutoInferenceLogic(_autonomy_params(), float(rospy.get_param("~reset_distance", 0.2)))
     pub_target = rospy.Publisher(topics.AUTO_TARGET, PoseStamped, queue_size=50)
     pub_alpha = rospy.Publisher(topics.AUTO_ALPHA, Float64, queue_size=50)
-    state: dict[str, Any] = {"cups": {}, "started": None}
 
-    def keep(key: str) -> Any:
+    def pose_in(name: str, store: Callable[[Pose], None]) -> Callable[[Any], None]:
         def on(msg: Any) -> None:
             got = _pose_of(msg)
             if got is None:
-                rospy.logwarn("dropped a %s with non-finite fields", key)
+                rospy.logwarn("dropped a %s with non-finite fields", name)
                 return
-            state[key] = got[1]
+            store(got[1])
 
         return on
 
-    def on_cup(msg: Any) -> None:
-        got = _pose_of(msg)
-        if got is None:
-            rospy.logwarn("dropped a cup pose with non-finite fields")
-            return
-        state["cups"][0] = got[1]
-
-    def on_alpha(msg: Any) -> None:
-        a = msg.data
-        state["user_alpha"] = float(a) if math.isfinite(a) else 0.0
-
     def on_proxy(msg: Any) -> None:
         got = _pose_of(msg)
-        if got is None or "gripper" not in state or not state["cups"]:
+        out = None if got is None else logic.on_proxy(*got)
+        if out is None:
             return
-        t, proxy = got
-        cups = [state["cups"][k] for k in sorted(state["cups"])]
-        where = np.array([c.position for c in cups])
-        start = state["started"]
-        if start is None or np.max(np.linalg.norm(where - start, axis=1)) > reset_distance:
-            auto.reset([cup_goal(f"cup{i + 1}", c) for i, c in enumerate(cups)], proxy.position)
-            state["started"] = where
-        nominal = state.get("user_target")
-        est = auto.update(
-            t,
-            proxy.position,
-            state["gripper"].position,
-            nominal=None if nominal is None else nominal.position,
-            user_alpha=state.get("user_alpha", 0.0),
-        )
-        if est is None:
-            return
-        target = Pose(est.target.position, proxy.wxyz)
+        target, alpha = out
         pub_target.publish(_fill(PoseStamped(), target, msg.header.stamp))
-        pub_alpha.publish(Float64(data=est.alpha))
+        pub_alpha.publish(Float64(data=alpha))
 
-    rospy.Subscriber(topics.GRIPPER, PoseStamped, keep("gripper"))
-    rospy.Subscriber(topics.CUP1, PoseStamped, on_cup)
-    rospy.Subscriber(topics.USER_TARGET, PoseStamped, keep("user_target"))
-    rospy.Subscriber(topics.USER_ALPHA, Float64, on_alpha)
+    rospy.Subscriber(
+        topics.GRIPPER, PoseStamped, pose_in("gripper pose", lambda p: setattr(logic, "gripper", p))
+    )
+    rospy.Subscriber(topics.CUP1, PoseStamped, pose_in("cup pose", lambda p: logic.on_cup(0, p)))
+    rospy.Subscriber(
+        topics.USER_TARGET,
+        PoseStamped,
+        pose_in("user target", lambda p: setattr(logic, "user_target", p)),
+    )
+    rospy.Subscriber(topics.USER_ALPHA, Float64, lambda m: logic.on_user_alpha(m.data))
     rospy.Subscriber(topics.PROXY, PoseStamped, on_proxy)
     rospy.spin()
 
@@ -283,52 +259,47 @@ def run_auto_inference() -> None:
 def run_shared() -> None:
     """/aa_shared: the arbitration. On each user target: /aa_shared/target = the blend
     ``(1 - a) user_target + a auto_target`` (slerp for the orientation) with a the latest
-    auto_alpha (0 until the autonomy side speaks: the user's target passes through), and
-    /aa_shared/confidence = the speed policy of the latest user_alpha alone (``~low``
+    auto_alpha (the user's target alone until the autonomy side speaks); on each user
+    alpha: /aa_shared/confidence = the speed policy of the user's alpha alone (``~low``
     0.3, ``~high`` 0.8): the robot slows when the operator looks away, whatever the
     autonomy thinks."""
     import rospy
     from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import Float64
 
-    from ..arbitration import SpeedPolicy, blend
+    from ..arbitration import SpeedPolicy
+    from .logic import SharedLogic
 
     rospy.init_node("aa_shared")
-    policy = SpeedPolicy(float(rospy.get_param("~low", 0.3)), float(rospy.get_param("~high", 0.8)))
+    logic = SharedLogic(
+        SpeedPolicy(float(rospy.get_param("~low", 0.3)), float(rospy.get_param("~high", 0.8)))
+    )
     pub_target = rospy.Publisher(topics.SHARED_TARGET, PoseStamped, queue_size=50)
     pub_conf = rospy.Publisher(topics.SHARED_CONFIDENCE, Float64, queue_size=50)
-    latest: dict[str, Any] = {"auto_alpha": 0.0, "user_alpha": 0.0}
-
-    def on_user_alpha(msg: Any) -> None:
-        a = msg.data
-        latest["user_alpha"] = float(a) if math.isfinite(a) else 0.0
-        pub_conf.publish(Float64(data=policy.speed(latest["user_alpha"])))
-
-    def on_auto_alpha(msg: Any) -> None:
-        a = msg.data
-        latest["auto_alpha"] = min(max(float(a), 0.0), 1.0) if math.isfinite(a) else 0.0
 
     def on_auto_target(msg: Any) -> None:
         got = _pose_of(msg)
         if got is None:
             rospy.logwarn("dropped an auto target with non-finite fields")
             return
-        latest["auto_target"] = got[1]
+        logic.auto_target = got[1]
 
     def on_target(msg: Any) -> None:
         got = _pose_of(msg)
         if got is None:
             rospy.logwarn("dropped a target with non-finite fields")
             return
-        user = got[1]
-        y = latest.get("auto_target")
-        m = user if y is None else blend(user, y, latest["auto_alpha"])
+        m = logic.target(got[1])
         pub_target.publish(_fill(PoseStamped(), m, msg.header.stamp, msg.header.frame_id))
 
     rospy.Subscriber(topics.USER_TARGET, PoseStamped, on_target)
-    rospy.Subscriber(topics.USER_ALPHA, Float64, on_user_alpha)
+    rospy.Subscriber(
+        topics.USER_ALPHA,
+        Float64,
+        lambda m: pub_conf.publish(Float64(data=logic.confidence(m.data))),
+    )
     rospy.Subscriber(topics.AUTO_TARGET, PoseStamped, on_auto_target)
-    rospy.Subscriber(topics.AUTO_ALPHA, Float64, on_auto_alpha)
+    rospy.Subscriber(topics.AUTO_ALPHA, Float64, lambda m: logic.on_auto_alpha(m.data))
     rospy.spin()
 
 

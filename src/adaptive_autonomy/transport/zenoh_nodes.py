@@ -13,15 +13,17 @@ from typing import Any
 
 import numpy as np
 
+from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
 from ..pipeline import RobotState
 from . import topics
 from .cdr import finite_pose
+from .logic import AutoInferenceLogic, SharedLogic
 from .zenoh_link import ZenohNode
 
-NODES = ("vr_rig", "aa_user_inference", "aa_shared", "sim_ros_interface")
+NODES = ("vr_rig", "aa_user_inference", "aa_auto_inference", "aa_shared", "sim_ros_interface")
 
 
 def _finite_pose(value: tuple[float, Pose]) -> tuple[float, Pose] | None:
@@ -68,18 +70,55 @@ def start_user_inference(node: ZenohNode, config: InferenceConfig) -> None:
     node.subscribe(topics.PROXY, on_proxy)
 
 
+def start_auto_inference(node: ZenohNode, config: AutonomyConfig | None = None) -> None:
+    """/aa_auto_inference over Zenoh (as the ROS 1 node: ``transport.logic``)."""
+    logic = AutoInferenceLogic(config if config is not None else AutonomyConfig())
+
+    def pose_in(store: Any) -> Any:
+        def on(value: tuple[float, Pose], _: float) -> None:
+            if _finite_pose(value) is None:
+                node.dropped += 1
+                return
+            store(value[1])
+
+        return on
+
+    def on_proxy(value: tuple[float, Pose], _: float) -> None:
+        if _finite_pose(value) is None:
+            node.dropped += 1
+            return
+        out = logic.on_proxy(*value)
+        if out is not None:
+            node.publish_pose(topics.AUTO_TARGET, out[0], value[0])
+            node.publish_value(topics.AUTO_ALPHA, out[1], value[0])
+
+    node.subscribe(topics.GRIPPER, pose_in(lambda p: setattr(logic, "gripper", p)))
+    node.subscribe(topics.CUP1, pose_in(lambda p: logic.on_cup(0, p)))
+    node.subscribe(topics.USER_TARGET, pose_in(lambda p: setattr(logic, "user_target", p)))
+    node.subscribe(topics.USER_ALPHA, lambda a, _: logic.on_user_alpha(a))
+    node.subscribe(topics.PROXY, on_proxy)
+
+
 def start_shared(node: ZenohNode) -> None:
-    """Pass the user side on as /aa_shared (until the autonomy side lands)."""
+    """/aa_shared over Zenoh (as the ROS 1 node: ``transport.logic``): the blend of the
+    user's and the autonomy's targets, and the speed policy of the user's alpha."""
+    logic = SharedLogic()
 
     def on_target(value: tuple[float, Pose], stamp: float) -> None:
         if _finite_pose(value) is not None:
-            node.publish_pose(topics.SHARED_TARGET, value[1], value[0])
+            node.publish_pose(topics.SHARED_TARGET, logic.target(value[1]), value[0])
+
+    def on_auto_target(value: tuple[float, Pose], _: float) -> None:
+        if _finite_pose(value) is not None:
+            logic.auto_target = value[1]
 
     def on_alpha(a: float, stamp: float) -> None:
-        node.publish_value(topics.SHARED_CONFIDENCE, a if math.isfinite(a) else 0.0, stamp)
+        node.publish_value(topics.SHARED_CONFIDENCE, logic.confidence(a), stamp)
 
     node.subscribe(topics.USER_TARGET, on_target)
     node.subscribe(topics.USER_ALPHA, on_alpha)
+    node.subscribe(topics.AUTO_TARGET, on_auto_target)
+    node.subscribe(topics.AUTO_ALPHA, lambda a, _: logic.on_auto_alpha(a))
 
 
 def run_vr_rig(node: ZenohNode, cup: tuple[float, float, float], stop: threading.Event) -> None:
@@ -174,6 +213,8 @@ def run_nodes(
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     if "aa_user_inference" in names:
         start_user_inference(node, config)
+    if "aa_auto_inference" in names:
+        start_auto_inference(node)
     if "aa_shared" in names:
         start_shared(node)
     loops = []

@@ -1,0 +1,96 @@
+"""What the autonomy-side nodes compute, apart from any transport: the ROS 1 nodes and
+the Zenoh nodes feed these the decoded messages and publish what they return."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..arbitration import SpeedPolicy, blend
+from ..autonomy import AutonomyConfig, AutonomyInference, cup_goal
+from ..geometry import Pose
+
+
+def _finite(a: float) -> float:
+    return float(a) if math.isfinite(a) else 0.0
+
+
+@dataclass
+class AutoInferenceLogic:
+    """/aa_auto_inference: keeps the latest gripper, cups and user side; on each proxy
+    returns the autonomy's target (the most probable cup's grasp point with the proxy's
+    orientation: a cup is round) and alpha. A cup that moves farther than
+    ``reset_distance`` [m] starts a new episode (a new trial).
+    """
+
+    config: AutonomyConfig = field(default_factory=AutonomyConfig)
+    reset_distance: float = 0.2
+
+    def __post_init__(self) -> None:
+        self.inference = AutonomyInference(self.config)
+        self.gripper: Pose | None = None
+        self.cups: dict[int, Pose] = {}
+        self.user_target: Pose | None = None
+        self.user_alpha = 0.0
+        self._started: np.ndarray | None = None
+
+    def on_cup(self, index: int, pose: Pose) -> None:
+        self.cups[index] = pose
+
+    def on_user_alpha(self, a: float) -> None:
+        self.user_alpha = _finite(a)
+
+    def on_proxy(self, t: float, proxy: Pose) -> tuple[Pose, float] | None:
+        """The autonomy's (target, alpha) for this proxy sample, or None while the
+        gripper or the cups are unknown."""
+        if self.gripper is None or not self.cups:
+            return None
+        cups = [self.cups[k] for k in sorted(self.cups)]
+        where = np.array([c.position for c in cups])
+        start = self._started
+        if (
+            start is None
+            or start.shape != where.shape
+            or np.max(np.linalg.norm(where - start, axis=1)) > self.reset_distance
+        ):
+            goals = [cup_goal(f"cup{i + 1}", c) for i, c in enumerate(cups)]
+            self.inference.reset(goals, proxy.position)
+            self._started = where
+        nominal = self.user_target
+        est = self.inference.update(
+            t,
+            proxy.position,
+            self.gripper.position,
+            nominal=None if nominal is None else nominal.position,
+            user_alpha=self.user_alpha,
+        )
+        if est is None:
+            return None
+        return Pose(est.target.position, proxy.wxyz), est.alpha
+
+
+@dataclass
+class SharedLogic:
+    """/aa_shared: the blend of the latest user target with the latest autonomy target
+    by the latest autonomy alpha (the user's target alone until the autonomy speaks),
+    and the speed policy of the user's alpha alone."""
+
+    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
+
+    def __post_init__(self) -> None:
+        self.auto_target: Pose | None = None
+        self.auto_alpha = 0.0
+
+    def on_auto_alpha(self, a: float) -> None:
+        self.auto_alpha = min(max(_finite(a), 0.0), 1.0)
+
+    def confidence(self, user_alpha: float) -> float:
+        """The shared confidence (the speed scale) for a user alpha."""
+        return self.policy.speed(_finite(user_alpha))
+
+    def target(self, user_target: Pose) -> Pose:
+        """The shared target for a user target."""
+        y = self.auto_target
+        return user_target if y is None else blend(user_target, y, self.auto_alpha)
