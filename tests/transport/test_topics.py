@@ -22,6 +22,7 @@ def test_the_table_is_the_thesis_graph():
         "/aa_auto_inference/auto_target", "/aa_auto_inference/auto_alpha",
         "/aa_shared/target", "/aa_shared/confidence",
         "/sim_ros_interface/GripperPose", "/sim_ros_interface/Cup1Pose",
+        "/sim_ros_interface/Cup2Pose", "/sim_ros_interface/Cup3Pose",
     }  # fmt: skip
     assert names["/aa_user_inference/user_alpha"].msgtype == FLOAT64
     assert names["/vr_rig/head_pose"].msgtype == POSE_STAMPED

@@ -306,7 +306,7 @@ class Cell:
             grasped=self.grasped(),
             success=self.success(),
             status=self.controller.status,
-            cups=self.cup_poses(),
+            cups=(cup, *self.cup_poses()[1:]),
         )
 
     # -- rendering ----------------------------------------------------------------------

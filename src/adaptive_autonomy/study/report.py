@@ -230,7 +230,8 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
                 f"{_num(sh['prediction_accuracy'])} (on the same trials: memory-based "
                 f"{_num(sh['predictors'].get('memory_mean'))}, amnesic "
                 f"{_num(sh['predictors'].get('amnesic_mean'))}, Wilcoxon p "
-                f"{_num(sh['predictors'].get('wilcoxon_p'))}).</p>" + _table(v["completion_time_shared"])
+                f"{_num(sh['predictors'].get('wilcoxon_p'))}).</p>"
+                + _table(v["completion_time_shared"])
             )
         parts.append("<h3>Completion time [s]</h3>" + _table(v["completion_time"]))
         parts.append("<h3>Average confidence</h3>" + _table(v["mean_alpha"]))

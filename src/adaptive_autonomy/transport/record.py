@@ -172,8 +172,8 @@ def record_outputs(recorder: BagRecorder, sample: Any, command: Any, robot: Any)
     recorder.value(topics.SHARED_CONFIDENCE, sample.t, command.speed)
     if robot is not None:
         recorder.pose(topics.GRIPPER, robot.t, robot.gripper)
-        if robot.cups:
-            recorder.pose(topics.CUP1, robot.t, robot.cups[0])
+        for name, cup in zip(topics.CUPS, robot.cups, strict=False):
+            recorder.pose(name, robot.t, cup)
 
 
 def record_step(recorder: BagRecorder, sample: Any, command: Any, robot: Any) -> None:

@@ -9,6 +9,7 @@ dist-packages stays out of the way.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import shutil
@@ -206,7 +207,8 @@ def _autonomy_params() -> Any:
 
 def run_auto_inference() -> None:
     """/aa_auto_inference: the autonomy side. In: the operator's proxy, the gripper, the
-    cups (/sim_ros_interface/Cup1Pose), and the user side (user_target as the nominal
+    cups (/sim_ros_interface/Cup1Pose, Cup2Pose, Cup3Pose: those that are published), and
+    the user side (user_target as the nominal
     target, user_alpha as its weight). Out, on each proxy message, stamped with it:
     auto_target (the most probable cup's grasp point, with the proxy's orientation: a cup
     is round) and auto_alpha. Parameters: the fields of ``AutonomyConfig``
@@ -245,7 +247,8 @@ def run_auto_inference() -> None:
     rospy.Subscriber(
         topics.GRIPPER, PoseStamped, pose_in("gripper pose", lambda p: setattr(logic, "gripper", p))
     )
-    rospy.Subscriber(topics.CUP1, PoseStamped, pose_in("cup pose", lambda p: logic.on_cup(0, p)))
+    for i, name in enumerate(topics.CUPS):
+        rospy.Subscriber(name, PoseStamped, pose_in("cup pose", functools.partial(logic.on_cup, i)))
     rospy.Subscriber(
         topics.USER_TARGET,
         PoseStamped,
@@ -306,14 +309,16 @@ def run_shared() -> None:
 def run_sim_interface() -> None:
     """/sim_ros_interface: the MuJoCo cell as a node. Follows /aa_shared/target at the
     speed /aa_shared/confidence sets (holding until both have arrived), steps at 500 Hz
-    in real time, publishes GripperPose and Cup1Pose at ``~rate`` Hz (default 50)."""
+    in real time, publishes GripperPose and Cup1Pose (and Cup2Pose, Cup3Pose with
+    ``~cups`` 2 or 3) at ``~rate`` Hz (default 50)."""
     import rospy
     from geometry_msgs.msg import PoseStamped
 
-    from ..sim import DT, Cell
+    from ..sim import DT, Cell, CellConfig
+    from ..sim.scene import SceneConfig
 
     rospy.init_node("sim_ros_interface")
-    cell = Cell()
+    cell = Cell(CellConfig(scene=SceneConfig(cups=int(rospy.get_param("~cups", 1)))))
     cell.reset(int(rospy.get_param("~seed", 0)))
     state: dict[str, Any] = {"target": None, "speed": 0.0}
 
@@ -330,7 +335,10 @@ def run_sim_interface() -> None:
     rospy.Subscriber(topics.SHARED_TARGET, PoseStamped, on_target)
     rospy.Subscriber(topics.SHARED_CONFIDENCE, Float64, on_conf)
     pub_g = rospy.Publisher(topics.GRIPPER, PoseStamped, queue_size=10)
-    pub_c = rospy.Publisher(topics.CUP1, PoseStamped, queue_size=10)
+    pub_c = [
+        rospy.Publisher(name, PoseStamped, queue_size=10)
+        for name in topics.CUPS[: cell.config.scene.cups]
+    ]
     every = max(1, round(1.0 / (DT * float(rospy.get_param("~rate", 50.0)))))
     rate = rospy.Rate(1.0 / DT)
     tick = 0
@@ -340,7 +348,8 @@ def run_sim_interface() -> None:
         if tick % every == 0:
             now = rospy.Time.now()
             pub_g.publish(_fill(PoseStamped(), cell.tcp_pose(), now))
-            pub_c.publish(_fill(PoseStamped(), cell.cup_pose(), now))
+            for pub, cup in zip(pub_c, cell.cup_poses(), strict=True):
+                pub.publish(_fill(PoseStamped(), cup, now))
         rate.sleep()
 
 

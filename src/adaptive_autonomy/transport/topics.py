@@ -36,6 +36,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("/aa_shared/confidence", FLOAT64, "/aa_shared"),
     Topic("/sim_ros_interface/GripperPose", POSE_STAMPED, "/sim_ros_interface"),
     Topic("/sim_ros_interface/Cup1Pose", POSE_STAMPED, "/sim_ros_interface"),
+    Topic("/sim_ros_interface/Cup2Pose", POSE_STAMPED, "/sim_ros_interface"),
+    Topic("/sim_ros_interface/Cup3Pose", POSE_STAMPED, "/sim_ros_interface"),
 )
 
 _BY_NAME = {t.name: t for t in TOPICS}
@@ -50,6 +52,8 @@ SHARED_TARGET = "/aa_shared/target"
 SHARED_CONFIDENCE = "/aa_shared/confidence"
 GRIPPER = "/sim_ros_interface/GripperPose"
 CUP1 = "/sim_ros_interface/Cup1Pose"
+#: The cups' topics, in order (a scene has 1-3 cups; the first is the operator's goal).
+CUPS = (CUP1, "/sim_ros_interface/Cup2Pose", "/sim_ros_interface/Cup3Pose")
 
 
 def topic(name: str) -> Topic:

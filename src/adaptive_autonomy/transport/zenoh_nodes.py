@@ -3,6 +3,7 @@ share one process and one session, e.g. a router that runs the inference."""
 
 from __future__ import annotations
 
+import functools
 import math
 import signal
 import sys
@@ -93,7 +94,8 @@ def start_auto_inference(node: ZenohNode, config: AutonomyConfig | None = None) 
             node.publish_value(topics.AUTO_ALPHA, out[1], value[0])
 
     node.subscribe(topics.GRIPPER, pose_in(lambda p: setattr(logic, "gripper", p)))
-    node.subscribe(topics.CUP1, pose_in(lambda p: logic.on_cup(0, p)))
+    for i, name in enumerate(topics.CUPS):
+        node.subscribe(name, pose_in(functools.partial(logic.on_cup, i)))
     node.subscribe(topics.USER_TARGET, pose_in(lambda p: setattr(logic, "user_target", p)))
     node.subscribe(topics.USER_ALPHA, lambda a, _: logic.on_user_alpha(a))
     node.subscribe(topics.PROXY, on_proxy)
@@ -186,6 +188,8 @@ def run_sim(node: ZenohNode, stop: threading.Event, report_every_s: float = 0.5)
         if tick % 25 == 0:
             now_s = time.time()
             node.publish_pose(topics.GRIPPER, cell.tcp_pose(), now_s)
+            for name, cup in zip(topics.CUPS, cell.cup_poses(), strict=False):
+                node.publish_pose(name, cup, now_s)
         if now - last_report >= report_every_s:
             last_report = now
             x, y, z = cell.tcp_position().tolist()
