@@ -370,24 +370,42 @@ class Console:
         self.ignored_inputs += 1
         self.notice(client_id, "Input ignored", what)
 
+    def _checked_pose(
+        self, client_id: int, what: str, position: Any, wxyz: Any
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """(position, unit quaternion) of a client's pose, or None (with a notice) when it
+        is malformed or out of range: a camera within MAX_HEAD_DISTANCE of the origin, a
+        proxy inside WORKSPACE."""
+        try:
+            p = np.asarray(position, dtype=np.float64).reshape(3)
+            q = np.asarray(wxyz, dtype=np.float64).reshape(4)
+        except (TypeError, ValueError):
+            self._ignore(client_id, f"malformed {what} pose")
+            return None
+        if what == "camera":
+            inside = bool(np.all(np.isfinite(p))) and float(np.linalg.norm(p)) <= MAX_HEAD_DISTANCE
+        else:
+            inside = bool(np.all(np.isfinite(p))) and all(
+                lo <= v <= hi for v, (lo, hi) in zip(p.tolist(), WORKSPACE, strict=True)
+            )
+        if not inside:
+            where = "position out of range" if what == "camera" else "outside the workspace"
+            self._ignore(client_id, f"{what} {where}")
+            return None
+        if not _valid_quaternion(q):
+            self._ignore(client_id, f"{what} orientation is not a rotation")
+            return None
+        return p, q / np.linalg.norm(q)
+
     def on_camera(self, client_id: int, position: Any, wxyz: Any) -> bool:
         """The controlling client's camera moved: it is the operator's head. Returns
         True when the input was taken."""
         if client_id != self.controller_id or self.config.operator != "human":
             return False
-        try:
-            p = np.asarray(position, dtype=np.float64).reshape(3)
-            q = np.asarray(wxyz, dtype=np.float64).reshape(4)
-        except (TypeError, ValueError):
-            self._ignore(client_id, "malformed camera pose")
+        pose = self._checked_pose(client_id, "camera", position, wxyz)
+        if pose is None:
             return False
-        if not (np.all(np.isfinite(p)) and float(np.linalg.norm(p)) <= MAX_HEAD_DISTANCE):
-            self._ignore(client_id, "camera position out of range")
-            return False
-        if not _valid_quaternion(q):
-            self._ignore(client_id, "camera orientation is not a rotation")
-            return False
-        head = from_opencv_camera(p, q / np.linalg.norm(q))
+        head = from_opencv_camera(*pose)
         with self.lock:
             self.input.head = head
             self.input.pending.append(("head", time.time()))
@@ -397,23 +415,11 @@ class Console:
         """The controlling client dragged the proxy. Returns True when taken."""
         if client_id != self.controller_id or self.config.operator != "human":
             return False
-        try:
-            p = np.asarray(position, dtype=np.float64).reshape(3)
-            q = np.asarray(wxyz, dtype=np.float64).reshape(4)
-        except (TypeError, ValueError):
-            self._ignore(client_id, "malformed proxy pose")
-            return False
-        inside = np.all(np.isfinite(p)) and all(
-            lo <= v <= hi for v, (lo, hi) in zip(p.tolist(), WORKSPACE, strict=True)
-        )
-        if not inside:
-            self._ignore(client_id, "proxy outside the workspace")
-            return False
-        if not _valid_quaternion(q):
-            self._ignore(client_id, "proxy orientation is not a rotation")
+        pose = self._checked_pose(client_id, "proxy", position, wxyz)
+        if pose is None:
             return False
         with self.lock:
-            self.input.proxy = Pose(p, q / np.linalg.norm(q))
+            self.input.proxy = Pose(*pose)
             self.input.pending.append(("proxy", time.time()))
         return True
 

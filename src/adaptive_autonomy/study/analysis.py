@@ -13,7 +13,7 @@ import numpy as np
 from scipy import stats as sps
 
 from ..errors import DataFormatError
-from .runner import SAMPLE_COLUMNS, TRIAL_COLUMNS
+from .runner import SAMPLE_COLUMNS, SHARED_COLUMNS, TRIAL_COLUMNS
 from .stats import (
     PAIRS,
     SHARED_PAIRS,
@@ -118,15 +118,7 @@ def analyze_variant(
         )
         out["shared"] = {
             col: float(np.mean(v)) if (v := _floats_mode(rows, col, "S")).size else math.nan
-            for col in (
-                "mean_auto_alpha",
-                "mean_helpfulness",
-                "mean_friendliness",
-                "prediction_accuracy",
-                "prediction_settle_s",
-                "prediction_accuracy_memory",
-                "prediction_accuracy_amnesic",
-            )
+            for col in SHARED_COLUMNS
         }
         out["shared"]["predictors"] = _compare_predictors(rows)
     for q in ("q1_ease", "q2_quality"):

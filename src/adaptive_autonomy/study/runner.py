@@ -20,6 +20,16 @@ from .protocol import TrialSpec
 
 FloatArray = npt.NDArray[np.float64]
 
+#: The columns of trials.csv that only mode-S trials fill (the autonomy side).
+SHARED_COLUMNS = (
+    "mean_auto_alpha",
+    "mean_helpfulness",
+    "mean_friendliness",
+    "prediction_accuracy",
+    "prediction_settle_s",
+    "prediction_accuracy_memory",
+    "prediction_accuracy_amnesic",
+)
 #: The columns of trials.csv, one row per trial. The console's experiment mode writes the
 #: same schema for real people (with the Likert answers filled in).
 TRIAL_COLUMNS = (
@@ -44,13 +54,7 @@ TRIAL_COLUMNS = (
     "q1_ease",
     "q2_quality",
     "colour_answer",
-    "mean_auto_alpha",
-    "mean_helpfulness",
-    "mean_friendliness",
-    "prediction_accuracy",
-    "prediction_settle_s",
-    "prediction_accuracy_memory",
-    "prediction_accuracy_amnesic",
+    *SHARED_COLUMNS,
 )
 #: The columns of samples.csv: per delivered sample, for the ROC analysis of alpha.
 SAMPLE_COLUMNS = (
