@@ -23,8 +23,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.transport import topics
+from adaptive_autonomy.transport.cdr import encode_pose_stamped
 from adaptive_autonomy.transport.messages import pose_to_msg, typestore
 from adaptive_autonomy.transport.record import BagRecorder
+from adaptive_autonomy.transport.zenoh_link import encode_attachment
 from bench_inference import machine, write_block
 
 AA = str(Path(sys.executable).with_name("aa"))
@@ -71,8 +73,9 @@ def _port() -> int:
         return s.getsockname()[1]
 
 
-def bench_zenoh(n: int) -> tuple[float, float]:
-    """Median round trip [ms]: raw echo, and through our inference node."""
+def bench_zenoh(n: int) -> tuple[float, float, float]:
+    """Median round trip [ms]: raw echo; raw echo fed the bytes our nodes send (CDR made
+    per message, rmw_zenoh attachment); and through our inference node."""
     from adaptive_autonomy.transport.zenoh_link import ZenohNode
 
     port = _port()
@@ -114,6 +117,14 @@ def bench_zenoh(n: int) -> tuple[float, float]:
             pub_p.put(payload)
 
         raw = rounds(raw_send)
+        gid = bytes(16)
+
+        def raw_wire(i: int) -> None:
+            t = 10.0 + i / 90
+            pub_h.put(encode_pose_stamped(t, HEAD), attachment=encode_attachment(i, 1, gid))
+            pub_p.put(encode_pose_stamped(t, PROXY), attachment=encode_attachment(i, 1, gid))
+
+        wire = rounds(raw_wire)
 
         def ours(i: int) -> None:
             t = 10.0 + i / 90
@@ -121,7 +132,7 @@ def bench_zenoh(n: int) -> tuple[float, float]:
             here.publish_pose(topics.PROXY, PROXY, t)
 
         node_rt = rounds(ours)
-        return statistics.median(raw), statistics.median(node_rt)
+        return statistics.median(raw), statistics.median(wire), statistics.median(node_rt)
     finally:
         for p in (echo, node):
             os.killpg(p.pid, signal.SIGTERM)
@@ -227,17 +238,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-ros1", action="store_true", help="skip the ROS 1 round trip")
     args = ap.parse_args(argv)
     rate = bench_bag(args.messages)
-    raw, ours = bench_zenoh(args.rounds)
+    raw, wire, ours = bench_zenoh(args.rounds)
     overhead = (ours - raw) / raw
     rows = [
         ("Bag write (PoseStamped to MCAP)", f"{rate:,.0f} messages/s", "", ""),
         ("Zenoh round trip, raw echo of the same traffic (median)", f"{raw:.3f} ms", "", ""),
+        (
+            "Zenoh round trip, raw echo fed our wire format (CDR + attachment; median)",
+            f"{wire:.3f} ms",
+            "",
+            "",
+        ),
         ("Zenoh round trip through aa_user_inference (median)", f"{ours:.3f} ms", "", ""),
         (
             "Zenoh: our overhead over the raw echo",
             f"{overhead * 100:.0f} %",
             "≤ 20 %",
             "met" if overhead <= 0.2 else "NOT met",
+        ),
+        (
+            "Zenoh: our node's overhead over the raw echo of our wire format",
+            f"{(ours - wire) / wire * 100:.0f} %",
+            "",
+            "",
         ),
     ]
     ros = None if args.no_ros1 else bench_ros1(args.rounds)
