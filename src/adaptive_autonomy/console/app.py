@@ -22,7 +22,6 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -643,8 +642,3 @@ def _default_head(robot: Any) -> Pose:
     head = np.asarray(HEAD_POSITION, dtype=np.float64)
     aim = robot.cups[0].position if robot.cups else robot.gripper.position
     return Pose(head, look_rotation(np.asarray(aim) - head))
-
-
-def results_path(config: ConsoleConfig) -> Path:
-    """The folder experiment mode writes to."""
-    return Path(config.results)
