@@ -22,6 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_inference import machine, write_block
 
 VIEWPORT = {"width": 1000, "height": 700}
+#: The console runs measured: (shadows, viewport). A smaller page renders faster in
+#: software, which shows how the latency follows the browser's frame time.
+CASES = ((True, VIEWPORT), (False, VIEWPORT), (False, {"width": 640, "height": 360}))
 # Times of 40 animation frames [ms].
 RAF = """() => new Promise(done => { const ts = [];
   const f = t => { ts.push(t); if (ts.length < 40) requestAnimationFrame(f); else done(ts); };
@@ -61,10 +64,14 @@ def quiet_offset(b: Any) -> tuple[float, float]:
 def orbit_steps(page: Any, n: int, pause: float) -> list[float]:
     """Drag the camera in ``n`` small steps; the browser's event time of each [s]."""
     page.evaluate(LISTEN)
-    page.mouse.move(300, 600)
+    size = page.viewport_size or VIEWPORT
+    # Left of viser's panel (about 330 px wide, at the right), in the lower part.
+    x0, y0 = 0.05 * size["width"], 0.85 * size["height"]
+    step = max(0.3 * size["width"] / max(n, 1), 1.0)
+    page.mouse.move(x0, y0)
     page.mouse.down()
     for i in range(n):
-        page.mouse.move(300 + 3 * (i + 1), 600 - (i % 2))
+        page.mouse.move(x0 + step * (i + 1), y0 - (i % 2))
         time.sleep(pause)
     page.mouse.up()
     stamps = page.evaluate("() => window.__aa")
@@ -108,13 +115,15 @@ def bare_viser(b: Any, n: int) -> list[float]:
     return match(events, arrivals, offset)
 
 
-def console_latency(b: Any, n: int, shadows: bool) -> tuple[list[float], list[float], float]:
+def console_latency(
+    b: Any, n: int, shadows: bool, viewport: dict[str, int] = VIEWPORT
+) -> tuple[list[float], list[float], float]:
     """Browser event to the server's receipt and to the first pipeline command that uses
     the new head pose [s]; and the clock offset's uncertainty [s]."""
     from adaptive_autonomy.console import Console, ConsoleConfig
 
     console = Console(ConsoleConfig(port=0, mode="D", shadows=shadows)).start()
-    page = b.new_page(viewport=VIEWPORT)
+    page = b.new_page(viewport=viewport)
     page.goto(console.url)
     page.wait_for_selector("canvas", timeout=90_000)
     time.sleep(3.0)
@@ -135,12 +144,12 @@ def console_latency(b: Any, n: int, shadows: bool) -> tuple[list[float], list[fl
     return to_receipt, to_command, unc
 
 
-def frame_time(b: Any, shadows: bool) -> float:
+def frame_time(b: Any, shadows: bool, viewport: dict[str, int] = VIEWPORT) -> float:
     """The browser's median time between frames on the console [s]."""
     from adaptive_autonomy.console import Console, ConsoleConfig
 
     console = Console(ConsoleConfig(port=0, shadows=shadows)).start()
-    page = b.new_page(viewport=VIEWPORT)
+    page = b.new_page(viewport=viewport)
     page.goto(console.url)
     page.wait_for_selector("canvas", timeout=90_000)
     time.sleep(3.0)
@@ -163,7 +172,7 @@ def bench_cpu(b: Any, seconds: float) -> tuple[float, float, float]:
     console = Console(ConsoleConfig(port=0, stream_hz=60.0)).start()
     time.sleep(1.0)
     alone = cpu_share(console, seconds)
-    page = b.new_page(viewport={"width": 1000, "height": 700})
+    page = b.new_page(viewport=VIEWPORT)
     page.goto(console.url)
     page.wait_for_selector("canvas", timeout=90_000)
     time.sleep(3.0)
@@ -188,8 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     with headless_chromium() as b:
         base = bare_viser(b, args.events)
-        runs = {sh: console_latency(b, args.events, sh) for sh in (True, False)}
-        frames = {sh: frame_time(b, sh) for sh in (True, False)}
+        runs = [console_latency(b, args.events, sh, view) for sh, view in CASES]
+        frames = [frame_time(b, sh, view) for sh, view in CASES]
         alone, streaming, fps = bench_cpu(b, args.seconds)
     ms = 1000.0
 
@@ -206,13 +215,20 @@ def main(argv: list[str] | None = None) -> int:
         ),
     ]
     uncertainty = 0.0
-    for sh in (True, False):
-        receipt, command, unc = runs[sh]
+    for k, (sh, view) in enumerate(CASES):
+        receipt, command, unc = runs[k]
         uncertainty = max(uncertainty, unc)
-        label = "shadows on (default)" if sh else "--no-shadows"
+        label = ("shadows on (default)" if sh else "--no-shadows") + (
+            f", {view['width']}x{view['height']}"
+        )
         p99 = pct(command, 99) * ms
         rows += [
-            (f"console, {label}: browser frame time, median", f"{frames[sh] * ms:.0f} ms", "", ""),
+            (
+                f"console, {label}: browser frame time, median",
+                f"{frames[k] * ms:.0f} ms",
+                "",
+                "",
+            ),
             (f"console, {label}: browser event -> server receives", p50_99(receipt), "", ""),
             (
                 f"console, {label}: browser event -> pipeline command ({len(command)} events)",
