@@ -23,7 +23,7 @@ from ..errors import ConfigError
 from ..pipeline import Command, Sample
 from ..study.config import StudyConfig
 from ..study.protocol import COLOURS, TrialSpec, plan_trials
-from ..study.runner import SAMPLE_COLUMNS, TRIAL_COLUMNS
+from ..study.runner import SAMPLE_COLUMNS, TRIAL_COLUMNS, trial_row
 from .bell import bell_html
 
 #: When the bell may ring for a person (desktop reaches take several seconds), [s].
@@ -283,22 +283,12 @@ class Experiment:
         spec = self.spec
         assert spec is not None and self.ended_at is not None
         limit = self.study.time_limit_s
-        row: dict[str, Any] = {c: "" for c in TRIAL_COLUMNS}
-        row.update(
-            variant="console",
-            operator=self.console.config.operator,
-            subject=self.subject,
-            trial=spec.trial,
-            condition=spec.condition,
-            distractor=int(spec.distractor),
-            mode=spec.mode,
-            seed=spec.seed,
-            success=int(self.success),
-            completion_time_s=round(self.ended_at if self.success else limit, 6),
-            mean_alpha=self.alpha_sum / len(self.samples) if self.samples else 0.0,
-            q1_ease=q1,
-            q2_quality=q2,
-        )
+        mean_alpha = self.alpha_sum / len(self.samples) if self.samples else 0.0
+        row = trial_row(
+            spec, "console", self.console.config.operator, self.subject, self.success,
+            self.ended_at, limit, mean_alpha,
+        )  # fmt: skip
+        row.update(q1_ease=q1, q2_quality=q2)
         d = spec.distraction
         if d is not None:
             start = self.rung_at if self.rung_at is not None else d.bell_s

@@ -91,6 +91,35 @@ def _cell(cups: int = 1) -> Any:
     return _CELLS[cups]
 
 
+def trial_row(
+    spec: TrialSpec,
+    variant: str,
+    operator: str,
+    subject: Any,
+    success: bool,
+    time_s: float,
+    time_limit_s: float,
+    mean_alpha: float,
+) -> dict[str, Any]:
+    """A trials.csv row with the fields every trial has (the rest empty): a failed
+    trial counts as the time limit."""
+    row: dict[str, Any] = {c: "" for c in TRIAL_COLUMNS}
+    row.update(
+        variant=variant,
+        operator=operator,
+        subject=subject,
+        trial=spec.trial,
+        condition=spec.condition,
+        distractor=int(spec.distractor),
+        mode=spec.mode,
+        seed=spec.seed,
+        success=int(success),
+        completion_time_s=round(time_s if success else time_limit_s, 6),
+        mean_alpha=mean_alpha,
+    )
+    return row
+
+
 def run_trial(
     spec: TrialSpec,
     config: StudyConfig,
@@ -125,20 +154,10 @@ def run_trial(
         if recorder is not None:
             recorder.close()
     tr = result.trace
-    row: dict[str, Any] = {c: "" for c in TRIAL_COLUMNS}
-    row.update(
-        variant=variant,
-        operator="simulated",
-        subject=spec.subject,
-        trial=spec.trial,
-        condition=spec.condition,
-        distractor=int(spec.distractor),
-        mode=spec.mode,
-        seed=spec.seed,
-        success=int(result.success),
-        completion_time_s=round(result.time_s if result.success else config.time_limit_s, 6),
-        mean_alpha=result.mean_alpha,
-    )
+    row = trial_row(
+        spec, variant, "simulated", spec.subject, result.success, result.time_s,
+        config.time_limit_s, result.mean_alpha,
+    )  # fmt: skip
     interval = getattr(operator, "distraction_interval", lambda: None)()
     if spec.distraction is not None and interval is not None:
         start, end = interval
