@@ -57,6 +57,22 @@ while True:
 """
 
 
+def interleaved(n: int, got: threading.Event, senders: tuple, pause_s: float) -> list[list[float]]:
+    """Round trips [ms] of each sender, taking turns round by round so that the machine's
+    drift (other load, frequency) falls on all of them alike. A sender starts a round;
+    ``got`` is set when its answer is back."""
+    out: list[list[float]] = [[] for _ in senders]
+    for i in range(n):
+        for send, times in zip(senders, out, strict=True):
+            got.clear()
+            t0 = time.perf_counter()
+            send(i)
+            if got.wait(2.0):
+                times.append((time.perf_counter() - t0) * 1e3)
+            time.sleep(pause_s)
+    return out
+
+
 def bench_bag(n: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         bag = BagRecorder(Path(tmp) / "b")
@@ -86,12 +102,14 @@ def bench_zenoh(n: int) -> tuple[float, float, float]:
     )
     node = subprocess.Popen(
         [AA, "zenoh", "run", "aa_user_inference", "--connect", ep],
-        stdout=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
+        text=True,
         start_new_session=True,
     )
     try:
         echo.stdout.readline()
+        node.stdout.readline()  # "zenoh nodes [...] up"
         got = threading.Event()
         here.session.declare_subscriber("bench/echo/alpha", lambda s: got.set())
         pub_h = here.session.declare_publisher("bench/echo/head", express=True)
@@ -100,44 +118,30 @@ def bench_zenoh(n: int) -> tuple[float, float, float]:
         ts = typestore()
         payload = bytes(ts.serialize_cdr(pose_to_msg(ts, PROXY, 1.0), topics.POSE_STAMPED))
         time.sleep(2.0)
-
-        def rounds(send) -> list[float]:
-            out = []
-            for i in range(n):
-                got.clear()
-                t0 = time.perf_counter()
-                send(i)
-                if got.wait(2.0):
-                    out.append((time.perf_counter() - t0) * 1e3)
-                time.sleep(0.002)
-            return out
+        gid = bytes(16)
 
         def raw_send(i: int) -> None:
             pub_h.put(payload)
             pub_p.put(payload)
-
-        raw = rounds(raw_send)
-        gid = bytes(16)
 
         def raw_wire(i: int) -> None:
             t = 10.0 + i / 90
             pub_h.put(encode_pose_stamped(t, HEAD), attachment=encode_attachment(i, 1, gid))
             pub_p.put(encode_pose_stamped(t, PROXY), attachment=encode_attachment(i, 1, gid))
 
-        wire = rounds(raw_wire)
-
         def ours(i: int) -> None:
             t = 10.0 + i / 90
             here.publish_pose(topics.HEAD, HEAD, t)
             here.publish_pose(topics.PROXY, PROXY, t)
 
-        node_rt = rounds(ours)
+        raw, wire, node_rt = interleaved(n, got, (raw_send, raw_wire, ours), pause_s=0.002)
         return statistics.median(raw), statistics.median(wire), statistics.median(node_rt)
     finally:
         for p in (echo, node):
             os.killpg(p.pid, signal.SIGTERM)
             p.wait(timeout=10)
         echo.stdout.close()
+        node.stdout.close()
         here.close()
 
 
@@ -200,22 +204,20 @@ def bench_ros1(n: int) -> tuple[float, float] | None:
         }
         time.sleep(3.0)
 
-        def rounds(head: str, proxy: str) -> list[float]:
-            out = []
-            for i in range(n):
+        def sender(head: str, proxy: str):
+            def send(i: int) -> None:
                 stamp = rospy.Time.from_sec(100.0 + i / 90)
-                h, p = _fill(PoseStamped(), HEAD, stamp), _fill(PoseStamped(), PROXY, stamp)
-                got.clear()
-                t0 = time.perf_counter()
-                pubs[head].publish(h)
-                pubs[proxy].publish(p)
-                if got.wait(2.0):
-                    out.append((time.perf_counter() - t0) * 1e3)
-                time.sleep(0.003)
-            return out
+                pubs[head].publish(_fill(PoseStamped(), HEAD, stamp))
+                pubs[proxy].publish(_fill(PoseStamped(), PROXY, stamp))
 
-        raw = rounds("/bench/head", "/bench/proxy")
-        ours = rounds(topics.HEAD, topics.PROXY)
+            return send
+
+        raw, ours = interleaved(
+            n,
+            got,
+            (sender("/bench/head", "/bench/proxy"), sender(topics.HEAD, topics.PROXY)),
+            pause_s=0.003,
+        )
         rospy.signal_shutdown("done")
         return statistics.median(raw), statistics.median(ours)
     finally:

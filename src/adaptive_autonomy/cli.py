@@ -260,7 +260,13 @@ def _zenoh(args: argparse.Namespace) -> int:
     if len(cup) != 3:
         raise _UsageError("--cup takes x,y,z")
     run_nodes(
-        args.nodes, args.listen or [], args.connect or [], args.mode, cfg, (cup[0], cup[1], cup[2])
+        args.nodes,
+        args.listen or [],
+        args.connect or [],
+        args.mode,
+        cfg,
+        (cup[0], cup[1], cup[2]),
+        sync=args.sync,
     )
     return 0
 
@@ -501,6 +507,13 @@ def build_parser() -> argparse.ArgumentParser:
     zr.add_argument("--sigma-scale", type=float, default=1.0, help="s0 [m]")
     zr.add_argument(
         "--cup", default="0.7,0.2,0.1", help="vr_rig: where the operator reaches, x,y,z"
+    )
+    zr.add_argument(
+        "--sync",
+        default="exact",
+        choices=("exact", "latest"),
+        help="aa_user_inference: pair head and proxy by equal stamps (exact, the default) "
+        "or each proxy with the latest head (latest)",
     )
     zn.set_defaults(func=_zenoh)
 

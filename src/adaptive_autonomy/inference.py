@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -47,10 +48,11 @@ class UserEstimate:
             other fields keep their last valid values (zeros before the first one) and
             alpha is 0.
         window_count: Samples in the window.
-        values: The vectors packed in one read-only array, shape (13,): the inferred
-            point (3) [m], the inferred target (3) [m], the rubber target's position (3)
-            [m] and orientation (4). :attr:`point`, :attr:`target` and :attr:`rubber`
-            are views of it. (One array instead of four keeps an update near 5 µs.)
+        floats: The vectors packed in one tuple of 13 floats: the inferred point (3)
+            [m], the inferred target (3) [m], the rubber target's position (3) [m] and
+            orientation (4, wxyz). :attr:`values` is the same as a read-only array, built
+            on first use: a node that only forwards the floats builds no array (an array
+            made by a process just woken by the network costs ~20 µs).
     """
 
     t: float
@@ -59,7 +61,19 @@ class UserEstimate:
     alpha: float
     status: Status
     window_count: int
-    values: FloatArray
+    floats: tuple[float, ...]
+    _array: FloatArray | None = field(default=None, init=False, compare=False)
+
+    @property
+    def values(self) -> FloatArray:
+        """:attr:`floats` as a read-only array, shape (13,). :attr:`point`,
+        :attr:`target` and :attr:`rubber` are views of it."""
+        a = self._array
+        if a is None:
+            a = np.array(self.floats)
+            a.flags.writeable = False
+            object.__setattr__(self, "_array", a)
+        return a
 
     @property
     def point(self) -> FloatArray:
@@ -91,9 +105,7 @@ class UserEstimate:
         )
 
 
-_INITIAL = np.zeros(13)
-_INITIAL[9] = 1.0  # identity orientation
-_INITIAL.flags.writeable = False
+_INITIAL = (0.0,) * 9 + (1.0, 0.0, 0.0, 0.0)  # identity orientation
 
 
 def unit_quaternion(
@@ -159,7 +171,7 @@ class HeadHandInference:
             0.0,
             _STATUS[flags],
             last.window_count,
-            last.values,
+            last.floats,
         )
 
     def update(self, t: float, head: Pose, proxy: Pose) -> UserEstimate:
@@ -173,6 +185,16 @@ class HeadHandInference:
         Returns:
             The estimate. Bad input never raises: it is rejected with a status.
         """
+        return self.update_values(
+            t, (*head.position.tolist(), *head.wxyz.tolist()),
+            (*proxy.position.tolist(), *proxy.wxyz.tolist()),
+        )  # fmt: skip
+
+    def update_values(
+        self, t: float, head: Sequence[float], proxy: Sequence[float]
+    ) -> UserEstimate:
+        """:meth:`update` for poses given as seven floats ``(px, py, pz, w, x, y, z)``,
+        as a node decodes them from a message: no arrays are built on the way in."""
         cfg = self.config
         inc: tuple[float, ...]
         t = float(t)
@@ -181,18 +203,16 @@ class HeadHandInference:
             flags = _BAD_TIME
         else:
             self._last_t = t
+        hx, hy, hz, hw_, hx_, hy_, hz_ = head
+        px, py, pz, pw_, px_, py_, pz_ = proxy
         lim = cfg.max_abs_position
-        hx, hy, hz = head.position.tolist()
-        px, py, pz = proxy.position.tolist()
         hq = None
         if abs(hx) <= lim and abs(hy) <= lim and abs(hz) <= lim:
-            hw_, hx_, hy_, hz_ = head.wxyz.tolist()
             hq = unit_quaternion(hw_, hx_, hy_, hz_)
         if hq is None:
             flags |= _BAD_HEAD
         pq = None
         if abs(px) <= lim and abs(py) <= lim and abs(pz) <= lim:
-            pw_, px_, py_, pz_ = proxy.wxyz.tolist()
             pq = unit_quaternion(pw_, px_, py_, pz_)
         if pq is None:
             flags |= _BAD_PROXY
@@ -269,8 +289,7 @@ class HeadHandInference:
         rz = cz - pz
         d_i = _sqrt(rx * rx + ry * ry + rz * rz)
         k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
-        values = np.array((mx, my, mz, cx, cy, cz, px + k * rx, py + k * ry, pz + k * rz, *pq))
-        values.flags.writeable = False
+        values = (mx, my, mz, cx, cy, cz, px + k * rx, py + k * ry, pz + k * rz, *pq)
         est = UserEstimate(t, dist, sigma, a_d * a_s, _STATUS[flags], n, values)
         self._last = est
         return est

@@ -102,3 +102,24 @@ def test_the_zenoh_autonomy_nodes_answer_on_loopback():
     finally:
         client.close()
         nodes.close()
+
+
+def test_stamp_pairs_pair_equal_stamps_whichever_comes_first():
+    from adaptive_autonomy.transport.logic import StampPairs
+
+    pairs = StampPairs(queue=3)
+    assert pairs.head(1, "h1") is None
+    assert pairs.proxy(1, "p1") == "h1"  # head first
+    assert pairs.proxy(2, "p2") is None
+    assert pairs.head(2, "h2") == "p2"  # proxy first
+    assert pairs.waiting() == (0, 0)
+    assert pairs.head(3, "h3") is None
+    assert pairs.proxy(4, "p4") is None  # other stamps never pair
+    assert pairs.waiting() == (1, 1)
+    for k in range(5, 9):  # the queue keeps the newest 3 unpaired heads
+        pairs.head(k, f"h{k}")
+    assert pairs.waiting() == (3, 1)
+    assert pairs.proxy(3, "p3") is None  # h3 was the oldest: dropped
+    assert pairs.proxy(8, "p8") == "h8"
+    with pytest.raises(ValueError):
+        StampPairs(queue=0)

@@ -4,12 +4,17 @@ geometry_msgs/msg/PoseStamped and std_msgs/msg/Float64 have fixed layouts, so ``
 encodes them in microseconds where a general serialiser takes tens; the tests check the
 bytes against rosbags' serialiser. Little endian, with the 4-byte encapsulation header;
 offsets for alignment count from the end of that header.
+
+The ``*_values`` forms carry a pose as seven floats ``(px, py, pz, w, x, y, z)`` and build
+no arrays: the nodes' per-message path uses them (a :class:`Pose` costs numpy calls that a
+node woken by the network pays cold, tens of microseconds a message).
 """
 
 from __future__ import annotations
 
 import math
 import struct
+from functools import lru_cache
 
 from ..geometry import Pose
 from .messages import stamp_parts
@@ -17,29 +22,64 @@ from .messages import stamp_parts
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE
 _DOUBLES7 = struct.Struct("<7d")
 _STAMP = struct.Struct("<iI")
+_U32 = struct.Struct("<I")
+_F64 = struct.Struct("<4sd")
+_isfinite = math.isfinite
+
+PoseValues = tuple[float, float, float, float, float, float, float]
+"""A pose as ``(px, py, pz, w, x, y, z)``."""
+
+
+@lru_cache(maxsize=64)
+def _layout(frame_id: str) -> tuple[struct.Struct, bytes, int]:
+    """The whole message's layout for one frame id: (struct, frame bytes, its size)."""
+    name = frame_id.encode() + b"\x00"
+    pad = -(8 + 4 + len(name)) % 8  # the doubles align to 8
+    return struct.Struct(f"<4siII{len(name)}s{pad}x7d"), name, len(name)
+
+
+def encode_pose_values(t: float, values: PoseValues, frame_id: str = "world") -> bytes:
+    """A PoseStamped in CDR from a pose's seven floats ``(px, py, pz, w, x, y, z)``."""
+    sec, nanosec = stamp_parts(t)
+    layout, name, n = _layout(frame_id)
+    px, py, pz, w, x, y, z = values
+    return layout.pack(_HEADER, sec, nanosec, n, name, px, py, pz, x, y, z, w)
 
 
 def encode_pose_stamped(t: float, pose: Pose, frame_id: str = "world") -> bytes:
     """A PoseStamped in CDR."""
-    sec, nanosec = stamp_parts(t)
-    name = frame_id.encode() + b"\x00"
-    body = _STAMP.pack(sec, nanosec) + struct.pack("<I", len(name)) + name
-    body += b"\x00" * (-len(body) % 8)  # the doubles align to 8
-    w, x, y, z = (float(v) for v in pose.wxyz)
-    px, py, pz = (float(v) for v in pose.position)
-    return _HEADER + body + _DOUBLES7.pack(px, py, pz, x, y, z, w)
+    return encode_pose_values(t, (*pose.position.tolist(), *pose.wxyz.tolist()), frame_id)
 
 
-def decode_pose_stamped(data: bytes) -> tuple[float, Pose, str]:
-    """(stamp [s], pose, frame_id) of a PoseStamped in CDR.
+_WORLD = _layout("world")[0]
+_WORLD_FRAME = b"\x06\x00\x00\x00world\x00"
+
+
+def stamp_key(data: bytes) -> bytes:
+    """The header stamp's eight bytes of a message in CDR: equal stamps, equal keys, with
+    nothing decoded.
+
+    Raises:
+        ValueError: for a message too short to hold a stamp.
+    """
+    if len(data) < 12:
+        raise ValueError("truncated message: no stamp")
+    return data[4:12]
+
+
+def decode_pose_values(data: bytes) -> tuple[float, PoseValues, str]:
+    """(stamp [s], ``(px, py, pz, w, x, y, z)``, frame_id) of a PoseStamped in CDR.
 
     Raises:
         ValueError: for a truncated or malformed message.
     """
+    if len(data) == _WORLD.size and data[12:22] == _WORLD_FRAME and data[:2] == b"\x00\x01":
+        _, sec, nanosec, _, _, px, py, pz, x, y, z, w = _WORLD.unpack(data)
+        return sec + nanosec * 1e-9, (px, py, pz, w, x, y, z), "world"
     if len(data) < 4 + 12 or data[:2] != b"\x00\x01":
         raise ValueError("not a little-endian CDR message")
     sec, nanosec = _STAMP.unpack_from(data, 4)
-    (n,) = struct.unpack_from("<I", data, 12)
+    (n,) = _U32.unpack_from(data, 12)
     end = 16 + n
     if n == 0 or end > len(data) or data[end - 1] != 0:
         raise ValueError("bad frame_id")
@@ -48,12 +88,22 @@ def decode_pose_stamped(data: bytes) -> tuple[float, Pose, str]:
     if off + 56 > len(data):
         raise ValueError("truncated PoseStamped")
     px, py, pz, x, y, z, w = _DOUBLES7.unpack_from(data, off)
-    return sec + nanosec * 1e-9, Pose((px, py, pz), (w, x, y, z)), frame
+    return sec + nanosec * 1e-9, (px, py, pz, w, x, y, z), frame
+
+
+def decode_pose_stamped(data: bytes) -> tuple[float, Pose, str]:
+    """(stamp [s], pose, frame_id) of a PoseStamped in CDR.
+
+    Raises:
+        ValueError: for a truncated or malformed message.
+    """
+    stamp, v, frame = decode_pose_values(data)
+    return stamp, Pose(v[:3], v[3:]), frame
 
 
 def encode_float64(value: float) -> bytes:
     """A Float64 in CDR."""
-    return _HEADER + struct.pack("<d", float(value))
+    return _F64.pack(_HEADER, float(value))
 
 
 def decode_float64(data: bytes) -> float:
@@ -67,6 +117,11 @@ def decode_float64(data: bytes) -> float:
     return struct.unpack_from("<d", data, 4)[0]
 
 
+def finite_values(values: PoseValues) -> bool:
+    """True if every one of a pose's seven floats is finite."""
+    return all(map(_isfinite, values))
+
+
 def finite_pose(pose: Pose) -> bool:
     """True if every number of the pose is finite."""
-    return all(math.isfinite(v) for v in (*pose.position.tolist(), *pose.wxyz.tolist()))
+    return finite_values((*pose.position.tolist(), *pose.wxyz.tolist()))

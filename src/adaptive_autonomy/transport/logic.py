@@ -4,7 +4,10 @@ the Zenoh nodes feed these the decoded messages and publish what they return."""
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
+from collections.abc import Hashable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -15,6 +18,47 @@ from ..geometry import Pose
 
 def _finite(a: float) -> float:
     return float(a) if math.isfinite(a) else 0.0
+
+
+class StampPairs:
+    """Pairs head and proxy messages of equal stamps, whichever arrives first: what
+    message_filters' ``TimeSynchronizer`` does for two topics, at a small part of its
+    cost per message (no sets, no sorting: a node's per-message cost is most of what it
+    adds to the latency). Up to ``queue`` unpaired messages of each side are kept, the
+    oldest dropped first. Not thread-safe by itself: a node whose two subscriptions call
+    back on different threads holds one lock over offering and using the pair, so that
+    the inference, too, sees one pair at a time.
+    """
+
+    def __init__(self, queue: int = 200):
+        if queue < 1:
+            raise ValueError("queue must be at least 1")
+        self.queue = queue
+        self._sides: tuple[OrderedDict[Hashable, Any], OrderedDict[Hashable, Any]] = (
+            OrderedDict(),
+            OrderedDict(),
+        )
+
+    def _add(self, side: int, stamp: Hashable, item: Any) -> Any:
+        match = self._sides[1 - side].pop(stamp, None)
+        if match is None:
+            mine = self._sides[side]
+            mine[stamp] = item
+            if len(mine) > self.queue:
+                mine.popitem(last=False)
+        return match
+
+    def head(self, stamp: Hashable, head: Any) -> Any:
+        """Offer a head; returns the proxy of the same stamp if one waits, else None."""
+        return self._add(0, stamp, head)
+
+    def proxy(self, stamp: Hashable, proxy: Any) -> Any:
+        """Offer a proxy; returns the head of the same stamp if one waits, else None."""
+        return self._add(1, stamp, proxy)
+
+    def waiting(self) -> tuple[int, int]:
+        """(heads, proxies) waiting for their pair."""
+        return len(self._sides[0]), len(self._sides[1])
 
 
 @dataclass

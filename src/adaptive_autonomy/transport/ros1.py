@@ -15,6 +15,7 @@ import os
 import shutil
 import site
 import sys
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,7 @@ from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
 from . import topics
+from .cdr import PoseValues, finite_values
 
 #: Where Debian installs the ROS 1 Python packages.
 DEBIAN_DIST = Path("/usr/lib/python3/dist-packages")
@@ -117,25 +119,39 @@ def doctor(fix: bool = True) -> Doctor:
 # -- message conversion (rospy messages have the same fields as the typestore's) ----------
 
 
+def _values_of(msg: Any) -> PoseValues | None:
+    """The pose of a rospy PoseStamped as ``(px, py, pz, w, x, y, z)``, or None if a
+    field is not a finite number."""
+    p, q = msg.pose.position, msg.pose.orientation
+    values = (p.x, p.y, p.z, q.w, q.x, q.y, q.z)
+    try:
+        return values if finite_values(values) else None
+    except TypeError:  # a field that is not a number
+        return None
+
+
 def _pose_of(msg: Any) -> tuple[float, Pose] | None:
     """(stamp, pose) of a rospy PoseStamped, or None if a field is not finite."""
-    p, q, st = msg.pose.position, msg.pose.orientation, msg.header.stamp
-    values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
-    if not all(isinstance(v, float | int) and math.isfinite(v) for v in values):
+    v = _values_of(msg)
+    if v is None:
         return None
-    return st.secs + st.nsecs * 1e-9, Pose((p.x, p.y, p.z), (q.w, q.x, q.y, q.z))
+    st = msg.header.stamp
+    return st.secs + st.nsecs * 1e-9, Pose(v[:3], v[3:])
+
+
+def _fill_values(msg: Any, values: Any, stamp: Any, frame_id: str = "world") -> Any:
+    """Fill a PoseStamped from ``(px, py, pz, w, x, y, z)``."""
+    px, py, pz, w, x, y, z = values
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    p, q = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = float(px), float(py), float(pz)
+    q.x, q.y, q.z, q.w = float(x), float(y), float(z), float(w)
+    return msg
 
 
 def _fill(msg: Any, pose: Pose, stamp: Any, frame_id: str = "world") -> Any:
-    w, x, y, z = (float(v) for v in pose.wxyz)
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (
-        float(v) for v in pose.position
-    )
-    msg.pose.orientation.x, msg.pose.orientation.y = x, y
-    msg.pose.orientation.z, msg.pose.orientation.w = z, w
-    return msg
+    return _fill_values(msg, (*pose.position.tolist(), *pose.wxyz.tolist()), stamp, frame_id)
 
 
 def _params() -> InferenceConfig:
@@ -152,14 +168,15 @@ def _params() -> InferenceConfig:
 def run_user_inference() -> None:
     """/aa_user_inference: head and proxy in, user_target (the rubber target) and
     user_alpha out, stamped with the input's stamp. Head and proxy are paired by equal
-    stamps (``~sync: exact``, message_filters) or each proxy with the latest head
+    stamps, whichever arrives first (``~sync: exact``, :class:`~.logic.StampPairs`, as
+    message_filters' TimeSynchronizer pairs them) or each proxy with the latest head
     (``~sync: latest``). Messages with non-finite fields are dropped with a warning."""
-    import message_filters
     import rospy
     from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import Float64
 
     from ..inference import HeadHandInference
+    from .logic import StampPairs
 
     rospy.init_node("aa_user_inference")
     inference = HeadHandInference(_params())
@@ -167,21 +184,37 @@ def run_user_inference() -> None:
     pub_alpha = rospy.Publisher(topics.USER_ALPHA, Float64, queue_size=50)
 
     def infer(head_msg: Any, proxy_msg: Any) -> None:
-        head, proxy = _pose_of(head_msg), _pose_of(proxy_msg)
+        head, proxy = _values_of(head_msg), _values_of(proxy_msg)
         if head is None or proxy is None:
             rospy.logwarn("dropped a head/proxy pair with non-finite fields")
             return
-        est = inference.update(proxy[0], head[1], proxy[1])
-        pub_target.publish(_fill(PoseStamped(), est.rubber, proxy_msg.header.stamp))
+        st = proxy_msg.header.stamp
+        est = inference.update_values(st.secs + st.nsecs * 1e-9, head, proxy)
+        pub_target.publish(_fill_values(PoseStamped(), est.floats[6:], st))
         pub_alpha.publish(Float64(data=est.alpha))
 
     sync = rospy.get_param("~sync", "exact")
     if sync == "exact":
-        subs = [
-            message_filters.Subscriber(topics.HEAD, PoseStamped),
-            message_filters.Subscriber(topics.PROXY, PoseStamped),
-        ]
-        message_filters.TimeSynchronizer(subs, 200).registerCallback(infer)
+        # rospy calls each subscription back on its own thread: one lock over pairing
+        # and inference, as message_filters holds its own over both
+        pairs, lock = StampPairs(200), threading.Lock()
+
+        def on_head(m: Any) -> None:
+            st = m.header.stamp
+            with lock:
+                proxy = pairs.head((st.secs, st.nsecs), m)
+                if proxy is not None:
+                    infer(m, proxy)
+
+        def on_proxy(m: Any) -> None:
+            st = m.header.stamp
+            with lock:
+                head = pairs.proxy((st.secs, st.nsecs), m)
+                if head is not None:
+                    infer(head, m)
+
+        rospy.Subscriber(topics.HEAD, PoseStamped, on_head)
+        rospy.Subscriber(topics.PROXY, PoseStamped, on_proxy)
     elif sync == "latest":
         latest: dict[str, Any] = {}
         rospy.Subscriber(topics.HEAD, PoseStamped, lambda m: latest.__setitem__("head", m))

@@ -25,6 +25,7 @@ multicast scouting is off unless asked for.
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
@@ -35,7 +36,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
-from .cdr import decode_float64, decode_pose_stamped, encode_float64, encode_pose_stamped
+from ..geometry import Pose
+from .cdr import (
+    PoseValues,
+    decode_float64,
+    decode_pose_values,
+    encode_float64,
+    encode_pose_values,
+)
 from .messages import typestore
 from .topics import POSE_STAMPED, topic
 
@@ -75,24 +83,21 @@ def _read_leb128(data: bytes, pos: int) -> tuple[int, int]:
         shift += 7
 
 
+def _text(s: str) -> bytes:
+    raw = s.encode()
+    return _leb128(len(raw)) + raw
+
+
+_SEQ, _TS, _GID = _text("sequence_number"), _text("source_timestamp"), _text("source_gid")
+# The whole attachment in one struct: each key, then its value (the gid with its length).
+_ATTACHMENT = struct.Struct(f"<{len(_SEQ)}sq{len(_TS)}sq{len(_GID)}sB16s")
+
+
 def encode_attachment(sequence_number: int, source_timestamp_ns: int, gid: bytes) -> bytes:
     """The rmw_zenoh attachment of a sample."""
     if len(gid) != 16:
         raise ConfigError("a source gid has 16 bytes")
-
-    def text(s: str) -> bytes:
-        raw = s.encode()
-        return _leb128(len(raw)) + raw
-
-    return (
-        text("sequence_number")
-        + struct.pack("<q", sequence_number)
-        + text("source_timestamp")
-        + struct.pack("<q", source_timestamp_ns)
-        + text("source_gid")
-        + _leb128(16)
-        + gid
-    )
+    return _ATTACHMENT.pack(_SEQ, sequence_number, _TS, source_timestamp_ns, _GID, 16, gid)
 
 
 def decode_attachment(data: bytes) -> tuple[int, int, bytes]:
@@ -101,6 +106,10 @@ def decode_attachment(data: bytes) -> tuple[int, int, bytes]:
     Raises:
         ValueError: for a malformed attachment.
     """
+    if len(data) == _ATTACHMENT.size:
+        k1, seq, k2, ts, k3, n, gid = _ATTACHMENT.unpack(data)
+        if k1 == _SEQ and k2 == _TS and k3 == _GID and n == 16:
+            return seq, ts, gid
     pos = 0
     values: list[Any] = []
     for key, kind in (("sequence_number", "q"), ("source_timestamp", "q"), ("source_gid", "b")):
@@ -179,71 +188,105 @@ class ZenohNode:
                 f"@ros2_lv/{self.domain}/{zid}/0/0/NN/%/%/{self.name}"
             )
         ]
-        self._pubs: dict[str, Any] = {}
-        self._seq: dict[str, int] = {}
+        self._pubs: dict[str, tuple[Any, Any]] = {}
         self._subs: list[Any] = []
         self._lock = threading.Lock()
         self.dropped = 0
 
-    def _publisher(self, name: str) -> Any:
+    def _publisher(self, name: str) -> tuple[Any, Any]:
+        """(publisher, its sequence counter) of a topic, declared on first use."""
+        got = self._pubs.get(name)
+        if got is not None:
+            return got
         with self._lock:
             if name not in self._pubs:
                 ke = key_expr(name, self.domain)
                 # express: send at once, no batching (a control loop wants latency)
-                self._pubs[name] = self.session.declare_publisher(ke, express=True)
+                pub = self.session.declare_publisher(ke, express=True)
                 mangled = name.replace("/", "%")
                 pkg_type, digest = ke.split("/")[-2:]
                 self._tokens.append(
                     self.session.liveliness().declare_token(
-                        f"@ros2_lv/{self.domain}/{self.session.zid()}/0/{len(self._pubs)}/MP/%/%/"
-                        f"{self.name}/{mangled}/{pkg_type}/{digest}/::,10:,:,:,,"
+                        f"@ros2_lv/{self.domain}/{self.session.zid()}/0/{len(self._pubs) + 1}/"
+                        f"MP/%/%/{self.name}/{mangled}/{pkg_type}/{digest}/::,10:,:,:,,"
                     )
                 )
-                self._seq[name] = 0
-            self._seq[name] += 1
-            return self._pubs[name], self._seq[name]
+                # next() on a count is atomic under the GIL: no lock per message
+                self._pubs[name] = (pub, itertools.count(1))
+            return self._pubs[name]
 
     def _put(self, name: str, data: bytes, stamp: float) -> None:
         pub, seq = self._publisher(name)
         ns = int(stamp * 1e9) if math.isfinite(stamp) else 0
-        pub.put(data, attachment=encode_attachment(seq, ns, self._gid))
+        pub.put(data, attachment=_ATTACHMENT.pack(_SEQ, next(seq), _TS, ns, _GID, 16, self._gid))
 
     def publish(self, name: str, msg: Any, stamp: float) -> None:
         """Publish a typestore message on a topic of the table, stamped [s]."""
         self._put(name, bytes(self._ts.serialize_cdr(msg, topic(name).msgtype)), stamp)
 
-    def publish_pose(self, name: str, pose: Any, stamp: float, frame_id: str = "world") -> None:
+    def publish_pose(self, name: str, pose: Pose, stamp: float, frame_id: str = "world") -> None:
         """Publish a :class:`~adaptive_autonomy.geometry.Pose` as a PoseStamped (fast path)."""
-        self._put(name, encode_pose_stamped(stamp, pose, frame_id), stamp)
+        values = (*pose.position.tolist(), *pose.wxyz.tolist())
+        self._put(name, encode_pose_values(stamp, values, frame_id), stamp)
+
+    def publish_values(
+        self, name: str, values: PoseValues, stamp: float, frame_id: str = "world"
+    ) -> None:
+        """Publish a pose given as ``(px, py, pz, w, x, y, z)`` as a PoseStamped."""
+        self._put(name, encode_pose_values(stamp, values, frame_id), stamp)
 
     def publish_value(self, name: str, value: float, stamp: float) -> None:
         """Publish a Float64 (fast path)."""
         self._put(name, encode_float64(value), stamp)
 
-    def subscribe(self, name: str, callback: Callable[[Any, float], None]) -> None:
+    def drop(self, name: str, reason: object) -> None:
+        """Count a sample on ``name`` as dropped, with a log line saying why."""
+        self.dropped += 1
+        log.warning("dropped a malformed sample on %s: %s", name, reason)
+
+    def subscribe(
+        self, name: str, callback: Callable[[Any, float], None], *, values: bool = False
+    ) -> None:
         """Call ``callback(value, source_timestamp_s)`` for each valid sample: a
-        (stamp, Pose) for PoseStamped topics, a float for Float64 ones. Samples that do
-        not decode (truncated CDR, bad attachment) are dropped with a log line."""
+        (stamp, Pose) for PoseStamped topics (with ``values=True`` a (stamp,
+        ``(px, py, pz, w, x, y, z)``) and no arrays built), a float for Float64 ones.
+        Samples that do not decode (truncated CDR, bad attachment) are dropped with a
+        log line."""
         entry = topic(name)
         pose_topic = entry.msgtype == POSE_STAMPED
+        as_pose = pose_topic and not values
 
         def on_sample(sample: Any) -> None:
             try:
-                data = bytes(sample.payload.to_bytes())
+                data = sample.payload.to_bytes()
                 if pose_topic:
-                    st, pose, _ = decode_pose_stamped(data)
-                    value: Any = (st, pose)
+                    st, v, _ = decode_pose_values(data)
+                    value: Any = (st, Pose(v[:3], v[3:])) if as_pose else (st, v)
                 else:
                     value = decode_float64(data)
                 att = sample.attachment
                 stamp = 0.0
                 if att is not None:
-                    stamp = decode_attachment(bytes(att.to_bytes()))[1] * 1e-9
+                    stamp = decode_attachment(att.to_bytes())[1] * 1e-9
             except Exception as exc:  # anything that does not decode is dropped
-                self.dropped += 1
-                log.warning("dropped a malformed sample on %s: %s", name, exc)
+                self.drop(name, exc)
                 return
             callback(value, stamp)
+
+        self._subs.append(self.session.declare_subscriber(key_expr(name, self.domain), on_sample))
+
+    def subscribe_raw(self, name: str, callback: Callable[[bytes], None]) -> None:
+        """Call ``callback(payload)`` with each sample's CDR bytes, undecoded and without
+        its attachment: for a node that decodes only what it uses (the user inference
+        decodes a head once its proxy has come). A ``ValueError`` the callback raises
+        drops the sample with a log line, as :meth:`subscribe` drops what does not
+        decode."""
+
+        def on_sample(sample: Any) -> None:
+            try:
+                callback(sample.payload.to_bytes())
+            except ValueError as exc:
+                self.drop(name, exc)
 
         self._subs.append(self.session.declare_subscriber(key_expr(name, self.domain), on_sample))
 

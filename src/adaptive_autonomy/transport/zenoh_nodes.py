@@ -9,7 +9,6 @@ import signal
 import sys
 import threading
 import time
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -20,8 +19,8 @@ from ..errors import ConfigError
 from ..geometry import Pose
 from ..pipeline import RobotState
 from . import topics
-from .cdr import finite_pose
-from .logic import AutoInferenceLogic, SharedLogic
+from .cdr import decode_pose_values, finite_pose, finite_values, stamp_key
+from .logic import AutoInferenceLogic, SharedLogic, StampPairs
 from .zenoh_link import ZenohNode
 
 NODES = ("vr_rig", "aa_user_inference", "aa_auto_inference", "aa_shared", "sim_ros_interface")
@@ -31,44 +30,71 @@ def _finite_pose(value: tuple[float, Pose]) -> tuple[float, Pose] | None:
     return value if finite_pose(value[1]) else None
 
 
-def start_user_inference(node: ZenohNode, config: InferenceConfig) -> None:
-    """Head and proxy in (paired by equal stamps, else each proxy with the latest head),
-    user_target (rubber target) and user_alpha out, stamped as the input."""
+def start_user_inference(node: ZenohNode, config: InferenceConfig, sync: str = "exact") -> None:
+    """/aa_user_inference over Zenoh: head and proxy in, user_target (the rubber target)
+    and user_alpha out, stamped as the input. ``sync="exact"`` (the default) pairs head
+    and proxy by equal stamps, whichever arrives first (the two subscriptions call back
+    on different threads, so a proxy can come before its head); ``"latest"`` pairs each
+    proxy with the latest head, for a rig that stamps them apart. Messages that do not
+    decode or hold a non-finite number are dropped with a log line.
+
+    The per-message path is lean because it is most of what the node adds to the round
+    trip (docs/performance.md): a message waits undecoded until its pair comes, then
+    both are decoded to plain floats and no array is built.
+    """
     from ..inference import HeadHandInference
 
+    if sync not in ("exact", "latest"):
+        raise ConfigError(f"sync must be 'exact' or 'latest', got {sync!r}")
     inference = HeadHandInference(config)
-    heads: OrderedDict[float, Pose] = OrderedDict()
     lock = threading.Lock()
 
-    def on_head(msg: Any, _: float) -> None:
-        got = _finite_pose(msg)
-        if got is None:
-            node.dropped += 1
+    def infer(head_data: bytes, proxy_data: bytes) -> None:
+        try:
+            _, head, _ = decode_pose_values(head_data)
+            t, proxy, _ = decode_pose_values(proxy_data)
+        except ValueError as exc:
+            node.drop(f"{topics.HEAD} + {topics.PROXY}", exc)
             return
-        with lock:
-            heads[got[0]] = got[1]
-            while len(heads) > 200:
-                heads.popitem(last=False)
-
-    def on_proxy(msg: Any, _: float) -> None:
-        got = _finite_pose(msg)
-        if got is None:
-            node.dropped += 1
+        if not (finite_values(head) and finite_values(proxy)):
+            node.drop(f"{topics.HEAD} + {topics.PROXY}", "a non-finite number")
             return
-        t, proxy = got
-        with lock:
-            head = heads.get(t)
-            if head is None:
-                older = [k for k in heads if k <= t]
-                head = heads[older[-1]] if older else None
-            if head is None:
-                return
-            est = inference.update(t, head, proxy)
-        node.publish_pose(topics.USER_TARGET, est.rubber, t)
+        est = inference.update_values(t, head, proxy)
+        node.publish_values(topics.USER_TARGET, est.floats[6:], t)
         node.publish_value(topics.USER_ALPHA, est.alpha, t)
 
-    node.subscribe(topics.HEAD, on_head)
-    node.subscribe(topics.PROXY, on_proxy)
+    if sync == "exact":
+        pairs = StampPairs(200)
+
+        def on_head(data: bytes) -> None:
+            key = stamp_key(data)
+            with lock:
+                proxy = pairs.head(key, data)
+                if proxy is not None:
+                    infer(data, proxy)
+
+        def on_proxy(data: bytes) -> None:
+            key = stamp_key(data)
+            with lock:
+                head = pairs.proxy(key, data)
+                if head is not None:
+                    infer(head, data)
+
+    else:
+        latest: list[bytes] = []
+
+        def on_head(data: bytes) -> None:
+            stamp_key(data)  # too short to be a pose: dropped here
+            with lock:
+                latest[:] = [data]
+
+        def on_proxy(data: bytes) -> None:
+            with lock:
+                if latest:
+                    infer(latest[0], data)
+
+    node.subscribe_raw(topics.HEAD, on_head)
+    node.subscribe_raw(topics.PROXY, on_proxy)
 
 
 def start_auto_inference(node: ZenohNode, config: AutonomyConfig | None = None) -> None:
@@ -206,17 +232,21 @@ def run_nodes(
     mode: str,
     config: InferenceConfig,
     cup: tuple[float, float, float],
+    sync: str = "exact",
 ) -> None:
-    """Run the named nodes on one session until SIGINT or SIGTERM."""
+    """Run the named nodes on one session until SIGINT or SIGTERM (``sync``: how
+    aa_user_inference pairs head and proxy, see :func:`start_user_inference`)."""
     bad = [n for n in names if n not in NODES]
     if bad or not names:
         raise ConfigError(f"unknown nodes {bad}; nodes: {list(NODES)}")
+    if sync not in ("exact", "latest"):
+        raise ConfigError(f"sync must be 'exact' or 'latest', got {sync!r}")
     node = ZenohNode("_".join(names), listen=listen, connect=connect, mode=mode)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     if "aa_user_inference" in names:
-        start_user_inference(node, config)
+        start_user_inference(node, config, sync)
     if "aa_auto_inference" in names:
         start_auto_inference(node)
     if "aa_shared" in names:

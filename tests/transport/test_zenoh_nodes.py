@@ -1,0 +1,160 @@
+"""The Zenoh user-inference node on loopback: the core's very outputs for the same input,
+whatever order head and proxy arrive in, and malformed input dropped."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.config import InferenceConfig
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.inference import HeadHandInference
+
+from ..conftest import random_unit_quaternions, require_or_skip
+
+
+@pytest.fixture(autouse=True)
+def _needs_zenoh():
+    require_or_skip(
+        importlib.util.find_spec("zenoh") is not None, "eclipse-zenoh is not installed ([zenoh])"
+    )
+
+
+def _endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def _stream(n: int) -> list[tuple[float, Pose, Pose]]:
+    """Samples whose every pose differs, so that a head paired with the wrong proxy
+    changes the output."""
+    rng = np.random.default_rng(7)
+    qh, qp = random_unit_quaternions(rng, n), random_unit_quaternions(rng, n)
+    return [
+        (
+            100.0 + k / 90,
+            Pose(rng.normal((0, 0, 1.6), 0.05), qh[k]),
+            Pose(rng.normal((0.4, -0.3, 1.0), 0.1), qp[k]),
+        )
+        for k in range(n)
+    ]
+
+
+@pytest.mark.parametrize("proxy_first", [False, True])
+def test_user_inference_over_zenoh_equals_the_core(proxy_first):
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode
+    from adaptive_autonomy.transport.zenoh_nodes import start_user_inference
+
+    ep = _endpoint()
+    node = ZenohNode("aa_user_inference", listen=[ep])
+    client = ZenohNode("client", connect=[ep])
+    try:
+        start_user_inference(node, InferenceConfig())
+        alphas: dict[float, float] = {}
+        targets: dict[float, np.ndarray] = {}
+        done = threading.Event()
+        samples = _stream(150)
+
+        def on_alpha(a: float, stamp: float) -> None:
+            alphas[round(stamp, 6)] = a
+            if len(alphas) == len(samples):
+                done.set()
+
+        client.subscribe(topics.USER_ALPHA, on_alpha)
+        client.subscribe(
+            topics.USER_TARGET,
+            lambda v, _: targets.__setitem__(round(v[0], 6), v[1].position.copy()),
+        )
+        time.sleep(1.0)
+        for t, head, proxy in samples:  # no pause: the node's two threads race
+            first, second = (topics.PROXY, proxy), (topics.HEAD, head)
+            if not proxy_first:
+                first, second = second, first
+            client.publish_pose(*first, t)
+            client.publish_pose(*second, t)
+        assert done.wait(15), f"{len(alphas)} of {len(samples)} answered"
+        core = HeadHandInference(InferenceConfig())
+        for t, head, proxy in samples:
+            sent_t = round(t * 1e9) * 1e-9  # what the header carries
+            est = core.update(sent_t, head, proxy)
+            key = round(sent_t, 6)
+            assert alphas[key] == pytest.approx(est.alpha, abs=1e-12)
+            np.testing.assert_allclose(targets[key], est.rubber.position, atol=1e-12)
+        assert node.dropped == 0
+    finally:
+        client.close()
+        node.close()
+
+
+def test_user_inference_over_zenoh_drops_malformed_pairs():
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.cdr import encode_pose_stamped
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode, key_expr
+    from adaptive_autonomy.transport.zenoh_nodes import start_user_inference
+
+    ep = _endpoint()
+    node = ZenohNode("aa_user_inference", listen=[ep])
+    client = ZenohNode("client", connect=[ep])
+    try:
+        start_user_inference(node, InferenceConfig())
+        alphas: list[tuple[float, float]] = []
+        client.subscribe(topics.USER_ALPHA, lambda a, st: alphas.append((st, a)))
+        time.sleep(1.0)
+        head, proxy = Pose((0, 0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.3826834))
+        good = encode_pose_stamped(1.0, head)
+        client.session.put(key_expr(topics.HEAD), b"\x00\x01\x00")  # no stamp
+        client.session.put(key_expr(topics.HEAD), good[:30])  # truncated, stamp 1.0
+        client.publish_pose(topics.PROXY, proxy, 1.0)
+        nan = Pose((math.nan, 0, 1.0), proxy.wxyz)
+        client.publish_pose(topics.HEAD, head, 2.0)
+        client.publish_pose(topics.PROXY, nan, 2.0)  # a NaN field
+        client.publish_pose(topics.HEAD, head, 3.0)
+        client.publish_pose(topics.PROXY, proxy, 3.0)  # a good pair
+        deadline = time.time() + 10
+        while time.time() < deadline and not (alphas and node.dropped >= 3):
+            time.sleep(0.05)
+        time.sleep(0.3)
+        assert [round(st, 6) for st, _ in alphas] == [3.0]
+        assert 0.0 < alphas[0][1] <= 1.0
+        assert node.dropped == 3
+    finally:
+        client.close()
+        node.close()
+
+
+def test_latest_sync_pairs_each_proxy_with_the_latest_head():
+    from adaptive_autonomy.errors import ConfigError
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode
+    from adaptive_autonomy.transport.zenoh_nodes import start_user_inference
+
+    ep = _endpoint()
+    node = ZenohNode("aa_user_inference", listen=[ep])
+    client = ZenohNode("client", connect=[ep])
+    try:
+        with pytest.raises(ConfigError):
+            start_user_inference(node, InferenceConfig(), sync="nearest")
+        start_user_inference(node, InferenceConfig(), sync="latest")
+        got: list[float] = []
+        client.subscribe(topics.USER_ALPHA, lambda a, st: got.append(st))
+        time.sleep(1.0)
+        client.publish_pose(topics.HEAD, Pose((0, 0, 1.6)), 5.0)
+        time.sleep(0.2)
+        for k in range(3):  # stamped apart from the head: still answered
+            client.publish_pose(topics.PROXY, Pose((0.4, -0.5, 1.0)), 5.01 + k / 90)
+            time.sleep(0.05)
+        deadline = time.time() + 10
+        while time.time() < deadline and len(got) < 3:
+            time.sleep(0.05)
+        assert [round(st, 4) for st in got] == [round(5.01 + k / 90, 4) for k in range(3)]
+    finally:
+        client.close()
+        node.close()
