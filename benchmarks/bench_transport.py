@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import random
 import shutil
 import signal
 import socket
@@ -20,13 +21,13 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.transport import topics
-from adaptive_autonomy.transport.cdr import encode_pose_stamped
 from adaptive_autonomy.transport.messages import pose_to_msg, typestore
 from adaptive_autonomy.transport.record import BagRecorder
-from adaptive_autonomy.transport.zenoh_link import encode_attachment
 from bench_inference import machine, write_block
 
 AA = str(Path(sys.executable).with_name("aa"))
@@ -34,23 +35,29 @@ HEAD, PROXY = Pose((0.0, 0.0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.
 
 ECHO = r"""
 import sys, time, zenoh, json
+from adaptive_autonomy.transport import topics
+from adaptive_autonomy.transport.zenoh_link import key_expr
 cfg = zenoh.Config()
 cfg.insert_json5("mode", '"peer"')
-cfg.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
-cfg.insert_json5("listen/endpoints", "[]")
+cfg.insert_json5("listen/endpoints", json.dumps([sys.argv[1]]))
 cfg.insert_json5("scouting/multicast/enabled", "false")
 s = zenoh.open(cfg)
 # The same traffic as our node's without its work: two samples in (head, proxy), and on
 # the second two out (target, then alpha; the client waits for alpha), with the same
-# publisher options as our nodes (express: no batching).
-pub_t = s.declare_publisher("bench/echo/target", express=True)
-pub_a = s.declare_publisher("bench/echo/alpha", express=True)
-heads = s.declare_subscriber("bench/echo/head", lambda smp: None)
+# publisher options as our nodes (express: no batching). "bare": short keys; "ours":
+# our nodes' key expressions, so that the very client that talks to our node talks to it.
+if sys.argv[2] == "bare":
+    keys = ["bench/head", "bench/proxy", "bench/target", "bench/alpha"]
+else:
+    keys = [key_expr(t) for t in (topics.HEAD, topics.PROXY, topics.USER_TARGET, topics.USER_ALPHA)]
+pub_t = s.declare_publisher(keys[2], express=True)
+pub_a = s.declare_publisher(keys[3], express=True)
+heads = s.declare_subscriber(keys[0], lambda smp: None)
 def on_proxy(smp):
     data = smp.payload.to_bytes()
     pub_t.put(data)
-    pub_a.put(data[:12])
-sub = s.declare_subscriber("bench/echo/proxy", on_proxy)
+    pub_a.put(data[:12])  # the header and stamp: a Float64 in CDR
+sub = s.declare_subscriber(keys[1], on_proxy)
 print("ready", flush=True)
 while True:
     time.sleep(1)
@@ -58,17 +65,22 @@ while True:
 
 
 def interleaved(n: int, got: threading.Event, senders: tuple, pause_s: float) -> list[list[float]]:
-    """Round trips [ms] of each sender, taking turns round by round so that the machine's
-    drift (other load, frequency) falls on all of them alike. A sender starts a round;
-    ``got`` is set when its answer is back."""
+    """Round trips [ms] of each sender, taking turns round by round, in a new random order
+    each round, so that the machine's drift (other load, frequency) falls on all of them
+    alike and none always follows the same other. A sender starts a round; ``got`` is set
+    when its answer is back. Each sender should have a server process of its own: a
+    process that answers two senders in a row answers the second warm."""
     out: list[list[float]] = [[] for _ in senders]
+    order = list(range(len(senders)))
+    rng = random.Random(0)
     for i in range(n):
-        for send, times in zip(senders, out, strict=True):
+        rng.shuffle(order)
+        for k in order:
             got.clear()
             t0 = time.perf_counter()
-            send(i)
+            senders[k](i)
             if got.wait(2.0):
-                times.append((time.perf_counter() - t0) * 1e3)
+                out[k].append((time.perf_counter() - t0) * 1e3)
             time.sleep(pause_s)
     return out
 
@@ -89,60 +101,80 @@ def _port() -> int:
         return s.getsockname()[1]
 
 
-def bench_zenoh(n: int) -> tuple[float, float, float]:
-    """Median round trip [ms]: raw echo; raw echo fed the bytes our nodes send (CDR made
-    per message, rmw_zenoh attachment); and through our inference node."""
+def bench_zenoh(n: int) -> tuple[list[float], list[float], list[float]]:
+    """Round trips [ms] over Zenoh on loopback, each case a network of its own (a
+    client session here, one server process listening):
+
+    - bare: a raw echo on short keys, the client sending fixed bytes and waking on the
+      answer's arrival: Zenoh's own floor from Python;
+    - echo: a raw echo on our key expressions, fed by the very client code that feeds our
+      node (``ZenohNode.publish_pose``: CDR and attachment made per message;
+      ``ZenohNode.subscribe``: the answer decoded);
+    - ours: that client and our aa_user_inference node.
+
+    "ours" against "echo" is what our node adds; against "bare", what our whole path
+    (both ends' encoding and decoding, and the node) adds.
+    """
     from adaptive_autonomy.transport.zenoh_link import ZenohNode
 
-    port = _port()
-    here = ZenohNode("bench", listen=[f"tcp/127.0.0.1:{port}"])
-    ep = f"tcp/127.0.0.1:{port}"
-    echo = subprocess.Popen(
-        [sys.executable, "-c", ECHO, ep], stdout=subprocess.PIPE, text=True, start_new_session=True
+    eps = {case: f"tcp/127.0.0.1:{_port()}" for case in ("bare", "echo", "ours")}
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", ECHO, eps[case], case],
+            stdout=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        for case in ("bare", "echo")
+    ]
+    procs.append(
+        subprocess.Popen(
+            [AA, "zenoh", "run", "aa_user_inference", "--listen", eps["ours"]],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,
+        )
     )
-    node = subprocess.Popen(
-        [AA, "zenoh", "run", "aa_user_inference", "--connect", ep],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        start_new_session=True,
-    )
+    clients: list[ZenohNode] = []
     try:
-        echo.stdout.readline()
-        node.stdout.readline()  # "zenoh nodes [...] up"
+        for p in procs:
+            p.stdout.readline()  # "ready", "zenoh nodes [...] up"
+        clients = [ZenohNode(f"bench_{c}", connect=[eps[c]]) for c in ("bare", "echo", "ours")]
+        bare, echo, ours = clients
         got = threading.Event()
-        here.session.declare_subscriber("bench/echo/alpha", lambda s: got.set())
-        pub_h = here.session.declare_publisher("bench/echo/head", express=True)
-        pub_p = here.session.declare_publisher("bench/echo/proxy", express=True)
-        here.subscribe(topics.USER_ALPHA, lambda m, t: got.set())
+        bare.session.declare_subscriber("bench/alpha", lambda s: got.set())
+        pub_h = bare.session.declare_publisher("bench/head", express=True)
+        pub_p = bare.session.declare_publisher("bench/proxy", express=True)
+        for c in (echo, ours):
+            c.subscribe(topics.USER_ALPHA, lambda m, t: got.set())
         ts = typestore()
         payload = bytes(ts.serialize_cdr(pose_to_msg(ts, PROXY, 1.0), topics.POSE_STAMPED))
         time.sleep(2.0)
-        gid = bytes(16)
 
-        def raw_send(i: int) -> None:
+        def bare_send(i: int) -> None:
             pub_h.put(payload)
             pub_p.put(payload)
 
-        def raw_wire(i: int) -> None:
-            t = 10.0 + i / 90
-            pub_h.put(encode_pose_stamped(t, HEAD), attachment=encode_attachment(i, 1, gid))
-            pub_p.put(encode_pose_stamped(t, PROXY), attachment=encode_attachment(i, 1, gid))
+        def sender(client: ZenohNode):
+            def send(i: int) -> None:
+                t = 10.0 + i / 90
+                client.publish_pose(topics.HEAD, HEAD, t)
+                client.publish_pose(topics.PROXY, PROXY, t)
 
-        def ours(i: int) -> None:
-            t = 10.0 + i / 90
-            here.publish_pose(topics.HEAD, HEAD, t)
-            here.publish_pose(topics.PROXY, PROXY, t)
+            return send
 
-        raw, wire, node_rt = interleaved(n, got, (raw_send, raw_wire, ours), pause_s=0.002)
-        return statistics.median(raw), statistics.median(wire), statistics.median(node_rt)
+        bare_t, echo_t, ours_t = interleaved(
+            n, got, (bare_send, sender(echo), sender(ours)), pause_s=0.002
+        )
+        return bare_t, echo_t, ours_t
     finally:
-        for p in (echo, node):
+        for c in clients:
+            c.close()
+        for p in procs:
             os.killpg(p.pid, signal.SIGTERM)
             p.wait(timeout=10)
-        echo.stdout.close()
-        node.stdout.close()
-        here.close()
+            p.stdout.close()
 
 
 ROS_ECHO = r"""
@@ -161,8 +193,8 @@ rospy.spin()
 """
 
 
-def bench_ros1(n: int) -> tuple[float, float] | None:
-    """Median round trip [ms] on a roscore of its own: a raw rospy echo of the same
+def bench_ros1(n: int) -> tuple[list[float], list[float]] | None:
+    """Round trips [ms] on a roscore of its own: a raw rospy echo of the same
     traffic, and our aa_user_inference node. None when ROS 1 is not installed."""
     from adaptive_autonomy.transport import ros1
 
@@ -219,7 +251,7 @@ def bench_ros1(n: int) -> tuple[float, float] | None:
             pause_s=0.003,
         )
         rospy.signal_shutdown("done")
-        return statistics.median(raw), statistics.median(ours)
+        return raw, ours
     finally:
         for p in reversed(procs):
             if p.poll() is None:
@@ -232,35 +264,59 @@ def bench_ros1(n: int) -> tuple[float, float] | None:
         shutil.rmtree(home, ignore_errors=True)
 
 
+def overhead(ours: list[float], base: list[float], boot: int = 2000) -> tuple[float, float, float]:
+    """(ratio of medians - 1, and its 95 % bootstrap interval): how much longer our round
+    trip is than the baseline's, and how sure this run is of it (it does not cover the
+    spread from run to run, which on a shared machine is a few points)."""
+    rng = np.random.default_rng(0)
+    a, b = np.asarray(ours), np.asarray(base)
+    ra = np.median(rng.choice(a, (boot, a.size)), axis=1)
+    rb = np.median(rng.choice(b, (boot, b.size)), axis=1)
+    lo, hi = np.percentile(ra / rb - 1, [2.5, 97.5])
+    return float(np.median(a) / np.median(b) - 1), float(lo), float(hi)
+
+
+def goal_row(name: str, ours: list[float], base: list[float]) -> tuple[str, str, str, str]:
+    """A table row for the ≤ 20 % goal: met only if the whole interval is under it."""
+    over, lo, hi = overhead(ours, base)
+    verdict = "met" if hi <= 0.2 else "NOT met" if lo > 0.2 else "at the goal (interval spans 20 %)"
+    return name, f"{over * 100:.0f} % (95 % CI {lo * 100:.0f}-{hi * 100:.0f} %)", "≤ 20 %", verdict
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=20_000)
-    ap.add_argument("--rounds", type=int, default=300)
+    ap.add_argument("--rounds", type=int, default=1000)
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--no-ros1", action="store_true", help="skip the ROS 1 round trip")
     args = ap.parse_args(argv)
     rate = bench_bag(args.messages)
-    raw, wire, ours = bench_zenoh(args.rounds)
-    overhead = (ours - raw) / raw
+    bare, echo, ours = bench_zenoh(args.rounds)
+    med = statistics.median
     rows = [
         ("Bag write (PoseStamped to MCAP)", f"{rate:,.0f} messages/s", "", ""),
-        ("Zenoh round trip, raw echo of the same traffic (median)", f"{raw:.3f} ms", "", ""),
         (
-            "Zenoh round trip, raw echo fed our wire format (CDR + attachment; median)",
-            f"{wire:.3f} ms",
+            "Zenoh round trip, bare raw echo (short keys, fixed bytes; median)",
+            f"{med(bare):.3f} ms",
             "",
             "",
         ),
-        ("Zenoh round trip through aa_user_inference (median)", f"{ours:.3f} ms", "", ""),
         (
-            "Zenoh: our overhead over the raw echo",
-            f"{overhead * 100:.0f} %",
-            "≤ 20 %",
-            "met" if overhead <= 0.2 else "NOT met",
+            "Zenoh round trip, raw echo on our keys, fed by our client (median)",
+            f"{med(echo):.3f} ms",
+            "",
+            "",
         ),
         (
-            "Zenoh: our node's overhead over the raw echo of our wire format",
-            f"{(ours - wire) / wire * 100:.0f} %",
+            "Zenoh round trip, our client and aa_user_inference (median)",
+            f"{med(ours):.3f} ms",
+            "",
+            "",
+        ),
+        goal_row("Zenoh: our node's overhead over the raw echo (same client)", ours, echo),
+        (
+            "Zenoh: our whole path (client + node) over the bare echo",
+            f"{overhead(ours, bare)[0] * 100:.0f} %",
             "",
             "",
         ),
@@ -270,21 +326,20 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(("ROS 1 round trip", "not measured (no ROS 1 here, or --no-ros1)", "", ""))
     else:
         r_raw, r_ours = ros
-        r_over = (r_ours - r_raw) / r_raw
         rows += [
             (
                 "ROS 1 round trip, raw rospy echo of the same traffic (median)",
-                f"{r_raw:.3f} ms",
+                f"{med(r_raw):.3f} ms",
                 "",
                 "",
             ),
-            ("ROS 1 round trip through aa_user_inference (median)", f"{r_ours:.3f} ms", "", ""),
             (
-                "ROS 1: our overhead over the raw echo",
-                f"{r_over * 100:.0f} %",
-                "≤ 20 %",
-                "met" if r_over <= 0.2 else "NOT met",
+                "ROS 1 round trip through aa_user_inference (median)",
+                f"{med(r_ours):.3f} ms",
+                "",
+                "",
             ),
+            goal_row("ROS 1: our overhead over the raw echo", r_ours, r_raw),
         ]
     for name, value, goal, verdict in rows:
         print(f"{name:<55}  {value:>24}  {goal:>7}  {verdict}")

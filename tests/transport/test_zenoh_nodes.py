@@ -74,12 +74,13 @@ def test_user_inference_over_zenoh_equals_the_core(proxy_first):
             lambda v, _: targets.__setitem__(round(v[0], 6), v[1].position.copy()),
         )
         time.sleep(1.0)
-        for t, head, proxy in samples:  # no pause: the node's two threads race
+        for t, head, proxy in samples:
             first, second = (topics.PROXY, proxy), (topics.HEAD, head)
             if not proxy_first:
                 first, second = second, first
             client.publish_pose(*first, t)
-            client.publish_pose(*second, t)
+            client.publish_pose(*second, t)  # at once: the node's two threads race
+            time.sleep(0.002)  # between pairs: Zenoh drops what a burst overflows
         assert done.wait(15), f"{len(alphas)} of {len(samples)} answered"
         core = HeadHandInference(InferenceConfig())
         for t, head, proxy in samples:

@@ -20,6 +20,7 @@ from ..geometry import Pose
 from .messages import stamp_parts
 
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE
+_LE = _HEADER[:2]
 _DOUBLES7 = struct.Struct("<7d")
 _STAMP = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
@@ -41,7 +42,7 @@ def _layout(frame_id: str) -> tuple[struct.Struct, bytes, int]:
 def encode_pose_values(t: float, values: PoseValues, frame_id: str = "world") -> bytes:
     """A PoseStamped in CDR from a pose's seven floats ``(px, py, pz, w, x, y, z)``."""
     sec, nanosec = stamp_parts(t)
-    layout, name, n = _layout(frame_id)
+    layout, name, n = _WORLD_LAYOUT if frame_id == "world" else _layout(frame_id)
     px, py, pz, w, x, y, z = values
     return layout.pack(_HEADER, sec, nanosec, n, name, px, py, pz, x, y, z, w)
 
@@ -51,7 +52,8 @@ def encode_pose_stamped(t: float, pose: Pose, frame_id: str = "world") -> bytes:
     return encode_pose_values(t, (*pose.position.tolist(), *pose.wxyz.tolist()), frame_id)
 
 
-_WORLD = _layout("world")[0]
+_WORLD_LAYOUT = _layout("world")
+_WORLD = _WORLD_LAYOUT[0]
 _WORLD_FRAME = b"\x06\x00\x00\x00world\x00"
 
 
@@ -73,7 +75,7 @@ def decode_pose_values(data: bytes) -> tuple[float, PoseValues, str]:
     Raises:
         ValueError: for a truncated or malformed message.
     """
-    if len(data) == _WORLD.size and data[12:22] == _WORLD_FRAME and data[:2] == b"\x00\x01":
+    if len(data) == _WORLD.size and data.startswith(_WORLD_FRAME, 12) and data.startswith(_LE):
         _, sec, nanosec, _, _, px, py, pz, x, y, z, w = _WORLD.unpack(data)
         return sec + nanosec * 1e-9, (px, py, pz, w, x, y, z), "world"
     if len(data) < 4 + 12 or data[:2] != b"\x00\x01":

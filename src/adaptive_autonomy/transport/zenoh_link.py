@@ -28,7 +28,6 @@ from __future__ import annotations
 import itertools
 import json
 import logging
-import math
 import struct
 import threading
 from collections.abc import Callable
@@ -157,6 +156,32 @@ def session_config(
     return cfg
 
 
+class TopicPublisher:
+    """One topic's Zenoh publisher: puts CDR payloads with the rmw_zenoh attachment
+    (a sequence number of its own, the source timestamp, the node's gid)."""
+
+    __slots__ = ("_gid", "_pub", "_seq")
+
+    def __init__(self, pub: Any, gid: bytes):
+        self._pub = pub
+        self._seq = itertools.count(1)  # next() on a count is atomic under the GIL
+        self._gid = gid
+
+    def put(self, data: bytes, stamp: float) -> None:
+        """Put a CDR payload stamped ``stamp`` [s]."""
+        ns = int(stamp * 1e9) if abs(stamp) < 9.2e9 else 0  # int64 ns; NaN and inf: 0
+        self._pub.put(data, attachment=_ATTACHMENT.pack(_SEQ, next(self._seq), _TS, ns, _GID,
+                                                        16, self._gid))  # fmt: skip
+
+    def pose(self, values: PoseValues, stamp: float, frame_id: str = "world") -> None:
+        """Put a PoseStamped given as ``(px, py, pz, w, x, y, z)``."""
+        self.put(encode_pose_values(stamp, values, frame_id), stamp)
+
+    def value(self, value: float, stamp: float) -> None:
+        """Put a Float64."""
+        self.put(encode_float64(value), stamp)
+
+
 @dataclass
 class ZenohNode:
     """One of our nodes on Zenoh: publishes and subscribes topics of the table.
@@ -188,13 +213,14 @@ class ZenohNode:
                 f"@ros2_lv/{self.domain}/{zid}/0/0/NN/%/%/{self.name}"
             )
         ]
-        self._pubs: dict[str, tuple[Any, Any]] = {}
+        self._pubs: dict[str, TopicPublisher] = {}
         self._subs: list[Any] = []
         self._lock = threading.Lock()
         self.dropped = 0
 
-    def _publisher(self, name: str) -> tuple[Any, Any]:
-        """(publisher, its sequence counter) of a topic, declared on first use."""
+    def publisher(self, name: str) -> TopicPublisher:
+        """The publisher of a topic of the table, declared (with its liveliness token) on
+        first use. A node that publishes per message holds on to it."""
         got = self._pubs.get(name)
         if got is not None:
             return got
@@ -211,14 +237,11 @@ class ZenohNode:
                         f"MP/%/%/{self.name}/{mangled}/{pkg_type}/{digest}/::,10:,:,:,,"
                     )
                 )
-                # next() on a count is atomic under the GIL: no lock per message
-                self._pubs[name] = (pub, itertools.count(1))
+                self._pubs[name] = TopicPublisher(pub, self._gid)
             return self._pubs[name]
 
     def _put(self, name: str, data: bytes, stamp: float) -> None:
-        pub, seq = self._publisher(name)
-        ns = int(stamp * 1e9) if math.isfinite(stamp) else 0
-        pub.put(data, attachment=_ATTACHMENT.pack(_SEQ, next(seq), _TS, ns, _GID, 16, self._gid))
+        self.publisher(name).put(data, stamp)
 
     def publish(self, name: str, msg: Any, stamp: float) -> None:
         """Publish a typestore message on a topic of the table, stamped [s]."""
@@ -233,11 +256,11 @@ class ZenohNode:
         self, name: str, values: PoseValues, stamp: float, frame_id: str = "world"
     ) -> None:
         """Publish a pose given as ``(px, py, pz, w, x, y, z)`` as a PoseStamped."""
-        self._put(name, encode_pose_values(stamp, values, frame_id), stamp)
+        self.publisher(name).pose(values, stamp, frame_id)
 
     def publish_value(self, name: str, value: float, stamp: float) -> None:
         """Publish a Float64 (fast path)."""
-        self._put(name, encode_float64(value), stamp)
+        self.publisher(name).value(value, stamp)
 
     def drop(self, name: str, reason: object) -> None:
         """Count a sample on ``name`` as dropped, with a log line saying why."""

@@ -48,6 +48,8 @@ def start_user_inference(node: ZenohNode, config: InferenceConfig, sync: str = "
         raise ConfigError(f"sync must be 'exact' or 'latest', got {sync!r}")
     inference = HeadHandInference(config)
     lock = threading.Lock()
+    target_out = node.publisher(topics.USER_TARGET)
+    alpha_out = node.publisher(topics.USER_ALPHA)
 
     def infer(head_data: bytes, proxy_data: bytes) -> None:
         try:
@@ -56,12 +58,12 @@ def start_user_inference(node: ZenohNode, config: InferenceConfig, sync: str = "
         except ValueError as exc:
             node.drop(f"{topics.HEAD} + {topics.PROXY}", exc)
             return
-        if not (finite_values(head) and finite_values(proxy)):
+        if not finite_values(head + proxy):
             node.drop(f"{topics.HEAD} + {topics.PROXY}", "a non-finite number")
             return
         est = inference.update_values(t, head, proxy)
-        node.publish_values(topics.USER_TARGET, est.floats[6:], t)
-        node.publish_value(topics.USER_ALPHA, est.alpha, t)
+        target_out.pose(est.floats[6:], t)
+        alpha_out.value(est.alpha, t)
 
     if sync == "exact":
         pairs = StampPairs(200)
