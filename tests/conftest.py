@@ -8,6 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+# MuJoCo picks its GL backend once, when first imported, and some tests import it
+# directly (pytest.importorskip("mujoco")) before the package could set it: without a
+# display, only EGL renders offscreen.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 settings.register_profile(
     "default",
     max_examples=300,

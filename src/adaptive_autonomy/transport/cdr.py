@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 from functools import lru_cache
 
 from ..geometry import Pose
@@ -39,7 +40,7 @@ def _layout(frame_id: str) -> tuple[struct.Struct, bytes, int]:
     return struct.Struct(f"<4siII{len(name)}s{pad}x7d"), name, len(name)
 
 
-def encode_pose_values(t: float, values: PoseValues, frame_id: str = "world") -> bytes:
+def encode_pose_values(t: float, values: Sequence[float], frame_id: str = "world") -> bytes:
     """A PoseStamped in CDR from a pose's seven floats ``(px, py, pz, w, x, y, z)``."""
     sec, nanosec = stamp_parts(t)
     layout, name, n = _WORLD_LAYOUT if frame_id == "world" else _layout(frame_id)
@@ -119,8 +120,8 @@ def decode_float64(data: bytes) -> float:
     return struct.unpack_from("<d", data, 4)[0]
 
 
-def finite_values(values: PoseValues) -> bool:
-    """True if every one of a pose's seven floats is finite."""
+def finite_values(values: Sequence[float]) -> bool:
+    """True if every one of the floats (a pose's seven, or several poses') is finite."""
     return all(map(_isfinite, values))
 
 

@@ -30,7 +30,7 @@ import json
 import logging
 import struct
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -173,7 +173,7 @@ class TopicPublisher:
         self._pub.put(data, attachment=_ATTACHMENT.pack(_SEQ, next(self._seq), _TS, ns, _GID,
                                                         16, self._gid))  # fmt: skip
 
-    def pose(self, values: PoseValues, stamp: float, frame_id: str = "world") -> None:
+    def pose(self, values: Sequence[float], stamp: float, frame_id: str = "world") -> None:
         """Put a PoseStamped given as ``(px, py, pz, w, x, y, z)``."""
         self.put(encode_pose_values(stamp, values, frame_id), stamp)
 
