@@ -107,19 +107,43 @@ def test_the_zenoh_autonomy_nodes_answer_on_loopback():
 def test_stamp_pairs_pair_equal_stamps_whichever_comes_first():
     from adaptive_autonomy.transport.logic import StampPairs
 
-    pairs = StampPairs(queue=3)
-    assert pairs.head(1, "h1") is None
-    assert pairs.proxy(1, "p1") == "h1"  # head first
-    assert pairs.proxy(2, "p2") is None
-    assert pairs.head(2, "h2") == "p2"  # proxy first
+    got: list[tuple[str, str]] = []
+    pairs = StampPairs(lambda h, p: got.append((h, p)), queue=3)
+    pairs.head(1, "h1")
+    assert got == []
+    pairs.proxy(1, "p1")  # head first
+    pairs.proxy(2, "p2")
+    pairs.head(2, "h2")  # proxy first: still (head, proxy)
+    assert got == [("h1", "p1"), ("h2", "p2")]
     assert pairs.waiting() == (0, 0)
-    assert pairs.head(3, "h3") is None
-    assert pairs.proxy(4, "p4") is None  # other stamps never pair
-    assert pairs.waiting() == (1, 1)
+    pairs.head(3, "h3")
+    pairs.proxy(4, "p4")  # other stamps never pair
+    assert pairs.waiting() == (1, 1) and len(got) == 2
     for k in range(5, 9):  # the queue keeps the newest 3 unpaired heads
         pairs.head(k, f"h{k}")
     assert pairs.waiting() == (3, 1)
-    assert pairs.proxy(3, "p3") is None  # h3 was the oldest: dropped
-    assert pairs.proxy(8, "p8") == "h8"
+    pairs.proxy(3, "p3")  # h3 was the oldest: dropped, p3 waits
+    pairs.proxy(8, "p8")
+    assert got[2:] == [("h8", "p8")]
     with pytest.raises(ValueError):
-        StampPairs(queue=0)
+        StampPairs(lambda h, p: None, queue=0)
+
+
+def test_stamp_pairs_from_two_threads_pair_everything_once():
+    import threading
+
+    from adaptive_autonomy.transport.logic import StampPairs
+
+    got: list[tuple[int, int]] = []
+    pairs = StampPairs(lambda h, p: got.append((h, p)), queue=10_000)
+    n = 5000
+    threads = [
+        threading.Thread(target=lambda: [pairs.head(k, k) for k in range(n)]),
+        threading.Thread(target=lambda: [pairs.proxy(k, -k) for k in range(n)]),
+    ]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert sorted(got) == [(k, -k) for k in range(n)]
+    assert pairs.waiting() == (0, 0)

@@ -4,8 +4,9 @@ the Zenoh nodes feed these the decoded messages and publish what they return."""
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,40 +22,48 @@ def _finite(a: float) -> float:
 
 
 class StampPairs:
-    """Pairs head and proxy messages of equal stamps, whichever arrives first: what
-    message_filters' ``TimeSynchronizer`` does for two topics, at a small part of its
-    cost per message (no sets, no sorting: a node's per-message cost is most of what it
-    adds to the latency). Up to ``queue`` unpaired messages of each side are kept, the
-    oldest dropped first. Not thread-safe by itself: a node whose two subscriptions call
-    back on different threads holds one lock over offering and using the pair, so that
-    the inference, too, sees one pair at a time.
+    """Pairs head and proxy messages of equal stamps, whichever arrives first, and calls
+    ``on_pair(head, proxy)`` for each pair: what message_filters' ``TimeSynchronizer``
+    does for two topics, at a small part of its cost per message (no sets, no sorting: a
+    node's per-message cost is most of what it adds to the latency). Up to ``queue``
+    unpaired messages of each side are kept, the oldest dropped first.
+
+    Thread-safe: a node's two subscriptions call back on different threads, and
+    ``on_pair`` runs under the same lock as the pairing (as message_filters calls back
+    under its own), so the inference too sees one pair at a time.
     """
 
-    def __init__(self, queue: int = 200):
+    def __init__(self, on_pair: Callable[[Any, Any], None], queue: int = 200):
         if queue < 1:
             raise ValueError("queue must be at least 1")
         self.queue = queue
+        self._on_pair = on_pair
         self._sides: tuple[OrderedDict[Hashable, Any], OrderedDict[Hashable, Any]] = (
             OrderedDict(),
             OrderedDict(),
         )
+        self._lock = threading.Lock()
 
-    def _add(self, side: int, stamp: Hashable, item: Any) -> Any:
-        match = self._sides[1 - side].pop(stamp, None)
-        if match is None:
-            mine = self._sides[side]
-            mine[stamp] = item
-            if len(mine) > self.queue:
-                mine.popitem(last=False)
-        return match
+    def _add(self, side: int, stamp: Hashable, item: Any) -> None:
+        with self._lock:
+            match = self._sides[1 - side].pop(stamp, None)
+            if match is None:
+                mine = self._sides[side]
+                mine[stamp] = item
+                if len(mine) > self.queue:
+                    mine.popitem(last=False)
+            elif side == 0:
+                self._on_pair(item, match)
+            else:
+                self._on_pair(match, item)
 
-    def head(self, stamp: Hashable, head: Any) -> Any:
-        """Offer a head; returns the proxy of the same stamp if one waits, else None."""
-        return self._add(0, stamp, head)
+    def head(self, stamp: Hashable, head: Any) -> None:
+        """Offer a head: paired at once with a waiting proxy of the same stamp."""
+        self._add(0, stamp, head)
 
-    def proxy(self, stamp: Hashable, proxy: Any) -> Any:
-        """Offer a proxy; returns the head of the same stamp if one waits, else None."""
-        return self._add(1, stamp, proxy)
+    def proxy(self, stamp: Hashable, proxy: Any) -> None:
+        """Offer a proxy: paired at once with a waiting head of the same stamp."""
+        self._add(1, stamp, proxy)
 
     def waiting(self) -> tuple[int, int]:
         """(heads, proxies) waiting for their pair."""

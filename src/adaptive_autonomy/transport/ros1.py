@@ -15,7 +15,6 @@ import os
 import shutil
 import site
 import sys
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -195,26 +194,16 @@ def run_user_inference() -> None:
 
     sync = rospy.get_param("~sync", "exact")
     if sync == "exact":
-        # rospy calls each subscription back on its own thread: one lock over pairing
-        # and inference, as message_filters holds its own over both
-        pairs, lock = StampPairs(200), threading.Lock()
+        pairs = StampPairs(infer, 200)  # rospy calls back on a thread per subscription
 
-        def on_head(m: Any) -> None:
-            st = m.header.stamp
-            with lock:
-                proxy = pairs.head((st.secs, st.nsecs), m)
-                if proxy is not None:
-                    infer(m, proxy)
+        def offer(side: Callable[[Any, Any], None]) -> Callable[[Any], None]:
+            def on(m: Any) -> None:
+                side((m.header.stamp.secs, m.header.stamp.nsecs), m)
 
-        def on_proxy(m: Any) -> None:
-            st = m.header.stamp
-            with lock:
-                head = pairs.proxy((st.secs, st.nsecs), m)
-                if head is not None:
-                    infer(head, m)
+            return on
 
-        rospy.Subscriber(topics.HEAD, PoseStamped, on_head)
-        rospy.Subscriber(topics.PROXY, PoseStamped, on_proxy)
+        rospy.Subscriber(topics.HEAD, PoseStamped, offer(pairs.head))
+        rospy.Subscriber(topics.PROXY, PoseStamped, offer(pairs.proxy))
     elif sync == "latest":
         latest: dict[str, Any] = {}
         rospy.Subscriber(topics.HEAD, PoseStamped, lambda m: latest.__setitem__("head", m))

@@ -66,21 +66,13 @@ def start_user_inference(node: ZenohNode, config: InferenceConfig, sync: str = "
         alpha_out.value(est.alpha, t)
 
     if sync == "exact":
-        pairs = StampPairs(200)
+        pairs = StampPairs(infer, 200)
 
         def on_head(data: bytes) -> None:
-            key = stamp_key(data)
-            with lock:
-                proxy = pairs.head(key, data)
-                if proxy is not None:
-                    infer(data, proxy)
+            pairs.head(stamp_key(data), data)
 
         def on_proxy(data: bytes) -> None:
-            key = stamp_key(data)
-            with lock:
-                head = pairs.proxy(key, data)
-                if head is not None:
-                    infer(head, data)
+            pairs.proxy(stamp_key(data), data)
 
     else:
         latest: list[bytes] = []
