@@ -132,3 +132,30 @@ def test_aa_record_writes_what_zenoh_carries(tmp_path):
     msgs = list(read_messages(bag))
     heads = [m for name, _, m in msgs if name == "/vr_rig/head_pose"]
     assert [h.pose.position.z for h in heads] == [1.0 + i for i in range(10)]
+
+
+def test_odd_stamps_publish_or_fail_clearly():
+    from adaptive_autonomy.transport.cdr import decode_pose_stamped, encode_pose_stamped
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode, decode_attachment
+
+    a = ZenohNode("a", listen=["tcp/127.0.0.1:17449"])
+    b = ZenohNode("b", connect=["tcp/127.0.0.1:17449"])
+    try:
+        got = []
+        b.session.declare_subscriber(
+            "0/aa_user_inference/user_alpha/**",
+            lambda s: got.append(decode_attachment(s.attachment.to_bytes())[1]),
+        )
+        time.sleep(1.0)
+        for stamp in (float("nan"), float("inf"), 1e300, 5.5):
+            a.publish_value("/aa_user_inference/user_alpha", 0.5, stamp)
+        deadline = time.time() + 5
+        while time.time() < deadline and len(got) < 4:
+            time.sleep(0.05)
+        assert got == [0, 0, 0, 5_500_000_000]  # what int64 nanoseconds cannot hold: 0
+    finally:
+        a.close()
+        b.close()
+    assert decode_pose_stamped(encode_pose_stamped(float("nan"), Pose((1, 2, 3))))[0] == 0.0
+    with pytest.raises(ValueError, match="int32"):
+        encode_pose_stamped(1e300, Pose((1, 2, 3)))

@@ -22,8 +22,14 @@ def typestore() -> Any:
 
 
 def stamp_parts(t: float) -> tuple[int, int]:
-    """(sec, nanosec) of a time [s], as a message header holds it."""
+    """(sec, nanosec) of a time [s], as a message header holds it (NaN and inf: 0).
+
+    Raises:
+        ValueError: for a time a header's int32 seconds cannot hold.
+    """
     t = float(t) if math.isfinite(t) else 0.0
+    if not -(2**31) <= t < 2**31 - 1:
+        raise ValueError(f"a message stamp holds seconds in int32; {t!r} s is out of range")
     sec = math.floor(t)
     nanosec = round((t - sec) * 1e9)
     if nanosec >= 1_000_000_000:
