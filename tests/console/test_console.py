@@ -301,6 +301,16 @@ def test_a_simulated_subject_runs_the_protocol_and_aa_analyze_reads_it(
             assert r["colour_answer"] == s.distraction.colour  # type: ignore[union-attr]
             assert float(r["distraction_end_s"]) > float(r["distraction_start_s"])
     assert any(r["success"] == "1" for r in rows)
+    # Mode S trials fill the autonomy's columns as the simulated study's do; others not.
+    shared = ("mean_auto_alpha", "mean_helpfulness", "prediction_accuracy",
+              "prediction_accuracy_memory", "prediction_accuracy_amnesic")  # fmt: skip
+    assert "S" in {r["mode"] for r in rows}, "the plan should hold a mode-S trial"
+    for r in rows:
+        if r["mode"] == "S":
+            assert all(0.0 <= float(r[k]) <= 1.0 for k in shared if k != "mean_helpfulness")
+            assert -1.0 <= float(r["mean_helpfulness"]) <= 1.0
+        else:
+            assert all(r[k] == "" for k in shared)
     assert main(["analyze", str(tmp_path), "--no-figures"]) == 0
 
 

@@ -27,12 +27,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..arbitration import SharedAutonomy
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..frames import from_opencv_camera
 from ..geometry import Pose
 from ..operators.models import HEAD_POSITION
-from ..pipeline import Command, Mode, Pipeline, Sample
+from ..pipeline import Command, Mode, Pipeline, RobotState, Sample
 from ..quaternion import look_rotation
 
 FloatArray = npt.NDArray[np.float64]
@@ -187,7 +188,12 @@ class Console:
 
             cell = Cell()
         self.cell = cell
-        self.pipeline = Pipeline(cfg.mode, cfg.inference)
+        # In experiment mode the S trials run both predictors too, as the simulated
+        # study's do, for the paired comparison in trials.csv.
+        self.pipeline = Pipeline(
+            cfg.mode, cfg.inference, autonomy=SharedAutonomy(compare=cfg.experiment)
+        )
+        self.robot: RobotState | None = None  # as the latest pipeline step saw it
         self.token: str | None = None
         if cfg.needs_token():
             self.token = cfg.token if cfg.token is not None else secrets.token_urlsafe(18)
@@ -585,6 +591,7 @@ class Console:
             sample = Sample(t, head, proxy, inp.tracking, inp.gripper_closed)
             pending, inp.pending = inp.pending, []
         command = self.pipeline.step(sample, robot)
+        self.robot = robot
         applied = time.time()
         for kind, received in pending:
             self.latency.append(LatencyRecord(kind, received, applied))

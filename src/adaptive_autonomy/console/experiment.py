@@ -19,11 +19,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import ConfigError
 from ..pipeline import Command, Sample
+from ..sim.session import SHARED_SAMPLE_FIELDS, shared_sample_metrics
 from ..study.config import StudyConfig
 from ..study.protocol import COLOURS, TrialSpec, plan_trials
-from ..study.runner import SAMPLE_COLUMNS, TRIAL_COLUMNS, trial_row
+from ..study.runner import SAMPLE_COLUMNS, TRIAL_COLUMNS, shared_metrics, trial_row
 from .bell import bell_html
 
 #: When the bell may ring for a person (desktop reaches take several seconds), [s].
@@ -169,6 +172,7 @@ class Experiment:
 
     def _reset_trial(self) -> None:
         self.samples: list[tuple[float, float, float, float, int]] = []
+        self.shared: list[tuple[float, ...]] = []  # mode S: per sample, as the study's
         self.alpha_sum = 0.0
         self.rung_at: float | None = None
         self.answer: str = ""
@@ -193,6 +197,8 @@ class Experiment:
         u = command.user
         self.samples.append((t, u.alpha, u.distance, u.sigma_n, int(self._distracted(t))))
         self.alpha_sum += u.alpha
+        if command.shared is not None and self.console.robot is not None:
+            self.shared.append((t, *shared_sample_metrics(command, self.console.robot)))
         spec = self.spec
         if (
             spec is not None
@@ -289,6 +295,10 @@ class Experiment:
             self.ended_at, limit, mean_alpha,
         )  # fmt: skip
         row.update(q1_ease=q1, q2_quality=q2)
+        if spec.mode == "S" and self.shared:
+            cols = np.array(self.shared).T
+            trace = dict(zip(("sample_t", *SHARED_SAMPLE_FIELDS), cols, strict=True))
+            row.update(shared_metrics(trace))
         d = spec.distraction
         if d is not None:
             start = self.rung_at if self.rung_at is not None else d.bell_s

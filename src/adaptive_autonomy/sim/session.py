@@ -194,7 +194,7 @@ class Session:
                                 u.distance,
                                 u.sigma_n,
                                 away,
-                                *_shared_metrics(command, robot),
+                                *shared_sample_metrics(command, robot),
                             )
                         )
                 self._show(sample, command)
@@ -255,10 +255,19 @@ class Session:
         cell.set_marker("rubber_target", Pose(rubber.position, rubber.wxyz))
 
 
-_NO_SHARED = (math.nan,) * 6
+#: The fields of :func:`shared_sample_metrics`, as a mode-S trace names them.
+SHARED_SAMPLE_FIELDS = (
+    "auto_alpha",
+    "helpfulness",
+    "friendliness",
+    "predicted_goal",
+    "predicted_goal_memory",
+    "predicted_goal_amnesic",
+)
+_NO_SHARED = (math.nan,) * len(SHARED_SAMPLE_FIELDS)
 
 
-def _shared_metrics(command: Command, robot: Any) -> tuple[float, ...]:
+def shared_sample_metrics(command: Command, robot: Any) -> tuple[float, ...]:
     """auto_alpha, helpfulness, friendliness, the predicted goal, and the goals the two
     compared predictors pick, of a mode-S command (the true goal is the first cup); NaN
     where not computed."""
