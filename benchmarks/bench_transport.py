@@ -147,7 +147,7 @@ def bench_zenoh(n: int) -> tuple[list[float], list[float], list[float]]:
         pub_h = bare.session.declare_publisher("bench/head", express=True)
         pub_p = bare.session.declare_publisher("bench/proxy", express=True)
         for c in (echo, ours):
-            c.subscribe(topics.USER_ALPHA, lambda m, t: got.set())
+            c.subscribe(topics.USER_ALPHA, lambda stamp, value: got.set())
         ts = typestore()
         payload = bytes(ts.serialize_cdr(pose_to_msg(ts, PROXY, 1.0), topics.POSE_STAMPED))
         time.sleep(2.0)
@@ -224,7 +224,10 @@ def bench_ros1(n: int) -> tuple[list[float], list[float]] | None:
         from geometry_msgs.msg import PoseStamped
         from std_msgs.msg import Float64
 
-        from adaptive_autonomy.transport.ros1 import _fill
+        from adaptive_autonomy.transport.ros1 import _fill_values
+
+        head_v = (*HEAD.position.tolist(), *HEAD.wxyz.tolist())
+        proxy_v = (*PROXY.position.tolist(), *PROXY.wxyz.tolist())
 
         rospy.init_node("bench_client", disable_signals=True)
         got = threading.Event()
@@ -239,8 +242,8 @@ def bench_ros1(n: int) -> tuple[list[float], list[float]] | None:
         def sender(head: str, proxy: str):
             def send(i: int) -> None:
                 stamp = rospy.Time.from_sec(100.0 + i / 90)
-                pubs[head].publish(_fill(PoseStamped(), HEAD, stamp))
-                pubs[proxy].publish(_fill(PoseStamped(), PROXY, stamp))
+                pubs[head].publish(_fill_values(PoseStamped(), head_v, stamp))
+                pubs[proxy].publish(_fill_values(PoseStamped(), proxy_v, stamp))
 
             return send
 

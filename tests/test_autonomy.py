@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 from adaptive_autonomy import Pose
 from adaptive_autonomy.arbitration import (
-    SharedAutonomy,
     SpeedPolicy,
     blend,
     friendliness,
@@ -33,6 +32,7 @@ from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.pipeline import Pipeline, RobotState, Sample
 from adaptive_autonomy.quaternion import look_rotation
+from adaptive_autonomy.stages import AutonomyStage
 
 
 def _goals(*points: tuple[float, float, float]) -> list[Goal]:
@@ -278,13 +278,30 @@ def test_mode_s_pulls_toward_the_goal_and_low_user_alpha_stops_the_robot():
 
 
 def test_shared_autonomy_without_goals_is_the_user_side():
-    sa = SharedAutonomy()
-    pipe = Pipeline("S", autonomy=sa)
+    stage = AutonomyStage()
+    pipe = Pipeline("S", autonomy=stage)
     proxy = Pose((0.6, 0.0, 0.3), (1.0, 0.0, 0.0, 0.0))
     cmd = pipe.step(Sample(0.0, HEAD, proxy), _robot([]))
     np.testing.assert_array_equal(cmd.target.position, cmd.user.rubber.position)
+    assert cmd.shared is not None and cmd.shared.auto is None
+    # The episode starts once the scene has cups: they are its goals.
+    cmd = pipe.step(Sample(0.1, HEAD, proxy), _robot([(1.0, 0.0, 0.05)]))
+    assert cmd.shared.auto is not None and [g.name for g in stage.goals] == ["cup1"]
     pipe.reset()
-    assert sa.last is None
+    assert stage.goals == []
+
+
+def test_the_autonomy_takes_no_nominal_target_at_zero_user_alpha():
+    robot = _robot([(1.0, 0.0, 0.05), (0.0, 1.0, 0.05)])
+    proxy = (0.5, 0.5, 0.3, 1.0, 0.0, 0.0, 0.0)
+    near_cup2 = (0.0, 0.95, 0.05)
+    out = []
+    for alpha in (0.0, 1.0):
+        stage = AutonomyStage()
+        out.append(stage.step(0.0, proxy, near_cup2, alpha, robot.gripper.position, robot.cups))
+    blind, seen = out
+    assert blind.probabilities[0] == pytest.approx(0.5)  # the proxy alone: undecided
+    assert seen.goal == 1 and seen.probabilities[1] > 0.9  # the gaze picks cup 2
 
 
 def test_a_cup_goal_is_grasped_horizontally_from_the_base():

@@ -71,34 +71,46 @@ def test_tracking_off_holds():
         assert cmd.gripper_closed
 
 
-def test_shared_mode_brings_the_built_in_arbitration():
-    from adaptive_autonomy.arbitration import SharedAutonomy
+def test_the_pipeline_composes_the_three_stages():
+    from adaptive_autonomy.stages import ArbitrationStage, AutonomyStage, UserStage
 
-    assert isinstance(Pipeline("S").autonomy, SharedAutonomy)
     pipe = Pipeline("I")
-    assert pipe.autonomy is None  # made only when mode S is chosen
-    pipe.mode = "S"
-    assert isinstance(pipe.autonomy, SharedAutonomy)
-
-
-class _FixedAutonomy:
-    """A unit-test stand-in for the autonomy seam: returns a fixed target and speed."""
-
-    def __init__(self, speed):
-        self.speed = speed
-
-    def blend(self, sample, user, robot):
-        return Pose((1, 1, 1)), self.speed
+    assert isinstance(pipe.user, UserStage)
+    assert isinstance(pipe.autonomy, AutonomyStage)
+    assert isinstance(pipe.arbitration, ArbitrationStage)
+    assert pipe.inference is pipe.user.inference
 
 
 @pytest.mark.parametrize(
-    ("given", "expected"), [(0.4, 0.4), (7.0, 1.0), (-1.0, 0.0), (math.nan, 0.0)]
+    ("alpha", "expected"), [(0.55, 0.5), (0.9, 1.0), (0.2, 0.0), (math.nan, 0.0), (-3.0, 0.0)]
 )
-def test_shared_mode_uses_the_seam_and_clamps_its_speed(given, expected):
-    pipe = Pipeline("S", autonomy=_FixedAutonomy(given))
-    cmd = pipe.step(Sample(0.0, HEAD, PROXY))
-    assert cmd.mode is Mode.SHARED and cmd.speed == expected
-    np.testing.assert_array_equal(cmd.target.position, [1, 1, 1])
+def test_the_arbitration_gates_mode_s_by_the_user_alpha_alone(alpha, expected):
+    from adaptive_autonomy.arbitration import SpeedPolicy
+    from adaptive_autonomy.stages import ArbitrationStage
+
+    arb = ArbitrationStage(SpeedPolicy(0.3, 0.8))
+    rubber, auto = Pose((1, 0, 0)), Pose((0, 1, 0))
+    d = arb.step(Mode.SHARED, PROXY, rubber, alpha, auto, 1.0, gripper=Pose((5, 5, 5)))
+    assert d.speed == pytest.approx(expected)
+    if expected > 0:  # the autonomy's alpha 1: its target, whatever the user's alpha
+        np.testing.assert_array_equal(d.target.position, [0, 1, 0])
+    else:  # no speed: the arm holds where it is, and says why
+        np.testing.assert_array_equal(d.target.position, [5, 5, 5])
+        assert d.hold_reason == "no confidence"
+
+
+def test_the_arbitration_holds_the_last_target_when_speed_drops_to_zero():
+    from adaptive_autonomy.stages import ArbitrationStage
+
+    arb = ArbitrationStage()
+    first = arb.step(Mode.INFERENCE, PROXY, Pose((1, 2, 3)), 0.7)
+    assert first.speed == 0.7 and first.hold_reason is None
+    held = arb.step(Mode.INFERENCE, PROXY, Pose((9, 9, 9)), 0.0)
+    assert held.speed == 0.0 and held.target == first.target
+    off = arb.step(Mode.TELEOPERATION, PROXY, Pose((9, 9, 9)), 1.0, tracking=False)
+    assert off.hold_reason == "tracking off" and off.target == first.target
+    arb.reset()
+    assert arb.step(Mode.INFERENCE, PROXY, Pose((9, 9, 9)), 0.0).target == Pose.identity()
 
 
 @pytest.mark.parametrize("mode", [m for m in Mode if m is not Mode.SHARED])

@@ -1,5 +1,6 @@
-"""The arbitration (the thesis's /aa_shared): blending the user's target with the
-autonomy's, the speed policy, and the metrics of the blend.
+"""The arbitration's parts (the thesis's /aa_shared): blending the user's target with
+the autonomy's, the speed policy, and the metrics of the blend. The stage that applies
+them is :class:`~adaptive_autonomy.stages.ArbitrationStage`.
 
 The speed policy keeps the thesis's safety property: the robot's speed is bounded by a
 gate on the *user's* confidence alone, so when the operator looks away the robot slows
@@ -9,13 +10,12 @@ whatever the autonomy thinks (docs/method.md, "Arbitration").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
-from .autonomy import AutonomyConfig, AutonomyEstimate, AutonomyInference, Goal, cup_goal
+from .autonomy import AutonomyEstimate
 from .errors import ConfigError
 from .geometry import Pose
 
@@ -114,7 +114,7 @@ class SharedStep:
         target: The shared target.
         speed: The speed scale.
         alpha: The autonomy's share used in the blend.
-        compared: With ``SharedAutonomy(compare=True)``: the most probable goal by each
+        compared: With ``AutonomyStage(compare=True)``: the most probable goal by each
             predictor ("memory", "amnesic") on the same inputs, for comparing them.
     """
 
@@ -123,78 +123,3 @@ class SharedStep:
     speed: float
     alpha: float
     compared: dict[str, int] = field(default_factory=dict)
-
-
-@dataclass
-class SharedAutonomy:
-    """Mode S of the pipeline: the autonomy side plus the arbitration (implements
-    :class:`~adaptive_autonomy.pipeline.Autonomy`).
-
-    Goals come from the robot state's cups (``RobotState.cups``), each grasped
-    horizontally from the base (:func:`~adaptive_autonomy.autonomy.cup_goal`); the episode
-    starts at the first sample after :meth:`reset`.
-
-    Args:
-        config: The autonomy's options.
-        policy: The speed policy.
-        compare: Also run both predictors (memory-based and amnesic) on the same inputs,
-            beside the one that drives, and report their predictions in
-            ``SharedStep.compared`` (the study's paired comparison).
-    """
-
-    config: AutonomyConfig = field(default_factory=AutonomyConfig)
-    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
-    compare: bool = False
-
-    def __post_init__(self) -> None:
-        self.inference = AutonomyInference(self.config)
-        self.shadows = (
-            {
-                name: AutonomyInference(replace(self.config, predictor=name))
-                for name in ("memory", "amnesic")
-            }
-            if self.compare
-            else {}
-        )
-        self.last: SharedStep | None = None
-        self._started = False
-
-    def reset(self) -> None:
-        """Forget the episode: goals and start are taken again at the next sample."""
-        self._started = False
-        self.last = None
-
-    def goals_of(self, robot: Any) -> list[Goal]:
-        """The goals of a robot state: one per cup."""
-        cups = robot.cups if robot is not None else ()
-        return [cup_goal(f"cup{i + 1}", c) for i, c in enumerate(cups) if c.is_valid()]
-
-    def blend(self, sample: Any, user: Any, robot: Any) -> tuple[Pose, float]:
-        """The shared target and speed for one sample (the Autonomy protocol)."""
-        x = user.rubber
-        speed = self.policy.speed(user.alpha)
-        if robot is None:
-            self.last = SharedStep(None, x, speed, 0.0)
-            return x, speed
-        if not self._started:
-            goals = self.goals_of(robot)
-            for inf in (self.inference, *self.shadows.values()):
-                inf.reset(goals, sample.proxy.position)
-            self._started = True
-        args = (sample.t, sample.proxy.position, robot.gripper.position)
-        nominal = None if user.status.rejected else user.target
-        auto = self.inference.update(*args, nominal=nominal, user_alpha=user.alpha)
-        compared = {}
-        for name, inf in self.shadows.items():
-            est = inf.update(*args, nominal=nominal, user_alpha=user.alpha)
-            if est is not None:
-                compared[name] = est.goal
-        if auto is None:
-            self.last = SharedStep(None, x, speed, 0.0)
-            return x, speed
-        y = auto.target
-        if self.inference.goals[auto.goal].any_approach:
-            y = Pose(y.position, x.wxyz)  # where to go is the autonomy's; how, the operator's
-        target = blend(x, y, auto.alpha)
-        self.last = SharedStep(auto, target, speed, auto.alpha, compared)
-        return target, speed

@@ -372,8 +372,8 @@ def test_the_console_publishes_the_vr_rig_on_zenoh(cell: Cell) -> None:
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     listener = ZenohNode("test_listener", listen=[endpoint])
-    got: list[tuple[Any, float]] = []
-    listener.subscribe(topics.HEAD, lambda value, stamp: got.append((value, stamp)))
+    got: list[tuple[float, Any]] = []
+    listener.subscribe(topics.HEAD, lambda stamp, values: got.append((stamp, values)))
     cfg = ConsoleConfig(port=0, operator="simulated", publish="zenoh", zenoh_connect=(endpoint,))
     c = Console(cfg, cell=cell).start()
     seen: list[Any] = []
@@ -383,14 +383,14 @@ def test_the_console_publishes_the_vr_rig_on_zenoh(cell: Cell) -> None:
     finally:
         c.stop()
         listener.close()
-    stamps = [st for (st, _), _ in got]  # the header stamps
+    stamps = [st for st, _ in got]  # the header stamps
     assert all(b > a for a, b in itertools.pairwise(stamps))
     times = np.array([s.t for s in seen])
     matched = 0
-    for (st, pose), _ in got:
+    for st, values in got:
         i = int(np.argmin(np.abs(times - st)))
         if abs(times[i] - st) < 1e-6:  # a header stamp holds nanoseconds
-            np.testing.assert_allclose(pose.position, seen[i].head.position, atol=1e-12)
+            np.testing.assert_allclose(values[:3], seen[i].head.position, atol=1e-12)
             matched += 1
     assert matched > 10, "the published poses are not the console's samples"
 

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,6 +17,7 @@ from adaptive_autonomy import HeadHandInference, Pose
 from adaptive_autonomy.transport import topics
 
 from ..conftest import require_or_skip
+from .conftest import _wait_topic
 
 AA = str(Path(sys.executable).with_name("aa"))
 STAMP = "header: {stamp: {secs: 5, nsecs: 0}, frame_id: world}"
@@ -27,90 +26,6 @@ PROXY = (
     "{" + STAMP + ", pose: {position: {x: 0.4, y: -0.5, z: 1.0}, "
     "orientation: {x: 0, y: 0, z: 0.3826834, w: 0.9238795}}}"
 )
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def ros(tmp_path_factory):
-    from adaptive_autonomy.transport import ros1
-
-    require_or_skip(shutil.which("roscore") is not None, "roscore is not installed (apt ros-core)")
-    doc = ros1.doctor(fix=True)
-    require_or_skip(doc.importable, f"rospy is not importable: {doc}")
-    port = _free_port()
-    home = tmp_path_factory.mktemp("roshome")
-    env = dict(
-        os.environ,
-        ROS_MASTER_URI=f"http://127.0.0.1:{port}",
-        ROS_IP="127.0.0.1",
-        ROS_HOME=str(home),
-        ROS_LOG_DIR=str(home / "log"),
-    )
-    core = subprocess.Popen(
-        ["roscore", "-p", str(port)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    deadline = time.time() + 40
-    while time.time() < deadline:
-        probe = subprocess.run(["rostopic", "list"], env=env, capture_output=True, timeout=20)
-        if probe.returncode == 0:
-            break
-        time.sleep(0.5)
-    else:
-        os.killpg(core.pid, signal.SIGKILL)
-        pytest.fail("roscore did not come up")
-    procs: list[subprocess.Popen] = []
-    handles = []
-
-    def start(*args: str, log: str = "node.log") -> subprocess.Popen:
-        fh = (home / log).open("w")
-        handles.append(fh)
-        p = subprocess.Popen(
-            list(args), env=env, stdout=fh, stderr=subprocess.STDOUT, start_new_session=True
-        )
-        procs.append(p)
-        return p
-
-    def stop_nodes() -> None:
-        """End the nodes earlier tests started (roscore stays)."""
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
-
-    start.stop_nodes = stop_nodes  # type: ignore[attr-defined]
-    yield env, start, home
-    stop_nodes()
-    for fh in handles:
-        fh.close()
-    os.killpg(core.pid, signal.SIGINT)
-    try:
-        core.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        os.killpg(core.pid, signal.SIGKILL)
-
-
-def _wait_topic(env, name, timeout=20.0):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        out = subprocess.run(["rostopic", "list"], env=env, capture_output=True, text=True)
-        if name in out.stdout.split():
-            return
-        time.sleep(0.3)
-    pytest.fail(f"{name} did not appear")
 
 
 def _echo(env, topic, timeout=20):
@@ -188,6 +103,9 @@ def test_malformed_messages_are_dropped_with_a_log_line(ros):
 
 
 def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
+    require_or_skip(
+        __import__("importlib").util.find_spec("mujoco") is not None, "MuJoCo is not installed"
+    )
     env, start, _ = ros
     start(AA, "ros1", "run", "aa_user_inference", log="inference2.log")  # (replaces any other)
     _wait_topic(env, "/aa_user_inference/user_alpha")
@@ -209,6 +127,7 @@ def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
         start_new_session=True,
     )
     time.sleep(3.0)  # let rosbag subscribe before the operator starts: a replay needs it all
+    start(AA, "ros1", "run", "sim_ros_interface", log="sim0.log")  # vr_rig reaches its cup
     start(AA, "ros1", "run", "vr_rig", log="vr_rig.log")
     _wait_topic(env, "/vr_rig/interaction_proxy_pose")
     time.sleep(5.0)
@@ -234,7 +153,8 @@ def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
 
 
 def test_the_whole_graph_moves_the_simulated_arm(ros):
-    """vr_rig -> aa_user_inference -> aa_shared -> sim_ros_interface, all as ROS nodes."""
+    """vr_rig -> aa_user_inference -> aa_shared -> sim_ros_interface, all as ROS nodes:
+    the operator reaches the cup the cell publishes."""
     require_or_skip(
         __import__("importlib").util.find_spec("mujoco") is not None, "MuJoCo is not installed"
     )
@@ -245,9 +165,9 @@ def test_the_whole_graph_moves_the_simulated_arm(ros):
     start(AA, "ros1", "run", "sim_ros_interface", log="sim.log")
     _wait_topic(env, "/sim_ros_interface/GripperPose", timeout=60)
 
-    def gripper() -> np.ndarray:
+    def position(topic: str = "/sim_ros_interface/GripperPose") -> np.ndarray:
         out = subprocess.run(
-            ["rostopic", "echo", "-n", "1", "/sim_ros_interface/GripperPose"],
+            ["rostopic", "echo", "-n", "1", topic],
             env=env,
             capture_output=True,
             text=True,
@@ -260,15 +180,15 @@ def test_the_whole_graph_moves_the_simulated_arm(ros):
         ]
         return np.array(xs[:3])
 
-    before = gripper()
+    before = position()
     np.testing.assert_allclose(before, [0.5, 0.0, 0.35], atol=0.01)  # holds at home
-    start(AA, "ros1", "run", "vr_rig", "_cup:=[0.7, 0.2, 0.1]", log="vr_rig2.log")
-    goal = np.array([0.7, 0.2, 0.1])
+    goal = position(topics.CUP1)  # vr_rig reaches the cup that the cell publishes
+    start(AA, "ros1", "run", "vr_rig", log="vr_rig2.log")
     deadline = time.time() + 40
     dist = np.linalg.norm(before - goal)
     while time.time() < deadline and dist > 0.05:
         time.sleep(1.0)
-        dist = np.linalg.norm(gripper() - goal)
+        dist = np.linalg.norm(position() - goal)
     assert dist < 0.05, f"the arm did not reach the operator's cup: {dist:.3f} m away"
 
 
@@ -297,103 +217,4 @@ def test_the_console_is_the_vr_rig_and_feeds_the_graph(ros):
     assert 0.0 <= data <= 1.0
     nodes = subprocess.run(["rosnode", "list"], env=env, capture_output=True, text=True)
     assert "/vr_rig" in nodes.stdout.split()
-    start.stop_nodes()
-
-
-def _pose_msg(x: float, y: float, z: float, secs: int = 7) -> str:
-    return (
-        f"{{header: {{stamp: {{secs: {secs}, nsecs: 0}}, frame_id: world}}, pose: "
-        f"{{position: {{x: {x!r}, y: {y!r}, z: {z!r}}}, orientation: {{w: 1}}}}}}"
-    )
-
-
-def _end(*procs) -> None:
-    for p in procs:
-        p.terminate()
-    for p in procs:
-        p.wait(timeout=15)
-
-
-def _positions(text: str) -> np.ndarray:
-    return np.array(
-        [
-            float(line.split(":")[1])
-            for line in text.splitlines()
-            if line.strip().startswith(("x:", "y:", "z:"))
-        ][:3]
-    )
-
-
-def _pub(env, topic, typ, msg, rate=None):
-    args = ["rostopic", "pub"] + (["-r", str(rate)] if rate else ["-1"]) + [topic, typ, msg]
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def test_aa_shared_publishes_the_blended_target_and_the_speed_policy(ros):
-    from adaptive_autonomy.arbitration import SpeedPolicy, blend
-
-    env, start, _ = ros
-    start.stop_nodes()
-    start(AA, "ros1", "run", "aa_shared", log="shared2.log")
-    _wait_topic(env, topics.SHARED_TARGET)
-    time.sleep(1.0)
-    feeders = [
-        _pub(env, topics.AUTO_TARGET, "geometry_msgs/PoseStamped", _pose_msg(1.0, 0.4, 0.2), 10),
-        _pub(env, topics.AUTO_ALPHA, "std_msgs/Float64", "{data: 0.25}", 10),
-        _pub(env, topics.USER_ALPHA, "std_msgs/Float64", "{data: 0.55}", 10),
-    ]
-    try:
-        time.sleep(2.0)  # the node has the autonomy's target and alpha, and user_alpha
-        target = _echo(env, topics.SHARED_TARGET)
-        conf = _echo(env, topics.SHARED_CONFIDENCE)
-        time.sleep(1.0)
-        user = _pub(
-            env, topics.USER_TARGET, "geometry_msgs/PoseStamped", _pose_msg(0.2, 0.0, 0.6), 5
-        )
-        target_text, _ = target.communicate(timeout=30)
-        conf_text, _ = conf.communicate(timeout=30)
-        _end(user)
-    finally:
-        _end(*feeders)
-    want = blend(Pose((0.2, 0.0, 0.6)), Pose((1.0, 0.4, 0.2)), 0.25)
-    np.testing.assert_allclose(_positions(target_text), want.position, atol=1e-9)
-    assert "secs: 7" in target_text  # the user target's stamp
-    speed = float(conf_text.split("data:")[1].split()[0])
-    assert speed == pytest.approx(SpeedPolicy().speed(0.55))  # user alpha alone: 0.5
-    start.stop_nodes()
-
-
-def test_aa_auto_inference_predicts_the_cup_and_scores_it(ros):
-    from adaptive_autonomy.autonomy import AutonomyInference, cup_goal
-
-    env, start, _ = ros
-    start.stop_nodes()
-    start(AA, "ros1", "run", "aa_auto_inference", log="auto.log")
-    _wait_topic(env, topics.AUTO_ALPHA)
-    time.sleep(1.0)
-    cup, grip, proxy = (0.9, 0.1, 0.05), (0.5, 0.0, 0.35), (0.6, 0.0, 0.3)
-    feeders = [
-        _pub(env, topics.CUP1, "geometry_msgs/PoseStamped", _pose_msg(*cup), 10),
-        _pub(env, topics.GRIPPER, "geometry_msgs/PoseStamped", _pose_msg(*grip), 10),
-        _pub(env, topics.USER_ALPHA, "std_msgs/Float64", "{data: 1.0}", 10),
-        _pub(env, topics.USER_TARGET, "geometry_msgs/PoseStamped", _pose_msg(*cup), 10),
-    ]
-    try:
-        time.sleep(2.0)
-        target = _echo(env, topics.AUTO_TARGET)
-        alpha = _echo(env, topics.AUTO_ALPHA)
-        time.sleep(1.0)
-        p = _pub(env, topics.PROXY, "geometry_msgs/PoseStamped", _pose_msg(*proxy), 5)
-        target_text, _ = target.communicate(timeout=30)
-        alpha_text, _ = alpha.communicate(timeout=30)
-        _end(p)
-    finally:
-        _end(*feeders)
-    np.testing.assert_allclose(_positions(target_text), cup, atol=1e-9)
-    inf = AutonomyInference()  # one cup, the same inputs: the same confidence
-    inf.reset([cup_goal("cup1", Pose(cup))], np.array(proxy))
-    want = inf.update(7.0, proxy, grip, nominal=cup, user_alpha=1.0)
-    got = float(alpha_text.split("data:")[1].split()[0])
-    assert want is not None and got == pytest.approx(want.alpha, abs=1e-9)
-    assert 0.5 < got <= 1.0
     start.stop_nodes()

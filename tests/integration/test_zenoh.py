@@ -103,11 +103,8 @@ def test_parts_on_three_hosts_move_the_arm(hosts, tmp_path):
             "client",
             "--connect",
             "tcp/10.231.1.2:7447",
-            "--cup",
-            "0.7,0.2,0.1",
             log="a.log",
         )
-        goal = np.array([0.7, 0.2, 0.1])
         dist = None
         deadline = time.time() + 60
         while time.time() < deadline:
@@ -117,8 +114,9 @@ def test_parts_on_three_hosts_move_the_arm(hosts, tmp_path):
                 for ln in (tmp_path / "c.log").read_text().splitlines()
                 if ln.startswith("gripper")
             ]
-            if lines:
-                dist = float(np.linalg.norm(np.array([float(v) for v in lines[-1][1:4]]) - goal))
+            if lines:  # "gripper x y z cup x y z": vr_rig reaches the cup the cell publishes
+                v = [float(x) for x in lines[-1][1:4] + lines[-1][5:8]]
+                dist = float(np.linalg.norm(np.subtract(v[:3], v[3:])))
                 if dist < 0.05:
                     break
         logs = {k: (tmp_path / f"{k}.log").read_text()[-2000:] for k in "abc"}

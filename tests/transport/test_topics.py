@@ -16,7 +16,8 @@ from adaptive_autonomy.transport.messages import (
 
 def test_the_table_is_the_thesis_graph():
     names = {t.name: t for t in TOPICS}
-    assert set(names) == {
+    ours = {"/aa_user_inference/inferred_target", "/aa_shared/mode"}  # beyond the thesis
+    assert set(names) - ours == {
         "/vr_rig/head_pose", "/vr_rig/interaction_proxy_pose",
         "/aa_user_inference/user_target", "/aa_user_inference/user_alpha",
         "/aa_auto_inference/auto_target", "/aa_auto_inference/auto_alpha",
@@ -28,6 +29,7 @@ def test_the_table_is_the_thesis_graph():
     assert names["/vr_rig/head_pose"].msgtype == POSE_STAMPED
     assert names["/vr_rig/head_pose"].ros1_type == "geometry_msgs/PoseStamped"
     assert names["/aa_shared/target"].node == "/aa_shared"
+    assert names["/aa_shared/mode"].msgtype == "std_msgs/msg/String"
     with pytest.raises(ConfigError, match="the topics are"):
         topic("/vr_rig/hand")
 

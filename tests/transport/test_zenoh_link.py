@@ -22,8 +22,10 @@ def test_hand_written_cdr_equals_rosbags():
     from adaptive_autonomy.transport.cdr import (
         decode_float64,
         decode_pose_stamped,
+        decode_string,
         encode_float64,
         encode_pose_stamped,
+        encode_string,
     )
     from adaptive_autonomy.transport.messages import float_to_msg, pose_to_msg, typestore
 
@@ -43,6 +45,14 @@ def test_hand_written_cdr_equals_rosbags():
     for bad in (ours[:-1], ours[:10], b"\x01\x00" + ours[2:], b""):
         with pytest.raises(ValueError):
             decode_pose_stamped(bad)
+    for text in ("", "S", "a longer text, not aligned"):
+        theirs = bytes(
+            ts.serialize_cdr(ts.types["std_msgs/msg/String"](data=text), "std_msgs/msg/String")
+        )
+        assert encode_string(text) == theirs and decode_string(theirs) == text
+    for bad in (encode_string("D")[:-1], b"\x00\x01\x00\x00\x09\x00\x00\x00D\x00", b""):
+        with pytest.raises(ValueError):
+            decode_string(bad)
 
 
 def test_key_expressions_follow_rmw_zenoh():
@@ -87,10 +97,13 @@ def test_pub_sub_on_loopback_drops_malformed_samples():
     b = ZenohNode("b", connect=["tcp/127.0.0.1:17448"])
     try:
         got = []
-        b.subscribe("/vr_rig/head_pose", lambda v, t: got.append((float(v[1].position[2]), t)))
+        b.subscribe("/vr_rig/head_pose", lambda st, v: got.append((v[2], st)))
         time.sleep(1.0)
         ts = typestore()
-        a.publish("/vr_rig/head_pose", pose_to_msg(ts, Pose((0, 0, 1.0)), 5.0), 5.0)  # typestore
+        msg = pose_to_msg(ts, Pose((0, 0, 1.0)), 5.0)  # rosbags' serialiser
+        a.publisher("/vr_rig/head_pose").put(
+            bytes(ts.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped")), 5.0
+        )
         for i in range(1, 3):
             a.publish_pose("/vr_rig/head_pose", Pose((0, 0, 1.0 + i)), 5.0 + i)  # fast path
         a.session.put(key_expr("/vr_rig/head_pose"), b"\x00\x01\x00\x00\x7f")  # truncated CDR

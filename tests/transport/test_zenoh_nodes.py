@@ -32,6 +32,18 @@ def _endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
+_user = None
+
+
+def _start(bus, sync: str = "exact"):
+    """aa_user_inference from the node registry, on ``bus``."""
+    global _user
+    from adaptive_autonomy.graph import NodeOptions, registry
+
+    (_user,) = registry.start(bus, ["aa_user_inference"], NodeOptions(sync=sync))
+    return _user
+
+
 def _stream(n: int) -> list[tuple[float, Pose, Pose]]:
     """Samples whose every pose differs, so that a head paired with the wrong proxy
     changes the output."""
@@ -51,19 +63,18 @@ def _stream(n: int) -> list[tuple[float, Pose, Pose]]:
 def test_user_inference_over_zenoh_equals_the_core(proxy_first):
     from adaptive_autonomy.transport import topics
     from adaptive_autonomy.transport.zenoh_link import ZenohNode
-    from adaptive_autonomy.transport.zenoh_nodes import start_user_inference
 
     ep = _endpoint()
     node = ZenohNode("aa_user_inference", listen=[ep])
     client = ZenohNode("client", connect=[ep])
     try:
-        start_user_inference(node, InferenceConfig())
+        _start(node)
         alphas: dict[float, float] = {}
         targets: dict[float, np.ndarray] = {}
         done = threading.Event()
         samples = _stream(150)
 
-        def on_alpha(a: float, stamp: float) -> None:
+        def on_alpha(stamp: float, a: float) -> None:
             alphas[round(stamp, 6)] = a
             if len(alphas) == len(samples):
                 done.set()
@@ -71,7 +82,7 @@ def test_user_inference_over_zenoh_equals_the_core(proxy_first):
         client.subscribe(topics.USER_ALPHA, on_alpha)
         client.subscribe(
             topics.USER_TARGET,
-            lambda v, _: targets.__setitem__(round(v[0], 6), v[1].position.copy()),
+            lambda st, v: targets.__setitem__(round(st, 6), np.array(v[:3])),
         )
         time.sleep(1.0)
         for t, head, proxy in samples:
@@ -89,7 +100,7 @@ def test_user_inference_over_zenoh_equals_the_core(proxy_first):
             key = round(sent_t, 6)
             assert alphas[key] == pytest.approx(est.alpha, abs=1e-12)
             np.testing.assert_allclose(targets[key], est.rubber.position, atol=1e-12)
-        assert node.dropped == 0
+        assert node.dropped == 0 and _user.dropped == 0
     finally:
         client.close()
         node.close()
@@ -99,15 +110,14 @@ def test_user_inference_over_zenoh_drops_malformed_pairs():
     from adaptive_autonomy.transport import topics
     from adaptive_autonomy.transport.cdr import encode_pose_stamped
     from adaptive_autonomy.transport.zenoh_link import ZenohNode, key_expr
-    from adaptive_autonomy.transport.zenoh_nodes import start_user_inference
 
     ep = _endpoint()
     node = ZenohNode("aa_user_inference", listen=[ep])
     client = ZenohNode("client", connect=[ep])
     try:
-        start_user_inference(node, InferenceConfig())
+        user = _start(node)
         alphas: list[tuple[float, float]] = []
-        client.subscribe(topics.USER_ALPHA, lambda a, st: alphas.append((st, a)))
+        client.subscribe(topics.USER_ALPHA, lambda st, a: alphas.append((st, a)))
         time.sleep(1.0)
         head, proxy = Pose((0, 0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.3826834))
         good = encode_pose_stamped(1.0, head)
@@ -120,32 +130,28 @@ def test_user_inference_over_zenoh_drops_malformed_pairs():
         client.publish_pose(topics.HEAD, head, 3.0)
         client.publish_pose(topics.PROXY, proxy, 3.0)  # a good pair
         deadline = time.time() + 10
-        while time.time() < deadline and not (alphas and node.dropped >= 3):
+        while time.time() < deadline and not (alphas and node.dropped + user.dropped >= 3):
             time.sleep(0.05)
         time.sleep(0.3)
         assert [round(st, 6) for st, _ in alphas] == [3.0]
         assert 0.0 < alphas[0][1] <= 1.0
-        assert node.dropped == 3
+        assert node.dropped == 2 and user.dropped == 1  # two that do not decode, one NaN
     finally:
         client.close()
         node.close()
 
 
 def test_latest_sync_pairs_each_proxy_with_the_latest_head():
-    from adaptive_autonomy.errors import ConfigError
     from adaptive_autonomy.transport import topics
     from adaptive_autonomy.transport.zenoh_link import ZenohNode
-    from adaptive_autonomy.transport.zenoh_nodes import start_user_inference
 
     ep = _endpoint()
     node = ZenohNode("aa_user_inference", listen=[ep])
     client = ZenohNode("client", connect=[ep])
     try:
-        with pytest.raises(ConfigError):
-            start_user_inference(node, InferenceConfig(), sync="nearest")
-        start_user_inference(node, InferenceConfig(), sync="latest")
+        _start(node, sync="latest")
         got: list[float] = []
-        client.subscribe(topics.USER_ALPHA, lambda a, st: got.append(st))
+        client.subscribe(topics.USER_ALPHA, lambda st, a: got.append(st))
         time.sleep(1.0)
         client.publish_pose(topics.HEAD, Pose((0, 0, 1.6)), 5.0)
         time.sleep(0.2)

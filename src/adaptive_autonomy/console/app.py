@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..arbitration import SharedAutonomy
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..frames import from_opencv_camera
@@ -35,6 +34,7 @@ from ..geometry import Pose
 from ..operators.models import HEAD_POSITION
 from ..pipeline import Command, Mode, Pipeline, RobotState, Sample
 from ..quaternion import look_rotation
+from ..stages import AutonomyStage
 
 FloatArray = npt.NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -191,7 +191,7 @@ class Console:
         # In experiment mode the S trials run both predictors too, as the simulated
         # study's do, for the paired comparison in trials.csv.
         self.pipeline = Pipeline(
-            cfg.mode, cfg.inference, autonomy=SharedAutonomy(compare=cfg.experiment)
+            cfg.mode, cfg.inference, autonomy=AutonomyStage(compare=cfg.experiment)
         )
         self.robot: RobotState | None = None  # as the latest pipeline step saw it
         self.token: str | None = None
@@ -226,13 +226,18 @@ class Console:
             self.recorder = BagRecorder(cfg.record)
         self.bridge: Any = None
         if cfg.publish == "ros1":
-            from ..transport.ros1 import VrRigPublisher
+            from ..transport.bus import SampleBridge
+            from ..transport.ros1 import Ros1Bus
 
-            self.bridge = VrRigPublisher()
+            # The console owns the process's signals (Ctrl-C stops the console).
+            self.bridge = SampleBridge(Ros1Bus("vr_rig", disable_signals=True))
         elif cfg.publish == "zenoh":
-            from ..transport.zenoh_nodes import VrRigZenoh
+            from ..transport.bus import SampleBridge
+            from ..transport.zenoh_link import ZenohNode
 
-            self.bridge = VrRigZenoh(list(cfg.zenoh_listen), list(cfg.zenoh_connect))
+            self.bridge = SampleBridge(
+                ZenohNode("vr_rig", listen=list(cfg.zenoh_listen), connect=list(cfg.zenoh_connect))
+            )
         if self.bridge is not None:
             self._listeners.append(self.bridge)
         self._server, self._gate = self._serve()

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from ..arbitration import SharedAutonomy, SpeedPolicy, friendliness, helpfulness
+from ..arbitration import SpeedPolicy, friendliness, helpfulness
 from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
@@ -20,6 +20,7 @@ from ..geometry import Pose
 from ..operators.base import Operator
 from ..operators.latency import LatencyModel
 from ..pipeline import Command, Mode, Pipeline, Sample
+from ..stages import ArbitrationStage, AutonomyStage
 from ..transport.messages import stamp_seconds
 from ..transport.record import record_inputs, record_outputs
 from .cell import DT, Cell
@@ -108,6 +109,8 @@ class Session:
         config: Options.
         recorder: A :class:`~adaptive_autonomy.transport.record.BagRecorder` to record
             every topic of the thesis's graph to (stamped with the simulated clock).
+        listeners: Called as ``listener(sample, command, robot)`` after each pipeline
+            step, with the robot state the step saw.
     """
 
     def __init__(
@@ -116,11 +119,13 @@ class Session:
         operator: Operator,
         config: SessionConfig | None = None,
         recorder: Any = None,
+        listeners: Sequence[Callable[[Sample, Command, Any], None]] = (),
     ):
         self.cell = cell
         self.operator = operator
         self.config = config if config is not None else SessionConfig()
         self.recorder = recorder
+        self.listeners = list(listeners)
 
     def run(
         self, seed: int = 0, progress: Callable[[float, float], None] | None = None
@@ -137,10 +142,12 @@ class Session:
         cell = self.cell
         state = cell.reset(cup_rng)
         self.operator.reset(state.robot_state(), op_rng)
-        shared = None
-        if Mode.parse(cfg.mode) is Mode.SHARED:
-            shared = SharedAutonomy(cfg.autonomy, cfg.policy, compare=cfg.compare_predictors)
-        pipeline = Pipeline(cfg.mode, cfg.inference, autonomy=shared)
+        pipeline = Pipeline(
+            cfg.mode,
+            cfg.inference,
+            AutonomyStage(cfg.autonomy, compare=cfg.compare_predictors),
+            ArbitrationStage(cfg.policy),
+        )
         ticks = round(cfg.seconds / DT)
         period = 1.0 / cfg.sample_rate_hz
         n_samples = math.floor(cfg.seconds / period) + 1
@@ -184,6 +191,8 @@ class Session:
                     alpha_sum += command.user.alpha
                     if self.recorder is not None:
                         record_outputs(self.recorder, sample, command, robot)
+                    for listener in self.listeners:
+                        listener(sample, command, robot)
                     if cfg.record:
                         away = float(looks_away(sample.t)) if looks_away is not None else 0.0
                         u = command.user

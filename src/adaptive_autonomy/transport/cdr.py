@@ -1,6 +1,7 @@
-"""CDR (ROS 2's wire format) for the two message types of the thesis's graph, by hand.
+"""CDR (ROS 2's wire format) for the message types of the thesis's graph, by hand.
 
-geometry_msgs/msg/PoseStamped and std_msgs/msg/Float64 have fixed layouts, so ``struct``
+geometry_msgs/msg/PoseStamped, std_msgs/msg/Float64 and std_msgs/msg/String have simple
+layouts, so ``struct``
 encodes them in microseconds where a general serialiser takes tens; the tests check the
 bytes against rosbags' serialiser. Little endian, with the 4-byte encapsulation header;
 offsets for alignment count from the end of that header.
@@ -118,6 +119,26 @@ def decode_float64(data: bytes) -> float:
     if len(data) < 12 or data[:2] != b"\x00\x01":
         raise ValueError("truncated Float64")
     return struct.unpack_from("<d", data, 4)[0]
+
+
+def encode_string(text: str) -> bytes:
+    """A String in CDR."""
+    raw = text.encode() + b"\x00"
+    return _HEADER + _U32.pack(len(raw)) + raw
+
+
+def decode_string(data: bytes) -> str:
+    """The text of a String in CDR.
+
+    Raises:
+        ValueError: for a truncated or malformed message.
+    """
+    if len(data) < 9 or data[:2] != b"\x00\x01":
+        raise ValueError("truncated String")
+    (n,) = _U32.unpack_from(data, 4)
+    if n == 0 or 8 + n > len(data) or data[7 + n] != 0:
+        raise ValueError("bad String")
+    return data[8 : 7 + n].decode(errors="replace")
 
 
 def finite_values(values: Sequence[float]) -> bool:

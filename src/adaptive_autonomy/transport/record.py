@@ -15,6 +15,7 @@ from types import TracebackType
 from typing import Any
 
 from ..errors import ConfigError
+from ..geometry import Pose
 from . import topics
 from .messages import float_to_msg, pose_to_msg, typestore
 from .topics import topic
@@ -94,6 +95,10 @@ class BagRecorder:
         """Write a Float64."""
         self.write(name, t, float_to_msg(self._ts, value))
 
+    def text(self, name: str, t: float, text: str) -> None:
+        """Write a String."""
+        self.write(name, t, self._ts.types["std_msgs/msg/String"](data=str(text)))
+
     def flush(self) -> None:
         """Finish the chunk in progress and push it (and metadata.yaml) to disk."""
         self._writer.flush()
@@ -168,6 +173,7 @@ def record_outputs(recorder: BagRecorder, sample: Any, command: Any, robot: Any)
     u = command.user
     recorder.pose(topics.USER_TARGET, sample.t, u.rubber)  # the target the user side asks for
     recorder.value(topics.USER_ALPHA, sample.t, u.alpha)
+    recorder.pose(topics.INFERRED_TARGET, sample.t, Pose(u.target, u.rubber.wxyz))
     recorder.pose(topics.SHARED_TARGET, sample.t, command.target)
     recorder.value(topics.SHARED_CONFIDENCE, sample.t, command.speed)
     if robot is not None:

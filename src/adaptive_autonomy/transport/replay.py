@@ -12,8 +12,7 @@ import numpy as np
 from ..batch import BatchEstimate, infer_batch
 from ..config import InferenceConfig
 from ..errors import DataFormatError
-from ..geometry import Pose
-from ..pipeline import Pipeline, Sample
+from ..stages import UserStage
 from .messages import msg_to_pose, pose_arrays
 from .record import read_messages
 from .topics import HEAD, PROXY, USER_ALPHA, USER_TARGET
@@ -125,13 +124,12 @@ class ReplayReport:
 
 def replay(
     path: str | Path,
-    mode: str = "I",
     config: InferenceConfig | None = None,
     tolerance: float = 1e-9,
     settle_s: float = 0.0,
 ) -> ReplayReport:
-    """Run a bag's operator stream through a fresh pipeline, as fast as possible, and
-    compare its outputs with the recorded ones.
+    """Run a bag's operator stream through a fresh user inference (the pipeline's user
+    stage), as fast as possible, and compare its outputs with the recorded ones.
 
     Args:
         settle_s: Do not compare the first ``settle_s`` seconds of the bag. A recording
@@ -139,19 +137,15 @@ def replay(
             node's window held; one window length later they agree again.
     """
     s = operator_stream(path)
-    pipe = Pipeline(mode, config)
+    user = UserStage(config)
     alpha = np.empty(len(s))
     target = np.empty((len(s), 3))
-    for i in range(len(s)):
-        cmd = pipe.step(
-            Sample(
-                float(s.t[i]),
-                Pose(s.head_pos[i], s.head_wxyz[i]),
-                Pose(s.proxy_pos[i], s.proxy_wxyz[i]),
-            )
-        )
-        alpha[i] = cmd.user.alpha
-        target[i] = cmd.user.rubber.position
+    head = np.concatenate([s.head_pos, s.head_wxyz], axis=1).tolist()
+    proxy = np.concatenate([s.proxy_pos, s.proxy_wxyz], axis=1).tolist()
+    for i, t in enumerate(s.t.tolist()):
+        est = user.step(t, head[i], proxy[i])
+        alpha[i] = est.alpha
+        target[i] = est.floats[6:9]
     have = np.isfinite(s.recorded_alpha)
     if len(s):
         have &= s.t >= s.t[0] + settle_s

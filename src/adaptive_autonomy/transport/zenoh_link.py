@@ -30,21 +30,24 @@ import json
 import logging
 import struct
 import threading
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
 from ..geometry import Pose
+from .bus import Callback
 from .cdr import (
-    PoseValues,
     decode_float64,
     decode_pose_values,
+    decode_string,
     encode_float64,
     encode_pose_values,
+    encode_string,
 )
-from .messages import typestore
-from .topics import POSE_STAMPED, topic
+from .messages import stamp_parts, typestore
+from .topics import POSE_STAMPED, STRING, topic
 
 log = logging.getLogger("adaptive_autonomy.zenoh")
 
@@ -130,6 +133,22 @@ def decode_attachment(data: bytes) -> tuple[int, int, bytes]:
     return values[0], values[1], values[2]
 
 
+def stamp_ns(stamp: float) -> int:
+    """A stamp [s] as int64 nanoseconds, as a header holds it (so that a Float64's
+    attachment stamp equals its pose's header stamp); 0 where a header cannot hold it."""
+    try:
+        sec, nanosec = stamp_parts(stamp)
+    except ValueError:
+        return 0
+    return sec * 1_000_000_000 + nanosec
+
+
+def ns_seconds(ns: int) -> float:
+    """Nanoseconds as seconds, computed as from a header (sec + nanosec * 1e-9)."""
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return sec + nanosec * 1e-9
+
+
 def session_config(
     listen: list[str], connect: list[str], mode: str = "peer", multicast: bool = False
 ) -> Any:
@@ -169,7 +188,7 @@ class TopicPublisher:
 
     def put(self, data: bytes, stamp: float) -> None:
         """Put a CDR payload stamped ``stamp`` [s]."""
-        ns = int(stamp * 1e9) if abs(stamp) < 9.2e9 else 0  # int64 ns; NaN and inf: 0
+        ns = stamp_ns(stamp)
         self._pub.put(data, attachment=_ATTACHMENT.pack(_SEQ, next(self._seq), _TS, ns, _GID,
                                                         16, self._gid))  # fmt: skip
 
@@ -181,10 +200,16 @@ class TopicPublisher:
         """Put a Float64."""
         self.put(encode_float64(value), stamp)
 
+    def text(self, text: str) -> None:
+        """Put a String (stamped with the wall clock)."""
+        self.put(encode_string(text), time.time())
+
 
 @dataclass
 class ZenohNode:
-    """One of our nodes on Zenoh: publishes and subscribes topics of the table.
+    """A Zenoh session for our nodes: publishes and subscribes topics of the table. It
+    is the Zenoh :class:`~.bus.Bus` (``float_stamps``: a Float64's stamp is the
+    attachment's source timestamp).
 
     Args:
         name: Node name (for the liveliness tokens).
@@ -217,6 +242,7 @@ class ZenohNode:
         self._subs: list[Any] = []
         self._lock = threading.Lock()
         self.dropped = 0
+        self.float_stamps = True
 
     def publisher(self, name: str) -> TopicPublisher:
         """The publisher of a topic of the table, declared (with its liveliness token) on
@@ -240,76 +266,50 @@ class ZenohNode:
                 self._pubs[name] = TopicPublisher(pub, self._gid)
             return self._pubs[name]
 
-    def _put(self, name: str, data: bytes, stamp: float) -> None:
-        self.publisher(name).put(data, stamp)
-
-    def publish(self, name: str, msg: Any, stamp: float) -> None:
-        """Publish a typestore message on a topic of the table, stamped [s]."""
-        self._put(name, bytes(self._ts.serialize_cdr(msg, topic(name).msgtype)), stamp)
-
     def publish_pose(self, name: str, pose: Pose, stamp: float, frame_id: str = "world") -> None:
-        """Publish a :class:`~adaptive_autonomy.geometry.Pose` as a PoseStamped (fast path)."""
+        """Publish a :class:`~adaptive_autonomy.geometry.Pose` as a PoseStamped."""
         values = (*pose.position.tolist(), *pose.wxyz.tolist())
-        self._put(name, encode_pose_values(stamp, values, frame_id), stamp)
-
-    def publish_values(
-        self, name: str, values: PoseValues, stamp: float, frame_id: str = "world"
-    ) -> None:
-        """Publish a pose given as ``(px, py, pz, w, x, y, z)`` as a PoseStamped."""
-        self.publisher(name).pose(values, stamp, frame_id)
+        self.publisher(name).put(encode_pose_values(stamp, values, frame_id), stamp)
 
     def publish_value(self, name: str, value: float, stamp: float) -> None:
-        """Publish a Float64 (fast path)."""
+        """Publish a Float64."""
         self.publisher(name).value(value, stamp)
+
+    def now(self) -> float:
+        """The wall clock, [s] (Zenoh has no clock of its own)."""
+        return time.time()
 
     def drop(self, name: str, reason: object) -> None:
         """Count a sample on ``name`` as dropped, with a log line saying why."""
         self.dropped += 1
         log.warning("dropped a malformed sample on %s: %s", name, reason)
 
-    def subscribe(
-        self, name: str, callback: Callable[[Any, float], None], *, values: bool = False
-    ) -> None:
-        """Call ``callback(value, source_timestamp_s)`` for each valid sample: a
-        (stamp, Pose) for PoseStamped topics (with ``values=True`` a (stamp,
-        ``(px, py, pz, w, x, y, z)``) and no arrays built), a float for Float64 ones.
+    def subscribe(self, name: str, callback: Callback) -> None:
+        """Call ``callback(stamp, value)`` for each valid sample (the bus interface:
+        :mod:`.bus`): a PoseStamped as its header stamp and seven floats, a Float64 as
+        the attachment's source timestamp and its value, a String as None and its text.
         Samples that do not decode (truncated CDR, bad attachment) are dropped with a
         log line."""
-        entry = topic(name)
-        pose_topic = entry.msgtype == POSE_STAMPED
-        as_pose = pose_topic and not values
+        kind = topic(name).msgtype
 
         def on_sample(sample: Any) -> None:
             try:
                 data = sample.payload.to_bytes()
-                if pose_topic:
-                    st, v, _ = decode_pose_values(data)
-                    value: Any = (st, Pose(v[:3], v[3:])) if as_pose else (st, v)
+                stamp: float | None = None
+                value: Any
+                if kind == POSE_STAMPED:
+                    stamp, value, _ = decode_pose_values(data)
+                elif kind == STRING:
+                    value = decode_string(data)
                 else:
                     value = decode_float64(data)
-                att = sample.attachment
-                stamp = 0.0
-                if att is not None:
-                    stamp = decode_attachment(att.to_bytes())[1] * 1e-9
+                    att = sample.attachment
+                    if att is not None:
+                        stamp = ns_seconds(decode_attachment(att.to_bytes())[1])
             except Exception as exc:  # anything that does not decode is dropped
                 self.drop(name, exc)
                 return
-            callback(value, stamp)
-
-        self._subs.append(self.session.declare_subscriber(key_expr(name, self.domain), on_sample))
-
-    def subscribe_raw(self, name: str, callback: Callable[[bytes], None]) -> None:
-        """Call ``callback(payload)`` with each sample's CDR bytes, undecoded and without
-        its attachment: for a node that decodes only what it uses (the user inference
-        decodes a head once its proxy has come). A ``ValueError`` the callback raises
-        drops the sample with a log line, as :meth:`subscribe` drops what does not
-        decode."""
-
-        def on_sample(sample: Any) -> None:
-            try:
-                callback(sample.payload.to_bytes())
-            except ValueError as exc:
-                self.drop(name, exc)
+            callback(stamp, value)
 
         self._subs.append(self.session.declare_subscriber(key_expr(name, self.domain), on_sample))
 

@@ -1,0 +1,85 @@
+"""What the commands share: the usage error, the one set of inference options, progress."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from ..errors import AdaptiveAutonomyError
+
+
+class UsageError(AdaptiveAutonomyError):
+    """A problem with the command line or the environment, reported without a traceback."""
+
+
+def add_inference_options(p: argparse.ArgumentParser) -> None:
+    """The inference options of every command that infers (unset: the defaults of
+    :class:`~adaptive_autonomy.config.InferenceConfig`)."""
+    g = p.add_argument_group("inference options (default: the thesis's method)")
+    g.add_argument("--window", type=float, help="window length [s] (default 0.5)")
+    g.add_argument("--max-samples", type=int, help="cap on samples in the window")
+    g.add_argument("--distance-scale", type=float, help="d0 in erf(d0/d) [m] (default 1)")
+    g.add_argument("--sigma-scale", type=float, help="s0 in erf(s0/sigma_n) [m] (default 1)")
+    g.add_argument(
+        "--rays",
+        action="store_true",
+        default=None,
+        help="keep the closest points in front of head and proxy",
+    )
+    g.add_argument("--forward-axis", help="forward axis of the poses: +x (default), -z, +z, ...")
+
+
+_FIELDS = {
+    "window": "window_s",
+    "max_samples": "max_samples",
+    "distance_scale": "distance_scale",
+    "sigma_scale": "sigma_scale",
+    "rays": "rays",
+    "forward_axis": "forward_axis",
+}
+
+
+def inference_values(args: argparse.Namespace) -> dict[str, Any]:
+    """The inference options given on the command line, by InferenceConfig field."""
+    return {f: getattr(args, a) for a, f in _FIELDS.items() if getattr(args, a, None) is not None}
+
+
+def inference_config(args: argparse.Namespace) -> Any:
+    """The InferenceConfig of the command line's inference options."""
+    from ..config import InferenceConfig
+
+    return InferenceConfig.from_dict(inference_values(args))
+
+
+def parse_params(items: list[str] | None) -> dict[str, Any]:
+    """``NAME=VALUE`` items as a dict; values read as JSON where they parse (numbers,
+    true/false, lists), else as text.
+
+    Raises:
+        UsageError: for an item without ``=``.
+    """
+    out: dict[str, Any] = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"--param takes NAME=VALUE, got {item!r}")
+        try:
+            out[name] = json.loads(text)
+        except ValueError:
+            out[name] = text
+    return out
+
+
+def progress_bar(stage: str, done: int, total: int) -> None:
+    """A progress bar on a terminal; one line per stage in a log."""
+    if not sys.stderr.isatty():
+        if done == total:
+            print(f"{stage}: {total} trials done", file=sys.stderr, flush=True)
+        return
+    width = 30
+    full = int(width * done / max(total, 1))
+    end = "\n" if done == total else ""
+    bar = "#" * full + "." * (width - full)
+    print(f"\r{stage:<12} [{bar}] {done}/{total}", end=end, file=sys.stderr, flush=True)

@@ -1,0 +1,104 @@
+"""``aa console``: the operator console in the browser."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import add_inference_options, inference_config
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..console import Console, ConsoleConfig
+
+    cfg = ConsoleConfig(
+        host=args.host,
+        port=args.port,
+        token=args.token,
+        mode=args.mode,
+        operator=args.operator,
+        seed=args.seed,
+        inference=inference_config(args),
+        experiment=args.experiment,
+        trials=args.trials,
+        results=args.results,
+        record=args.record,
+        shadows=args.shadows,
+        publish=args.publish,
+        zenoh_listen=tuple(args.listen),
+        zenoh_connect=tuple(args.connect),
+    )
+    console = Console(cfg).start()
+    try:
+        what = "experiment mode" if cfg.experiment else f"live, mode {console.pipeline.mode.value}"
+        print(f"aa console ({what}, operator: {cfg.operator}): open {console.url}", flush=True)
+        if console.token is not None:
+            print("  the token is required in the URL; keep it secret", flush=True)
+        print("  press Ctrl-C to stop", flush=True)
+        console.wait(args.seconds)
+    finally:
+        console.stop()
+    if cfg.experiment and console.experiment is not None and console.experiment.rows:
+        print(f"{len(console.experiment.rows)} trials appended to {cfg.results}/trials.csv")
+    if cfg.record:
+        print(f"recorded to {cfg.record}")
+    return 0
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    co = sub.add_parser(
+        "console",
+        help="the operator console in the browser: drive the simulated UR10 (viser)",
+        description=(
+            "Serve the operator console: the MuJoCo work cell, the pipeline and the controls "
+            "in the browser. Your view is the operator's head; drag the gizmo (the "
+            "interaction proxy), turn Tracking on and the arm follows. --experiment runs the "
+            "thesis's protocol for a subject (20 trials, hidden conditions, bell and "
+            "distractor, Likert questions) and appends to RESULTS/trials.csv. Needs the "
+            "[console] and [sim] extras."
+        ),
+    )
+    co.add_argument("--host", default="127.0.0.1", help="address (default 127.0.0.1)")
+    co.add_argument("--port", type=int, default=8080, help="port (default 8080)")
+    co.add_argument(
+        "--token",
+        help="secret required in the URL (default: none on loopback, a random one elsewhere)",
+    )
+    co.add_argument("--mode", default="I", help="starting mode: D, I or S (default I)")
+    co.add_argument(
+        "--operator",
+        default="human",
+        choices=("human", "simulated"),
+        help="who drives: the browser (default) or a simulated operator while you watch",
+    )
+    co.add_argument("--seed", type=int, default=0, help="seed of the cups and the protocol")
+    co.add_argument("--experiment", action="store_true", help="run the protocol for a subject")
+    co.add_argument("--trials", type=int, default=20, help="trials per subject (default 20)")
+    co.add_argument(
+        "--results",
+        default="console-results",
+        help="experiment output folder (default console-results/)",
+    )
+    co.add_argument("--record", metavar="BAG", help="record every topic to a new MCAP bag folder")
+    co.add_argument(
+        "--no-shadows",
+        dest="shadows",
+        action="store_false",
+        help="no shadows: faster in a browser without a GPU (lower input latency)",
+    )
+    co.add_argument(
+        "--publish",
+        choices=("ros1", "zenoh"),
+        help="also be the /vr_rig node: publish the head and proxy poses on ROS 1 or Zenoh",
+    )
+    co.add_argument(
+        "--listen", action="append", default=[], help="with --publish zenoh: endpoint to listen on"
+    )
+    co.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        help="with --publish zenoh: endpoint to connect to",
+    )
+    co.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
+    add_inference_options(co)
+    co.set_defaults(func=run)

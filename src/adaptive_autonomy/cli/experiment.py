@@ -1,0 +1,104 @@
+"""``aa experiment`` and ``aa analyze``: the simulated study and its statistics."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from .common import UsageError, progress_bar
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..study.config import load_config
+    from ..study.experiment import run_experiment
+
+    config = load_config(args.config)
+    if args.subjects or args.trials:
+        config = replace(
+            config, subjects=args.subjects or config.subjects, trials=args.trials or config.trials
+        )
+    if args.no_calibration:
+        config = replace(config, calibrate=False)
+    t0 = time.monotonic()
+    summary = run_experiment(
+        config, args.out, jobs=args.jobs, progress=progress_bar, record=args.record
+    )
+    took = time.monotonic() - t0
+    print_summary(summary)
+    print(f"wrote {args.out}/: trials.csv, samples.csv, summary.json, report.html ({took:.1f} s)")
+    return 0
+
+
+def run_analyze(args: argparse.Namespace) -> int:
+    from ..study.analysis import analyze
+
+    folder = Path(args.folder)
+    if not (folder / "trials.csv").exists():
+        raise UsageError(f"{folder} has no trials.csv (run aa experiment first)")
+    summary = analyze(folder, figures=not args.no_figures)
+    print_summary(summary)
+    print(f"wrote {folder}/summary.json" + ("" if args.no_figures else " and report.html"))
+    return 0
+
+
+def _f(x: object, fmt: str) -> str:
+    return format(x, fmt) if isinstance(x, (int, float)) else "-"
+
+
+def print_summary(summary: dict) -> None:
+    """One line per variant: the study's headline figures."""
+    for name, v in summary["variants"].items():
+        ct = {(t["a"], t["b"]): t for t in v["completion_time"]}
+        ma = {(t["a"], t["b"]): t for t in v["mean_alpha"]}
+        t_11 = ct[("1D", "1I")]
+        a_01 = ma[("0I", "1I")]
+        auc = v.get("auc")
+        auc_text = f"{auc:.3f}" if isinstance(auc, float) else "-"
+        sa = v["safety"]
+        print(
+            f"[{name}] {v['trials']} trials {v['counts']}: completion 1D "
+            f"{_f(t_11['mean_a'], '.2f')} s vs 1I {_f(t_11['mean_b'], '.2f')} s "
+            f"(p {_f(t_11['p_student'], '.3g')}); mean alpha 0I {_f(a_01['mean_a'], '.3f')} vs "
+            f"1I {_f(a_01['mean_b'], '.3f')} (p {_f(a_01['p_student'], '.3g')}); detection AUC "
+            f"{auc_text}; distracted path 1I {_f(sa['path_1I_mean_m'], '.3f')} m vs 1D "
+            f"{_f(sa['path_1D_mean_m'], '.3f')} m"
+        )
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    ex = sub.add_parser(
+        "experiment",
+        help="run the thesis's 2x2 study on simulated operators and write a report",
+        description=(
+            "Run the thesis's study in silico: simulated subjects x trials with the "
+            "conditions (distractor 0/1 x mode D/I) drawn at random per trial and hidden "
+            "from the operator model, in the MuJoCo cell; calibrate d0 and s0 on separate "
+            "trials; write trials.csv, samples.csv, summary.json, figures and report.html. "
+            "Needs the [sim] and [study] extras."
+        ),
+    )
+    ex.add_argument("--config", help="study TOML (default: the built-in thesis study)")
+    ex.add_argument("--out", default="results", help="results folder (default results/)")
+    ex.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ex.add_argument("--subjects", type=int, help="override the number of subjects")
+    ex.add_argument("--trials", type=int, help="override the trials per subject")
+    ex.add_argument("--no-calibration", action="store_true", help="skip the calibrated variant")
+    ex.add_argument(
+        "--record", action="store_true", help="also record every trial to a bag under OUT/bags/"
+    )
+    ex.set_defaults(func=run)
+
+    an = sub.add_parser(
+        "analyze",
+        help="rerun the statistics and the report on a results folder",
+        description=(
+            "Read trials.csv (and samples.csv) of a results folder, from aa experiment or "
+            "from the console's experiment mode, and write summary.json, figures and "
+            "report.html."
+        ),
+    )
+    an.add_argument("folder", help="results folder with trials.csv")
+    an.add_argument("--no-figures", action="store_true", help="statistics only (no matplotlib)")
+    an.set_defaults(func=run_analyze)

@@ -1,0 +1,70 @@
+"""``aa infer``: the head-hand inference over a CSV of samples or a bag."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .common import add_inference_options, inference_config
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..batch import infer_batch
+    from ..samples_io import read_samples, write_estimates
+    from ..status import REJECTED
+
+    cfg = inference_config(args)
+    source = Path(args.input)
+    if source.is_dir() or source.suffix in (".mcap", ".bag", ".db3"):
+        from ..transport.replay import infer_bag
+
+        _, est = infer_bag(source, cfg, engine=args.engine)
+    else:
+        s = read_samples(source)
+        est = infer_batch(
+            s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config=cfg, engine=args.engine
+        )
+    progress = None
+    if sys.stderr.isatty() and len(est) > 200_000:
+
+        def progress(done: int, total: int) -> None:
+            print(f"\rwriting {done}/{total} rows", end="", file=sys.stderr, flush=True)
+
+    write_estimates(args.output, est, progress)
+    if progress is not None:
+        print(file=sys.stderr)
+    rejected = int(np.count_nonzero(est.status & REJECTED))
+    mean_alpha = float(est.alpha.mean()) if len(est) else 0.0
+    print(f"{len(est)} samples -> {args.output}: {rejected} rejected, mean alpha {mean_alpha:.3f}")
+    return 0
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "infer",
+        help="run the head-hand inference over a CSV of samples or a bag",
+        description=(
+            "Run the head-hand inference over a CSV of operator samples (or the head and "
+            "proxy topics of a bag) and write the per-sample estimates (inferred point, "
+            "line distance d, inferred target, sigma_n, alpha, rubber target, status) as "
+            "CSV. Input columns: t, head_x, head_y, head_z, head_qw, head_qx, head_qy, "
+            "head_qz, proxy_x, ..., proxy_qz (metres, seconds, quaternions w x y z). The "
+            "defaults are the thesis's method."
+        ),
+    )
+    p.add_argument(
+        "input", type=Path, help="samples CSV, or a bag (ROS 2 folder, .mcap, ROS 1 .bag)"
+    )
+    p.add_argument("-o", "--output", type=Path, required=True, help="estimates CSV to write")
+    p.add_argument(
+        "--engine",
+        default="auto",
+        choices=("auto", "numpy", "compiled"),
+        help="batch engine: numpy, compiled (needs the [fast] extra: numba), or auto "
+        "(compiled for long files when numba is installed; the default)",
+    )
+    add_inference_options(p)
+    p.set_defaults(func=run)

@@ -1,0 +1,101 @@
+"""``aa zenoh run`` and ``aa record``: the graph's nodes over Zenoh, and recording it."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..graph.registry import node_names
+from .common import UsageError, add_inference_options, inference_values, parse_params
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..graph.nodes import NodeOptions
+
+    try:
+        from ..graph.run import run_zenoh
+    except ImportError as exc:
+        raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
+    params = {**parse_params(args.param), **inference_values(args)}
+    for name in ("sync", "cups", "seed"):
+        if getattr(args, name) is not None:
+            params[name] = getattr(args, name)
+    if args.shared_mode is not None:
+        params["mode"] = args.shared_mode
+    options = NodeOptions.from_params(params)
+    try:
+        run_zenoh(args.nodes, args.listen or [], args.connect or [], args.mode, options)
+    except ImportError as exc:
+        raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
+    return 0
+
+
+def run_record(args: argparse.Namespace) -> int:
+    try:
+        from ..transport.zenoh_record import record
+    except ImportError as exc:
+        raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh,record]'") from None
+    n = record(args.output, args.listen or [], args.connect or [], args.mode, args.seconds)
+    print(f"recorded {n} messages to {args.output}")
+    return 0
+
+
+def _endpoints(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--listen", action="append", help="endpoint to listen on, e.g. tcp/10.0.0.2:7447"
+    )
+    p.add_argument("--connect", action="append", help="endpoint to connect to")
+    p.add_argument(
+        "--mode", default="peer", choices=("peer", "client", "router"), help="Zenoh session mode"
+    )
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    zn = sub.add_parser(
+        "zenoh",
+        help="run nodes over Zenoh, to spread the parts over machines without ROS",
+        description=(
+            f"Run one or more of the thesis's nodes ({', '.join(node_names())}) in one "
+            "process over one Zenoh session, with the topics laid out as rmw_zenoh does "
+            "(docs/deploy.md). Endpoints are explicit: nothing listens on every interface, "
+            "and multicast scouting is off."
+        ),
+    )
+    znsub = zn.add_subparsers(dest="zenoh_command", metavar="ZENOH_COMMAND", required=True)
+    zr = znsub.add_parser("run", help="run nodes")
+    zr.add_argument("nodes", nargs="+", choices=node_names(), metavar="NODE", help="node names")
+    _endpoints(zr)
+    zr.add_argument(
+        "--shared-mode",
+        choices=("D", "I", "S"),
+        help="aa_shared: D, I or S until /aa_shared/mode says otherwise (default I)",
+    )
+    zr.add_argument(
+        "--sync",
+        choices=("exact", "latest"),
+        help="aa_user_inference: pair head and proxy by equal stamps (exact, the default) "
+        "or each proxy with the latest head (latest)",
+    )
+    zr.add_argument("--cups", type=int, help="sim_ros_interface: cups in the scene, 1-3")
+    zr.add_argument("--seed", type=int, help="sim_ros_interface, vr_rig: first episode's seed")
+    zr.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
+        help="any node option (docs/ros.md), e.g. low=0.2 predictor=amnesic",
+    )
+    add_inference_options(zr)
+    zn.set_defaults(func=run)
+
+    rc = sub.add_parser(
+        "record",
+        help="record the thesis's topics from Zenoh to a ROS 2 MCAP bag",
+        description=(
+            "Subscribe to every topic of the thesis's graph on Zenoh and write them to a new "
+            "ROS 2 MCAP bag (crash-safe: at most the last second is lost) until Ctrl-C or "
+            "--seconds. ROS 1 graphs record with rosbag record; aa replay reads both."
+        ),
+    )
+    rc.add_argument("-o", "--output", required=True, help="new bag folder")
+    _endpoints(rc)
+    rc.add_argument("--seconds", type=float, help="stop after this long")
+    rc.set_defaults(func=run_record)

@@ -1,0 +1,512 @@
+"""The nodes of the thesis's graph, written once against the bus interface
+(:class:`~adaptive_autonomy.transport.bus.Bus`): ROS 1 and Zenoh run the very same
+objects. Each inference node hosts one stage of :mod:`~adaptive_autonomy.stages`, fed
+what arrives for one sample stamp, so that the graph gives the in-process pipeline's
+numbers.
+
+Every node takes a :class:`NodeOptions`; its defaults are the only ones.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import threading
+import time
+from collections.abc import Hashable
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from ..arbitration import SpeedPolicy
+from ..autonomy import AutonomyConfig
+from ..config import InferenceConfig
+from ..errors import ConfigError
+from ..geometry import Pose
+from ..modes import Mode
+from ..pipeline import RobotState
+from ..stages import ArbitrationStage, AutonomyStage, UserStage
+from ..transport import topics
+from ..transport.bus import Bus
+from .join import Join
+
+SYNCS = ("exact", "latest")
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """The options of every node (each takes the ones it uses).
+
+    Attributes:
+        inference: aa_user_inference: the head-hand inference.
+        autonomy: aa_auto_inference: the autonomy's options.
+        policy: aa_shared: the speed policy of mode S.
+        mode: aa_shared: the mode until a /aa_shared/mode message sets another.
+        sync: aa_user_inference: pair head and proxy by equal stamps ("exact") or each
+            proxy with the latest head ("latest", for a rig that stamps them apart).
+        cups: sim_ros_interface: cups in the scene (1-3).
+        seed: sim_ros_interface and vr_rig: the first episode's seed (each new episode
+            takes the next).
+        state_rate_hz: sim_ros_interface: rate of the gripper and cup poses, [Hz].
+        sample_rate_hz: vr_rig: the operator's sample rate, [Hz].
+    """
+
+    inference: InferenceConfig = field(default_factory=InferenceConfig)
+    autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
+    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
+    mode: Mode = Mode.INFERENCE
+    sync: str = "exact"
+    cups: int = 1
+    seed: int = 0
+    state_rate_hz: float = 50.0
+    sample_rate_hz: float = 90.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", Mode.parse(self.mode))
+        if self.sync not in SYNCS:
+            raise ConfigError(f"sync must be one of {list(SYNCS)}, got {self.sync!r}")
+        if not (isinstance(self.cups, int) and 1 <= self.cups <= len(topics.CUPS)):
+            raise ConfigError(f"cups must be 1 to {len(topics.CUPS)}, got {self.cups!r}")
+        for name in ("state_rate_hz", "sample_rate_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= 500):
+                raise ConfigError(f"{name} must be in (0, 500] Hz, got {v!r}")
+
+    @classmethod
+    def from_params(cls, values: dict[str, Any]) -> NodeOptions:
+        """Build from flat parameters (ROS private parameters, CLI flags): the fields of
+        :class:`InferenceConfig` and :class:`AutonomyConfig` by name, ``low`` and
+        ``high`` of the speed policy, and this class's own fields.
+
+        Raises:
+            ConfigError: for an unknown name (listing the valid ones) or a bad value.
+        """
+        groups = {
+            "inference": {f.name for f in fields(InferenceConfig)},
+            "autonomy": {f.name for f in fields(AutonomyConfig)},
+            "policy": {"low", "high"},
+        }
+        own = {f.name for f in fields(cls)} - set(groups)
+        valid = own.union(*groups.values())
+        unknown = sorted(set(values) - valid)
+        if unknown:
+            raise ConfigError(f"unknown node parameters {unknown}; valid: {sorted(valid)}")
+        kw: dict[str, Any] = {k: v for k, v in values.items() if k in own}
+        pick = {g: {k: v for k, v in values.items() if k in names} for g, names in groups.items()}
+        try:
+            kw["inference"] = InferenceConfig.from_dict(pick["inference"])
+            kw["autonomy"] = AutonomyConfig(**pick["autonomy"])
+            kw["policy"] = SpeedPolicy(**{k: float(v) for k, v in pick["policy"].items()})
+        except TypeError as exc:
+            raise ConfigError(str(exc)) from None
+        return cls(**kw)
+
+
+def _is_finite(values: Any) -> bool:
+    return all(map(math.isfinite, values))
+
+
+class _Node:
+    """What every node shares: its bus, its options, a lock, episodes."""
+
+    name = ""
+    #: Topics in and out, and the NodeOptions fields the node reads (for the docs).
+    subscribes: tuple[str, ...] = ()
+    publishes: tuple[str, ...] = ()
+    uses: tuple[str, ...] = ()
+
+    def __init__(self, bus: Bus, options: NodeOptions | None = None):
+        self.bus = bus
+        self.options = options if options is not None else NodeOptions()
+        self.lock = threading.Lock()
+        self.dropped = 0
+        self.episodes = 0
+
+    def start(self) -> None:
+        """Subscribe to the node's inputs (and to /aa_shared/mode)."""
+        self.bus.subscribe(topics.MODE, self._on_mode)
+
+    def _on_mode(self, _: float | None, text: Any) -> None:
+        try:
+            mode = Mode.parse(text)
+        except ConfigError:
+            self.dropped += 1
+            return
+        with self.lock:
+            self.episodes += 1
+            self.new_episode(mode)
+
+    def new_episode(self, mode: Mode) -> None:
+        """Start a new episode in ``mode`` (under the node's lock)."""
+
+    def _finite(self, values: Any) -> bool:
+        if _is_finite(values):
+            return True
+        self.dropped += 1
+        return False
+
+
+class UserInferenceNode(_Node):
+    """/aa_user_inference: head and proxy in; out, stamped as the input: user_target
+    (the rubber target), inferred_target (the window's mean, with the proxy's
+    orientation) and user_alpha. Hosts a :class:`~adaptive_autonomy.stages.UserStage`."""
+
+    name = "aa_user_inference"
+    subscribes: tuple[str, ...] = (
+        topics.HEAD,
+        topics.PROXY,
+        topics.MODE,
+    )
+    publishes: tuple[str, ...] = (
+        topics.USER_TARGET,
+        topics.INFERRED_TARGET,
+        topics.USER_ALPHA,
+    )
+    uses: tuple[str, ...] = (
+        "inference",
+        "sync",
+    )
+
+    def start(self) -> None:
+        super().start()
+        self.stage = UserStage(self.options.inference)
+        pub = self.bus.publisher
+        self._target, self._inferred, self._alpha = (
+            pub(topics.USER_TARGET), pub(topics.INFERRED_TARGET), pub(topics.USER_ALPHA)
+        )  # fmt: skip
+        if self.options.sync == "exact":
+            self.join = Join(("head", "proxy"), self._on_pair)
+            self.bus.subscribe(topics.HEAD, lambda st, v: self.join.offer("head", st, v))
+            self.bus.subscribe(topics.PROXY, lambda st, v: self.join.offer("proxy", st, v))
+        else:
+            self._head: Any = None
+            self.bus.subscribe(topics.HEAD, self._on_latest_head)
+            self.bus.subscribe(topics.PROXY, self._on_latest_proxy)
+
+    def _on_latest_head(self, _: float | None, head: Any) -> None:
+        self._head = head
+
+    def _on_latest_proxy(self, stamp: float | None, proxy: Any) -> None:
+        head = self._head
+        if head is not None and stamp is not None:
+            self._on_pair(stamp, {"head": head, "proxy": proxy})
+
+    def _on_pair(self, stamp: Hashable, parts: dict[str, Any]) -> None:
+        head, proxy = parts["head"], parts["proxy"]
+        if not self._finite(head + proxy):
+            return
+        t = float(stamp)  # type: ignore[arg-type]
+        with self.lock:
+            est = self.stage.step(t, head, proxy)
+        f = est.floats
+        self._target.pose(f[6:], t)
+        self._inferred.pose((*f[3:6], *f[9:13]), t)
+        self._alpha.value(est.alpha, t)
+
+    def new_episode(self, mode: Mode) -> None:
+        self.stage.reset()
+        if self.options.sync == "exact":
+            self.join.clear()
+
+
+class _RobotView:
+    """The latest gripper and cup poses the sim node published."""
+
+    def __init__(self, node: _Node, cups: bool = True):
+        self.gripper: tuple[float, ...] | None = None
+        self.cups: dict[int, Pose] = {}
+        self._node = node
+        node.bus.subscribe(topics.GRIPPER, self._on_gripper)
+        for i, name in enumerate(topics.CUPS if cups else ()):
+            node.bus.subscribe(name, functools.partial(self._on_cup, i))
+
+    def _on_gripper(self, _: float | None, values: Any) -> None:
+        if self._node._finite(values):
+            self.gripper = values
+
+    def _on_cup(self, index: int, _: float | None, values: Any) -> None:
+        if self._node._finite(values):
+            self.cups[index] = Pose(values[:3], values[3:])
+
+    def cup_list(self) -> tuple[Pose, ...]:
+        return tuple(self.cups[k] for k in sorted(self.cups))
+
+    def state(self, t: float) -> RobotState | None:
+        g = self.gripper
+        if g is None or not self.cups:
+            return None
+        return RobotState(t, Pose(g[:3], g[3:]), self.cup_list())
+
+
+class AutoInferenceNode(_Node):
+    """/aa_auto_inference: for each sample (proxy, inferred_target and user_alpha of one
+    stamp) with the latest gripper and cups, auto_target and auto_alpha, stamped as the
+    sample. Hosts an :class:`~adaptive_autonomy.stages.AutonomyStage`. Before the scene is
+    known it publishes auto_alpha 0 (no prediction) with the proxy as auto_target, so
+    that aa_shared is never left waiting."""
+
+    name = "aa_auto_inference"
+    subscribes: tuple[str, ...] = (
+        topics.PROXY,
+        topics.INFERRED_TARGET,
+        topics.USER_ALPHA,
+        topics.GRIPPER,
+        *topics.CUPS,
+        topics.MODE,
+    )
+    publishes: tuple[str, ...] = (
+        topics.AUTO_TARGET,
+        topics.AUTO_ALPHA,
+    )
+    uses: tuple[str, ...] = ("autonomy",)
+
+    def start(self) -> None:
+        super().start()
+        self.stage = AutonomyStage(self.options.autonomy)
+        self.robot = _RobotView(self)
+        self._target = self.bus.publisher(topics.AUTO_TARGET)
+        self._alpha = self.bus.publisher(topics.AUTO_ALPHA)
+        fifo = {} if self.bus.float_stamps else {"alpha": "inferred"}
+        self.join = Join(("proxy", "inferred", "alpha"), self._on_sample, fifo)
+        for part, name in (
+            ("proxy", topics.PROXY), ("inferred", topics.INFERRED_TARGET),
+            ("alpha", topics.USER_ALPHA),
+        ):  # fmt: skip
+            self.bus.subscribe(name, functools.partial(self.join.offer, part))
+
+    def _on_sample(self, stamp: Hashable, parts: dict[str, Any]) -> None:
+        proxy, inferred = parts["proxy"], parts["inferred"]
+        alpha = float(parts["alpha"])
+        if not self._finite((*proxy, *inferred)):
+            return
+        t = float(stamp)  # type: ignore[arg-type]
+        grip = self.robot.gripper
+        with self.lock:
+            est = self.stage.step(
+                t, proxy, inferred[:3], alpha, None if grip is None else grip[:3],
+                self.robot.cup_list(),
+            )  # fmt: skip
+        if est is None:
+            self._target.pose(proxy, t)
+            self._alpha.value(0.0, t)
+            return
+        tgt = est.target
+        self._target.pose((*tgt.position.tolist(), *tgt.wxyz.tolist()), t)
+        self._alpha.value(est.alpha, t)
+
+    def new_episode(self, mode: Mode) -> None:
+        self.stage.reset()
+        self.join.clear()
+
+
+class SharedNode(_Node):
+    """/aa_shared: for each sample (proxy, user_target, user_alpha and, in mode S,
+    auto_target and auto_alpha of one stamp), /aa_shared/target and
+    /aa_shared/confidence (the speed scale). Hosts an
+    :class:`~adaptive_autonomy.stages.ArbitrationStage`; its mode is the ``mode`` option
+    until /aa_shared/mode sets another."""
+
+    name = "aa_shared"
+    subscribes: tuple[str, ...] = (
+        topics.PROXY,
+        topics.USER_TARGET,
+        topics.USER_ALPHA,
+        topics.AUTO_TARGET,
+        topics.AUTO_ALPHA,
+        topics.GRIPPER,
+        topics.MODE,
+    )
+    publishes: tuple[str, ...] = (
+        topics.SHARED_TARGET,
+        topics.SHARED_CONFIDENCE,
+    )
+    uses: tuple[str, ...] = (
+        "policy",
+        "mode",
+    )
+
+    def start(self) -> None:
+        super().start()
+        self.stage = ArbitrationStage(self.options.policy)
+        self.robot = _RobotView(self, cups=False)
+        self._target = self.bus.publisher(topics.SHARED_TARGET)
+        self._conf = self.bus.publisher(topics.SHARED_CONFIDENCE)
+        self.joins = {
+            False: self._join(("proxy", "user_target", "user_alpha")),
+            True: self._join(("proxy", "user_target", "user_alpha", "auto_target", "auto_alpha")),
+        }
+        self.mode = self.options.mode
+        for part, name in (
+            ("proxy", topics.PROXY), ("user_target", topics.USER_TARGET),
+            ("user_alpha", topics.USER_ALPHA), ("auto_target", topics.AUTO_TARGET),
+            ("auto_alpha", topics.AUTO_ALPHA),
+        ):  # fmt: skip
+            self.bus.subscribe(name, functools.partial(self._offer, part))
+
+    def _join(self, parts: tuple[str, ...]) -> Join:
+        fifo = {"user_alpha": "user_target", "auto_alpha": "auto_target"}
+        fifo = {} if self.bus.float_stamps else {k: v for k, v in fifo.items() if k in parts}
+        return Join(parts, self._on_sample, fifo)
+
+    def _offer(self, part: str, stamp: float | None, value: Any) -> None:
+        join = self.joins[self.mode is Mode.SHARED]
+        if part in join.parts:
+            join.offer(part, stamp, value)
+
+    def _on_sample(self, stamp: Hashable, parts: dict[str, Any]) -> None:
+        t = float(stamp)  # type: ignore[arg-type]
+        proxy, rubber = parts["proxy"], parts["user_target"]
+        auto = parts.get("auto_target")
+        if not self._finite((*proxy, *rubber, *(auto or ()))):
+            return
+        g = self.robot.gripper
+        with self.lock:
+            d = self.stage.step(
+                self.mode,
+                Pose(proxy[:3], proxy[3:]),
+                Pose(rubber[:3], rubber[3:]),
+                float(parts["user_alpha"]),
+                None if auto is None else Pose(auto[:3], auto[3:]),
+                float(parts.get("auto_alpha", 0.0)),
+                None if g is None else Pose(g[:3], g[3:]),
+            )
+        self._target.pose((*d.target.position.tolist(), *d.target.wxyz.tolist()), t)
+        self._conf.value(d.speed, t)
+
+    def new_episode(self, mode: Mode) -> None:
+        self.mode = mode
+        self.stage.reset()
+        for join in self.joins.values():
+            join.clear()
+
+
+class SimNode(_Node):
+    """/sim_ros_interface: the MuJoCo cell in real time (500 Hz), following
+    /aa_shared/target at the speed /aa_shared/confidence sets (holding until both have
+    come); publishes GripperPose and a pose per cup at ``state_rate_hz``, stamped with
+    the bus's clock. Each new episode places the cups anew (seed, seed + 1, ...). Prints
+    ``gripper x y z cup x y z`` (the first cup) twice a second."""
+
+    name = "sim_ros_interface"
+    subscribes: tuple[str, ...] = (
+        topics.SHARED_TARGET,
+        topics.SHARED_CONFIDENCE,
+        topics.MODE,
+    )
+    publishes: tuple[str, ...] = (
+        topics.GRIPPER,
+        *topics.CUPS,
+    )
+    uses: tuple[str, ...] = (
+        "cups",
+        "seed",
+        "state_rate_hz",
+    )
+
+    def start(self) -> None:
+        from ..sim import Cell, CellConfig
+        from ..sim.scene import SceneConfig
+
+        super().start()
+        self.cell = Cell(CellConfig(scene=SceneConfig(cups=self.options.cups)))
+        self.cell.reset(self.options.seed)
+        self.target: Pose | None = None
+        self.speed = 0.0
+        self._gripper = self.bus.publisher(topics.GRIPPER)
+        self._cups = [self.bus.publisher(n) for n in topics.CUPS[: self.options.cups]]
+        self.bus.subscribe(topics.SHARED_TARGET, self._on_target)
+        self.bus.subscribe(topics.SHARED_CONFIDENCE, self._on_speed)
+
+    def _on_target(self, _: float | None, values: Any) -> None:
+        if self._finite(values):
+            self.target = Pose(values[:3], values[3:])
+
+    def _on_speed(self, _: float | None, value: float) -> None:
+        self.speed = value if math.isfinite(value) else 0.0
+
+    def new_episode(self, mode: Mode) -> None:
+        self.cell.reset(self.options.seed + self.episodes)
+        self.target, self.speed = None, 0.0
+
+    def run(self, stop: threading.Event) -> None:
+        """Step the cell in real time until ``stop`` is set."""
+        from ..sim import DT
+
+        every = max(1, round(1.0 / (DT * self.options.state_rate_hz)))
+        report = round(0.5 / DT)
+        start = time.monotonic()
+        tick = 0
+        while not stop.is_set():
+            with self.lock:
+                self.cell.follow(self.target, self.speed)
+                tick += 1
+                if tick % every == 0:
+                    now = self.bus.now()
+                    self._publish(self._gripper, self.cell.tcp_pose(), now)
+                    for pub, cup in zip(self._cups, self.cell.cup_poses(), strict=False):
+                        self._publish(pub, cup, now)
+                if tick % report == 0:
+                    g = self.cell.tcp_position().tolist()
+                    c = self.cell.cup_poses()[0].position.tolist()
+                    xyz = " ".join(f"{v:.4f}" for v in g), " ".join(f"{v:.4f}" for v in c)
+                    print(f"gripper {xyz[0]} cup {xyz[1]}", flush=True)
+            lag = tick * DT - (time.monotonic() - start)
+            if lag > 0:
+                time.sleep(lag)
+
+    @staticmethod
+    def _publish(pub: Any, pose: Pose, stamp: float) -> None:
+        pub.pose((*pose.position.tolist(), *pose.wxyz.tolist()), stamp)
+
+
+class VrRigNode(_Node):
+    """/vr_rig without a console (the console publishes as /vr_rig itself): a simulated
+    focused operator reaching for the first cup that sim_ros_interface publishes, at
+    ``sample_rate_hz``, head and proxy stamped alike with the bus's clock. It waits for
+    the scene; each new episode starts the reach again."""
+
+    name = "vr_rig"
+    subscribes: tuple[str, ...] = (
+        topics.GRIPPER,
+        *topics.CUPS,
+        topics.MODE,
+    )
+    publishes: tuple[str, ...] = (
+        topics.HEAD,
+        topics.PROXY,
+    )
+    uses: tuple[str, ...] = (
+        "seed",
+        "sample_rate_hz",
+    )
+
+    def start(self) -> None:
+        from ..operators import FocusedOperator
+
+        super().start()
+        self.robot = _RobotView(self)
+        self.operator = FocusedOperator()
+        self._t0: float | None = None
+        self._head = self.bus.publisher(topics.HEAD)
+        self._proxy = self.bus.publisher(topics.PROXY)
+
+    def new_episode(self, mode: Mode) -> None:
+        self._t0 = None
+
+    def run(self, stop: threading.Event) -> None:
+        """Publish samples until ``stop`` is set."""
+        period = 1.0 / self.options.sample_rate_hz
+        while not stop.wait(period):
+            now = self.bus.now()
+            with self.lock:
+                robot = self.robot.state(now)
+                if robot is None:
+                    continue
+                if self._t0 is None:
+                    self._t0 = now
+                    rng = np.random.default_rng(self.options.seed + self.episodes)
+                    self.operator.reset(robot, rng)
+                s = self.operator.sample(now - self._t0, robot)
+            for pub, pose in ((self._head, s.head), (self._proxy, s.proxy)):
+                pub.pose((*pose.position.tolist(), *pose.wxyz.tolist()), now)

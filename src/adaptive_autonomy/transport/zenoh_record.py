@@ -1,0 +1,52 @@
+"""``aa record``: every topic of the table seen on Zenoh, into a new MCAP bag."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from typing import Any
+
+from ..geometry import Pose
+from . import topics
+from .record import BagRecorder
+from .zenoh_link import ZenohNode
+
+
+def record(bag_path: str, listen: list[str], connect: list[str], mode: str = "peer",
+           seconds: float | None = None) -> int:  # fmt: skip
+    """Record every topic of the table seen on Zenoh to a new MCAP bag until SIGINT or
+    SIGTERM (or ``seconds``); returns the number of messages written. A message is
+    logged at its stamp (a String, which has none, at the wall clock)."""
+    node = ZenohNode("aa_record", listen=listen, connect=connect, mode=mode)
+    bag = BagRecorder(bag_path)
+    lock = threading.Lock()
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+
+    def writer(name: str, kind: str) -> Any:
+        def on(stamp: float | None, value: Any) -> None:
+            t = stamp if stamp is not None else time.time()
+            with lock:
+                if kind == topics.POSE_STAMPED:
+                    bag.pose(name, t, Pose(value[:3], value[3:]))
+                elif kind == topics.STRING:
+                    bag.text(name, t, value)
+                else:
+                    bag.value(name, t, value)
+
+        return on
+
+    for entry in topics.TOPICS:
+        node.subscribe(entry.name, writer(entry.name, entry.msgtype))
+    print(f"recording {len(topics.TOPICS)} topics to {bag_path}", flush=True)
+    deadline = time.monotonic() + seconds if seconds else None
+    try:
+        while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+            stop.wait(0.1)
+    finally:
+        node.close()
+        with lock:
+            bag.close()
+    return bag.message_count

@@ -1,0 +1,146 @@
+"""The graph's nodes on a bus inside the process: the chain aa_user_inference ->
+aa_auto_inference -> aa_shared gives the in-process pipeline's numbers in every mode,
+whether the bus stamps Float64 messages (Zenoh) or not (ROS 1); the mode topic starts
+episodes; the options are defined once. The same over real Zenoh and a real roscore:
+tests/integration/test_chain.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy import Pose, RobotState, Sample
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.graph import NODES, NodeOptions, node_names, registry
+from adaptive_autonomy.graph.lockstep import drive, in_process
+from adaptive_autonomy.synthetic import synthetic_session
+from adaptive_autonomy.transport import topics
+from adaptive_autonomy.transport.bus import LocalBus
+
+CHAIN = ["aa_user_inference", "aa_auto_inference", "aa_shared"]
+
+
+def steps(n: int = 400, seed: int = 3) -> list[tuple[Sample, RobotState]]:
+    """A focused reach then a distraction, with a gripper that moves toward the cup and
+    two cups (so that the autonomy has a choice to make)."""
+    s = synthetic_session(seed=seed, focused_s=2.5, distracted_s=2.0)
+    a = s.samples
+    cups = (Pose(s.cup), Pose(s.cup + np.array([0.0, 0.35, 0.0])))
+    out = []
+    for i in range(min(n, len(a.t))):
+        grip = Pose(np.array([0.5, 0.0, 0.35]) + (s.cup - [0.5, 0.0, 0.35]) * i / (1.5 * n))
+        sample = Sample(
+            float(a.t[i]),
+            Pose(a.head_pos[i], a.head_wxyz[i]),
+            Pose(a.proxy_pos[i], a.proxy_wxyz[i]),
+        )
+        out.append((sample, RobotState(float(a.t[i]), grip, cups)))
+    return out
+
+
+def _graph(float_stamps: bool, options: NodeOptions | None = None):
+    node_bus = LocalBus(float_stamps)
+    nodes = registry.start(node_bus, CHAIN, options or NodeOptions())
+    return node_bus, nodes
+
+
+@pytest.mark.parametrize("float_stamps", [True, False], ids=["zenoh-like", "ros1-like"])
+@pytest.mark.parametrize("mode", ["D", "I", "S"])
+def test_the_chain_gives_the_pipeline_numbers(mode, float_stamps):
+    options = NodeOptions.from_params({"distance_scale": 0.1, "sigma_scale": 0.1, "rays": True})
+    bus, _ = _graph(float_stamps, options)
+    run = steps()
+    graph = drive(bus, run, mode, settle_s=0, robot_lead_s=0)
+    want = in_process(run, mode, options)
+    assert len(graph) == len(want) == len(run)
+    for g, w in zip(graph, want, strict=True):
+        assert g.t == w.t
+        assert g.user_alpha == pytest.approx(w.user_alpha, abs=1e-12)
+        np.testing.assert_allclose(g.rubber, w.rubber, atol=1e-12)
+        np.testing.assert_allclose(g.target, w.target, atol=1e-12)
+        assert g.speed == pytest.approx(w.speed, abs=1e-12)
+    speeds = np.array([w.speed for w in want])
+    assert speeds.max() > 0.5 and (mode == "D" or speeds.min() < 0.5)  # the test has teeth
+
+
+def test_mode_s_over_the_chain_really_blends():
+    bus, _ = _graph(True)
+    run = steps()
+    s, i = drive(bus, run, "S", settle_s=0, robot_lead_s=0), in_process(run, "I")
+    pairs = zip(s, i, strict=True)
+    differs = [np.linalg.norm(np.subtract(a.target[:3], b.target[:3])) for a, b in pairs]
+    assert max(differs) > 0.01  # the autonomy moved the target
+
+
+def test_each_mode_message_starts_a_new_episode_in_every_node():
+    bus, nodes = _graph(True)
+    run = steps(60)
+    first = drive(bus, run, "I", settle_s=0, robot_lead_s=0)
+    again = drive(bus, run, "I", settle_s=0, robot_lead_s=0)  # same stamps: accepted anew
+    assert [o.user_alpha for o in first] == [o.user_alpha for o in again]
+    assert all(n.episodes == 2 for n in nodes)
+    shared = next(n for n in nodes if n.name == "aa_shared")
+    drive(bus, run[:5], "D", settle_s=0, robot_lead_s=0)
+    assert shared.mode.value == "D"
+    bus.publisher(topics.MODE).text("X")  # not a mode: dropped, the mode stays
+    assert shared.mode.value == "D" and shared.dropped == 1
+
+
+def test_a_non_finite_message_is_dropped_and_counted():
+    bus, nodes = _graph(True)
+    user = nodes[0]
+    bus.publisher(topics.HEAD).pose((float("nan"), 0, 1.6, 1, 0, 0, 0), 1.0)
+    bus.publisher(topics.PROXY).pose((0.4, 0, 1.0, 1, 0, 0, 0), 1.0)
+    assert user.dropped == 1 and bus.sent.get(topics.USER_ALPHA, 0) == 0
+
+
+def test_the_registry_the_cli_and_the_docs_list_the_same_nodes():
+    from adaptive_autonomy.cli import build_parser
+
+    assert node_names() == (
+        "vr_rig", "aa_user_inference", "aa_auto_inference", "aa_shared", "sim_ros_interface"
+    )  # fmt: skip
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices
+    ros1_run = next(a for a in sub["ros1"]._actions if a.dest == "ros1_command").choices["run"]
+    assert tuple(next(a for a in ros1_run._actions if a.dest == "node").choices) == node_names()
+    zenoh_run = next(a for a in sub["zenoh"]._actions if a.dest == "zenoh_command").choices["run"]
+    assert tuple(next(a for a in zenoh_run._actions if a.dest == "nodes").choices) == node_names()
+    from pathlib import Path
+
+    ros_md = (Path(__file__).parents[2] / "docs" / "ros.md").read_text()
+    for name in NODES:
+        assert f"`{name}`" in ros_md, f"docs/ros.md does not list {name}"
+
+
+def test_node_options_are_defined_once_and_checked():
+    o = NodeOptions.from_params({"window_s": 0.3, "low": 0.2, "predictor": "amnesic", "mode": "S"})
+    assert o.inference.window_s == 0.3 and o.policy.low == 0.2
+    assert o.autonomy.predictor == "amnesic" and o.mode.value == "S"
+    with pytest.raises(ConfigError, match="valid"):
+        NodeOptions.from_params({"windw_s": 0.3})
+    with pytest.raises(ConfigError):
+        NodeOptions(cups=4)
+    with pytest.raises(ConfigError):
+        NodeOptions(sync="nearest")
+    with pytest.raises(ConfigError):
+        registry.start(LocalBus(), ["aa_nope"], NodeOptions())
+
+
+def test_the_docs_table_of_the_nodes_is_the_registrys():
+    from pathlib import Path
+
+    text = (Path(__file__).parents[2] / "docs" / "ros.md").read_text()
+    start = text.index("<!-- nodes table: generated from the registry -->\n")
+    end = text.index("<!-- end of nodes table -->")
+    assert text[start:end].split("\n", 1)[1] == registry.markdown_table()
+
+
+@pytest.mark.parametrize("name", node_names())
+def test_each_node_declares_the_topics_it_uses(name):
+    pytest.importorskip("mujoco")
+    bus = LocalBus()
+    NODES[name](bus, NodeOptions(cups=3)).start()
+    cls = NODES[name]
+    assert bus.subscribed() == set(cls.subscribes)
+    assert bus.publishers == set(cls.publishes)
