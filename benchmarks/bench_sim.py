@@ -18,7 +18,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from adaptive_autonomy.operators.scripted import ScriptedReach
-from adaptive_autonomy.sim import DT, Cell, Session, SessionConfig
+from adaptive_autonomy.sim import DT, Cell
+from adaptive_autonomy.trials.session import Session, SessionConfig
 from bench_inference import machine, write_block
 
 

@@ -27,6 +27,21 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
+@pytest.fixture
+def cell():
+    """A MuJoCo work cell (skips without MuJoCo, fails in CI)."""
+    import importlib.util
+
+    require_or_skip(
+        importlib.util.find_spec("mujoco") is not None, "MuJoCo is not installed ([sim])"
+    )
+    from adaptive_autonomy.sim import Cell
+
+    c = Cell()
+    yield c
+    c.close()
+
+
 def require_or_skip(condition: bool, reason: str) -> None:
     """Skip an integration test whose tool is missing, except in CI, where it fails."""
     if condition:

@@ -35,8 +35,9 @@ def session_steps():
     the link's latency: every (sample, robot state) the pipeline saw."""
     require_or_skip(importlib.util.find_spec("mujoco") is not None, "MuJoCo is not installed")
     from adaptive_autonomy.operators import DistractedOperator
-    from adaptive_autonomy.sim import Cell, CellConfig, Session, SessionConfig
+    from adaptive_autonomy.sim import Cell, CellConfig
     from adaptive_autonomy.sim.scene import SceneConfig
+    from adaptive_autonomy.trials.session import Session, SessionConfig
 
     steps = []
     cell = Cell(CellConfig(scene=SceneConfig(cups=2)))

@@ -12,12 +12,3 @@ def _needs_mujoco():
     require_or_skip(
         importlib.util.find_spec("mujoco") is not None, "MuJoCo is not installed ([sim])"
     )
-
-
-@pytest.fixture
-def cell():
-    from adaptive_autonomy.sim import Cell
-
-    c = Cell()
-    yield c
-    c.close()

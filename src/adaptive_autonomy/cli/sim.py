@@ -11,7 +11,8 @@ from .common import UsageError, add_inference_options, inference_config
 
 def run(args: argparse.Namespace) -> int:
     try:
-        from ..sim import Cell, Session, SessionConfig, write_png
+        from ..sim import Cell, write_png
+        from ..trials.session import Session, SessionConfig
     except ImportError as exc:
         raise UsageError(str(exc)) from None
     from ..operators.latency import LatencyModel

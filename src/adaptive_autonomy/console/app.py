@@ -519,8 +519,6 @@ class Console:
             self._gate.stop()
         with contextlib.redirect_stdout(io.StringIO()):
             self._server.stop()
-        if self.experiment is not None:
-            self.experiment.close()
         if self.recorder is not None:
             self.recorder.close()
             self.recorder = None

@@ -1,7 +1,7 @@
 """Experiment mode: the thesis's protocol for real people, in the console.
 
 A subject enters an id and runs ``trials`` trials. The conditions (distractor or not,
-mode D or I) are drawn by the study's own :func:`~adaptive_autonomy.study.protocol.plan_trials`
+mode D or I) are drawn by the study's own :func:`~adaptive_autonomy.trials.protocol.plan_trials`
 and never shown. On a distractor trial a bell rings at a random moment (a sound and a
 banner) and a sphere of a random colour appears; the subject picks its colour. After each
 trial come Q1 and Q2 (1-5). Each trial appends one row to ``trials.csv`` (the study's
@@ -12,21 +12,24 @@ loses at most the trial in progress.
 from __future__ import annotations
 
 import csv
-import math
 import re
 import zlib
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..errors import ConfigError
 from ..pipeline import Command, Sample
-from ..sim.session import SHARED_SAMPLE_FIELDS, shared_sample_metrics
-from ..study.config import StudyConfig
-from ..study.protocol import COLOURS, TrialSpec, plan_trials
-from ..study.runner import SAMPLE_COLUMNS, TRIAL_COLUMNS, shared_metrics, trial_row
+from ..trials.config import StudyConfig
+from ..trials.meter import (
+    SAMPLE_COLUMNS,
+    TRIAL_COLUMNS,
+    TrialMeter,
+    cell_text,
+    sample_rows,
+    trial_row,
+)
+from ..trials.protocol import COLOURS, TrialSpec, plan_trials
 from .bell import bell_html
 
 #: When the bell may ring for a person (desktop reaches take several seconds), [s].
@@ -72,14 +75,8 @@ def _append(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) ->
         if new:
             w.writeheader()
         for r in rows:
-            w.writerow({k: _text(r.get(k, "")) for k in columns})
+            w.writerow({k: cell_text(r.get(k, "")) for k in columns})
         fh.flush()
-
-
-def _text(v: Any) -> str:
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ""
-    return str(v)
 
 
 class Experiment:
@@ -171,55 +168,29 @@ class Experiment:
             self._show()
 
     def _reset_trial(self) -> None:
-        self.samples: list[tuple[float, float, float, float, int]] = []
-        self.shared: list[tuple[float, ...]] = []  # mode S: per sample, as the study's
-        self.alpha_sum = 0.0
+        spec = self.spec
+        bell = spec.distraction.bell_s if spec is not None and spec.distraction else None
+        self.meter = TrialMeter(self.study.alpha_threshold, bell)
         self.rung_at: float | None = None
         self.answer: str = ""
         self.answered_at: float | None = None
         self.ended_at: float | None = None
         self.success = False
-        self.path = 0.0
-        self.peak = 0.0
-        self._prev: Any = None
-        self.alpha_drop: float | None = None
 
     def _distracted(self, t: float) -> bool:
         if self.simulated and self.operator is not None:
-            at = getattr(self.operator, "distracted_at", None)
-            return bool(at(t)) if at is not None else False
+            interval = self.operator.distraction_interval()
+            return interval is not None and interval[0] <= t < interval[1]
         return self.rung_at is not None and t >= self.rung_at and self.answered_at is None
 
     def _on_sample(self, sample: Sample, command: Command) -> None:
-        if self.state != "running":
-            return
-        t = self.console.episode_time
-        u = command.user
-        self.samples.append((t, u.alpha, u.distance, u.sigma_n, int(self._distracted(t))))
-        self.alpha_sum += u.alpha
-        if command.shared is not None and self.console.robot is not None:
-            self.shared.append((t, *shared_sample_metrics(command, self.console.robot)))
-        spec = self.spec
-        if (
-            spec is not None
-            and spec.distraction is not None
-            and self.alpha_drop is None
-            and t >= spec.distraction.bell_s
-            and u.alpha < self.study.alpha_threshold
-        ):
-            self.alpha_drop = t - spec.distraction.bell_s
+        if self.state == "running":
+            t = self.console.episode_time
+            self.meter.on_sample(t, command, self.console.robot, self._distracted(t))
 
     def _on_tick(self, t: float, tcp: Any) -> None:
-        if self.state != "running":
-            return
-        if self._distracted(t):
-            if self._prev is not None:
-                step = math.dist(tcp.tolist(), self._prev)
-                self.path += step
-                self.peak = max(self.peak, step / 0.002)
-            self._prev = tcp.tolist()
-        else:
-            self._prev = None
+        if self.state == "running":
+            self.meter.on_tick(t, tcp, self._distracted(t))
 
     def poll(self) -> None:
         """Ring the bell, end the trial (success or time limit); called by the loop."""
@@ -288,17 +259,11 @@ class Experiment:
     def _write(self, q1: Any, q2: Any) -> None:
         spec = self.spec
         assert spec is not None and self.ended_at is not None
-        limit = self.study.time_limit_s
-        mean_alpha = self.alpha_sum / len(self.samples) if self.samples else 0.0
         row = trial_row(
             spec, "console", self.console.config.operator, self.subject, self.success,
-            self.ended_at, limit, mean_alpha,
+            self.ended_at, self.study.time_limit_s, self.meter,
         )  # fmt: skip
         row.update(q1_ease=q1, q2_quality=q2)
-        if spec.mode == "S" and self.shared:
-            cols = np.array(self.shared).T
-            trace = dict(zip(("sample_t", *SHARED_SAMPLE_FIELDS), cols, strict=True))
-            row.update(shared_metrics(trace))
         d = spec.distraction
         if d is not None:
             start = self.rung_at if self.rung_at is not None else d.bell_s
@@ -307,16 +272,7 @@ class Experiment:
                 if interval is not None:
                     start = interval[0]
             end = self.answered_at if self.answered_at is not None else self.ended_at
-            row.update(
-                distracted_path_m=self.path,
-                distracted_peak_speed_mps=self.peak,
-                bell_s=d.bell_s,
-                distraction_start_s=start,
-                distraction_end_s=end,
-                bell_to_alpha_drop_s=self.alpha_drop if self.alpha_drop is not None else "",
-                distractor_colour=d.colour,
-                colour_answer=self.answer,
-            )
+            row.update(distraction_start_s=start, distraction_end_s=end, colour_answer=self.answer)
         self.rows.append(row)
         _append(self.folder / "trials.csv", TRIAL_COLUMNS, [row])
         head = {
@@ -326,22 +282,13 @@ class Experiment:
             "condition": spec.condition,
         }
         _append(
-            self.folder / "samples.csv",
-            SAMPLE_COLUMNS,
-            [
-                {**head, "t": t, "alpha": a, "distance": dd, "sigma_n": s, "distracted": x}
-                for t, a, dd, s, x in self.samples
-            ],
+            self.folder / "samples.csv", SAMPLE_COLUMNS, sample_rows(self.meter.trace(), **head)
         )
         self._next()
 
     def _distractor(self, position: Any, rgb: Any) -> None:
         view = self.console.view
         self.console.post(lambda: view.show_distractor(position, rgb))
-
-    def close(self) -> None:
-        """Nothing is buffered (rows are written when a trial ends); kept for symmetry
-        with the console's other parts."""
 
     # -- GUI --------------------------------------------------------------------------
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..errors import ConfigError
-from ..study.protocol import COLOURS
+from ..trials.protocol import COLOURS
 from .experiment import LIKERT, Q1, Q2, Experiment
 
 

@@ -20,3 +20,8 @@ class Operator(Protocol):
     def sample(self, t: float, robot: RobotState) -> Sample:
         """The operator's head and proxy at time t [s]."""
         ...
+
+    def distraction_interval(self) -> tuple[float, float] | None:
+        """When the operator looks away in this episode, ``[start, end)`` [s], or None
+        (never, or not known). Known after :meth:`reset`."""
+        ...

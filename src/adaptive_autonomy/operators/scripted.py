@@ -70,6 +70,10 @@ class ScriptedReach:
         state.gaze = look_rotation(state.goal - head)
         self._state = state
 
+    def distraction_interval(self) -> tuple[float, float] | None:
+        """Never distracted."""
+        return None
+
     def sample(self, t: float, robot: RobotState) -> Sample:
         """The head looks at the cup; the proxy is on its way to it."""
         st = self._state

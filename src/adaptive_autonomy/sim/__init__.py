@@ -22,7 +22,6 @@ from .cell import DT, Cell, CellConfig, CellState
 from .controller import ControllerConfig, ControlStatus, IKController
 from .render import write_png
 from .scene import SceneConfig
-from .session import Session, SessionConfig, SessionResult
 
 __all__ = [
     "DT",
@@ -33,8 +32,5 @@ __all__ = [
     "ControllerConfig",
     "IKController",
     "SceneConfig",
-    "Session",
-    "SessionConfig",
-    "SessionResult",
     "write_png",
 ]

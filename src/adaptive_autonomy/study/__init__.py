@@ -1,8 +1,10 @@
-"""The thesis's study in silico: the 2x2 protocol, the runner, statistics and the report."""
+"""The thesis's study in silico: the runner (trials in worker processes), statistics,
+the analysis and the report. The protocol, its configuration and the per-trial meter
+are the ``trials`` room's, shared with the console's experiment mode."""
 
 from __future__ import annotations
 
-from .config import StudyConfig, load_config
-from .protocol import TrialSpec, plan_trials
+from ..trials.config import StudyConfig, load_config
+from ..trials.protocol import TrialSpec, plan_trials
 
 __all__ = ["StudyConfig", "TrialSpec", "load_config", "plan_trials"]

@@ -13,7 +13,8 @@ import numpy as np
 from scipy import stats as sps
 
 from ..errors import DataFormatError
-from .runner import SAMPLE_COLUMNS, SHARED_COLUMNS, TRIAL_COLUMNS
+from ..trials.meter import SAMPLE_COLUMNS, SHARED_COLUMNS, TRIAL_COLUMNS
+from ..trials.protocol import CONDITIONS
 from .stats import (
     PAIRS,
     SHARED_PAIRS,
@@ -25,7 +26,6 @@ from .stats import (
 )
 
 #: Every condition the protocol can draw.
-CONDITIONS = ("0D", "0I", "0S", "1D", "1I", "1S")
 
 
 def read_trials(path: Path) -> list[dict[str, str]]:

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
+from ..trials.config import StudyConfig, dump_toml
+from ..trials.protocol import plan_trials
 from .analysis import analyze
-from .config import StudyConfig, dump_toml
-from .protocol import plan_trials
 from .runner import run_trials, with_scales, write_samples, write_trials
 from .stats import best_scales
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import CONDITIONS
+from ..trials.protocol import CONDITIONS
 
 
 def _plt() -> Any:

@@ -10,7 +10,7 @@ from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.pipeline import RobotState
 from adaptive_autonomy.study import StudyConfig, load_config, plan_trials
-from adaptive_autonomy.study.config import dump_toml
+from adaptive_autonomy.trials.config import dump_toml
 
 
 def test_the_default_is_the_thesis_study():

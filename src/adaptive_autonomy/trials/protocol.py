@@ -19,6 +19,8 @@ from ..operators import (
 from ..operators.models import HEAD_POSITION
 from .config import StudyConfig
 
+#: The conditions: distractor (0, 1) x mode (D, I, S), in the report's order.
+CONDITIONS = ("0D", "0I", "0S", "1D", "1I", "1S")
 #: Colours of the distractor sphere (the subject says which).
 COLOURS = ("red", "green", "blue", "yellow", "magenta", "cyan", "white", "orange")
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..arbitration import SpeedPolicy, friendliness, helpfulness
+from ..arbitration import SpeedPolicy
 from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
@@ -20,10 +20,11 @@ from ..geometry import Pose
 from ..operators.base import Operator
 from ..operators.latency import LatencyModel
 from ..pipeline import Command, Mode, Pipeline, Sample
+from ..sim.cell import DT, Cell
 from ..stages import ArbitrationStage, AutonomyStage
 from ..transport.messages import stamp_seconds
 from ..transport.record import record_inputs, record_outputs
-from .cell import DT, Cell
+from .meter import SampleTrace, TrialMeter
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -39,7 +40,7 @@ class SessionConfig:
         latency: Delay of the operator link.
         inference: Options of the head-hand inference.
         stop_on_success: End the episode when the task succeeds.
-        record: Keep a per-tick trace (joint positions, TCP, speed) in the result.
+        record: Keep the per-tick and per-sample traces in the result.
         autonomy: Options of the autonomy side (mode S).
         policy: The speed policy of the arbitration (mode S).
         compare_predictors: In mode S, also run the memory-based and the amnesic
@@ -66,6 +67,31 @@ class SessionConfig:
 
 
 @dataclass(frozen=True)
+class TickTrace:
+    """Per control tick of an episode.
+
+    Attributes:
+        t: End of each tick, shape (T,), [s].
+        q: Joint positions, shape (T, 6), [rad].
+        tcp: Gripper (TCP) position, shape (T, 3), [m].
+        speed: The commanded speed scale, shape (T,).
+    """
+
+    t: FloatArray
+    q: FloatArray
+    tcp: FloatArray
+    speed: FloatArray
+
+
+@dataclass(frozen=True)
+class Trace:
+    """What a recorded episode traced: per tick and per delivered sample."""
+
+    ticks: TickTrace
+    samples: SampleTrace
+
+
+@dataclass(frozen=True)
 class SessionResult:
     """The outcome of one episode.
 
@@ -77,13 +103,7 @@ class SessionResult:
         mean_alpha: Mean confidence over the delivered samples.
         samples: Samples delivered to the pipeline.
         ticks: Control ticks run.
-        trace: Per-tick arrays when recording: "t", "q" (ticks, 6), "tcp" (ticks, 3),
-            "speed" (the commanded speed scale); and per delivered sample: "sample_t",
-            "alpha", "distance", "sigma_n", "distracted" (1 while the operator looked
-            away, when the operator model says so; else 0), and in mode S "auto_alpha",
-            "helpfulness", "friendliness" and "predicted_goal" (index of the most probable
-            cup; the operator reaches cup 0), and with ``compare_predictors``
-            "predicted_goal_memory" and "predicted_goal_amnesic"; NaN where not computed.
+        trace: With ``SessionConfig.record``: the per-tick and per-sample traces.
     """
 
     success: bool
@@ -93,7 +113,7 @@ class SessionResult:
     mean_alpha: float
     samples: int
     ticks: int
-    trace: dict[str, npt.NDArray[np.floating]] = field(default_factory=dict)
+    trace: Trace | None = None
 
 
 class Session:
@@ -128,13 +148,18 @@ class Session:
         self.listeners = list(listeners)
 
     def run(
-        self, seed: int = 0, progress: Callable[[float, float], None] | None = None
+        self,
+        seed: int = 0,
+        progress: Callable[[float, float], None] | None = None,
+        meter: TrialMeter | None = None,
     ) -> SessionResult:
         """Run an episode; the same seed gives the same episode, bit for bit.
 
         Args:
             seed: Seeds the cup's pose, the operator's noise and the link's delays.
             progress: Called with (simulated seconds done, total) every simulated second.
+            meter: Fed every delivered sample and every tick, with whether the operator
+                was looking away then (made when ``SessionConfig.record`` is set).
         """
         cfg = self.config
         root = np.random.SeedSequence(seed)
@@ -148,28 +173,23 @@ class Session:
             AutonomyStage(cfg.autonomy, compare=cfg.compare_predictors),
             ArbitrationStage(cfg.policy),
         )
+        if meter is None and cfg.record:
+            meter = TrialMeter()
+        interval = self.operator.distraction_interval()
+        start, end = interval if interval is not None else (math.inf, math.inf)
         ticks = round(cfg.seconds / DT)
         period = 1.0 / cfg.sample_rate_hz
         n_samples = math.floor(cfg.seconds / period) + 1
         # Sample times as a message header holds them, so that a recording replays exactly.
         sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
         arrivals = cfg.latency.arrivals(sends, link_rng)
-        hold = state.gripper
-        command = Command(0.0, pipeline.mode, hold, 0.0, False, pipeline.inference.last)
+        command = Command(0.0, pipeline.mode, state.gripper, 0.0, False, pipeline.inference.last)
         queue: deque[tuple[float, Sample]] = deque()
-        per_sample: list[tuple[float, ...]] = []
-        looks_away = getattr(self.operator, "distracted_at", None)
-        next_send = 0
-        delivered = 0
-        alpha_sum = 0.0
-        path = 0.0
-        peak = 0.0
+        next_send = delivered = done = 0
+        alpha_sum = path = peak = 0.0
         success_t: float | None = None
         prev = cell.tcp_position().copy()
-        rec_q = np.empty((ticks, 6)) if cfg.record else None
-        rec_tcp = np.empty((ticks, 3)) if cfg.record else None
-        rec_speed = np.empty(ticks) if cfg.record else None
-        done = 0
+        rec = _TickRecorder(ticks) if cfg.record else None
         for tick in range(ticks):
             now = tick * DT
             if progress is not None and tick % 500 == 0:
@@ -191,21 +211,10 @@ class Session:
                     alpha_sum += command.user.alpha
                     if self.recorder is not None:
                         record_outputs(self.recorder, sample, command, robot)
+                    if meter is not None:
+                        meter.on_sample(sample.t, command, robot, start <= sample.t < end)
                     for listener in self.listeners:
                         listener(sample, command, robot)
-                    if cfg.record:
-                        away = float(looks_away(sample.t)) if looks_away is not None else 0.0
-                        u = command.user
-                        per_sample.append(
-                            (
-                                sample.t,
-                                u.alpha,
-                                u.distance,
-                                u.sigma_n,
-                                away,
-                                *shared_sample_metrics(command, robot),
-                            )
-                        )
                 self._show(sample, command)
             cell.step(command)
             tcp = cell.tcp_position()
@@ -214,35 +223,19 @@ class Session:
             path += step
             peak = max(peak, step / DT)
             prev[:] = tcp
-            if rec_q is not None and rec_tcp is not None and rec_speed is not None:
-                rec_q[tick] = cell.data.qpos[cell.controller.qadr]
-                rec_tcp[tick] = tcp
-                rec_speed[tick] = command.speed
+            t_end = (tick + 1) * DT
+            if meter is not None:
+                meter.on_tick(t_end, tcp, start <= t_end < end)
+            if rec is not None:
+                rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, command.speed)
             done = tick + 1
             if success_t is None and cell.success():
-                success_t = (tick + 1) * DT
+                success_t = t_end
                 if cfg.stop_on_success:
                     break
-        trace: dict[str, npt.NDArray[np.floating]] = {}
-        if rec_q is not None and rec_tcp is not None and rec_speed is not None:
-            samples = np.array(per_sample, dtype=np.float64).reshape(-1, 11)
-            trace = {
-                "t": (np.arange(done) + 1) * DT,
-                "q": rec_q[:done],
-                "tcp": rec_tcp[:done],
-                "speed": rec_speed[:done],
-                "sample_t": samples[:, 0],
-                "alpha": samples[:, 1],
-                "distance": samples[:, 2],
-                "sigma_n": samples[:, 3],
-                "distracted": samples[:, 4],
-                "auto_alpha": samples[:, 5],
-                "helpfulness": samples[:, 6],
-                "friendliness": samples[:, 7],
-                "predicted_goal": samples[:, 8],
-                "predicted_goal_memory": samples[:, 9],
-                "predicted_goal_amnesic": samples[:, 10],
-            }
+        trace = None
+        if rec is not None and meter is not None:
+            trace = Trace(rec.trace(done), meter.trace())
         return SessionResult(
             success=success_t is not None,
             time_s=success_t if success_t is not None else done * DT,
@@ -264,35 +257,17 @@ class Session:
         cell.set_marker("rubber_target", Pose(rubber.position, rubber.wxyz))
 
 
-#: The fields of :func:`shared_sample_metrics`, as a mode-S trace names them.
-SHARED_SAMPLE_FIELDS = (
-    "auto_alpha",
-    "helpfulness",
-    "friendliness",
-    "predicted_goal",
-    "predicted_goal_memory",
-    "predicted_goal_amnesic",
-)
-_NO_SHARED = (math.nan,) * len(SHARED_SAMPLE_FIELDS)
+class _TickRecorder:
+    """Per-tick arrays of a recorded episode."""
 
+    def __init__(self, ticks: int):
+        self.q = np.empty((ticks, 6))
+        self.tcp = np.empty((ticks, 3))
+        self.speed = np.empty(ticks)
 
-def shared_sample_metrics(command: Command, robot: Any) -> tuple[float, ...]:
-    """auto_alpha, helpfulness, friendliness, the predicted goal, and the goals the two
-    compared predictors pick, of a mode-S command (the true goal is the first cup); NaN
-    where not computed."""
-    step = command.shared
-    if step is None or step.auto is None or not robot.cups:
-        return _NO_SHARED
-    grip = robot.gripper.position
-    auto = step.auto
-    help_ = helpfulness(auto.alpha, auto.target.position, grip, robot.cups[0].position)
-    friend = friendliness(command.user.rubber.position, command.target.position, grip)
-    c = step.compared
-    return (
-        auto.alpha,
-        help_,
-        friend,
-        float(auto.goal),
-        float(c.get("memory", math.nan)),
-        float(c.get("amnesic", math.nan)),
-    )
+    def add(self, tick: int, q: FloatArray, tcp: FloatArray, speed: float) -> None:
+        self.q[tick], self.tcp[tick], self.speed[tick] = q, tcp, speed
+
+    def trace(self, done: int) -> TickTrace:
+        t = (np.arange(done, dtype=np.float64) + 1.0) * DT
+        return TickTrace(t, self.q[:done], self.tcp[:done], self.speed[:done])

@@ -6,7 +6,7 @@ import pytest
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.operators.latency import LatencyModel
 from adaptive_autonomy.operators.scripted import ScriptedReach
-from adaptive_autonomy.sim import Session, SessionConfig
+from adaptive_autonomy.trials.session import Session, SessionConfig
 
 
 @pytest.mark.parametrize("mode", ["D", "I", "S"])
@@ -25,10 +25,12 @@ def test_same_seed_same_trajectory_bit_for_bit(cell):
     a = Session(cell, ScriptedReach(), cfg).run(seed=7)
     b = Session(cell, ScriptedReach(), cfg).run(seed=7)
     c = Session(cell, ScriptedReach(), cfg).run(seed=8)
-    assert a.trace["q"].shape == (1500, 6)
+    assert a.trace is not None and b.trace is not None and c.trace is not None
+    assert a.trace.ticks.q.shape == (1500, 6)
     for key in ("q", "tcp", "speed"):
-        np.testing.assert_array_equal(a.trace[key], b.trace[key])
-    assert not np.array_equal(a.trace["q"], c.trace["q"])
+        np.testing.assert_array_equal(getattr(a.trace.ticks, key), getattr(b.trace.ticks, key))
+    np.testing.assert_array_equal(a.trace.samples.alpha, b.trace.samples.alpha)
+    assert not np.array_equal(a.trace.ticks.q, c.trace.ticks.q)
     assert (a.path_length_m, a.mean_alpha) == (b.path_length_m, b.mean_alpha)
 
 
@@ -38,8 +40,8 @@ def test_latency_delays_the_first_motion(cell):
             mode="D", seconds=1.0, record=True, latency=latency, stop_on_success=False
         )
         r = Session(cell, ScriptedReach(), cfg).run(seed=0)
-        moving = np.flatnonzero(r.trace["speed"] > 0)
-        return r.trace["t"][moving[0]]
+        moving = np.flatnonzero(r.trace.ticks.speed > 0)
+        return r.trace.ticks.t[moving[0]]
 
     assert first_motion(LatencyModel(0.0, 0.0)) < 0.01
     assert first_motion(LatencyModel(0.3, 0.0)) == pytest.approx(0.3, abs=0.005)
@@ -72,12 +74,12 @@ def test_mode_s_reaches_and_reports_its_metrics_and_holds_when_the_operator_look
     focused_cfg = InferenceConfig(distance_scale=0.05, sigma_scale=0.05, rays=True)
     cfg = SessionConfig(mode="S", seconds=6.0, inference=focused_cfg, record=True)
     r = Session(cell, ScriptedReach(), cfg).run(seed=2)
-    assert r.success
-    tr = r.trace
-    assert np.all(np.isfinite(tr["auto_alpha"])) and np.all(tr["predicted_goal"] == 0)
-    assert np.all((tr["helpfulness"] >= -1) & (tr["helpfulness"] <= 1))
-    assert np.all((tr["friendliness"] >= -1 - 1e-12) & (tr["friendliness"] <= 1 + 1e-12))
-    assert tr["helpfulness"].max() > 0.3  # the autonomy heads for the cup
+    assert r.success and r.trace is not None
+    tr = r.trace.samples
+    assert np.all(np.isfinite(tr.auto_alpha)) and np.all(tr.predicted_goal == 0)
+    assert np.all((tr.helpfulness >= -1) & (tr.helpfulness <= 1))
+    assert np.all((tr.friendliness >= -1 - 1e-12) & (tr.friendliness <= 1 + 1e-12))
+    assert tr.helpfulness.max() > 0.3  # the autonomy heads for the cup
     # The safety property in the simulator: looking away stops the arm in mode S too.
     held = SessionConfig(mode="S", seconds=4.0, inference=focused_cfg, stop_on_success=False)
     away = Session(cell, _LookingAway(), held).run(seed=0)
@@ -115,10 +117,32 @@ def test_mode_s_on_three_cups_compares_the_predictors_on_the_same_inputs():
     cell3 = Cell(CellConfig(scene=SceneConfig(cups=3)))
     cfg = SessionConfig(mode="S", seconds=8.0, record=True, compare_predictors=True)
     r = Session(cell3, ScriptedReach(), cfg).run(seed=4)
-    tr = r.trace
+    assert r.trace is not None
+    tr = r.trace.samples
     assert r.success  # the operator's cup: the first
     for key in ("predicted_goal", "predicted_goal_memory", "predicted_goal_amnesic"):
-        assert np.all(np.isin(tr[key], [0, 1, 2])), key
-    np.testing.assert_array_equal(tr["predicted_goal"], tr["predicted_goal_memory"])
-    assert tr["predicted_goal_memory"][-1] == 0  # at the end, both know the goal
-    assert tr["predicted_goal_amnesic"][-1] == 0
+        assert np.all(np.isin(getattr(tr, key), [0, 1, 2])), key
+    np.testing.assert_array_equal(tr.predicted_goal, tr.predicted_goal_memory)
+    assert tr.predicted_goal_memory[-1] == 0  # at the end, both know the goal
+    assert tr.predicted_goal_amnesic[-1] == 0
+
+
+def test_the_meter_sees_what_the_session_delivers_and_the_listeners_too(cell):
+    """One meter, fed per sample and per tick: its mean alpha and sample count are the
+    session's; the path while distracted is inside the whole path."""
+    from adaptive_autonomy.operators import DistractedOperator
+    from adaptive_autonomy.trials.meter import TrialMeter
+
+    op = DistractedOperator()
+    meter = TrialMeter(0.5, op.distraction.bell_s)
+    seen = []
+    cfg = SessionConfig(mode="D", seconds=5.0, stop_on_success=False)
+    r = Session(cell, op, cfg, listeners=[lambda s, c, rb: seen.append(s.t)]).run(3, meter=meter)
+    assert meter.samples == r.samples == len(seen)
+    assert meter.mean_alpha == pytest.approx(r.mean_alpha, abs=1e-12)
+    path, peak = meter.distracted_motion()
+    assert 0.0 < path < r.path_length_m and 0.0 < peak <= r.peak_speed_mps + 1e-12
+    trace = meter.trace()
+    start, end = op.distraction_interval()
+    inside = (trace.t >= start) & (trace.t < end)
+    np.testing.assert_array_equal(trace.distracted, inside.astype(float))
