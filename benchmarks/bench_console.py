@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests.headless
 from bench_inference import machine, write_block
 
 VIEWPORT = {"width": 1000, "height": 700}
@@ -190,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="CPU measurement length [s]")
     ap.add_argument("--no-write", action="store_true", help="do not update docs/performance.md")
     args = ap.parse_args(argv)
-    from adaptive_autonomy.console.headless import chromium_path, headless_chromium
+    from tests.headless import chromium_path, headless_chromium
 
     if chromium_path() is None:
         print("bench_console: needs chromium (apt-get install -y chromium)", file=sys.stderr)

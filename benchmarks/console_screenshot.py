@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from adaptive_autonomy.console import Console, ConsoleConfig
-from adaptive_autonomy.console.headless import headless_chromium
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.headless import headless_chromium  # a test helper of this repo
 
 
 def main(argv: list[str]) -> int:

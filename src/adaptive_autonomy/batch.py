@@ -19,6 +19,7 @@ from scipy.special import erf
 from .config import WINDOW_BLOCK, InferenceConfig
 from .errors import ConfigError, InputShapeError
 from .geometry import closest_columns, forward_columns
+from .quaternion import unit_quaternions
 from .status import Status
 
 FloatArray = npt.NDArray[np.float64]
@@ -66,42 +67,6 @@ def _check(name: str, arr: npt.ArrayLike, n: int | None, width: int | None) -> F
     if not ok or (n is not None and out.shape[0] != n):
         raise InputShapeError(f"{name} must have shape {want}, got {out.shape}")
     return out
-
-
-def unit_quaternions(q: FloatArray) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-    """Array form of :func:`~adaptive_autonomy.inference.unit_quaternion`.
-
-    Args:
-        q: Quaternions, shape (N, 4).
-
-    Returns:
-        The unit quaternions component-major, shape (4, N), and which rows were valid,
-        shape (N,). Invalid rows hold (1, 0, 0, 0).
-    """
-    qt = np.array(q.T, order="C")  # a copy: rows are normalised in place below
-    w, x, y, z = qt
-    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        n2 = w * w + x * x + y * y + z * z
-        fast = (n2 > 1e-100) & (n2 < 1e100)
-    valid = fast
-    if not fast.all():
-        # Rescale the rare huge or tiny ones by their largest component, as the scalar form.
-        slow = np.flatnonzero(~fast)
-        rows = qt[:, slow]
-        with np.errstate(invalid="ignore"):
-            m = np.max(np.abs(rows), axis=0)
-            ok = np.all(np.isfinite(rows), axis=0) & (m > 0.0)
-            rows = rows / np.where(ok, m, 1.0)
-        rows[:, ~ok] = np.array([[1.0], [0.0], [0.0], [0.0]])
-        qt[:, slow] = rows
-        w, x, y, z = qt
-        n2[slow] = (w * w + x * x + y * y + z * z)[slow]
-        valid = fast.copy()
-        valid[slow] = ok
-    norm = np.sqrt(n2)
-    for row in qt:
-        row /= norm
-    return qt, valid
 
 
 def _within(p: FloatArray, lim: float) -> npt.NDArray[np.bool_] | bool:
@@ -337,7 +302,9 @@ def infer_batch(
     pp = _check("proxy_pos", proxy_pos, n, 3)
     pq = _check("proxy_wxyz", proxy_wxyz, n, 4)
     if _use_compiled(engine, n):
-        return _infer_compiled(cfg, ts, hp, hq, pp, pq)
+        from .batch_compiled import infer_compiled
+
+        return infer_compiled(cfg, ts, hp, hq, pp, pq)
 
     # A timestamp is good if finite and above every earlier finite one (see status.py).
     finite_t = np.isfinite(ts)
@@ -417,54 +384,3 @@ def _use_compiled(engine: str, n: int) -> bool:
     if engine == "auto":
         return n >= AUTO_COMPILED_MIN and compiled_available()
     raise ConfigError(f"unknown engine {engine!r}; valid engines: 'auto', 'numpy', 'compiled'")
-
-
-def _infer_compiled(
-    cfg: InferenceConfig,
-    ts: FloatArray,
-    hp: FloatArray,
-    hq: FloatArray,
-    pp: FloatArray,
-    pq: FloatArray,
-) -> BatchEstimate:
-    from . import batch_compiled as k
-
-    n = ts.shape[0]
-    hp, hq = np.ascontiguousarray(hp), np.ascontiguousarray(hq)
-    pp, pq = np.ascontiguousarray(pp), np.ascontiguousarray(pq)
-    point, target, rubber = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    quat = np.empty((n, 4))
-    dist, sigma, alpha = np.empty(n), np.empty(n), np.empty(n)
-    flags = np.empty(n, dtype=np.uint8)
-    geo = np.empty(n, dtype=np.uint8)
-    count = np.empty(n, dtype=np.int64)
-    last = np.empty(n, dtype=np.int64)  # written for rejected samples only
-    axis = np.asarray(cfg.axis, dtype=np.float64)
-    k.lines_kernel(
-        hp,
-        hq,
-        pp,
-        pq,
-        cfg.rays,
-        axis,
-        cfg.parallel_tol,
-        cfg.max_abs_position,
-        flags,
-        point,
-        quat,
-        dist,
-        geo,
-    )
-    max_samples = cfg.max_samples if cfg.max_samples is not None else -1
-    rejected = k.window_kernel(
-        ts, cfg.window_s, max_samples, flags, point, target, sigma, count, last
-    )
-    k.finish_kernel(
-        pp, cfg.distance_scale, cfg.sigma_scale, flags, target, dist, sigma, alpha, rubber
-    )
-    out_t = ts.copy()
-    if rejected:
-        k.carry_kernel(
-            ts, flags, last, point, target, rubber, quat, dist, sigma, alpha, geo, count, out_t
-        )
-    return BatchEstimate(out_t, point, dist, target, sigma, alpha, rubber, quat, geo, count)

@@ -8,6 +8,11 @@ state), then alpha and the rubber target (in parallel). Each sample gets exactly
 streaming form's operations, so the numbers are the same bit for bit (``math.erf`` and
 ``math.atan`` are the same libm functions in both). Only imported when numba is installed
 and the engine is asked for.
+
+The kernels repeat the scalar helpers (unit quaternion, forward axis, closest points)
+rather than call ``quaternion.py`` and ``geometry.py``: numba compiles only its own
+jitted functions in nopython mode, and a call out to Python would cost more than the
+arithmetic of a sample.
 """
 
 from __future__ import annotations
@@ -16,9 +21,12 @@ import math
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
-from .config import WINDOW_BLOCK
+from .batch import BatchEstimate
+from .config import WINDOW_BLOCK, InferenceConfig
 
+FloatArray = npt.NDArray[np.float64]
 _BAD_TIME, _BAD_HEAD, _BAD_PROXY = 32, 8, 16
 _PAR, _BH, _BP = 1, 2, 4
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -326,3 +334,52 @@ def carry_kernel(
             dist[i] = dist[j]
             sigma[i] = sigma[j]
             count[i] = count[j]
+
+
+def infer_compiled(
+    cfg: InferenceConfig,
+    ts: FloatArray,
+    hp: FloatArray,
+    hq: FloatArray,
+    pp: FloatArray,
+    pq: FloatArray,
+) -> BatchEstimate:
+    n = ts.shape[0]
+    hp, hq = np.ascontiguousarray(hp), np.ascontiguousarray(hq)
+    pp, pq = np.ascontiguousarray(pp), np.ascontiguousarray(pq)
+    point, target, rubber = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    quat = np.empty((n, 4))
+    dist, sigma, alpha = np.empty(n), np.empty(n), np.empty(n)
+    flags = np.empty(n, dtype=np.uint8)
+    geo = np.empty(n, dtype=np.uint8)
+    count = np.empty(n, dtype=np.int64)
+    last = np.empty(n, dtype=np.int64)  # written for rejected samples only
+    axis = np.asarray(cfg.axis, dtype=np.float64)
+    lines_kernel(
+        hp,
+        hq,
+        pp,
+        pq,
+        cfg.rays,
+        axis,
+        cfg.parallel_tol,
+        cfg.max_abs_position,
+        flags,
+        point,
+        quat,
+        dist,
+        geo,
+    )
+    max_samples = cfg.max_samples if cfg.max_samples is not None else -1
+    rejected = window_kernel(
+        ts, cfg.window_s, max_samples, flags, point, target, sigma, count, last
+    )
+    finish_kernel(
+        pp, cfg.distance_scale, cfg.sigma_scale, flags, target, dist, sigma, alpha, rubber
+    )
+    out_t = ts.copy()
+    if rejected:
+        carry_kernel(
+            ts, flags, last, point, target, rubber, quat, dist, sigma, alpha, geo, count, out_t
+        )
+    return BatchEstimate(out_t, point, dist, target, sigma, alpha, rubber, quat, geo, count)

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import InputShapeError, InvalidPoseError
-from .quaternion import parse_axis, wxyz_to_xyzw, xyzw_to_wxyz
+from .quaternion import parse_axis, unit_quaternion, wxyz_to_xyzw, xyzw_to_wxyz
 from .status import Status
 
 FloatArray = npt.NDArray[np.float64]
@@ -85,9 +85,9 @@ class Pose:
                 f"wxyz {self.wxyz.tolist()}: needs a finite position and a finite, "
                 "non-zero quaternion"
             )
-        w, x, y, z = self.wxyz.tolist()
-        n = math.sqrt(w * w + x * x + y * y + z * z)
-        return Pose(self.position, (w / n, x / n, y / n, z / n))
+        q = unit_quaternion(*self.wxyz.tolist())
+        assert q is not None  # a valid pose has a finite, non-zero quaternion
+        return Pose(self.position, q)
 
     def forward(self, axis: str | npt.ArrayLike = "+x") -> FloatArray:
         """The unit direction the pose points along: its rotation applied to ``axis``.

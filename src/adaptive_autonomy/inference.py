@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from .config import WINDOW_BLOCK, InferenceConfig
 from .geometry import Pose, closest_scalar, forward_scalar
+from .quaternion import unit_quaternion
 from .status import Status
 
 FloatArray = npt.NDArray[np.float64]
@@ -106,27 +107,6 @@ class UserEstimate:
 
 
 _INITIAL = (0.0,) * 9 + (1.0, 0.0, 0.0, 0.0)  # identity orientation
-
-
-def unit_quaternion(
-    w: float, x: float, y: float, z: float
-) -> tuple[float, float, float, float] | None:
-    """Normalise (w, x, y, z); None if it is zero or not finite.
-
-    Very large or very small quaternions are rescaled first so that the squares neither
-    overflow nor underflow.
-    """
-    n2 = w * w + x * x + y * y + z * z
-    if not (1e-100 < n2 < 1e100):
-        if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
-            return None
-        m = max(abs(w), abs(x), abs(y), abs(z))
-        if m == 0.0:
-            return None
-        w, x, y, z = w / m, x / m, y / m, z / m
-        n2 = w * w + x * x + y * y + z * z
-    n = _sqrt(n2)
-    return (w / n, x / n, y / n, z / n)
 
 
 class HeadHandInference:

@@ -7,6 +7,8 @@ returns the matching shape. ROS and three.js order (x, y, z, w) is converted onl
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -198,3 +200,69 @@ def same_rotation(q1: npt.ArrayLike, q2: npt.ArrayLike, atol: float = 1e-9) -> b
     b = quat_normalize(q2)
     dot = np.abs(np.sum(a * b, axis=-1))
     return bool(np.all(np.abs(1.0 - dot) <= atol))
+
+
+def unit_quaternion(
+    w: float, x: float, y: float, z: float
+) -> tuple[float, float, float, float] | None:
+    """Normalise (w, x, y, z); None if it is zero or not finite.
+
+    Very large or very small quaternions are rescaled first so that the squares neither
+    overflow nor underflow.
+    """
+    n2 = w * w + x * x + y * y + z * z
+    if not (1e-100 < n2 < 1e100):
+        if not (math.isfinite(w) and math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            return None
+        m = max(abs(w), abs(x), abs(y), abs(z))
+        if m == 0.0:
+            return None
+        w, x, y, z = w / m, x / m, y / m, z / m
+        n2 = w * w + x * x + y * y + z * z
+    n = math.sqrt(n2)
+    return (w / n, x / n, y / n, z / n)
+
+
+def unit_quaternions(q: FloatArray) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+    """Array form of :func:`unit_quaternion`.
+
+    Args:
+        q: Quaternions, shape (N, 4).
+
+    Returns:
+        The unit quaternions component-major, shape (4, N), and which rows were valid,
+        shape (N,). Invalid rows hold (1, 0, 0, 0).
+    """
+    qt = np.array(q.T, order="C")  # a copy: rows are normalised in place below
+    w, x, y, z = qt
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        n2 = w * w + x * x + y * y + z * z
+        fast = (n2 > 1e-100) & (n2 < 1e100)
+    valid = fast
+    if not fast.all():
+        # Rescale the rare huge or tiny ones by their largest component, as the scalar form.
+        slow = np.flatnonzero(~fast)
+        rows = qt[:, slow]
+        with np.errstate(invalid="ignore"):
+            m = np.max(np.abs(rows), axis=0)
+            ok = np.all(np.isfinite(rows), axis=0) & (m > 0.0)
+            rows = rows / np.where(ok, m, 1.0)
+        rows[:, ~ok] = np.array([[1.0], [0.0], [0.0], [0.0]])
+        qt[:, slow] = rows
+        w, x, y, z = qt
+        n2[slow] = (w * w + x * x + y * y + z * z)[slow]
+        valid = fast.copy()
+        valid[slow] = ok
+    norm = np.sqrt(n2)
+    for row in qt:
+        row /= norm
+    return qt, valid
+
+
+def near_unit(wxyz: npt.ArrayLike, tolerance: float = 0.5) -> bool:
+    """True if ``wxyz`` is four finite numbers whose norm is within ``tolerance`` of 1:
+    what an input that claims to be a rotation must be before it is normalised."""
+    q = np.asarray(wxyz, dtype=np.float64)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        return False
+    return abs(float(np.linalg.norm(q)) - 1.0) < tolerance

@@ -21,8 +21,9 @@ from .arbitration import SpeedPolicy, blend
 from .autonomy import AutonomyConfig, AutonomyEstimate, AutonomyInference, Goal, cup_goal
 from .config import InferenceConfig
 from .geometry import Pose
-from .inference import HeadHandInference, UserEstimate, unit_quaternion
+from .inference import HeadHandInference, UserEstimate
 from .modes import Mode
+from .quaternion import unit_quaternion
 
 PoseValues = Sequence[float]
 """A pose as seven floats ``(px, py, pz, w, x, y, z)``."""

@@ -25,7 +25,7 @@ def require_browser() -> None:
         import playwright.sync_api  # noqa: F401
     except ImportError:
         require_or_skip(False, "python playwright is not installed (pip install playwright)")
-    from adaptive_autonomy.console.headless import CHROMIUM, chromium_path
+    from ..headless import CHROMIUM, chromium_path
 
     require_or_skip(
         chromium_path() is not None,
@@ -36,7 +36,7 @@ def require_browser() -> None:
 @contextmanager
 def browser() -> Iterator[Any]:
     """A headless chromium that may play sound without a click (the bell test)."""
-    from adaptive_autonomy.console.headless import headless_chromium
+    from ..headless import headless_chromium
 
     with headless_chromium(["--autoplay-policy=no-user-gesture-required"]) as b:
         yield b

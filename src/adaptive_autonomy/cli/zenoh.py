@@ -9,7 +9,7 @@ from .common import UsageError, add_inference_options, inference_values, parse_p
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..graph.nodes import NodeOptions
+    from ..graph.options import NodeOptions
 
     try:
         from ..graph.run import run_zenoh

@@ -15,6 +15,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from .app import Console, ConsoleConfig, LatencyRecord
+from .app import Console
+from .config import ConsoleConfig, LatencyRecord
 
 __all__ = ["Console", "ConsoleConfig", "LatencyRecord"]

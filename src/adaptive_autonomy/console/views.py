@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry import Pose
-from .app import LIVE_MODES, WORKSPACE
+from .config import LIVE_MODES, WORKSPACE
 
 #: Length of the gizmo's arrows, [m].
 GIZMO_SCALE = 0.25

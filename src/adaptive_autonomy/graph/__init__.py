@@ -3,7 +3,7 @@ registry of nodes, and how to run them over ROS 1 or Zenoh."""
 
 from __future__ import annotations
 
-from .nodes import NodeOptions
+from .options import NodeOptions
 from .registry import NODES, node_names
 
 __all__ = ["NODES", "NodeOptions", "node_names"]

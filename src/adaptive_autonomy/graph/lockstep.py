@@ -23,7 +23,7 @@ from ..stages import ArbitrationStage, AutonomyStage
 from ..transport import topics
 from ..transport.bus import Bus
 from .join import Join
-from .nodes import NodeOptions
+from .options import NodeOptions
 
 
 @dataclass(frozen=True)

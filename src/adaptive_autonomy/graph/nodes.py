@@ -4,7 +4,9 @@ objects. Each inference node hosts one stage of :mod:`~adaptive_autonomy.stages`
 what arrives for one sample stamp, so that the graph gives the in-process pipeline's
 numbers.
 
-Every node takes a :class:`NodeOptions`; its defaults are the only ones.
+Every node takes a :class:`~.options.NodeOptions`; its defaults are the only ones. The
+nodes that stand in for the world (the simulator, a simulated operator) are in
+``world.py``.
 """
 
 from __future__ import annotations
@@ -12,16 +14,9 @@ from __future__ import annotations
 import functools
 import math
 import threading
-import time
 from collections.abc import Hashable
-from dataclasses import dataclass, field, fields
 from typing import Any
 
-import numpy as np
-
-from ..arbitration import SpeedPolicy
-from ..autonomy import AutonomyConfig
-from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
 from ..modes import Mode
@@ -30,77 +25,9 @@ from ..stages import ArbitrationStage, AutonomyStage, UserStage
 from ..transport import topics
 from ..transport.bus import Bus
 from .join import Join
+from .options import NodeOptions
 
 SYNCS = ("exact", "latest")
-
-
-@dataclass(frozen=True)
-class NodeOptions:
-    """The options of every node (each takes the ones it uses).
-
-    Attributes:
-        inference: aa_user_inference: the head-hand inference.
-        autonomy: aa_auto_inference: the autonomy's options.
-        policy: aa_shared: the speed policy of mode S.
-        mode: aa_shared: the mode until a /aa_shared/mode message sets another.
-        sync: aa_user_inference: pair head and proxy by equal stamps ("exact") or each
-            proxy with the latest head ("latest", for a rig that stamps them apart).
-        cups: sim_ros_interface: cups in the scene (1-3).
-        seed: sim_ros_interface and vr_rig: the first episode's seed (each new episode
-            takes the next).
-        state_rate_hz: sim_ros_interface: rate of the gripper and cup poses, [Hz].
-        sample_rate_hz: vr_rig: the operator's sample rate, [Hz].
-    """
-
-    inference: InferenceConfig = field(default_factory=InferenceConfig)
-    autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
-    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
-    mode: Mode = Mode.INFERENCE
-    sync: str = "exact"
-    cups: int = 1
-    seed: int = 0
-    state_rate_hz: float = 50.0
-    sample_rate_hz: float = 90.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "mode", Mode.parse(self.mode))
-        if self.sync not in SYNCS:
-            raise ConfigError(f"sync must be one of {list(SYNCS)}, got {self.sync!r}")
-        if not (isinstance(self.cups, int) and 1 <= self.cups <= len(topics.CUPS)):
-            raise ConfigError(f"cups must be 1 to {len(topics.CUPS)}, got {self.cups!r}")
-        for name in ("state_rate_hz", "sample_rate_hz"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= 500):
-                raise ConfigError(f"{name} must be in (0, 500] Hz, got {v!r}")
-
-    @classmethod
-    def from_params(cls, values: dict[str, Any]) -> NodeOptions:
-        """Build from flat parameters (ROS private parameters, CLI flags): the fields of
-        :class:`InferenceConfig` and :class:`AutonomyConfig` by name, ``low`` and
-        ``high`` of the speed policy, and this class's own fields.
-
-        Raises:
-            ConfigError: for an unknown name (listing the valid ones) or a bad value.
-        """
-        groups = {
-            "inference": {f.name for f in fields(InferenceConfig)},
-            "autonomy": {f.name for f in fields(AutonomyConfig)},
-            "policy": {"low", "high"},
-        }
-        own = {f.name for f in fields(cls)} - set(groups)
-        valid = own.union(*groups.values())
-        unknown = sorted(set(values) - valid)
-        if unknown:
-            raise ConfigError(f"unknown node parameters {unknown}; valid: {sorted(valid)}")
-        kw: dict[str, Any] = {k: v for k, v in values.items() if k in own}
-        pick = {g: {k: v for k, v in values.items() if k in names} for g, names in groups.items()}
-        try:
-            kw["inference"] = InferenceConfig.from_dict(pick["inference"])
-            kw["autonomy"] = AutonomyConfig(**pick["autonomy"])
-            kw["policy"] = SpeedPolicy(**{k: float(v) for k, v in pick["policy"].items()})
-        except TypeError as exc:
-            raise ConfigError(str(exc)) from None
-        return cls(**kw)
 
 
 def _is_finite(values: Any) -> bool:
@@ -210,7 +137,7 @@ class UserInferenceNode(_Node):
             self.join.clear()
 
 
-class _RobotView:
+class RobotView:
     """The latest gripper and cup poses the sim node published."""
 
     def __init__(self, node: _Node, cups: bool = True):
@@ -264,7 +191,7 @@ class AutoInferenceNode(_Node):
     def start(self) -> None:
         super().start()
         self.stage = AutonomyStage(self.options.autonomy)
-        self.robot = _RobotView(self)
+        self.robot = RobotView(self)
         self._target = self.bus.publisher(topics.AUTO_TARGET)
         self._alpha = self.bus.publisher(topics.AUTO_ALPHA)
         fifo = {} if self.bus.float_stamps else {"alpha": "inferred"}
@@ -329,7 +256,7 @@ class SharedNode(_Node):
     def start(self) -> None:
         super().start()
         self.stage = ArbitrationStage(self.options.policy)
-        self.robot = _RobotView(self, cups=False)
+        self.robot = RobotView(self, cups=False)
         self._target = self.bus.publisher(topics.SHARED_TARGET)
         self._conf = self.bus.publisher(topics.SHARED_CONFIDENCE)
         self.joins = {
@@ -379,134 +306,3 @@ class SharedNode(_Node):
         self.stage.reset()
         for join in self.joins.values():
             join.clear()
-
-
-class SimNode(_Node):
-    """/sim_ros_interface: the MuJoCo cell in real time (500 Hz), following
-    /aa_shared/target at the speed /aa_shared/confidence sets (holding until both have
-    come); publishes GripperPose and a pose per cup at ``state_rate_hz``, stamped with
-    the bus's clock. Each new episode places the cups anew (seed, seed + 1, ...). Prints
-    ``gripper x y z cup x y z`` (the first cup) twice a second."""
-
-    name = "sim_ros_interface"
-    subscribes: tuple[str, ...] = (
-        topics.SHARED_TARGET,
-        topics.SHARED_CONFIDENCE,
-        topics.MODE,
-    )
-    publishes: tuple[str, ...] = (
-        topics.GRIPPER,
-        *topics.CUPS,
-    )
-    uses: tuple[str, ...] = (
-        "cups",
-        "seed",
-        "state_rate_hz",
-    )
-
-    def start(self) -> None:
-        from ..sim import Cell, CellConfig
-        from ..sim.scene import SceneConfig
-
-        super().start()
-        self.cell = Cell(CellConfig(scene=SceneConfig(cups=self.options.cups)))
-        self.cell.reset(self.options.seed)
-        self.target: Pose | None = None
-        self.speed = 0.0
-        self._gripper = self.bus.publisher(topics.GRIPPER)
-        self._cups = [self.bus.publisher(n) for n in topics.CUPS[: self.options.cups]]
-        self.bus.subscribe(topics.SHARED_TARGET, self._on_target)
-        self.bus.subscribe(topics.SHARED_CONFIDENCE, self._on_speed)
-
-    def _on_target(self, _: float | None, values: Any) -> None:
-        if self._finite(values):
-            self.target = Pose(values[:3], values[3:])
-
-    def _on_speed(self, _: float | None, value: float) -> None:
-        self.speed = value if math.isfinite(value) else 0.0
-
-    def new_episode(self, mode: Mode) -> None:
-        self.cell.reset(self.options.seed + self.episodes)
-        self.target, self.speed = None, 0.0
-
-    def run(self, stop: threading.Event) -> None:
-        """Step the cell in real time until ``stop`` is set."""
-        from ..sim import DT
-
-        every = max(1, round(1.0 / (DT * self.options.state_rate_hz)))
-        report = round(0.5 / DT)
-        start = time.monotonic()
-        tick = 0
-        while not stop.is_set():
-            with self.lock:
-                self.cell.follow(self.target, self.speed)
-                tick += 1
-                if tick % every == 0:
-                    now = self.bus.now()
-                    self._publish(self._gripper, self.cell.tcp_pose(), now)
-                    for pub, cup in zip(self._cups, self.cell.cup_poses(), strict=False):
-                        self._publish(pub, cup, now)
-                if tick % report == 0:
-                    g = self.cell.tcp_position().tolist()
-                    c = self.cell.cup_poses()[0].position.tolist()
-                    xyz = " ".join(f"{v:.4f}" for v in g), " ".join(f"{v:.4f}" for v in c)
-                    print(f"gripper {xyz[0]} cup {xyz[1]}", flush=True)
-            lag = tick * DT - (time.monotonic() - start)
-            if lag > 0:
-                time.sleep(lag)
-
-    @staticmethod
-    def _publish(pub: Any, pose: Pose, stamp: float) -> None:
-        pub.pose((*pose.position.tolist(), *pose.wxyz.tolist()), stamp)
-
-
-class VrRigNode(_Node):
-    """/vr_rig without a console (the console publishes as /vr_rig itself): a simulated
-    focused operator reaching for the first cup that sim_ros_interface publishes, at
-    ``sample_rate_hz``, head and proxy stamped alike with the bus's clock. It waits for
-    the scene; each new episode starts the reach again."""
-
-    name = "vr_rig"
-    subscribes: tuple[str, ...] = (
-        topics.GRIPPER,
-        *topics.CUPS,
-        topics.MODE,
-    )
-    publishes: tuple[str, ...] = (
-        topics.HEAD,
-        topics.PROXY,
-    )
-    uses: tuple[str, ...] = (
-        "seed",
-        "sample_rate_hz",
-    )
-
-    def start(self) -> None:
-        from ..operators import FocusedOperator
-
-        super().start()
-        self.robot = _RobotView(self)
-        self.operator = FocusedOperator()
-        self._t0: float | None = None
-        self._head = self.bus.publisher(topics.HEAD)
-        self._proxy = self.bus.publisher(topics.PROXY)
-
-    def new_episode(self, mode: Mode) -> None:
-        self._t0 = None
-
-    def run(self, stop: threading.Event) -> None:
-        """Publish samples until ``stop`` is set."""
-        period = 1.0 / self.options.sample_rate_hz
-        while not stop.wait(period):
-            now = self.bus.now()
-            with self.lock:
-                robot = self.robot.state(now)
-                if robot is None:
-                    continue
-                if self._t0 is None:
-                    self._t0 = now
-                    rng = np.random.default_rng(self.options.seed + self.episodes)
-                    self.operator.reset(robot, rng)
-                s = self.operator.sample(now - self._t0, robot)
-            for pub, pose in ((self._head, s.head), (self._proxy, s.proxy)):
-                pub.pose((*pose.position.tolist(), *pose.wxyz.tolist()), now)

@@ -7,14 +7,9 @@ import threading
 from typing import Any
 
 from ..errors import ConfigError
-from .nodes import (
-    AutoInferenceNode,
-    NodeOptions,
-    SharedNode,
-    SimNode,
-    UserInferenceNode,
-    VrRigNode,
-)
+from .nodes import AutoInferenceNode, SharedNode, UserInferenceNode
+from .options import NodeOptions
+from .world import SimNode, VrRigNode
 
 #: Node name -> node class, in the graph's order (operator to robot).
 NODES: dict[str, Any] = {

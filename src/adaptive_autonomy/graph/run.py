@@ -8,7 +8,7 @@ import sys
 import threading
 
 from . import registry
-from .nodes import NodeOptions
+from .options import NodeOptions
 
 
 def run_ros1(name: str, options: dict[str, object] | None = None) -> None:

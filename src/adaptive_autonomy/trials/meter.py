@@ -5,6 +5,7 @@ simulated study (``study/runner.py``) and the console's experiment mode feed the
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -170,6 +171,12 @@ class TrialMeter:
             self._peak = max(self._peak, step / (t - self._prev_t))
         self._inside += int(distracted)
         self._prev, self._prev_t = here, t
+
+    def attach(self, rollout: Any, distracted: Callable[[float], bool]) -> None:
+        """Listen to a :class:`~.rollout.Rollout`'s samples and ticks, with
+        ``distracted(t)`` saying whether the operator looks away at time t [s]."""
+        rollout.sample_listeners.append(lambda s, c, r: self.on_sample(s.t, c, r, distracted(s.t)))
+        rollout.tick_listeners.append(lambda t, tcp: self.on_tick(t, tcp, distracted(t)))
 
     @property
     def samples(self) -> int:

@@ -3,6 +3,7 @@ simulated clock."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -25,6 +26,7 @@ from ..stages import ArbitrationStage, AutonomyStage
 from ..transport.messages import stamp_seconds
 from ..transport.record import record_inputs, record_outputs
 from .meter import SampleTrace, TrialMeter
+from .rollout import Rollout
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -183,7 +185,18 @@ class Session:
         # Sample times as a message header holds them, so that a recording replays exactly.
         sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
         arrivals = cfg.latency.arrivals(sends, link_rng)
-        command = Command(0.0, pipeline.mode, state.gripper, 0.0, False, pipeline.inference.last)
+        rollout = Rollout(cell, pipeline)
+        rollout.command = Command(
+            0.0, pipeline.mode, state.gripper, 0.0, False, pipeline.inference.last
+        )  # fmt: skip
+        if self.recorder is not None:
+            rollout.sample_listeners.append(functools.partial(record_outputs, self.recorder))
+        if meter is not None:
+            rollout.sample_listeners.append(
+                lambda s, c, r: meter.on_sample(s.t, c, r, start <= s.t < end)
+            )
+            rollout.tick_listeners.append(lambda t, tcp: meter.on_tick(t, tcp, start <= t < end))
+        rollout.sample_listeners.extend(self.listeners)
         queue: deque[tuple[float, Sample]] = deque()
         next_send = delivered = done = 0
         alpha_sum = path = peak = 0.0
@@ -206,28 +219,18 @@ class Session:
                 robot = cell.robot_state()
                 while queue and queue[0][0] <= now + 1e-12:
                     _, sample = queue.popleft()
-                    command = pipeline.step(sample, robot)
+                    alpha_sum += rollout.deliver(sample, robot).user.alpha
                     delivered += 1
-                    alpha_sum += command.user.alpha
-                    if self.recorder is not None:
-                        record_outputs(self.recorder, sample, command, robot)
-                    if meter is not None:
-                        meter.on_sample(sample.t, command, robot, start <= sample.t < end)
-                    for listener in self.listeners:
-                        listener(sample, command, robot)
-                self._show(sample, command)
-            cell.step(command)
-            tcp = cell.tcp_position()
+                self._show(sample, rollout.command)
+            t_end = (tick + 1) * DT
+            tcp = rollout.tick(t_end)
             dx, dy, dz = (tcp - prev).tolist()
             step = math.sqrt(dx * dx + dy * dy + dz * dz)
             path += step
             peak = max(peak, step / DT)
             prev[:] = tcp
-            t_end = (tick + 1) * DT
-            if meter is not None:
-                meter.on_tick(t_end, tcp, start <= t_end < end)
             if rec is not None:
-                rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, command.speed)
+                rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, rollout.command.speed)
             done = tick + 1
             if success_t is None and cell.success():
                 success_t = t_end

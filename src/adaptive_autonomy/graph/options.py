@@ -1,0 +1,86 @@
+"""The options of the graph's nodes, defined once (ROS private parameters and the Zenoh
+CLI's flags are read into it)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from ..arbitration import SpeedPolicy
+from ..autonomy import AutonomyConfig
+from ..config import InferenceConfig
+from ..errors import ConfigError
+from ..modes import Mode
+from ..transport import topics
+
+SYNCS = ("exact", "latest")
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """The options of every node (each takes the ones it uses).
+
+    Attributes:
+        inference: aa_user_inference: the head-hand inference.
+        autonomy: aa_auto_inference: the autonomy's options.
+        policy: aa_shared: the speed policy of mode S.
+        mode: aa_shared: the mode until a /aa_shared/mode message sets another.
+        sync: aa_user_inference: pair head and proxy by equal stamps ("exact") or each
+            proxy with the latest head ("latest", for a rig that stamps them apart).
+        cups: sim_ros_interface: cups in the scene (1-3).
+        seed: sim_ros_interface and vr_rig: the first episode's seed (each new episode
+            takes the next).
+        state_rate_hz: sim_ros_interface: rate of the gripper and cup poses, [Hz].
+        sample_rate_hz: vr_rig: the operator's sample rate, [Hz].
+    """
+
+    inference: InferenceConfig = field(default_factory=InferenceConfig)
+    autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
+    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
+    mode: Mode = Mode.INFERENCE
+    sync: str = "exact"
+    cups: int = 1
+    seed: int = 0
+    state_rate_hz: float = 50.0
+    sample_rate_hz: float = 90.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", Mode.parse(self.mode))
+        if self.sync not in SYNCS:
+            raise ConfigError(f"sync must be one of {list(SYNCS)}, got {self.sync!r}")
+        if not (isinstance(self.cups, int) and 1 <= self.cups <= len(topics.CUPS)):
+            raise ConfigError(f"cups must be 1 to {len(topics.CUPS)}, got {self.cups!r}")
+        for name in ("state_rate_hz", "sample_rate_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= 500):
+                raise ConfigError(f"{name} must be in (0, 500] Hz, got {v!r}")
+
+    @classmethod
+    def from_params(cls, values: dict[str, Any]) -> NodeOptions:
+        """Build from flat parameters (ROS private parameters, CLI flags): the fields of
+        :class:`InferenceConfig` and :class:`AutonomyConfig` by name, ``low`` and
+        ``high`` of the speed policy, and this class's own fields.
+
+        Raises:
+            ConfigError: for an unknown name (listing the valid ones) or a bad value.
+        """
+        groups = {
+            "inference": {f.name for f in fields(InferenceConfig)},
+            "autonomy": {f.name for f in fields(AutonomyConfig)},
+            "policy": {"low", "high"},
+        }
+        own = {f.name for f in fields(cls)} - set(groups)
+        valid = own.union(*groups.values())
+        unknown = sorted(set(values) - valid)
+        if unknown:
+            raise ConfigError(f"unknown node parameters {unknown}; valid: {sorted(valid)}")
+        kw: dict[str, Any] = {k: v for k, v in values.items() if k in own}
+        pick = {g: {k: v for k, v in values.items() if k in names} for g, names in groups.items()}
+        try:
+            kw["inference"] = InferenceConfig.from_dict(pick["inference"])
+            kw["autonomy"] = AutonomyConfig(**pick["autonomy"])
+            kw["policy"] = SpeedPolicy(**{k: float(v) for k, v in pick["policy"].items()})
+        except TypeError as exc:
+            raise ConfigError(str(exc)) from None
+        return cls(**kw)
