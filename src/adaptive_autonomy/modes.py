@@ -17,6 +17,12 @@ class Mode(str, enum.Enum):
     SHARED = "S"
     """User and autonomy blended by the arbitration (needs an autonomy source)."""
 
+    def __str__(self) -> str:
+        return self.value
+
+    def __format__(self, spec: str) -> str:
+        return format(self.value, spec)
+
     @classmethod
     def parse(cls, value: str | Mode) -> Mode:
         """Accept "D", "I", "S" or the names, any case.

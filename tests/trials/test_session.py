@@ -21,7 +21,7 @@ def test_the_scripted_reach_succeeds_through_the_pipeline(cell, mode):
 
 
 def test_same_seed_same_trajectory_bit_for_bit(cell):
-    cfg = SessionConfig(mode="I", seconds=3.0, record=True, stop_on_success=False)
+    cfg = SessionConfig(mode="I", seconds=3.0, trace=True, stop_on_success=False)
     a = Session(cell, ScriptedReach(), cfg).run(seed=7)
     b = Session(cell, ScriptedReach(), cfg).run(seed=7)
     c = Session(cell, ScriptedReach(), cfg).run(seed=8)
@@ -37,7 +37,7 @@ def test_same_seed_same_trajectory_bit_for_bit(cell):
 def test_latency_delays_the_first_motion(cell):
     def first_motion(latency):
         cfg = SessionConfig(
-            mode="D", seconds=1.0, record=True, latency=latency, stop_on_success=False
+            mode="D", seconds=1.0, trace=True, latency=latency, stop_on_success=False
         )
         r = Session(cell, ScriptedReach(), cfg).run(seed=0)
         moving = np.flatnonzero(r.trace.ticks.speed > 0)
@@ -72,7 +72,7 @@ def test_mode_s_reaches_and_reports_its_metrics_and_holds_when_the_operator_look
     from adaptive_autonomy.config import InferenceConfig
 
     focused_cfg = InferenceConfig(distance_scale=0.05, sigma_scale=0.05, rays=True)
-    cfg = SessionConfig(mode="S", seconds=6.0, inference=focused_cfg, record=True)
+    cfg = SessionConfig(mode="S", seconds=6.0, inference=focused_cfg, trace=True)
     r = Session(cell, ScriptedReach(), cfg).run(seed=2)
     assert r.success and r.trace is not None
     tr = r.trace.samples
@@ -115,7 +115,7 @@ def test_mode_s_on_three_cups_compares_the_predictors_on_the_same_inputs():
     from adaptive_autonomy.sim.scene import SceneConfig
 
     cell3 = Cell(CellConfig(scene=SceneConfig(cups=3)))
-    cfg = SessionConfig(mode="S", seconds=8.0, record=True, compare_predictors=True)
+    cfg = SessionConfig(mode="S", seconds=8.0, trace=True, compare_predictors=True)
     r = Session(cell3, ScriptedReach(), cfg).run(seed=4)
     assert r.trace is not None
     tr = r.trace.samples

@@ -243,9 +243,8 @@ class Console(ClientInput):
         self.stop()
 
     def _run(self) -> None:
-        from ..sim.cell import DT
-
         cfg = self.config
+        dt = self.cell.dt
         period = 1.0 / cfg.sample_rate_hz
         frame = 1.0 / cfg.stream_hz
         scale = cfg.time_scale
@@ -259,12 +258,12 @@ class Console(ClientInput):
                     wall0, sim0 = now, self._sim_clock()
                 behind = (now - wall0) * scale - (self._sim_clock() - sim0)
                 steps = 0
-                while behind > DT / 2 and steps < max_steps:
+                while behind > dt / 2 and steps < max_steps:
                     if self.cell.t + 1e-9 >= self._next_sample:
                         self._step_pipeline()
                         self._next_sample += period
                     self._tick()
-                    behind -= DT
+                    behind -= dt
                     steps += 1
                 if steps == max_steps and behind > 0.1:  # fell behind (a slow machine): drop it
                     wall0, sim0 = now, self._sim_clock()

@@ -29,7 +29,7 @@ from ..trials.meter import (
     sample_rows,
     trial_row,
 )
-from ..trials.protocol import COLOURS, TrialSpec, plan_trials
+from ..trials.protocol import COLOUR_RGB, COLOURS, TrialSpec, plan_trials
 from .bell import bell_html
 
 #: When the bell may ring for a person (desktop reaches take several seconds), [s].
@@ -41,17 +41,6 @@ Q2 = (
     "(1 very bad - 5 very good)"
 )
 LIKERT = ("-", "1", "2", "3", "4", "5")
-#: RGB of the distractor colours.
-RGB = {
-    "red": (230, 30, 30),
-    "green": (30, 190, 60),
-    "blue": (40, 80, 240),
-    "yellow": (245, 220, 30),
-    "magenta": (220, 40, 220),
-    "cyan": (30, 220, 230),
-    "white": (250, 250, 250),
-    "orange": (250, 140, 20),
-}
 
 
 def check_results(folder: Path, name: str, columns: tuple[str, ...]) -> None:
@@ -203,7 +192,7 @@ class Experiment:
         d = spec.distraction
         if d is not None and self.rung_at is None and t >= d.bell_s:
             self.rung_at = t
-            self._distractor(d.position, RGB.get(d.colour, (255, 0, 0)))
+            self._distractor(d.position, COLOUR_RGB.get(d.colour, (255, 0, 0)))
             self._ring += 1
             self._show()
         if self.simulated and d is not None and self.answered_at is None:

@@ -55,6 +55,9 @@ class Join:
         self._awaiting: dict[str, deque[Hashable]] = {
             p: deque(maxlen=queue) for p in self.companions
         }
+        self._followers: dict[str, list[str]] = {}
+        for p, companion in self.companions.items():
+            self._followers.setdefault(companion, []).append(p)
         self._lock = threading.Lock()
         self.dropped = 0
 
@@ -71,13 +74,12 @@ class Join:
                     self._values[part].append(value)
                 return
             self._put(stamp, part, value)
-            for p, companion in self.companions.items():
-                if companion == part:
-                    values = self._values[p]
-                    if values:
-                        self._put(stamp, p, values.popleft())
-                    else:
-                        self._awaiting[p].append(stamp)
+            for p in self._followers.get(part, ()):
+                values = self._values[p]
+                if values:
+                    self._put(stamp, p, values.popleft())
+                else:
+                    self._awaiting[p].append(stamp)
 
     def _put(self, stamp: Hashable, part: str, value: Any) -> None:
         pending = self._pending
@@ -90,12 +92,12 @@ class Join:
         entry[part] = value
         if len(entry) < self._n:
             return
-        while True:  # older incomplete samples will not complete now
-            old, got = pending.popitem(last=False)
-            if old == stamp:
-                break
-            self.dropped += 1
-        self._on_sample(stamp, got)
+        if next(iter(pending)) != stamp:  # older incomplete samples will not complete now
+            while next(iter(pending)) != stamp:
+                pending.popitem(last=False)
+                self.dropped += 1
+        del pending[stamp]
+        self._on_sample(stamp, entry)
 
     def clear(self) -> None:
         """Forget everything waiting (a new episode)."""

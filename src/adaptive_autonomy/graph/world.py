@@ -66,10 +66,9 @@ class SimNode(_Node):
 
     def run(self, stop: threading.Event) -> None:
         """Step the cell in real time until ``stop`` is set."""
-        from ..sim import DT
-
-        every = max(1, round(1.0 / (DT * self.options.state_rate_hz)))
-        report = round(0.5 / DT)
+        dt = self.cell.dt
+        every = max(1, round(1.0 / (dt * self.options.state_rate_hz)))
+        report = round(0.5 / dt)
         start = time.monotonic()
         tick = 0
         while not stop.is_set():
@@ -86,7 +85,7 @@ class SimNode(_Node):
                     c = self.cell.cup_poses()[0].position.tolist()
                     xyz = " ".join(f"{v:.4f}" for v in g), " ".join(f"{v:.4f}" for v in c)
                     print(f"gripper {xyz[0]} cup {xyz[1]}", flush=True)
-            lag = tick * DT - (time.monotonic() - start)
+            lag = tick * dt - (time.monotonic() - start)
             if lag > 0:
                 time.sleep(lag)
 

@@ -18,10 +18,10 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
         "adaptive_autonomy.sim needs MuJoCo: pip install 'adaptive-autonomy[sim]'"
     ) from exc
 
-from .cell import DT, Cell, CellConfig, CellState
+from .cell import Cell, CellConfig, CellState
 from .controller import ControllerConfig, ControlStatus, IKController
 from .render import write_png
-from .scene import SceneConfig
+from .scene import DT, SceneConfig
 
 __all__ = [
     "DT",

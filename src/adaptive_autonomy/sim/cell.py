@@ -12,14 +12,12 @@ import numpy.typing as npt
 from ..errors import ConfigError
 from ..geometry import Pose
 from ..pipeline import Command, RobotState
+from ..quaternion import quat_normalize
 from .controller import ControllerConfig, ControlStatus, IKController
 from .scene import CUP_NAMES, FINGER_OPEN, MARKERS, SceneConfig, cell_mjcf
 from .ur10 import JOINTS
 
 FloatArray = npt.NDArray[np.float64]
-
-#: Physics and control period [s] (500 Hz).
-DT = 0.002
 
 
 @dataclass(frozen=True)
@@ -99,6 +97,8 @@ class Cell:
         self.model = mujoco.MjModel.from_xml_string(cell_mjcf(self.config.scene))
         self.data = mujoco.MjData(self.model)
         m = self.model
+        #: The physics and control period, from the model, [s].
+        self.dt = float(m.opt.timestep)
         self._tcp = m.site("tcp").id
         self._cup_site = m.site("cup_grasp").id
         self._cup_body = m.body("cup").id
@@ -199,7 +199,7 @@ class Cell:
         self, position: FloatArray, wxyz: FloatArray, speed: float, gripper_closed: bool
     ) -> ControlStatus:
         """One 2 ms tick toward a target pose at a speed scale in [0, 1]."""
-        status = self.controller.step(position, wxyz, speed, DT)
+        status = self.controller.step(position, wxyz, speed, self.dt)
         self._gripper_closed = bool(gripper_closed)
         self.data.ctrl[self._fingers] = 0.0 if gripper_closed else FINGER_OPEN
         mujoco.mj_step(self.model, self.data)
@@ -242,7 +242,7 @@ class Cell:
             if not pose.is_valid():
                 return
             self.data.mocap_pos[i] = pose.position
-            self.data.mocap_quat[i] = pose.wxyz / np.linalg.norm(pose.wxyz)
+            self.data.mocap_quat[i] = quat_normalize(pose.wxyz)
         else:
             p = np.asarray(pose, dtype=np.float64)
             if np.all(np.isfinite(p)):

@@ -28,6 +28,10 @@ TORQUE_LIMITS = (330, 330, 150, 56, 56, 56)
 #: Named cameras for rendering.
 CAMERAS = ("front", "side", "top")
 
+#: The physics and control period the cell is built with [s] (500 Hz); read it back
+#: from the model (``Cell.dt``).
+DT = 0.002
+
 
 @dataclass(frozen=True)
 class SceneConfig:
@@ -131,7 +135,7 @@ def cell_mjcf(config: SceneConfig | None = None) -> str:
     return f"""
 <mujoco model="adaptive_autonomy_cell">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <option timestep="{DT!r}" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
   <default>
     <default class="arm">

@@ -64,8 +64,17 @@ def write_report(
     """Write the figures and report.html; returns the figure paths."""
     plt = _plt()
     variants = list(summary["variants"])
-    figs: list[Path] = []
+    figs = [
+        _save(_completion_figure(plt, rows, variants), folder / "completion_time.png", plt),
+        _save(_confidence_figure(plt, rows, variants), folder / "confidence.png", plt),
+        _save(_traces_figure(plt, rows, samples, variants), folder / "alpha_traces.png", plt),
+        _save(_roc_figure(plt, samples, summary, variants), folder / "roc.png", plt),
+    ]
+    (folder / "report.html").write_text(_html(summary, figs))
+    return figs
 
+
+def _completion_figure(plt: Any, rows: list[dict[str, str]], variants: list[str]) -> Any:
     fig, axes = plt.subplots(len(variants), 2, figsize=(10, 3.6 * len(variants)), squeeze=False)
     for r, v in enumerate(variants):
         data = [_values(rows, v, "completion_time_s", c) for c in CONDITIONS]
@@ -78,8 +87,10 @@ def write_report(
         for ax in axes[r]:
             ax.set_ylabel("s")
     fig.tight_layout()
-    figs.append(_save(fig, folder / "completion_time.png", plt))
+    return fig
 
+
+def _confidence_figure(plt: Any, rows: list[dict[str, str]], variants: list[str]) -> Any:
     fig, ax = plt.subplots(figsize=(6, 3.6))
     data, labels = [], []
     for v in variants:
@@ -91,31 +102,27 @@ def write_report(
     ax.set_ylim(-0.05, 1.05)
     ax.set_title("Average confidence, no distractor (0I) vs distractor (1I)")
     fig.tight_layout()
-    figs.append(_save(fig, folder / "confidence.png", plt))
+    return fig
 
+
+def _traces_figure(
+    plt: Any,
+    rows: list[dict[str, str]],
+    samples: dict[str, dict[str, np.ndarray]],
+    variants: list[str],
+) -> Any:
     fig, axes = plt.subplots(len(variants), 1, figsize=(9, 2.8 * len(variants)), squeeze=False)
     for r, v in enumerate(variants):
         ax = axes[r][0]
-        s = samples.get(v)
+        s = samples.get(v, {})
         picks = [row for row in rows if row["variant"] == v and row["distractor"] == "1"][:3]
-        for row in picks:
-            if s is None:
-                break
-            key = f"{row['subject']}-{row['trial']}"
-            m = s["key"] == key
-            ax.plot(
-                s["t"][m],
-                s["alpha"][m],
-                lw=1.2,
-                label=f"subject {row['subject']} trial {row['trial']} ({row['mode']})",
-            )
+        for row in picks if s else []:
+            m = s["key"] == f"{row['subject']}-{row['trial']}"
+            label = f"subject {row['subject']} trial {row['trial']} ({row['mode']})"
+            ax.plot(s["t"][m], s["alpha"][m], lw=1.2, label=label)
             if row["distraction_start_s"]:
-                ax.axvspan(
-                    float(row["distraction_start_s"]),
-                    float(row["distraction_end_s"]),
-                    color="tab:red",
-                    alpha=0.08,
-                )
+                start, end = float(row["distraction_start_s"]), float(row["distraction_end_s"])
+                ax.axvspan(start, end, color="tab:red", alpha=0.08)
         ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("alpha")
@@ -123,8 +130,15 @@ def write_report(
         if picks:
             ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    figs.append(_save(fig, folder / "alpha_traces.png", plt))
+    return fig
 
+
+def _roc_figure(
+    plt: Any,
+    samples: dict[str, dict[str, np.ndarray]],
+    summary: dict[str, Any],
+    variants: list[str],
+) -> Any:
     from .stats import roc_curve
 
     fig, ax = plt.subplots(figsize=(4.5, 4.2))
@@ -141,10 +155,7 @@ def write_report(
     ax.set_title("alpha as a distraction detector")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    figs.append(_save(fig, folder / "roc.png", plt))
-
-    (folder / "report.html").write_text(_html(summary, figs))
-    return figs
+    return fig
 
 
 def _save(fig: Any, path: Path, plt: Any) -> Path:

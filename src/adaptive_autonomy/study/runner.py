@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..config import InferenceConfig
+from ..modes import Mode
 from ..trials.config import StudyConfig
 from ..trials.meter import SAMPLE_COLUMNS, TRIAL_COLUMNS, TrialMeter, cell_text, trial_row
 from ..trials.protocol import TrialSpec
@@ -54,7 +55,7 @@ def run_trial(
     from ..trials.session import Session, SessionConfig
 
     cfg = SessionConfig(
-        mode=spec.mode,
+        mode=Mode.parse(spec.mode),
         seconds=config.time_limit_s,
         latency=config.latency,
         inference=inference,

@@ -9,6 +9,7 @@ dist-packages stays out of the way.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import site
@@ -136,15 +137,34 @@ def _fill_values(msg: Any, values: Any, stamp: Any, frame_id: str = "world") -> 
     return msg
 
 
+class _StampCache:
+    """rospy Times of stamps [s], rounded as a header rounds them (rospy's ``from_sec``
+    truncates). A node publishes several messages per sample: the last is kept, as one
+    tuple so that threads never see a stamp with another's time."""
+
+    def __init__(self, rospy: Any):
+        self._rospy = rospy
+        self._last: tuple[float, Any] = (math.nan, None)
+
+    def time(self, stamp: float) -> Any:
+        last = self._last
+        if last[0] == stamp:
+            return last[1]
+        sec, nsec = stamp_parts(stamp)
+        t = self._rospy.Time(sec, nsec)
+        self._last = (stamp, t)
+        return t
+
+
 class Ros1Publisher:
     """One topic's rospy publisher (the bus's :class:`~.bus.Publisher`)."""
 
-    def __init__(self, rospy: Any, name: str, msgtype: str):
+    def __init__(self, rospy: Any, name: str, msgtype: str, stamps: _StampCache):
         from geometry_msgs.msg import PoseStamped
         from std_msgs.msg import Float64, String
 
         cls = {topics.POSE_STAMPED: PoseStamped, topics.FLOAT64: Float64, topics.STRING: String}
-        self._rospy = rospy
+        self._stamps = stamps
         self._cls = cls[msgtype]
         # A String (the mode) is latched: a node that connects later still gets it.
         latch = msgtype == topics.STRING
@@ -152,8 +172,7 @@ class Ros1Publisher:
 
     def pose(self, values: Any, stamp: float) -> None:
         """Publish a PoseStamped of seven floats, stamped [s]."""
-        sec, nsec = stamp_parts(stamp)  # rospy's from_sec truncates; headers round
-        self._pub.publish(_fill_values(self._cls(), values, self._rospy.Time(sec, nsec)))
+        self._pub.publish(_fill_values(self._cls(), values, self._stamps.time(stamp)))
 
     def value(self, value: float, stamp: float) -> None:
         """Publish a Float64 (it has no stamp: ``stamp`` is not sent)."""
@@ -193,11 +212,13 @@ class Ros1Bus:
         self.rospy = rospy
         self.dropped = 0
         self._pubs: dict[str, Ros1Publisher] = {}
+        self._stamps = _StampCache(rospy)
 
     def publisher(self, name: str) -> Ros1Publisher:
         """The publisher of a topic of the table (made on first use)."""
         if name not in self._pubs:
-            self._pubs[name] = Ros1Publisher(self.rospy, name, topics.topic(name).msgtype)
+            kind = topics.topic(name).msgtype
+            self._pubs[name] = Ros1Publisher(self.rospy, name, kind, self._stamps)
         return self._pubs[name]
 
     def subscribe(self, name: str, callback: Callable[[float | None, Any], None]) -> None:
@@ -218,10 +239,10 @@ class Ros1Bus:
                 st = msg.header.stamp
                 callback(st.secs + st.nsecs * 1e-9, v)
 
-            self.rospy.Subscriber(name, PoseStamped, on_pose, queue_size=200)
+            self.rospy.Subscriber(name, PoseStamped, on_pose)
         else:
             cls = Float64 if kind == topics.FLOAT64 else String
-            self.rospy.Subscriber(name, cls, lambda m: callback(None, m.data), queue_size=200)
+            self.rospy.Subscriber(name, cls, lambda m: callback(None, m.data))
 
     def now(self) -> float:
         """ROS time, [s]."""

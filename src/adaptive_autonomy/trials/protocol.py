@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..modes import Mode
 from ..operators import (
     DistractedOperator,
     Distraction,
@@ -23,6 +24,17 @@ from .config import StudyConfig
 CONDITIONS = ("0D", "0I", "0S", "1D", "1I", "1S")
 #: Colours of the distractor sphere (the subject says which).
 COLOURS = ("red", "green", "blue", "yellow", "magenta", "cyan", "white", "orange")
+#: How each colour is shown (8-bit RGB).
+COLOUR_RGB = {
+    "red": (230, 30, 30),
+    "green": (30, 190, 60),
+    "blue": (40, 80, 240),
+    "yellow": (245, 220, 30),
+    "magenta": (220, 40, 220),
+    "cyan": (30, 220, 230),
+    "white": (250, 250, 250),
+    "orange": (250, 140, 20),
+}
 
 
 @dataclass(frozen=True)
@@ -33,7 +45,7 @@ class TrialSpec:
         subject: Subject number, from 1.
         trial: Trial number within the subject, from 1.
         distractor: Whether the bell rings (condition 1) or not (0).
-        mode: The robot mode (D or I): hidden from the operator.
+        mode: The robot mode (D, I or S): hidden from the operator.
         seed: Seeds the trial's cup, noise and latency.
         params: The subject's movement parameters.
         distraction: The bell and the distractor (None without a distractor).
@@ -42,7 +54,7 @@ class TrialSpec:
     subject: int
     trial: int
     distractor: bool
-    mode: str
+    mode: Mode
     seed: int
     params: SubjectParams
     distraction: Distraction | None
@@ -93,7 +105,7 @@ def plan_trials(
         params = draw_subject(rng)
         for k in range(1, n_trials + 1):
             distractor = bool(rng.random() < config.distractor_probability)
-            mode = str(config.modes[int(rng.integers(len(config.modes)))])
+            mode = Mode.parse(config.modes[int(rng.integers(len(config.modes)))])
             trial_seed = int(rng.integers(0, 2**31 - 1))
             bell = float(rng.uniform(*config.bell_range_s))
             place = _distractor_position(rng)

@@ -21,7 +21,7 @@ from ..geometry import Pose
 from ..operators.base import Operator
 from ..operators.latency import LatencyModel
 from ..pipeline import Command, Mode, Pipeline, Sample
-from ..sim.cell import DT, Cell
+from ..sim.cell import Cell
 from ..stages import ArbitrationStage, AutonomyStage
 from ..transport.messages import stamp_seconds
 from ..transport.record import record_inputs, record_outputs
@@ -42,26 +42,27 @@ class SessionConfig:
         latency: Delay of the operator link.
         inference: Options of the head-hand inference.
         stop_on_success: End the episode when the task succeeds.
-        record: Keep the per-tick and per-sample traces in the result.
+        trace: Keep the per-tick and per-sample traces in the result. ("record" always
+            means a bag: the ``recorder`` of :class:`Session`.)
         autonomy: Options of the autonomy side (mode S).
         policy: The speed policy of the arbitration (mode S).
         compare_predictors: In mode S, also run the memory-based and the amnesic
             predictor on the same inputs and trace their predictions.
     """
 
-    mode: str = "I"
+    mode: Mode = Mode.INFERENCE
     seconds: float = 10.0
     sample_rate_hz: float = 90.0
     latency: LatencyModel = field(default_factory=LatencyModel)
     inference: InferenceConfig = field(default_factory=InferenceConfig)
     stop_on_success: bool = True
-    record: bool = False
+    trace: bool = False
     autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
     policy: SpeedPolicy = field(default_factory=SpeedPolicy)
     compare_predictors: bool = False
 
     def __post_init__(self) -> None:
-        Mode.parse(self.mode)
+        object.__setattr__(self, "mode", Mode.parse(self.mode))
         if not (math.isfinite(self.seconds) and self.seconds > 0):
             raise ConfigError(f"seconds must be > 0, got {self.seconds!r}")
         if not (math.isfinite(self.sample_rate_hz) and 0 < self.sample_rate_hz <= 1000):
@@ -105,7 +106,7 @@ class SessionResult:
         mean_alpha: Mean confidence over the delivered samples.
         samples: Samples delivered to the pipeline.
         ticks: Control ticks run.
-        trace: With ``SessionConfig.record``: the per-tick and per-sample traces.
+        trace: With ``SessionConfig.trace``: the per-tick and per-sample traces.
     """
 
     success: bool
@@ -161,7 +162,7 @@ class Session:
             seed: Seeds the cup's pose, the operator's noise and the link's delays.
             progress: Called with (simulated seconds done, total) every simulated second.
             meter: Fed every delivered sample and every tick, with whether the operator
-                was looking away then (made when ``SessionConfig.record`` is set).
+                was looking away then (made when ``SessionConfig.trace`` is set).
         """
         cfg = self.config
         root = np.random.SeedSequence(seed)
@@ -169,42 +170,28 @@ class Session:
         cell = self.cell
         state = cell.reset(cup_rng)
         self.operator.reset(state.robot_state(), op_rng)
-        pipeline = Pipeline(
-            cfg.mode,
-            cfg.inference,
-            AutonomyStage(cfg.autonomy, compare=cfg.compare_predictors),
-            ArbitrationStage(cfg.policy),
-        )
-        if meter is None and cfg.record:
+        if meter is None and cfg.trace:
             meter = TrialMeter()
         interval = self.operator.distraction_interval()
         start, end = interval if interval is not None else (math.inf, math.inf)
-        ticks = round(cfg.seconds / DT)
+        dt = cell.dt
+        ticks = round(cfg.seconds / dt)
         period = 1.0 / cfg.sample_rate_hz
         n_samples = math.floor(cfg.seconds / period) + 1
         # Sample times as a message header holds them, so that a recording replays exactly.
         sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
         arrivals = cfg.latency.arrivals(sends, link_rng)
-        rollout = Rollout(cell, pipeline)
-        rollout.command = Command(
-            0.0, pipeline.mode, state.gripper, 0.0, False, pipeline.inference.last
-        )  # fmt: skip
-        if self.recorder is not None:
-            rollout.sample_listeners.append(functools.partial(record_outputs, self.recorder))
-        if meter is not None:
-            rollout.sample_listeners.append(
-                lambda s, c, r: meter.on_sample(s.t, c, r, start <= s.t < end)
-            )
-            rollout.tick_listeners.append(lambda t, tcp: meter.on_tick(t, tcp, start <= t < end))
-        rollout.sample_listeners.extend(self.listeners)
+        rollout = self._rollout(state.gripper, meter, lambda t: start <= t < end)
+        command = rollout.command
+        assert command is not None  # the hold command _rollout starts with
         queue: deque[tuple[float, Sample]] = deque()
         next_send = delivered = done = 0
         alpha_sum = path = peak = 0.0
         success_t: float | None = None
         prev = cell.tcp_position().copy()
-        rec = _TickRecorder(ticks) if cfg.record else None
+        rec = _TickTracer(ticks, dt) if cfg.trace else None
         for tick in range(ticks):
-            now = tick * DT
+            now = tick * dt
             if progress is not None and tick % 500 == 0:
                 progress(now, cfg.seconds)
             if next_send < n_samples and sends[next_send] <= now + 1e-12:
@@ -219,18 +206,19 @@ class Session:
                 robot = cell.robot_state()
                 while queue and queue[0][0] <= now + 1e-12:
                     _, sample = queue.popleft()
-                    alpha_sum += rollout.deliver(sample, robot).user.alpha
+                    command = rollout.deliver(sample, robot)
+                    alpha_sum += command.user.alpha
                     delivered += 1
-                self._show(sample, rollout.command)
-            t_end = (tick + 1) * DT
+                self._show(sample, command)
+            t_end = (tick + 1) * dt
             tcp = rollout.tick(t_end)
             dx, dy, dz = (tcp - prev).tolist()
             step = math.sqrt(dx * dx + dy * dy + dz * dz)
             path += step
-            peak = max(peak, step / DT)
+            peak = max(peak, step / dt)
             prev[:] = tcp
             if rec is not None:
-                rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, rollout.command.speed)
+                rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, command.speed)
             done = tick + 1
             if success_t is None and cell.success():
                 success_t = t_end
@@ -241,7 +229,7 @@ class Session:
             trace = Trace(rec.trace(done), meter.trace())
         return SessionResult(
             success=success_t is not None,
-            time_s=success_t if success_t is not None else done * DT,
+            time_s=success_t if success_t is not None else done * dt,
             path_length_m=path,
             peak_speed_mps=peak,
             mean_alpha=alpha_sum / delivered if delivered else 0.0,
@@ -249,6 +237,27 @@ class Session:
             ticks=done,
             trace=trace,
         )
+
+    def _rollout(
+        self, gripper: Pose, meter: TrialMeter | None, distracted: Callable[[float], bool]
+    ) -> Rollout:
+        """A fresh pipeline on the cell, holding the gripper where it is, with the
+        recorder, the meter and the listeners listening."""
+        cfg = self.config
+        pipeline = Pipeline(
+            cfg.mode,
+            cfg.inference,
+            AutonomyStage(cfg.autonomy, compare=cfg.compare_predictors),
+            ArbitrationStage(cfg.policy),
+        )
+        rollout = Rollout(self.cell, pipeline)
+        rollout.command = Command(0.0, pipeline.mode, gripper, 0.0, False, pipeline.inference.last)
+        if self.recorder is not None:
+            rollout.sample_listeners.append(functools.partial(record_outputs, self.recorder))
+        if meter is not None:
+            meter.attach(rollout, distracted)
+        rollout.sample_listeners.extend(self.listeners)
+        return rollout
 
     def _show(self, sample: Sample, command: Command) -> None:
         """Move the scene's markers to the latest sample and estimate."""
@@ -260,10 +269,11 @@ class Session:
         cell.set_marker("rubber_target", Pose(rubber.position, rubber.wxyz))
 
 
-class _TickRecorder:
+class _TickTracer:
     """Per-tick arrays of a recorded episode."""
 
-    def __init__(self, ticks: int):
+    def __init__(self, ticks: int, dt: float):
+        self.dt = dt
         self.q = np.empty((ticks, 6))
         self.tcp = np.empty((ticks, 3))
         self.speed = np.empty(ticks)
@@ -272,5 +282,5 @@ class _TickRecorder:
         self.q[tick], self.tcp[tick], self.speed[tick] = q, tcp, speed
 
     def trace(self, done: int) -> TickTrace:
-        t = (np.arange(done, dtype=np.float64) + 1.0) * DT
+        t = (np.arange(done, dtype=np.float64) + 1.0) * self.dt
         return TickTrace(t, self.q[:done], self.tcp[:done], self.speed[:done])
