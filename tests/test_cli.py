@@ -35,22 +35,21 @@ def test_infer_round_trip(tmp_path):
     s = synthetic_session(seed=2, focused_s=1.0, distracted_s=1.0).samples
     src, dst = tmp_path / "in.csv", tmp_path / "out.csv"
     write_samples(src, s)
-    out = _aa("infer", str(src), "-o", str(dst), "--rays", "--distance-scale", "0.1")
+    from adaptive_autonomy import InferenceConfig
+
+    args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
+    flags = ("--preset", "thesis", "--rays", "--distance-scale", "0.1")
+    out = _aa("infer", str(src), "-o", str(dst), *flags)
     assert out.returncode == 0, out.stderr
     assert f"{len(s)} samples" in out.stdout
     back = read_estimates(dst)
-    from adaptive_autonomy import InferenceConfig
-
-    want = infer_batch(
-        s.t,
-        s.head_pos,
-        s.head_wxyz,
-        s.proxy_pos,
-        s.proxy_wxyz,
-        InferenceConfig(rays=True, distance_scale=0.1),
-    )
+    want = infer_batch(*args, InferenceConfig(rays=True, distance_scale=0.1))
     np.testing.assert_array_equal(back["alpha"], want.alpha)
     np.testing.assert_array_equal(back["target_x"], want.target[:, 0])
+    # Without --preset: the recommended preset, as every driver has it.
+    assert _aa("infer", str(src), "-o", str(dst)).returncode == 0
+    want = infer_batch(*args, InferenceConfig.preset("recommended"))
+    np.testing.assert_array_equal(read_estimates(dst)["alpha"], want.alpha)
 
 
 def test_malformed_csv_gives_line_and_column_and_exit_2(tmp_path):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -20,7 +20,7 @@ from .config import WINDOW_BLOCK, InferenceConfig
 from .errors import ConfigError, InputShapeError
 from .geometry import closest_columns, forward_columns
 from .quaternion import unit_quaternions
-from .status import Status
+from .status import REJECTED, Status
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -304,7 +304,31 @@ def infer_batch(
     if _use_compiled(engine, n):
         from .batch_compiled import infer_compiled
 
-        return infer_compiled(cfg, ts, hp, hq, pp, pq)
+        est = infer_compiled(cfg, ts, hp, hq, pp, pq)
+    else:
+        est = _infer_numpy(cfg, ts, hp, hq, pp, pq)
+    params = cfg.attention
+    if params.plain:
+        return est
+    from .attention import filter_batch
+
+    accepted = (est.status & REJECTED) == 0
+    alpha, rubber = filter_batch(
+        params, cfg.axis, ts, hp, hq, pp, est.target, est.alpha, est.rubber, accepted
+    )
+    return replace(est, alpha=alpha, rubber=rubber)
+
+
+def _infer_numpy(
+    cfg: InferenceConfig,
+    ts: FloatArray,
+    hp: FloatArray,
+    hq: FloatArray,
+    pp: FloatArray,
+    pq: FloatArray,
+) -> BatchEstimate:
+    """The numpy engine."""
+    n = ts.shape[0]
 
     # A timestamp is good if finite and above every earlier finite one (see status.py).
     finite_t = np.isfinite(ts)

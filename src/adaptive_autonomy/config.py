@@ -6,12 +6,32 @@ import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+from .attention import AttentionParams
 from .errors import ConfigError
 from .geometry import PARALLEL_TOL
 from .quaternion import parse_axis
 
 #: Accepted samples are summed in blocks of this many (see docs/method.md, "Window").
 WINDOW_BLOCK = 512
+#: What alpha may be made of (``InferenceConfig.confidence``).
+CONFIDENCES = ("thesis", "gaze", "both")
+#: The named presets: the options each sets (the rest keep the class's defaults).
+PRESETS: dict[str, dict[str, Any]] = {
+    "thesis": {},
+    "recommended": {
+        "window_s": 0.3,
+        "distance_scale": 0.1,
+        "sigma_scale": 0.3,
+        "rays": True,
+        "confidence": "gaze",
+        "gaze_cone_deg": 40.0,
+        "gaze_softness_deg": 6.0,
+        "gaze_lead_s": 0.1,
+        "release_s": 0.25,
+        "hold_s": 0.15,
+        "trust_alpha": 0.5,
+    },
+}
 
 
 @dataclass(frozen=True)
@@ -35,6 +55,19 @@ class InferenceConfig:
         parallel_tol: Lines with sin^2(angle) at or below this are parallel.
         max_abs_position: A position coordinate larger than this in magnitude rejects the
             sample, so that no arithmetic overflows, [m].
+        confidence: What alpha is made of (:mod:`~adaptive_autonomy.attention`):
+            "thesis" (the erf product), "gaze" (the head's ray on the hand's work) or
+            "both" (their product). Thesis: "thesis".
+        gaze_cone_deg: Half-angle of the cone around the head-to-proxy direction within
+            which the head counts as on the work, [deg].
+        gaze_softness_deg: Width of the score's logistic edge, [deg].
+        gaze_lead_s: While the gaze angle grows, the angle this far ahead is scored, [s].
+        release_s: Attack and release: alpha drops at once and rises with this time
+            constant, [s]. 0 (thesis): alpha is the score itself.
+        hold_s: With ``release_s``: alpha rises only after the score has stayed at or
+            above 0.5 this long, [s].
+        trust_alpha: While alpha is below this, the rubber target heads for the last
+            trusted inferred target, not the current one. 0 (thesis): never.
     """
 
     window_s: float = 0.5
@@ -45,6 +78,13 @@ class InferenceConfig:
     forward_axis: str | tuple[float, float, float] = "+x"
     parallel_tol: float = PARALLEL_TOL
     max_abs_position: float = 1e6
+    confidence: str = "thesis"
+    gaze_cone_deg: float = 40.0
+    gaze_softness_deg: float = 6.0
+    gaze_lead_s: float = 0.1
+    release_s: float = 0.0
+    hold_s: float = 0.0
+    trust_alpha: float = 0.0
 
     def __post_init__(self) -> None:
         def positive(name: str) -> None:
@@ -54,8 +94,21 @@ class InferenceConfig:
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
 
-        for name in ("window_s", "distance_scale", "sigma_scale", "max_abs_position"):
+        for name in (
+            "window_s", "distance_scale", "sigma_scale", "max_abs_position",
+            "gaze_cone_deg", "gaze_softness_deg",
+        ):  # fmt: skip
             positive(name)
+        if self.confidence not in CONFIDENCES:
+            raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
+        for name in ("gaze_lead_s", "release_s", "hold_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
+        if isinstance(self.trust_alpha, bool) or not (0.0 <= self.trust_alpha <= 1.0):
+            raise ConfigError(f"trust_alpha must be in [0, 1], got {self.trust_alpha!r}")
         if self.max_samples is not None and (
             isinstance(self.max_samples, bool)
             or not isinstance(self.max_samples, int)
@@ -69,6 +122,32 @@ class InferenceConfig:
         axis = parse_axis(self.forward_axis)
         if not isinstance(self.forward_axis, str):
             object.__setattr__(self, "forward_axis", axis)
+
+    @property
+    def attention(self) -> AttentionParams:
+        """The attention options in the units the filter works in (radians)."""
+        return AttentionParams(
+            gaze=self.confidence in ("gaze", "both"),
+            thesis=self.confidence in ("thesis", "both"),
+            cone=math.radians(self.gaze_cone_deg),
+            softness=math.radians(self.gaze_softness_deg),
+            lead_s=float(self.gaze_lead_s),
+            release_s=float(self.release_s),
+            hold_s=float(self.hold_s),
+            trust_alpha=float(self.trust_alpha),
+        )
+
+    @classmethod
+    def preset(cls, name: str) -> InferenceConfig:
+        """A named whole behaviour: "thesis" (the thesis's method exactly, the class's
+        defaults) or "recommended" (docs/method.md, "Presets").
+
+        Raises:
+            ConfigError: for an unknown name, listing the presets.
+        """
+        if name not in PRESETS:
+            raise ConfigError(f"unknown preset {name!r}; presets: {list(PRESETS)}")
+        return cls(**PRESETS[name])
 
     @property
     def axis(self) -> tuple[float, float, float]:

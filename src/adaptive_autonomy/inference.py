@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from .attention import AttentionFilter, gaze_angle
 from .config import WINDOW_BLOCK, InferenceConfig
 from .geometry import Pose, closest_scalar, forward_scalar
 from .quaternion import unit_quaternion
@@ -124,6 +125,8 @@ class HeadHandInference:
     def __init__(self, config: InferenceConfig | None = None):
         self.config = config if config is not None else InferenceConfig()
         self._axis = self.config.axis
+        params = self.config.attention
+        self._attention = None if params.plain else AttentionFilter(params)
         self.reset()
 
     def reset(self) -> None:
@@ -136,6 +139,8 @@ class HeadHandInference:
         self._g_cur: tuple[float, ...] = _ZERO6
         self._totals: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
         self._last = UserEstimate(0.0, 0.0, 0.0, 0.0, Status.OK, 0, _INITIAL)
+        if self._attention is not None:
+            self._attention.reset()
 
     @property
     def last(self) -> UserEstimate:
@@ -262,15 +267,20 @@ class HeadHandInference:
         ) / 3.0
         a_d = _erf(cfg.distance_scale / dist) if dist > 0.0 else 1.0
         a_s = _erf(cfg.sigma_scale / sigma) if sigma > 0.0 else 1.0
+        alpha = a_d * a_s
+        gx, gy, gz = cx, cy, cz  # where the rubber target heads
+        if self._attention is not None:
+            theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
+            alpha, _, (gx, gy, gz) = self._attention.step(t, theta, alpha, (cx, cy, cz))
 
         # Rubber target: atan(d_i)/pi from the proxy toward the inferred target.
-        rx = cx - px
-        ry = cy - py
-        rz = cz - pz
+        rx = gx - px
+        ry = gy - py
+        rz = gz - pz
         d_i = _sqrt(rx * rx + ry * ry + rz * rz)
         k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
         values = (mx, my, mz, cx, cy, cz, px + k * rx, py + k * ry, pz + k * rz, *pq)
-        est = UserEstimate(t, dist, sigma, a_d * a_s, _STATUS[flags], n, values)
+        est = UserEstimate(t, dist, sigma, alpha, _STATUS[flags], n, values)
         self._last = est
         return est
 

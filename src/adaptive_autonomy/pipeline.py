@@ -112,6 +112,21 @@ class Pipeline:
         self.arbitration = arbitration if arbitration is not None else ArbitrationStage()
         self.mode = Mode.parse(mode)
 
+    @classmethod
+    def from_preset(
+        cls, name: str, mode: str | Mode = Mode.INFERENCE, compare: bool = False
+    ) -> Pipeline:
+        """A pipeline with a preset's inference and speed rules (:mod:`~.presets`)."""
+        from .presets import preset
+
+        p = preset(name)
+        return cls(
+            mode,
+            p.inference,
+            AutonomyStage(compare=compare),
+            ArbitrationStage(p.shared_speed, p.inference_speed),
+        )
+
     @property
     def inference(self) -> HeadHandInference:
         """The user stage's head-hand inference."""

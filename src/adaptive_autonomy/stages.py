@@ -185,7 +185,8 @@ class ArbitrationStage:
     proxy, the user's estimate and the autonomy's.
 
     Rules, in this one place:
-    - D: the proxy, at full speed. I: the rubber target, at speed alpha. S: the blend
+    - D: the proxy, at full speed. I: the rubber target, at speed alpha (or the
+      ``inference_policy`` of alpha). S: the blend
       ``(1 - a) rubber + a autonomy`` by the autonomy's alpha a, at the speed the
       :class:`~adaptive_autonomy.arbitration.SpeedPolicy` gives the *user's* alpha.
     - The arm holds (speed 0, the last target it was given) when tracking is off, the
@@ -194,10 +195,16 @@ class ArbitrationStage:
 
     Args:
         policy: The speed policy of mode S.
+        inference_policy: Mode I's speed rule: None, speed = alpha (the thesis); or a
+            speed policy of alpha (the recommended preset: full speed for a confident
+            operator, so that the arm does not trail the proxy).
     """
 
-    def __init__(self, policy: SpeedPolicy | None = None):
+    def __init__(
+        self, policy: SpeedPolicy | None = None, inference_policy: SpeedPolicy | None = None
+    ):
         self.policy = policy if policy is not None else SpeedPolicy()
+        self.inference_policy = inference_policy
         self._last: Pose | None = None
 
     def reset(self) -> None:
@@ -224,7 +231,8 @@ class ArbitrationStage:
             if target is None:
                 reason = "invalid proxy pose"
         elif mode is Mode.INFERENCE:
-            target, speed = clean_pose(rubber), ua
+            target = clean_pose(rubber)
+            speed = ua if self.inference_policy is None else self.inference_policy.speed(ua)
         else:
             speed = self.policy.speed(ua)
             x = rubber

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from adaptive_autonomy import HeadHandInference, Pose
+from adaptive_autonomy import HeadHandInference, InferenceConfig, Pose
 from adaptive_autonomy.transport import topics
 
 from ..conftest import require_or_skip
@@ -58,7 +58,8 @@ def test_rostopic_pub_through_our_node_gives_the_core_values(ros):
     target_text, _ = target_echo.communicate(timeout=30)
     for p in pubs:
         p.wait(timeout=30)
-    want = HeadHandInference().update(
+    # The node's default: the recommended preset, as every driver's.
+    want = HeadHandInference(InferenceConfig.preset("recommended")).update(
         5.0, Pose((0, 0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.3826834))
     )
     alpha = float(alpha_text.split("data:")[1].split()[0])
@@ -107,7 +108,10 @@ def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
         __import__("importlib").util.find_spec("mujoco") is not None, "MuJoCo is not installed"
     )
     env, start, _ = ros
-    start(AA, "ros1", "run", "aa_user_inference", log="inference2.log")  # (replaces any other)
+    # The thesis preset: its memory is one window, so a bag that missed the node's first
+    # samples replays identically after --settle 0.5 (the recommended preset's filter
+    # remembers longer: record from the start to replay it exactly).
+    start(AA, "ros1", "run", "aa_user_inference", "_preset:=thesis", log="inference2.log")
     _wait_topic(env, "/aa_user_inference/user_alpha")
     bag = tmp_path / "session.bag"
     rec = subprocess.Popen(
@@ -144,7 +148,9 @@ def test_rosbag_record_of_a_running_session_replays_identically(ros, tmp_path):
     # rosbag subscribes to the operator a moment after our node does, so the bag misses the
     # first samples the node's window held: compare after one window.
     out = subprocess.run(
-        [AA, "replay", str(bag), "--strict", "--settle", "0.5"], capture_output=True, text=True
+        [AA, "replay", str(bag), "--strict", "--settle", "0.5", "--preset", "thesis"],
+        capture_output=True,
+        text=True,
     )
     assert out.returncode == 0, out.stdout + out.stderr
     assert "identical" in out.stdout

@@ -42,12 +42,14 @@ def test_files_and_schema(results):
     with (out / "trials.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0]) == list(TRIAL_COLUMNS)
-    assert len(rows) == 2 * 8  # thesis and calibrated variants, same 8 trials
-    thesis = [r for r in rows if r["variant"] == "thesis"]
-    calibrated = [r for r in rows if r["variant"] == "calibrated"]
-    assert [(r["subject"], r["trial"], r["condition"], r["seed"]) for r in thesis] == [
-        (r["subject"], r["trial"], r["condition"], r["seed"]) for r in calibrated
-    ]
+    assert len(rows) == 3 * 8  # thesis, calibrated and recommended: the same 8 trials
+    keys = {
+        v: [
+            (r["subject"], r["trial"], r["condition"], r["seed"]) for r in rows if r["variant"] == v
+        ]
+        for v in ("thesis", "calibrated", "recommended")
+    }
+    assert keys["thesis"] == keys["calibrated"] == keys["recommended"]
     for r in rows:
         assert r["q1_ease"] == "" and r["q2_quality"] == ""  # never invented
         assert r["operator"] == "simulated"
@@ -56,7 +58,7 @@ def test_files_and_schema(results):
             assert r["bell_s"] != "" and r["distracted_path_m"] != ""
     html = (out / "report.html").read_text()
     assert "completion_time.png" in html and "Average confidence" in html
-    assert set(summary["variants"]) == {"thesis", "calibrated"}
+    assert set(summary["variants"]) == {"thesis", "calibrated", "recommended"}
     assert summary["calibration"]["seed"] == 7
 
 
@@ -80,12 +82,13 @@ def test_trials_can_be_recorded_and_replayed(tmp_path):
     require_or_skip(importlib.util.find_spec("rosbags") is not None, "rosbags is not installed")
     cfg = StudyConfig(seed=3, subjects=1, trials=2, calibrate=False, time_limit_s=10.0)
     run_experiment(cfg, tmp_path, jobs=1, figures=False, record=True)
-    bags = sorted((tmp_path / "bags" / "thesis").iterdir())
-    assert [b.name for b in bags] == ["s01_t01", "s01_t02"]
-    out = subprocess.run(
-        [str(AA), "replay", str(bags[0]), "--strict"], capture_output=True, text=True
-    )
-    assert out.returncode == 0 and "identical" in out.stdout, out.stdout
+    for variant, flags in (("thesis", ["--preset", "thesis"]), ("recommended", [])):
+        bags = sorted((tmp_path / "bags" / variant).iterdir())
+        assert [b.name for b in bags] == ["s01_t01", "s01_t02"]
+        out = subprocess.run(
+            [str(AA), "replay", str(bags[0]), "--strict", *flags], capture_output=True, text=True
+        )
+        assert out.returncode == 0 and "identical" in out.stdout, out.stdout
 
 
 def test_same_config_same_results(results, tmp_path):

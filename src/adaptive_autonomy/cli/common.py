@@ -15,13 +15,22 @@ class UsageError(AdaptiveAutonomyError):
 
 
 def add_inference_options(p: argparse.ArgumentParser) -> None:
-    """The inference options of every command that infers (unset: the defaults of
-    :class:`~adaptive_autonomy.config.InferenceConfig`)."""
-    g = p.add_argument_group("inference options (default: the thesis's method)")
-    g.add_argument("--window", type=float, help="window length [s] (default 0.5)")
+    """The inference options of every command that infers: ``--preset`` and the
+    options that change it."""
+    from ..presets import DEFAULT_PRESET, preset_names
+
+    g = p.add_argument_group("inference options (a preset, and any of its options)")
+    g.add_argument(
+        "--preset",
+        choices=preset_names(),
+        default=DEFAULT_PRESET,
+        help=f"a whole behaviour: recommended (the default) or thesis (the thesis's "
+        f"method exactly); the options below change it (default {DEFAULT_PRESET})",
+    )
+    g.add_argument("--window", type=float, help="window length [s]")
     g.add_argument("--max-samples", type=int, help="cap on samples in the window")
-    g.add_argument("--distance-scale", type=float, help="d0 in erf(d0/d) [m] (default 1)")
-    g.add_argument("--sigma-scale", type=float, help="s0 in erf(s0/sigma_n) [m] (default 1)")
+    g.add_argument("--distance-scale", type=float, help="d0 in erf(d0/d) [m]")
+    g.add_argument("--sigma-scale", type=float, help="s0 in erf(s0/sigma_n) [m]")
     g.add_argument(
         "--rays",
         action="store_true",
@@ -47,10 +56,11 @@ def inference_values(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def inference_config(args: argparse.Namespace) -> Any:
-    """The InferenceConfig of the command line's inference options."""
+    """The InferenceConfig of the command line: the preset's, with the options given."""
     from ..config import InferenceConfig
 
-    return InferenceConfig.from_dict(inference_values(args))
+    base = InferenceConfig.preset(args.preset).to_dict()
+    return InferenceConfig.from_dict({**base, **inference_values(args)})
 
 
 def parse_params(items: list[str] | None) -> dict[str, Any]:

@@ -18,6 +18,7 @@ def run(args: argparse.Namespace) -> int:
         operator=args.operator,
         seed=args.seed,
         inference=inference_config(args),
+        preset=args.preset,
         experiment=args.experiment,
         trials=args.trials,
         results=args.results,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from .common import UsageError, add_inference_options, inference_config
@@ -19,9 +20,9 @@ def run(args: argparse.Namespace) -> int:
     from ..operators.scripted import ScriptedReach
 
     latency = LatencyModel() if args.latency else LatencyModel(0.0, 0.0)
-    config = SessionConfig(
-        mode=args.mode, seconds=args.seconds, latency=latency, inference=inference_config(args)
-    )
+    config = SessionConfig.from_preset(args.preset, mode=args.mode, seconds=args.seconds,
+                                       latency=latency)  # fmt: skip
+    config = replace(config, inference=inference_config(args))
     cell = Cell()
     progress = None
     if sys.stderr.isatty() and args.seconds > 30:

@@ -15,7 +15,7 @@ def run(args: argparse.Namespace) -> int:
         from ..graph.run import run_zenoh
     except ImportError as exc:
         raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
-    params = {**parse_params(args.param), **inference_values(args)}
+    params = {"preset": args.preset, **parse_params(args.param), **inference_values(args)}
     for name in ("sync", "cups", "seed"):
         if getattr(args, name) is not None:
             params[name] = getattr(args, name)

@@ -28,8 +28,9 @@ import numpy.typing as npt
 from ..geometry import Pose
 from ..operators.models import HEAD_POSITION
 from ..pipeline import Command, Pipeline, RobotState, Sample
+from ..presets import preset
 from ..quaternion import look_rotation
-from ..stages import AutonomyStage
+from ..stages import ArbitrationStage, AutonomyStage
 from ..trials.rollout import Rollout
 from .config import (
     PLOT_SECONDS,
@@ -62,7 +63,13 @@ class Console(ClientInput):
         self.cell = cell
         # In experiment mode the S trials run both predictors too, as the simulated
         # study's do, for the paired comparison in trials.csv.
-        pipeline = Pipeline(cfg.mode, cfg.inference, autonomy=AutonomyStage(compare=cfg.experiment))
+        speeds = preset(cfg.preset)
+        pipeline = Pipeline(
+            cfg.mode,
+            cfg.inference,
+            AutonomyStage(compare=cfg.experiment),
+            ArbitrationStage(speeds.shared_speed, speeds.inference_speed),
+        )
         # The rollout loop's body; this console paces it on the wall clock.
         self.rollout = Rollout(cell, pipeline)
         self.rollout.sample_listeners.append(self._on_step)

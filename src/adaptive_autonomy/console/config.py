@@ -14,6 +14,7 @@ from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
 from ..modes import Mode
+from ..presets import DEFAULT_PRESET, default_inference, preset
 from ..quaternion import near_unit, unit_quaternion
 
 FloatArray = npt.NDArray[np.float64]
@@ -55,7 +56,10 @@ class ConsoleConfig:
         seed: Seeds the cups (and the simulated operator).
         sample_rate_hz: Rate of operator samples into the pipeline, [Hz].
         stream_hz: Rate of scene updates to the browsers, [Hz].
-        inference: Options of the head-hand inference.
+        inference: Options of the head-hand inference (default: the recommended
+            preset's).
+        preset: The preset whose speed rules the arbitration follows ("recommended"
+            or "thesis").
         experiment: Run the thesis's protocol (subject id, 20 trials, hidden conditions).
         trials: Trials per subject in experiment mode.
         time_limit_s: A trial ends after this long without success, [s].
@@ -79,7 +83,8 @@ class ConsoleConfig:
     seed: int = 0
     sample_rate_hz: float = 90.0
     stream_hz: float = 30.0
-    inference: InferenceConfig = field(default_factory=InferenceConfig)
+    inference: InferenceConfig = field(default_factory=default_inference)
+    preset: str = DEFAULT_PRESET
     experiment: bool = False
     trials: int = 20
     time_limit_s: float = 20.0
@@ -95,6 +100,7 @@ class ConsoleConfig:
         if self.publish not in (None, "ros1", "zenoh"):
             raise ConfigError(f"publish must be 'ros1' or 'zenoh', got {self.publish!r}")
         object.__setattr__(self, "mode", Mode.parse(self.mode))
+        preset(self.preset)  # a clear error for an unknown name
         if self.operator not in ("human", "simulated"):
             raise ConfigError(f"operator must be 'human' or 'simulated', got {self.operator!r}")
         if not (0 <= self.port <= 65535):

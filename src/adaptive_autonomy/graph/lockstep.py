@@ -56,7 +56,8 @@ def in_process(
 ) -> list[Outputs]:
     """The in-process pipeline's outputs for the steps (with the nodes' options)."""
     o = options if options is not None else NodeOptions()
-    pipe = Pipeline(mode, o.inference, AutonomyStage(o.autonomy), ArbitrationStage(o.policy))
+    arbitration = ArbitrationStage(o.policy, o.inference_policy)
+    pipe = Pipeline(mode, o.inference, AutonomyStage(o.autonomy), arbitration)
     out = []
     for sample, robot in steps:
         cmd = pipe.step(sample, robot)

@@ -256,7 +256,7 @@ class SharedNode(_Node):
 
     def start(self) -> None:
         super().start()
-        self.stage = ArbitrationStage(self.options.policy)
+        self.stage = ArbitrationStage(self.options.policy, self.options.inference_policy)
         self.robot = RobotView(self, cups=False)
         self._target = self.bus.publisher(topics.SHARED_TARGET)
         self._conf = self.bus.publisher(topics.SHARED_CONFIDENCE)

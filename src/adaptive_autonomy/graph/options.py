@@ -4,7 +4,7 @@ CLI's flags are read into it)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..arbitration import SpeedPolicy
@@ -12,6 +12,13 @@ from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..modes import Mode
+from ..presets import (
+    DEFAULT_PRESET,
+    default_inference,
+    default_inference_speed,
+    default_shared_speed,
+    preset,
+)
 from ..transport import topics
 
 SYNCS = ("exact", "latest")
@@ -25,6 +32,7 @@ class NodeOptions:
         inference: aa_user_inference: the head-hand inference.
         autonomy: aa_auto_inference: the autonomy's options.
         policy: aa_shared: the speed policy of mode S.
+        inference_policy: aa_shared: mode I's speed rule (None: speed = alpha).
         mode: aa_shared: the mode until a /aa_shared/mode message sets another.
         sync: aa_user_inference: pair head and proxy by equal stamps ("exact") or each
             proxy with the latest head ("latest", for a rig that stamps them apart).
@@ -35,9 +43,10 @@ class NodeOptions:
         sample_rate_hz: vr_rig: the operator's sample rate, [Hz].
     """
 
-    inference: InferenceConfig = field(default_factory=InferenceConfig)
+    inference: InferenceConfig = field(default_factory=default_inference)
     autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
-    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
+    policy: SpeedPolicy = field(default_factory=default_shared_speed)
+    inference_policy: SpeedPolicy | None = field(default_factory=default_inference_speed)
     mode: Mode = Mode.INFERENCE
     sync: str = "exact"
     cups: int = 1
@@ -58,9 +67,10 @@ class NodeOptions:
 
     @classmethod
     def from_params(cls, values: dict[str, Any]) -> NodeOptions:
-        """Build from flat parameters (ROS private parameters, CLI flags): the fields of
-        :class:`InferenceConfig` and :class:`AutonomyConfig` by name, ``low`` and
-        ``high`` of the speed policy, and this class's own fields.
+        """Build from flat parameters (ROS private parameters, CLI flags): ``preset`` (the
+        base: "recommended" unless named), the fields of :class:`InferenceConfig` and
+        :class:`AutonomyConfig` by name over it, ``low`` and ``high`` of mode S's speed
+        policy, and this class's own fields.
 
         Raises:
             ConfigError: for an unknown name (listing the valid ones) or a bad value.
@@ -70,17 +80,23 @@ class NodeOptions:
             "autonomy": {f.name for f in fields(AutonomyConfig)},
             "policy": {"low", "high"},
         }
-        own = {f.name for f in fields(cls)} - set(groups)
-        valid = own.union(*groups.values())
+        own = {f.name for f in fields(cls)} - set(groups) - {"inference_policy"}
+        values = dict(values)
+        base = preset(str(values.pop("preset", DEFAULT_PRESET)))
+        valid = own.union(*groups.values(), {"preset"})
         unknown = sorted(set(values) - valid)
         if unknown:
             raise ConfigError(f"unknown node parameters {unknown}; valid: {sorted(valid)}")
         kw: dict[str, Any] = {k: v for k, v in values.items() if k in own}
         pick = {g: {k: v for k, v in values.items() if k in names} for g, names in groups.items()}
         try:
-            kw["inference"] = InferenceConfig.from_dict(pick["inference"])
+            kw["inference"] = InferenceConfig.from_dict(
+                {**base.inference.to_dict(), **pick["inference"]}
+            )
             kw["autonomy"] = AutonomyConfig(**pick["autonomy"])
-            kw["policy"] = SpeedPolicy(**{k: float(v) for k, v in pick["policy"].items()})
+            speed = {k: float(v) for k, v in pick["policy"].items()}
+            kw["policy"] = replace(base.shared_speed, **speed)
+            kw["inference_policy"] = base.inference_speed
         except TypeError as exc:
             raise ConfigError(str(exc)) from None
         return cls(**kw)

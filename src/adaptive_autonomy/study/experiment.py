@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..presets import preset
 from ..trials.config import StudyConfig, dump_toml
 from ..trials.protocol import plan_trials
 from .analysis import analyze
@@ -30,9 +32,10 @@ def run_experiment(
 
     Steps: (1) with ``config.calibrate``, calibration trials on their own seed choose d0
     and s0 for the best detection AUC; (2) the trials of ``config.seed`` run with the
-    configured inference ("thesis") and, with calibration, again with the chosen scales
-    ("calibrated"), on identical trials; (3) trials.csv, samples.csv, config.toml,
-    summary.json, figures and report.html. With ``record``, every trial of the reported
+    configured inference and the thesis's speed rules ("thesis"), with calibration again
+    with the chosen scales ("calibrated"), and with ``config.recommended`` with the
+    recommended preset ("recommended"), all on identical trials; (3) trials.csv,
+    samples.csv, config.toml, summary.json, figures and report.html. With ``record``, every trial of the reported
     variants is also recorded to a ROS 2 MCAP bag under ``out/bags/<variant>/``.
     """
     folder = Path(out)
@@ -47,8 +50,8 @@ def run_experiment(
     outcomes = []
     specs = plan_trials(config)
     bags = str(folder / "bags") if record else None
-    thesis = run_trials(specs, config, "thesis", config.inference, jobs, step("thesis"), bags)
-    outcomes += thesis
+    thesis = replace(preset("thesis"), inference=config.inference)
+    outcomes += run_trials(specs, config, "thesis", thesis, jobs, step("thesis"), bags)
     if config.calibrate:
         cal_specs = plan_trials(
             config,
@@ -56,9 +59,7 @@ def run_experiment(
             subjects=config.calibration_subjects,
             trials=config.calibration_trials,
         )
-        cal = run_trials(
-            cal_specs, config, "calibration", config.inference, jobs, step("calibration")
-        )
+        cal = run_trials(cal_specs, config, "calibration", thesis, jobs, step("calibration"))
         samples = np.concatenate([o.samples for o in cal])
         d0, s0, auc = best_scales(samples[:, 2], samples[:, 3], samples[:, 4])
         (folder / "calibration.json").write_text(
@@ -78,12 +79,17 @@ def run_experiment(
             specs,
             config,
             "calibrated",
-            with_scales(config.inference, d0, s0),
+            with_scales(thesis, d0, s0),
             jobs,
             step("calibrated"),
             bags,
         )
         outcomes += calibrated
+    if config.recommended:
+        recommended = preset("recommended")
+        outcomes += run_trials(
+            specs, config, "recommended", recommended, jobs, step("recommended"), bags
+        )
     write_trials(folder / "trials.csv", outcomes)
     write_samples(folder / "samples.csv", outcomes)
     return analyze(folder, figures=figures)

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..config import InferenceConfig
 from ..modes import Mode
+from ..presets import Preset
 from ..trials.config import StudyConfig
 from ..trials.meter import SAMPLE_COLUMNS, TRIAL_COLUMNS, TrialMeter, cell_text, trial_row
 from ..trials.protocol import TrialSpec
@@ -47,18 +47,21 @@ def run_trial(
     spec: TrialSpec,
     config: StudyConfig,
     variant: str,
-    inference: InferenceConfig,
+    behaviour: Preset,
     record_dir: str | None = None,
 ) -> TrialOutcome:
-    """Run one trial in the simulated cell and measure it; with ``record_dir``, record
-    every topic to the bag ``<record_dir>/<variant>/s<subject>_t<trial>``."""
+    """Run one trial in the simulated cell with a behaviour (a preset's inference and
+    speed rules) and measure it; with ``record_dir``, record every topic to the bag
+    ``<record_dir>/<variant>/s<subject>_t<trial>``."""
     from ..trials.session import Session, SessionConfig
 
     cfg = SessionConfig(
         mode=Mode.parse(spec.mode),
         seconds=config.time_limit_s,
         latency=config.latency,
-        inference=inference,
+        inference=behaviour.inference,
+        policy=behaviour.shared_speed,
+        inference_policy=behaviour.inference_speed,
         stop_on_success=True,
         compare_predictors=spec.mode == "S",
     )
@@ -87,7 +90,7 @@ def run_trial(
     return TrialOutcome(row, meter.trace().table())
 
 
-def _work(job: tuple[TrialSpec, StudyConfig, str, InferenceConfig, str | None]) -> TrialOutcome:
+def _work(job: tuple[TrialSpec, StudyConfig, str, Preset, str | None]) -> TrialOutcome:
     return run_trial(*job)
 
 
@@ -95,13 +98,13 @@ def run_trials(
     specs: Iterable[TrialSpec],
     config: StudyConfig,
     variant: str,
-    inference: InferenceConfig,
+    behaviour: Preset,
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
     record_dir: str | None = None,
 ) -> list[TrialOutcome]:
     """Run trials, in ``jobs`` worker processes; results in the order of ``specs``."""
-    work = [(s, config, variant, inference, record_dir) for s in specs]
+    work = [(s, config, variant, behaviour, record_dir) for s in specs]
     out: list[TrialOutcome] = []
     if jobs <= 1:
         for i, job in enumerate(work):
@@ -138,6 +141,7 @@ def write_samples(path: Path, outcomes: list[TrialOutcome]) -> None:
                 fh.write(f"{head},{t!r},{a!r},{d!r},{s!r},{int(away)}\n")
 
 
-def with_scales(inference: InferenceConfig, d0: float, s0: float) -> InferenceConfig:
-    """The inference with other scales d0, s0."""
-    return replace(inference, distance_scale=d0, sigma_scale=s0)
+def with_scales(behaviour: Preset, d0: float, s0: float) -> Preset:
+    """The behaviour with other scales d0, s0."""
+    inference = replace(behaviour.inference, distance_scale=d0, sigma_scale=s0)
+    return replace(behaviour, inference=inference)

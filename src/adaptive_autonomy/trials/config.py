@@ -41,6 +41,8 @@ class StudyConfig:
         calibration_trials: Trials per calibration subject.
         cups: Cups on the table (1-3); the first is the operator's goal, the others make
             the goal ambiguous for the autonomy side (mode S).
+        recommended: Also run the recommended preset ("recommended" variant) on the same
+            trials.
     """
 
     seed: int = 2020
@@ -58,6 +60,7 @@ class StudyConfig:
     calibration_subjects: int = 3
     calibration_trials: int = 8
     cups: int = 1
+    recommended: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.cups, bool) or not isinstance(self.cups, int) or not 1 <= self.cups <= 3:

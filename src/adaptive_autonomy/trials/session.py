@@ -21,6 +21,7 @@ from ..geometry import Pose
 from ..operators.base import Operator
 from ..operators.latency import LatencyModel
 from ..pipeline import Command, Mode, Pipeline, Sample
+from ..presets import default_inference, default_inference_speed, default_shared_speed, preset
 from ..sim.cell import Cell
 from ..stages import ArbitrationStage, AutonomyStage
 from ..transport.messages import stamp_seconds
@@ -40,12 +41,14 @@ class SessionConfig:
         seconds: Length of the episode, [s].
         sample_rate_hz: The operator's (VR) sample rate, [Hz].
         latency: Delay of the operator link.
-        inference: Options of the head-hand inference.
+        inference: Options of the head-hand inference (default: the recommended
+            preset's; :meth:`from_preset` takes another preset whole).
         stop_on_success: End the episode when the task succeeds.
         trace: Keep the per-tick and per-sample traces in the result. ("record" always
             means a bag: the ``recorder`` of :class:`Session`.)
         autonomy: Options of the autonomy side (mode S).
         policy: The speed policy of the arbitration (mode S).
+        inference_policy: Mode I's speed rule (None: speed = alpha, the thesis's).
         compare_predictors: In mode S, also run the memory-based and the amnesic
             predictor on the same inputs and trace their predictions.
     """
@@ -54,12 +57,24 @@ class SessionConfig:
     seconds: float = 10.0
     sample_rate_hz: float = 90.0
     latency: LatencyModel = field(default_factory=LatencyModel)
-    inference: InferenceConfig = field(default_factory=InferenceConfig)
+    inference: InferenceConfig = field(default_factory=default_inference)
     stop_on_success: bool = True
     trace: bool = False
     autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
-    policy: SpeedPolicy = field(default_factory=SpeedPolicy)
+    policy: SpeedPolicy = field(default_factory=default_shared_speed)
+    inference_policy: SpeedPolicy | None = field(default_factory=default_inference_speed)
     compare_predictors: bool = False
+
+    @classmethod
+    def from_preset(cls, name: str, **options: Any) -> SessionConfig:
+        """A configuration with a preset's inference and speed rules, and ``options``."""
+        p = preset(name)
+        return cls(
+            inference=p.inference,
+            policy=p.shared_speed,
+            inference_policy=p.inference_speed,
+            **options,
+        )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode.parse(self.mode))
@@ -248,7 +263,7 @@ class Session:
             cfg.mode,
             cfg.inference,
             AutonomyStage(cfg.autonomy, compare=cfg.compare_predictors),
-            ArbitrationStage(cfg.policy),
+            ArbitrationStage(cfg.policy, cfg.inference_policy),
         )
         rollout = Rollout(self.cell, pipeline)
         rollout.command = Command(0.0, pipeline.mode, gripper, 0.0, False, pipeline.inference.last)

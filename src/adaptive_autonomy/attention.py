@@ -1,0 +1,189 @@
+"""Attention: a confidence that reacts fast and recovers carefully (the ``gaze`` and
+filter options of :class:`~adaptive_autonomy.config.InferenceConfig`; the thesis's
+formula stays the default). docs/method.md, "Attention", states each equation.
+
+Three parts, each a named option:
+
+- **Gaze on the work** (``confidence="gaze"`` or ``"both"``): the angle theta between
+  the head's forward ray and the direction from the head to the interaction proxy. A
+  person working looks where the hand works (Land and Hayhoe: the eyes lead the hand to
+  its target, a few tens of degrees at most); a person who turns to a distractor looks
+  away from the hand. The score is a logistic of theta around ``gaze_cone_deg``, with a
+  lead: while theta grows, ``theta + gaze_lead_s * dtheta/dt`` is scored, so that a head
+  turning away is caught before it has turned far.
+- **Attack and release** (``release_s > 0``): the confidence drops at once to a lower
+  score, and rises toward a higher one only after the score has stayed up for
+  ``hold_s``, with time constant ``release_s`` (hysteresis: a glance back does not
+  restore full speed at once).
+- **The trusted target** (``trust_alpha > 0``): while the confidence is below
+  ``trust_alpha`` the rubber target is pulled toward the last inferred target that was
+  trusted, not toward where the head now points.
+
+One :class:`AttentionFilter` step serves the streaming form and the batch form alike,
+so both give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+#: The confidence below which an operator counts as not attending (the filter's hold,
+#: the study's detection threshold).
+LOW = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class AttentionParams:
+    """The attention options of an InferenceConfig, in radians and seconds."""
+
+    gaze: bool
+    thesis: bool
+    cone: float
+    softness: float
+    lead_s: float
+    release_s: float
+    hold_s: float
+    trust_alpha: float
+
+    @property
+    def plain(self) -> bool:
+        """True when nothing here changes the thesis's output."""
+        return self.thesis and not self.gaze and self.release_s == 0.0 and self.trust_alpha == 0.0
+
+
+def gaze_angle(
+    hx: float, hy: float, hz: float, vh: tuple[float, float, float], px: float, py: float,
+    pz: float,
+) -> float:  # fmt: skip
+    """The angle between the head's unit forward ``vh`` and the direction from the head
+    (hx, hy, hz) to the proxy (px, py, pz), [rad] in [0, pi]; 0 when they coincide."""
+    ux, uy, uz = px - hx, py - hy, pz - hz
+    cx = vh[1] * uz - vh[2] * uy
+    cy = vh[2] * ux - vh[0] * uz
+    cz = vh[0] * uy - vh[1] * ux
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vh[0] * ux + vh[1] * uy + vh[2] * uz)
+
+
+def gaze_score(theta: float, cone: float, softness: float) -> float:
+    """The logistic score of a gaze angle: 1 well inside the cone, 0 well outside, 0.5 on
+    its edge [rad]."""
+    x = (theta - cone) / softness
+    if x > 700.0:
+        return 0.0
+    return 1.0 / (1.0 + math.exp(x))
+
+
+class AttentionFilter:
+    """The attention state of one stream: the last angle, the filtered confidence, the
+    trusted target."""
+
+    __slots__ = ("_alpha", "_high_since", "_last_raw", "_p", "_t", "_theta", "_trusted")
+
+    def __init__(self, params: AttentionParams):
+        self._p = params
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream."""
+        self._t = -math.inf
+        self._theta = math.nan
+        self._alpha = math.nan
+        self._high_since = -math.inf
+        self._trusted: tuple[float, float, float] | None = None
+        self._last_raw = math.nan
+
+    def step(
+        self,
+        t: float,
+        theta: float,
+        thesis_alpha: float,
+        target: tuple[float, float, float],
+    ) -> tuple[float, float, tuple[float, float, float]]:
+        """One accepted sample: (alpha, the raw score before filtering, the target the
+        rubber target heads for).
+
+        Args:
+            t: The sample's time, [s] (increasing).
+            theta: The gaze angle, [rad].
+            thesis_alpha: The thesis's ``erf(d0/d) * erf(s0/sigma_n)``.
+            target: The inferred target (the window's mean), [m].
+        """
+        p = self._p
+        dt = t - self._t
+        raw = thesis_alpha if p.thesis else 1.0
+        if p.gaze:
+            rate = (theta - self._theta) / dt if dt > 0.0 and self._theta == self._theta else 0.0
+            lead = theta + p.lead_s * rate if rate > 0.0 else theta
+            raw *= gaze_score(lead, p.cone, p.softness)
+        self._theta, self._t, self._last_raw = theta, t, raw
+        alpha = raw
+        if p.release_s > 0.0:
+            prev = self._alpha
+            if raw < LOW:
+                self._high_since = math.inf
+            elif self._high_since == math.inf or self._high_since == -math.inf:
+                self._high_since = t
+            if prev == prev and raw > prev:  # rising: hold, then follow the release ramp
+                if t - self._high_since < p.hold_s:
+                    alpha = prev
+                else:
+                    alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / p.release_s))
+        self._alpha = alpha
+        if p.trust_alpha > 0.0:
+            if alpha >= p.trust_alpha or self._trusted is None:
+                self._trusted = target
+            return alpha, raw, self._trusted
+        return alpha, raw, target
+
+
+def filter_batch(
+    params: AttentionParams,
+    axis: tuple[float, float, float],
+    t: Any,
+    head_pos: Any,
+    head_wxyz: Any,
+    proxy_pos: Any,
+    target: Any,
+    alpha: Any,
+    rubber: Any,
+    accepted: Any,
+) -> tuple[Any, Any]:
+    """The attention pass of :func:`~adaptive_autonomy.batch.infer_batch`: (alpha,
+    rubber) after it. The very scalar steps of the streaming form, sample by sample
+    (the pass carries state), so that the two agree to the last bit; rejected samples
+    keep alpha 0 and carry the last rubber target.
+
+    Args:
+        t, head_pos, head_wxyz, proxy_pos: The input, shapes (N,), (N, 3), (N, 4), (N, 3).
+        target, alpha, rubber: The thesis's estimates, shapes (N, 3), (N,), (N, 3).
+        accepted: Which samples were accepted, shape (N,).
+    """
+    from .geometry import forward_scalar
+    from .quaternion import unit_quaternion
+
+    out_alpha = alpha.copy()
+    out_rubber = rubber.copy()
+    f = AttentionFilter(params)
+    ts, hp, hq = t.tolist(), head_pos.tolist(), head_wxyz.tolist()
+    pp, tg, al = proxy_pos.tolist(), target.tolist(), alpha.tolist()
+    last: list[float] | None = None
+    for i, ok in enumerate(accepted.tolist()):
+        if not ok:
+            if last is not None:
+                out_rubber[i] = last
+            continue
+        q = unit_quaternion(*hq[i])
+        assert q is not None  # an accepted sample has a valid head
+        vh = forward_scalar(q[0], q[1], q[2], q[3], axis)
+        (hx, hy, hz), (px, py, pz) = hp[i], pp[i]
+        theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
+        a, _, (gx, gy, gz) = f.step(ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]))
+        rx, ry, rz = gx - px, gy - py, gz - pz
+        d_i = math.sqrt(rx * rx + ry * ry + rz * rz)
+        k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
+        last = [px + k * rx, py + k * ry, pz + k * rz]
+        out_alpha[i] = a
+        out_rubber[i] = last
+    return out_alpha, out_rubber

@@ -1,0 +1,154 @@
+"""The attention options (docs/method.md, "Attention"): hand-made traces for each, the
+presets, and the streaming and batch forms agreeing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy import HeadHandInference, InferenceConfig, Pose, infer_batch
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.quaternion import look_rotation, quat_from_axis_angle, quat_multiply
+
+HEAD = np.array([-0.3, -0.7, 0.85])
+CUP = np.array([0.8, 0.25, 0.1])
+START = np.array([0.5, 0.0, 0.35])
+RATE = 90.0
+RECOMMENDED = InferenceConfig.preset("recommended")
+
+
+def _min_jerk(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
+          back_at: float | None = None, seed: int = 0):  # fmt: skip
+    """A focused reach toward the cup (the head on the cup, with 0.6 deg of noise); with
+    ``turn_at``, the head yaws 90 deg away in ``turn_s`` (min-jerk) and, with
+    ``back_at``, turns back the same way."""
+    rng = np.random.default_rng(seed)
+    n = round(seconds * RATE)
+    t = np.arange(n) / RATE
+    hand = START + (CUP - START) * np.array([_min_jerk(x / 3.0) for x in t])[:, None]
+    aim = look_rotation(CUP - START)
+    proxy_q = np.tile(aim, (n, 1))
+    look = look_rotation(CUP - HEAD)
+    head_q = np.empty((n, 4))
+    for i, ti in enumerate(t):
+        yaw = 0.0
+        if turn_at is not None:
+            yaw = math.pi / 2 * _min_jerk((ti - turn_at) / turn_s)
+            if back_at is not None and ti >= back_at:
+                yaw = math.pi / 2 * (1 - _min_jerk((ti - back_at) / turn_s))
+        noise = quat_from_axis_angle(rng.normal(size=3), math.radians(0.6) * rng.normal())
+        turn = quat_from_axis_angle((0.0, 0.0, 1.0), yaw)
+        head_q[i] = quat_multiply(quat_multiply(turn, look), noise)
+    return t, np.tile(HEAD, (n, 1)), head_q, hand, proxy_q
+
+
+def stream(cfg, t, hp, hq, pp, pq):
+    inf = HeadHandInference(cfg)
+    return [inf.update(t[i], Pose(hp[i], hq[i]), Pose(pp[i], pq[i])) for i in range(len(t))]
+
+
+def test_a_steady_focused_reach_keeps_alpha_at_or_above_0_9():
+    est = stream(RECOMMENDED, *reach(4.0))
+    alpha = np.array([e.alpha for e in est])
+    assert alpha.min() >= 0.9, alpha.min()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_90_degree_head_turn_in_0_3_s_drops_alpha_below_0_5_within_0_12_s(seed):
+    """docs/method.md states it: within 0.12 s of the turn's start (at 90 Hz)."""
+    t, *rest = reach(4.0, turn_at=1.5, seed=seed)
+    alpha = np.array([e.alpha for e in stream(RECOMMENDED, t, *rest)])
+    first = t[np.flatnonzero((t >= 1.5) & (alpha < 0.5))[0]]
+    assert first - 1.5 <= 0.12
+    assert alpha[t < 1.5].min() >= 0.9  # no alarm before it
+    thesis = np.array([e.alpha for e in stream(InferenceConfig(), t, *rest)])
+    assert thesis[(t > 1.5) & (t < 2.0)].min() > 0.9  # the thesis's 1 m scales never fall
+
+
+def test_recovery_follows_the_documented_ramp():
+    """Back from a distraction: alpha stays down until the score has been up for hold_s,
+    then closes the gap to the score by 1 - exp(-dt / release_s) per sample."""
+    cfg = RECOMMENDED
+    t, *rest = reach(5.0, turn_at=1.0, back_at=2.0)
+    est = stream(cfg, t, *rest)
+    alpha = np.array([e.alpha for e in est])
+    inf = HeadHandInference(cfg)  # the raw scores, from the filter's own state
+    raw = []
+    for i in range(len(t)):
+        inf.update(t[i], Pose(rest[0][i], rest[1][i]), Pose(rest[2][i], rest[3][i]))
+        raw.append(inf._attention._last_raw)  # type: ignore[union-attr]
+    raw = np.array(raw)
+    up = np.flatnonzero((t > 2.0) & (raw >= 0.5))[0]  # the score is back
+    held = (t >= t[up]) & (t < t[up] + cfg.hold_s - 1e-9)
+    assert np.all(alpha[held] <= alpha[up - 1] + 1e-12)  # no rise during the hold
+    k = 1 - math.exp(-1 / RATE / cfg.release_s)
+    after = np.flatnonzero(t >= t[up] + cfg.hold_s)[:10]
+    for i in after:
+        if raw[i] > alpha[i - 1]:
+            assert alpha[i] == pytest.approx(alpha[i - 1] + (raw[i] - alpha[i - 1]) * k, abs=1e-12)
+    assert alpha[-1] > 0.9  # and it does come back
+
+
+def test_the_rubber_target_does_not_follow_a_turned_away_head():
+    """While alpha is low the rubber target heads for the last trusted target: the head
+    turns 90 deg, and the target keeps pointing where the work was."""
+    t, hp, hq, pp, pq = reach(4.0, turn_at=1.0)
+    pp = np.tile(pp[int(1.0 * RATE)], (len(t), 1))  # the hand holds still meanwhile
+    est = stream(RECOMMENDED, t, hp, hq, pp, pq)
+    plain = stream(
+        InferenceConfig(**{**RECOMMENDED.to_dict(), "trust_alpha": 0.0}), t, hp, hq, pp, pq
+    )
+    before = est[int(1.0 * RATE)].rubber.position  # as the turn starts
+    late = [i for i in range(len(t)) if t[i] > 1.6]
+    assert all(est[i].alpha < 0.5 for i in late)
+    moved = max(np.linalg.norm(est[i].rubber.position - before) for i in late)
+    swung = max(np.linalg.norm(plain[i].rubber.position - before) for i in late)
+    assert moved < 0.02 and moved < 0.2 * swung  # without the rule it swings with the gaze
+
+
+@pytest.mark.parametrize("preset", ["thesis", "recommended"])
+def test_streaming_and_batch_agree_for_every_preset(preset):
+    rng = np.random.default_rng(5)
+    t, hp, hq, pp, pq = reach(3.0, turn_at=1.0, back_at=2.0)
+    hq = hq.copy()
+    bad = rng.choice(len(t), 12, replace=False)
+    hq[bad[:6]] = 0.0  # rejected samples in between
+    t = t.copy()
+    t[bad[6:]] = np.nan
+    cfg = InferenceConfig.preset(preset)
+    est = stream(cfg, t, hp, hq, pp, pq)
+    for engine in ("numpy", "compiled"):
+        if engine == "compiled":
+            pytest.importorskip("numba")
+        b = infer_batch(t, hp, hq, pp, pq, cfg, engine=engine)
+        np.testing.assert_allclose(b.alpha, [e.alpha for e in est], atol=1e-12, rtol=0)
+        np.testing.assert_allclose(b.rubber, [e.rubber.position for e in est], atol=1e-12, rtol=0)
+        np.testing.assert_array_equal(b.status, [int(e.status) for e in est])
+
+
+def test_the_thesis_preset_is_the_default_bit_for_bit():
+    assert InferenceConfig.preset("thesis") == InferenceConfig()
+    args = reach(3.0, turn_at=1.0)
+    a = stream(InferenceConfig(), *args)
+    b = stream(InferenceConfig.preset("thesis"), *args)
+    assert [e.floats for e in a] == [e.floats for e in b]
+    assert [e.alpha for e in a] == [e.alpha for e in b]
+    assert HeadHandInference(InferenceConfig())._attention is None  # the thesis's code path
+
+
+def test_bad_attention_options_are_clear_errors():
+    with pytest.raises(ConfigError, match="valid"):
+        InferenceConfig(confidence="eyes")
+    with pytest.raises(ConfigError, match="presets"):
+        InferenceConfig.preset("best")
+    for bad in ({"release_s": -1.0}, {"hold_s": math.nan}, {"trust_alpha": 1.5},
+                {"gaze_cone_deg": 0.0}):  # fmt: skip
+        with pytest.raises(ConfigError):
+            InferenceConfig(**bad)
