@@ -9,15 +9,17 @@ Three parts, each a named option:
   person working looks where the hand works (Land and Hayhoe: the eyes lead the hand to
   its target, a few tens of degrees at most); a person who turns to a distractor looks
   away from the hand. The score is a logistic of theta around ``gaze_cone_deg``, with a
-  lead: while theta grows, ``theta + gaze_lead_s * dtheta/dt`` is scored, so that a head
-  turning away is caught before it has turned far.
+  lead: what theta grew over the last ``gaze_lead_s`` is added once more (a head turning
+  away is caught before it has turned far; a quick shift of a few degrees between points
+  of the work adds only those few degrees).
 - **Attack and release** (``release_s > 0``): the confidence drops at once to a lower
   score, and rises toward a higher one only after the score has stayed up for
   ``hold_s``, with time constant ``release_s`` (hysteresis: a glance back does not
   restore full speed at once).
 - **The trusted target** (``trust_alpha > 0``): while the confidence is below
   ``trust_alpha`` the rubber target is pulled toward the last inferred target that was
-  trusted, not toward where the head now points.
+  trusted (as of ``gaze_lead_s`` before, so that the start of a turn, before the
+  confidence has fallen, does not count), not toward where the head now points.
 
 One :class:`AttentionFilter` step serves the streaming form and the batch form alike,
 so both give the same numbers.
@@ -26,6 +28,7 @@ so both give the same numbers.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -79,7 +82,9 @@ class AttentionFilter:
     """The attention state of one stream: the last angle, the filtered confidence, the
     trusted target."""
 
-    __slots__ = ("_alpha", "_high_since", "_last_raw", "_p", "_t", "_theta", "_trusted")
+    __slots__ = (
+        "_alpha", "_high_since", "_kept", "_last_raw", "_p", "_recent", "_t", "_trusted",
+    )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
         self._p = params
@@ -88,10 +93,11 @@ class AttentionFilter:
     def reset(self) -> None:
         """Forget the stream."""
         self._t = -math.inf
-        self._theta = math.nan
+        self._recent: deque[tuple[float, float]] = deque()
         self._alpha = math.nan
         self._high_since = -math.inf
         self._trusted: tuple[float, float, float] | None = None
+        self._kept: deque[tuple[float, tuple[float, float, float]]] = deque()
         self._last_raw = math.nan
 
     def step(
@@ -114,10 +120,13 @@ class AttentionFilter:
         dt = t - self._t
         raw = thesis_alpha if p.thesis else 1.0
         if p.gaze:
-            rate = (theta - self._theta) / dt if dt > 0.0 and self._theta == self._theta else 0.0
-            lead = theta + p.lead_s * rate if rate > 0.0 else theta
-            raw *= gaze_score(lead, p.cone, p.softness)
-        self._theta, self._t, self._last_raw = theta, t, raw
+            recent = self._recent
+            while recent and recent[0][0] < t - p.lead_s:
+                recent.popleft()
+            grown = theta - recent[0][1] if recent else 0.0
+            recent.append((t, theta))
+            raw *= gaze_score(theta + grown if grown > 0.0 else theta, p.cone, p.softness)
+        self._t, self._last_raw = t, raw
         alpha = raw
         if p.release_s > 0.0:
             prev = self._alpha
@@ -133,7 +142,13 @@ class AttentionFilter:
         self._alpha = alpha
         if p.trust_alpha > 0.0:
             if alpha >= p.trust_alpha or self._trusted is None:
-                self._trusted = target
+                # Trusted: the target of gaze_lead_s ago, so that the start of a turn
+                # (before alpha has fallen) does not drag it along.
+                kept = self._kept
+                kept.append((t, target))
+                while kept[0][0] < t - p.lead_s:
+                    kept.popleft()
+                self._trusted = kept[0][1]
             return alpha, raw, self._trusted
         return alpha, raw, target
 

@@ -152,6 +152,10 @@ class GoalPredictor(Protocol):
         """Start an episode: the goals and the operator's start position [m]."""
         ...
 
+    def move_goals(self, goals: list[Goal]) -> None:
+        """The same goals, at new positions."""
+        ...
+
     def update(self, position: FloatArray) -> FloatArray:
         """The operator's new position [m] -> the probability of each goal, shape (n,)."""
         ...
@@ -164,6 +168,9 @@ class AmnesicPredictor:
     config: AutonomyConfig = field(default_factory=AutonomyConfig)
 
     def reset(self, goals: list[Goal], start: FloatArray) -> None:
+        self._g = np.array([g.position for g in goals], dtype=np.float64).reshape(-1, 3)
+
+    def move_goals(self, goals: list[Goal]) -> None:
         self._g = np.array([g.position for g in goals], dtype=np.float64).reshape(-1, 3)
 
     def update(self, position: FloatArray) -> FloatArray:
@@ -187,6 +194,12 @@ class MemoryPredictor:
         n = len(self._g)
         self._logb = np.full(n, -math.log(n)) if n else np.zeros(0)  # uniform prior P(g)
         self._x = np.asarray(start, dtype=np.float64).copy()
+        self._v = cost_to_go(np.linalg.norm(self._g - self._x, axis=1), self.config)
+
+    def move_goals(self, goals: list[Goal]) -> None:
+        """The goals moved (a cup pushed): their costs-to-go from here start anew, so that
+        the move itself is no evidence for or against a goal."""
+        self._g = np.array([g.position for g in goals], dtype=np.float64).reshape(-1, 3)
         self._v = cost_to_go(np.linalg.norm(self._g - self._x, axis=1), self.config)
 
     def update(self, position: FloatArray) -> FloatArray:
@@ -249,6 +262,11 @@ class AutonomyInference:
         self.goals = list(goals)
         self.predictor.reset(self.goals, np.asarray(start, dtype=np.float64))
         self.last = None
+
+    def move_goals(self, goals: list[Goal]) -> None:
+        """The episode's goals, where they are now (the same goals, in the same order)."""
+        self.goals = list(goals)
+        self.predictor.move_goals(self.goals)
 
     def update(
         self,

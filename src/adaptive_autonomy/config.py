@@ -61,7 +61,8 @@ class InferenceConfig:
         gaze_cone_deg: Half-angle of the cone around the head-to-proxy direction within
             which the head counts as on the work, [deg].
         gaze_softness_deg: Width of the score's logistic edge, [deg].
-        gaze_lead_s: While the gaze angle grows, the angle this far ahead is scored, [s].
+        gaze_lead_s: What the gaze angle grew over this last stretch is added once more
+            before it is scored (a turn away is caught early), [s].
         release_s: Attack and release: alpha drops at once and rises with this time
             constant, [s]. 0 (thesis): alpha is the score itself.
         hold_s: With ``release_s``: alpha rises only after the score has stayed at or

@@ -15,6 +15,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+import numpy as np
 import numpy.typing as npt
 
 from .arbitration import SpeedPolicy, blend
@@ -76,7 +77,8 @@ class AutonomyStage:
     Rules, in this one place:
     - An episode starts at the first step after :meth:`reset` whose robot state has
       cups: those are its goals, the proxy's position its start. Until then there is no
-      estimate.
+      estimate. The goals then follow their cups (a cup the arm pushed is still the
+      goal, where it now is).
     - The nominal target is the user's *inferred* (window-mean) target, weighted by the
       user's alpha; with alpha 0 (a rejected sample, or no confidence) there is none.
     - A goal that may be approached from any side (a cup is round) is reached with the
@@ -109,6 +111,17 @@ class AutonomyStage:
         """The episode's goals (empty before it starts)."""
         return self.inference.goals if self._started else []
 
+    def _follow(self, cups: Sequence[Pose]) -> None:
+        """Goals follow their cups (a cup the arm pushed is still the goal)."""
+        goals = goals_of(cups)
+        now = self.inference.goals
+        if len(goals) != len(now):
+            return  # another scene: the episode's goals stand until a reset
+        if all(np.array_equal(a.position, b.position) for a, b in zip(goals, now, strict=True)):
+            return
+        for inf in (self.inference, *self.others.values()):
+            inf.move_goals(goals)
+
     def step(
         self,
         t: float,
@@ -136,6 +149,8 @@ class AutonomyStage:
             for inf in (self.inference, *self.others.values()):
                 inf.reset(goals, proxy[:3])
             self._started = True
+        elif cups:
+            self._follow(cups)
         if gripper is None:
             return None
         ua = float(user_alpha) if math.isfinite(user_alpha) else 0.0

@@ -29,12 +29,13 @@ def test_parts_join_by_equal_stamps_whichever_comes_first():
     join.offer("head", 3, "h3")
     join.offer("proxy", 4, "p4")  # other stamps never join
     assert join.waiting() == 2 and len(got) == 2
-    join.offer("head", 4, "h4")  # 4 completes: 3, older and incomplete, is given up
+    join.offer("head", 4, "h4")  # 4 completes; 3 still waits (its proxy may be late)
     assert got[-1] == (4, {"head": "h4", "proxy": "p4"})
-    assert join.waiting() == 0 and join.dropped == 1
-    for k in range(5, 10):  # at most `queue` samples wait
+    join.offer("proxy", 3, "p3")
+    assert got[-1] == (3, {"head": "h3", "proxy": "p3"}) and join.waiting() == 0
+    for k in range(5, 10):  # at most `queue` samples wait, the oldest given up first
         join.offer("head", k, k)
-    assert join.waiting() == 3
+    assert join.waiting() == 3 and join.dropped == 2
 
 
 def test_an_unstamped_part_belongs_to_its_companion_one_for_one():
@@ -79,5 +80,5 @@ def test_parts_from_three_threads_join_every_sample_once():
     for th in threads:
         th.join()
     # Each thread offers in order, so samples complete in order: none is given up.
-    assert [st for st, _ in got] == list(range(n)) and join.dropped == 0
+    assert [st for st, _ in got] == list(range(n)) and join.dropped == 0 and not join.waiting()
     assert all(p["a"][1] == p["b"][1] == p["c"][1] == st for st, p in got)

@@ -137,3 +137,14 @@ def test_analyze_uses_rank_tests_for_likert_answers(tmp_path):
     assert q1[("0D", "0I")]["U"] == 36.0  # every D answer (5) above every I answer (2)
     assert q1[("0D", "0I")]["p_holm"] is not None
     assert "auc" not in people  # no per-sample data: no ROC
+
+
+def test_aa_experiment_runs_from_the_command_line(tmp_path):
+    out = subprocess.run(
+        [str(AA), "experiment", "--out", str(tmp_path / "r"), "--subjects", "1", "--trials",
+         "2", "--no-calibration", "--jobs", "1"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "[thesis]" in out.stdout and "[recommended]" in out.stdout
+    assert (tmp_path / "r" / "trials.csv").exists()

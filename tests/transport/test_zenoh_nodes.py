@@ -12,7 +12,6 @@ import time
 import numpy as np
 import pytest
 
-from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.inference import HeadHandInference
 
@@ -93,7 +92,7 @@ def test_user_inference_over_zenoh_equals_the_core(proxy_first):
             client.publish_pose(*second, t)  # at once: the node's two threads race
             time.sleep(0.002)  # between pairs: Zenoh drops what a burst overflows
         assert done.wait(15), f"{len(alphas)} of {len(samples)} answered"
-        core = HeadHandInference(InferenceConfig())
+        core = HeadHandInference(_user.options.inference)  # the node's own (the default preset)
         for t, head, proxy in samples:
             sent_t = round(t * 1e9) * 1e-9  # what the header carries
             est = core.update(sent_t, head, proxy)

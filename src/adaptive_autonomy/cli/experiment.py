@@ -11,8 +11,8 @@ from .common import UsageError, progress_bar
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study.config import load_config
     from ..study.experiment import run_experiment
+    from ..trials.config import load_config
 
     config = load_config(args.config)
     if args.subjects or args.trials:
@@ -65,6 +65,11 @@ def print_summary(summary: dict) -> None:
             f"{auc_text}; distracted path 1I {_f(sa['path_1I_mean_m'], '.3f')} m vs 1D "
             f"{_f(sa['path_1D_mean_m'], '.3f')} m"
         )
+        sg = v.get("safety_goals")
+        if sg:
+            bits = [f"{k} {_f(g['value'], '.3f')} ({'met' if g['met'] else 'NOT met'})"
+                    for k, g in sg["goals"].items()]  # fmt: skip
+            print(f"  safety goals {sg['met']}/{sg['of']} met: " + "; ".join(bits))
 
 
 def add(sub: argparse._SubParsersAction) -> None:

@@ -21,9 +21,10 @@ class Join:
     which is exact while the middleware loses nothing in between (ROS 1's TCP is
     reliable and ordered per topic).
 
-    A sample that completes drops every older incomplete one (its other parts were
-    lost). At most ``queue`` samples wait. ``on_sample`` runs under the join's lock: a
-    node sees one sample at a time, whatever thread delivered its last part.
+    At most ``queue`` samples wait, the oldest given up first: a middleware may deliver
+    one topic's messages on several threads, out of order, so a sample that completes
+    says nothing of older ones. ``on_sample`` runs under the join's lock: a node sees one
+    sample at a time, whatever thread delivered its last part.
 
     Args:
         parts: The part names.
@@ -92,10 +93,6 @@ class Join:
         entry[part] = value
         if len(entry) < self._n:
             return
-        if next(iter(pending)) != stamp:  # older incomplete samples will not complete now
-            while next(iter(pending)) != stamp:
-                pending.popitem(last=False)
-                self.dropped += 1
         del pending[stamp]
         self._on_sample(stamp, entry)
 

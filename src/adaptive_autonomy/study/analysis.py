@@ -15,6 +15,7 @@ from scipy import stats as sps
 from ..errors import DataFormatError
 from ..trials.meter import SAMPLE_COLUMNS, SHARED_COLUMNS, TRIAL_COLUMNS
 from ..trials.protocol import CONDITIONS
+from .goals import goals
 from .stats import (
     PAIRS,
     SHARED_PAIRS,
@@ -163,6 +164,7 @@ def analyze_variant(
     if samples is not None:
         out["auc"] = detection_auc(samples["alpha"], samples["distracted"])
         out["samples"] = int(samples["alpha"].size)
+    out["safety_goals"] = goals(rows, samples)
     return out
 
 

@@ -14,7 +14,7 @@ from ..presets import preset
 from ..trials.config import StudyConfig, dump_toml
 from ..trials.protocol import plan_trials
 from .analysis import analyze
-from .runner import run_trials, with_scales, write_samples, write_trials
+from .runner import run_floors, run_trials, with_scales, write_samples, write_trials
 from .stats import best_scales
 
 Progress = Callable[[str, int, int], None]
@@ -35,8 +35,9 @@ def run_experiment(
     configured inference and the thesis's speed rules ("thesis"), with calibration again
     with the chosen scales ("calibrated"), and with ``config.recommended`` with the
     recommended preset ("recommended"), all on identical trials; (3) trials.csv,
-    samples.csv, config.toml, summary.json, figures and report.html. With ``record``, every trial of the reported
-    variants is also recorded to a ROS 2 MCAP bag under ``out/bags/<variant>/``.
+    samples.csv, config.toml, summary.json, figures and report.html. With ``record``,
+    every trial of the reported variants is also recorded to a ROS 2 MCAP bag under
+    ``out/bags/<variant>/``.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -90,6 +91,10 @@ def run_experiment(
         outcomes += run_trials(
             specs, config, "recommended", recommended, jobs, step("recommended"), bags
         )
+    floors = run_floors(specs, config, jobs, step("floor"))
+    for o in outcomes:
+        if o.row["variant"] != "calibration":
+            o.row["floor_path_m"] = floors.get((o.row["subject"], o.row["trial"]), "")
     write_trials(folder / "trials.csv", outcomes)
     write_samples(folder / "samples.csv", outcomes)
     return analyze(folder, figures=figures)

@@ -90,8 +90,83 @@ def run_trial(
     return TrialOutcome(row, meter.trace().table())
 
 
+class OracleStop:
+    """An operator whose tracking button goes off at the instant its head starts turning
+    away, for good: an oracle that stops the arm then. What the arm still travels while
+    the operator looks away is the physical floor of any method: the link's latency and
+    the controller's braking."""
+
+    def __init__(self, operator: Any):
+        self.operator = operator
+
+    def reset(self, robot: Any, rng: Any) -> None:
+        self.operator.reset(robot, rng)
+
+    def distraction_interval(self) -> tuple[float, float] | None:
+        return self.operator.distraction_interval()
+
+    def sample(self, t: float, robot: Any) -> Any:
+        s = self.operator.sample(t, robot)
+        interval = self.operator.distraction_interval()
+        if interval is not None and t >= interval[0]:
+            return replace(s, tracking=False)
+        return s
+
+
+def run_floor(spec: TrialSpec, config: StudyConfig) -> float:
+    """The floor of a distracted trial [m]: the gripper's path while the operator looks
+    away, in mode D with an oracle that stops the arm the instant the head starts
+    turning (:class:`OracleStop`); the same trial otherwise (seed, link, operator)."""
+    from ..trials.session import Session, SessionConfig
+
+    cfg = SessionConfig.from_preset(
+        "thesis", mode=Mode.TELEOPERATION, seconds=config.time_limit_s,
+        latency=config.latency, stop_on_success=True,
+    )  # fmt: skip
+    operator = OracleStop(spec.operator())
+    meter = TrialMeter(config.alpha_threshold)
+    Session(_cell(config.cups), operator, cfg).run(spec.seed, meter=meter)
+    return meter.distracted_motion()[0]
+
+
 def _work(job: tuple[TrialSpec, StudyConfig, str, Preset, str | None]) -> TrialOutcome:
     return run_trial(*job)
+
+
+def _floor(job: tuple[TrialSpec, StudyConfig]) -> float:
+    return run_floor(*job)
+
+
+def run_floors(
+    specs: list[TrialSpec],
+    config: StudyConfig,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[tuple[int, int], float]:
+    """The floor of every distracted trial, by (subject, trial)."""
+    todo = [s for s in specs if s.distraction is not None]
+    work = [(s, config) for s in todo]
+    values = _map(_floor, work, jobs, progress)
+    return {(s.subject, s.trial): v for s, v in zip(todo, values, strict=True)}
+
+
+def _map(fn: Callable[[Any], Any], work: list[Any], jobs: int,
+         progress: Callable[[int, int], None] | None) -> list[Any]:  # fmt: skip
+    """``fn`` over ``work`` in order, in ``jobs`` worker processes."""
+    out: list[Any] = []
+    if jobs <= 1:
+        for i, job in enumerate(work):
+            out.append(fn(job))
+            if progress is not None:
+                progress(i + 1, len(work))
+        return out
+    ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    with ctx.Pool(jobs) as pool:
+        for i, res in enumerate(pool.imap(fn, work, chunksize=2)):
+            out.append(res)
+            if progress is not None:
+                progress(i + 1, len(work))
+    return out
 
 
 def run_trials(
@@ -105,20 +180,7 @@ def run_trials(
 ) -> list[TrialOutcome]:
     """Run trials, in ``jobs`` worker processes; results in the order of ``specs``."""
     work = [(s, config, variant, behaviour, record_dir) for s in specs]
-    out: list[TrialOutcome] = []
-    if jobs <= 1:
-        for i, job in enumerate(work):
-            out.append(_work(job))
-            if progress is not None:
-                progress(i + 1, len(work))
-        return out
-    ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    with ctx.Pool(jobs) as pool:
-        for i, res in enumerate(pool.imap(_work, work, chunksize=2)):
-            out.append(res)
-            if progress is not None:
-                progress(i + 1, len(work))
-    return out
+    return _map(_work, work, jobs, progress)
 
 
 def write_trials(path: Path, outcomes: list[TrialOutcome]) -> None:

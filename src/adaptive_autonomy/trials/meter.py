@@ -44,6 +44,7 @@ TRIAL_COLUMNS = (
     "mean_alpha",
     "distracted_path_m",
     "distracted_peak_speed_mps",
+    "floor_path_m",
     "bell_s",
     "distraction_start_s",
     "distraction_end_s",
