@@ -15,6 +15,8 @@ def run(args: argparse.Namespace) -> int:
     from ..trials.config import load_config
 
     config = load_config(args.config)
+    if args.seed is not None:
+        config = replace(config, seed=args.seed)
     if args.subjects or args.trials:
         config = replace(
             config, subjects=args.subjects or config.subjects, trials=args.trials or config.trials
@@ -78,15 +80,18 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="run the thesis's 2x2 study on simulated operators and write a report",
         description=(
             "Run the thesis's study in silico: simulated subjects x trials with the "
-            "conditions (distractor 0/1 x mode D/I) drawn at random per trial and hidden "
-            "from the operator model, in the MuJoCo cell; calibrate d0 and s0 on separate "
-            "trials; write trials.csv, samples.csv, summary.json, figures and report.html. "
+            "conditions (distractor 0/1 x mode D/I/S) drawn at random per trial and hidden "
+            "from the operator model, in the MuJoCo cell, with the thesis preset, the "
+            "thesis with d0 and s0 calibrated on separate trials, and the recommended "
+            "preset, on the same trials; the floor of each distracted trial and the safety "
+            "goals; write trials.csv, samples.csv, summary.json, figures and report.html. "
             "Needs the [sim] and [study] extras."
         ),
     )
     ex.add_argument("--config", help="study TOML (default: the built-in thesis study)")
     ex.add_argument("--out", default="results", help="results folder (default results/)")
     ex.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ex.add_argument("--seed", type=int, help="override the study's seed (default 2020)")
     ex.add_argument("--subjects", type=int, help="override the number of subjects")
     ex.add_argument("--trials", type=int, help="override the trials per subject")
     ex.add_argument("--no-calibration", action="store_true", help="skip the calibrated variant")

@@ -35,7 +35,7 @@ def _goal(value: float, goal: float, at_most: bool, text: str) -> dict[str, Any]
 def turn_latencies(rows: list[dict[str, str]], samples: dict[str, np.ndarray]) -> list[float]:
     """Per distracted trial: from the head's first turning sample to the first sample
     with alpha below 0.5, [s], both in the samples' own clock (so the link's latency is
-    not counted); trials where alpha never falls are left out."""
+    not counted); inf where alpha never falls (it counts against the median)."""
     out = []
     keys, t, alpha = samples["key"], samples["t"], samples["alpha"]
     for r in rows:
@@ -43,8 +43,7 @@ def turn_latencies(rows: list[dict[str, str]], samples: dict[str, np.ndarray]) -
             continue
         start = float(r["distraction_start_s"])
         m = (keys == f"{r['subject']}-{r['trial']}") & (t >= start) & (alpha < LOW)
-        if m.any():
-            out.append(float(t[m].min() - start))
+        out.append(float(t[m].min() - start) if m.any() else math.inf)
     return out
 
 
@@ -80,6 +79,7 @@ def goals(rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None) -> 
             float(np.median(lat)) if lat else math.nan, 0.15, True, "median ≤ 0.15 s"
         )
         g["alpha_drop_after_turn_s"]["trials"] = len(lat)
+        g["alpha_drop_after_turn_s"]["detected"] = sum(math.isfinite(x) for x in lat)
         focused = {f"{r['subject']}-{r['trial']}" for r in rows if r["distractor"] == "0"}
         m = np.isin(samples["key"], list(focused))
         fa = float(np.mean(samples["alpha"][m] < LOW)) if m.any() else math.nan
@@ -91,3 +91,50 @@ def goals(rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None) -> 
     out["met"] = sum(v["met"] for v in g.values())
     out["of"] = len(g)
     return out
+
+
+_LABELS = {
+    "path_I_over_D": "gripper path while distracted, I / D",
+    "path_S_over_D": "gripper path while distracted, S / D",
+    "focused_time_I_over_D": "focused completion time, I / D",
+    "focused_time_S_over_D": "focused completion time, S / D",
+    "success_1I": "distracted success rate, I",
+    "success_1S": "distracted success rate, S",
+    "alpha_drop_after_turn_s": "alpha < 0.5 after the head turns, median [s]",
+    "focused_false_alarms": "focused samples with alpha < 0.5",
+    "auc": "per-sample detection AUC",
+}
+
+
+def goals_markdown(summary: dict[str, Any]) -> str:
+    """The safety goals of every variant of a summary as a Markdown table (docs/study.md
+    holds one per seed)."""
+    variants = [v for v in summary["variants"] if "safety_goals" in summary["variants"][v]]
+    head = "| figure | goal | " + " | ".join(variants) + " |"
+    lines = [head, "| --- | --- |" + " --- |" * len(variants)]
+    first = summary["variants"][variants[0]]["safety_goals"]
+    lines.append(
+        "| floor / D (the oracle's path over D's) | | "
+        + " | ".join(
+            f"{summary['variants'][v]['safety_goals']['floor_over_D']:.2f}" for v in variants
+        )
+        + " |"
+    )
+    for key, g0 in first["goals"].items():
+        cells = []
+        for v in variants:
+            g = summary["variants"][v]["safety_goals"]["goals"][key]
+            value = g["value"]
+            if value is None or not math.isfinite(value):
+                text = "never (most trials)" if key == "alpha_drop_after_turn_s" else "-"
+            elif key == "focused_false_alarms":
+                text = f"{value * 100:.1f} %"
+            else:
+                text = f"{value:.3f}"
+            cells.append(f"{text} ({g['goal']:.3f}) {'met' if g['met'] else '**not met**'}")
+        row = f"| {_LABELS.get(key, key)} | {g0['goal_text']} | " + " | ".join(cells)
+        lines.append(row + " |")
+    sg = {v: summary["variants"][v]["safety_goals"] for v in variants}
+    met = " | ".join(f"{sg[v]['met']} of {sg[v]['of']}" for v in variants)
+    lines.append(f"| goals met | | {met} |")
+    return "\n".join(lines) + "\n"
