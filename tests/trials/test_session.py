@@ -146,3 +146,24 @@ def test_the_meter_sees_what_the_session_delivers_and_the_listeners_too(cell):
     start, end = op.distraction_interval()
     inside = (trace.t >= start) & (trace.t < end)
     np.testing.assert_array_equal(trace.distracted, inside.astype(float))
+
+
+def test_a_distracted_s_trial_stops_then_resumes_and_succeeds(cell):
+    """The recommended preset: the arm stops while the operator looks away and resumes
+    once the operator looks back, and the reach succeeds."""
+    from adaptive_autonomy.operators import DistractedOperator
+    from adaptive_autonomy.trials.meter import TrialMeter
+
+    op = DistractedOperator()
+    meter = TrialMeter(0.5, op.distraction.bell_s)
+    cfg = SessionConfig(mode="S", seconds=20.0)  # the default preset: recommended
+    r = Session(cell, op, cfg).run(4, meter=meter)
+    start, end = op.distraction_interval()
+    assert r.success and r.time_s > end
+    trace = meter.trace()
+    away = (trace.t > start + 0.3) & (trace.t < end)
+    assert np.all(trace.alpha[away] < 0.5)  # stopped while away
+    path, _ = meter.distracted_motion()
+    teleop = TrialMeter(0.5, op.distraction.bell_s)
+    Session(cell, DistractedOperator(), SessionConfig(mode="D", seconds=20.0)).run(4, meter=teleop)
+    assert path < 0.5 * teleop.distracted_motion()[0]  # the same trial in D moves far more

@@ -1,0 +1,68 @@
+"""The floor (an oracle that stops the arm as the head turns) and the safety goals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.study.goals import goals, goals_markdown, turn_latencies
+
+from ..conftest import require_or_skip
+
+
+def _row(cond, path="", floor="", t="3.0", success="1", start=""):
+    return {
+        "subject": "1", "trial": cond + path, "condition": cond, "distractor": cond[0],
+        "mode": cond[1], "distracted_path_m": path, "floor_path_m": floor,
+        "completion_time_s": t, "success": success, "distraction_start_s": start,
+    }  # fmt: skip
+
+
+def test_the_goals_are_ratios_to_teleoperation_bounded_by_the_floor():
+    rows = [
+        _row("1D", "0.4", "0.2"), _row("1I", "0.1", "0.2"), _row("1S", "0.15", "0.2"),
+        _row("0D", t="3.0"), _row("0I", t="3.3"), _row("0S", t="2.9", success="1"),
+    ]  # fmt: skip
+    g = goals(rows, None)
+    assert g["floor_over_D"] == pytest.approx(0.5)
+    i, s = g["goals"]["path_I_over_D"], g["goals"]["path_S_over_D"]
+    assert i["value"] == pytest.approx(0.25) and i["goal"] == pytest.approx(0.75) and i["met"]
+    assert s["goal"] == pytest.approx(0.65) and s["met"]  # 1.3 x the floor's 0.5
+    assert not g["goals"]["focused_time_I_over_D"]["met"]  # 1.1 > 1.05
+    assert g["goals"]["focused_time_S_over_D"]["met"]
+
+
+def test_a_trial_where_alpha_never_falls_counts_against_the_median():
+    rows = [_row("1I", "0.1", start="1.0"), {**_row("1D", "0.1", start="1.0"), "trial": "b"}]
+    t = np.array([0.9, 1.0, 1.1, 1.2] * 2)
+    samples = {
+        "key": np.array(["1-1I0.1"] * 4 + ["1-b"] * 4),
+        "t": t,
+        "alpha": np.array([1.0, 1.0, 0.2, 0.1, 1.0, 1.0, 0.9, 0.9]),
+    }
+    lat = turn_latencies(rows, samples)
+    assert lat[0] == pytest.approx(0.1) and lat[1] == math.inf
+
+
+def test_the_floor_is_what_the_arm_travels_once_an_oracle_stops_it():
+    require_or_skip(__import__("importlib").util.find_spec("mujoco") is not None, "no MuJoCo")
+    from adaptive_autonomy.presets import preset
+    from adaptive_autonomy.study.runner import run_floor, run_trial
+    from adaptive_autonomy.trials import StudyConfig, plan_trials
+
+    cfg = StudyConfig(seed=5, subjects=1, trials=6, modes=("D",), distractor_probability=1.0)
+    spec = plan_trials(cfg)[0]
+    floor = run_floor(spec, cfg)
+    d = float(run_trial(spec, cfg, "thesis", preset("thesis")).row["distracted_path_m"])
+    assert 0.0 < floor < 0.5 * d  # latency and braking only
+
+
+def test_the_goals_table_says_which_are_met():
+    rows = [_row("1D", "0.4", "0.2"), _row("1I", "0.1", "0.2"), _row("1S", "0.15", "0.2"),
+            _row("0D"), _row("0I"), _row("0S")]  # fmt: skip
+    summary = {"variants": {"x": {"safety_goals": goals(rows, None)}}}
+    text = goals_markdown(summary)
+    assert "| gripper path while distracted, I / D |" in text and "met" in text
+    assert text.splitlines()[-1].startswith("| goals met | | ")
