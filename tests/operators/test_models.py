@@ -39,7 +39,8 @@ def test_every_model_is_finite_unit_and_repeatable(name):
     np.testing.assert_allclose(np.linalg.norm(a[:, 10:14], axis=1), 1.0, atol=1e-12)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
-    assert a[-1, 14] == 1.0  # gripper closed by the end
+    if name != "closed_loop":  # it closes only once it sees the gripper at the cup
+        assert a[-1, 14] == 1.0  # gripper closed by the end
 
 
 def test_focused_reaches_the_cup_and_looks_ahead():

@@ -10,6 +10,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from .base import Operator
+from .kinds import KINDS, draw_kind_params
 from .latency import LatencyModel
 from .models import DistractedOperator, Distraction, FocusedOperator
 from .scripted import ScriptedReach
@@ -19,7 +20,11 @@ from .subject import SubjectParams, draw_subject
 OPERATORS: dict[str, type] = {
     "focused": FocusedOperator,
     "distracted": DistractedOperator,
+    **KINDS,
 }
+#: The kinds a study's subjects may be: "standard" (focused without a distractor,
+#: distracted with one) and the kinds of ``operators.kinds``.
+OPERATOR_KINDS = ("standard", *KINDS)
 
 
 def make_operator(name: str, **kwargs: Any) -> Operator:
@@ -37,7 +42,9 @@ def make_operator(name: str, **kwargs: Any) -> Operator:
 
 
 __all__ = [
+    "KINDS",
     "OPERATORS",
+    "OPERATOR_KINDS",
     "DistractedOperator",
     "Distraction",
     "FocusedOperator",
@@ -45,6 +52,7 @@ __all__ = [
     "Operator",
     "ScriptedReach",
     "SubjectParams",
+    "draw_kind_params",
     "draw_subject",
     "make_operator",
 ]

@@ -185,9 +185,13 @@ class DistractedOperator(FocusedOperator):
         n = self._plan["hand_noise"].shape[0]
         self._plan["wander"] = _smooth_noise(rng, n, s.wander_m, 60)
 
+    def drift_speed(self) -> float:
+        """How fast the hand drifts toward where the head looks while away, [m/s]."""
+        return self.subject.drift_mps
+
     def distraction_interval(self) -> tuple[float, float] | None:
         p = self._plan
-        if p is None:
+        if p is None or not math.isfinite(p["away"]):
             return None
         return (p["away"], p["back"])
 
@@ -208,7 +212,7 @@ class DistractedOperator(FocusedOperator):
         toward = np.asarray(self.distraction.position) - held
         toward /= max(float(np.linalg.norm(toward)), 1e-9)
         drift_until = min(t, back)
-        drifted = held + toward * s.drift_mps * (drift_until - away)
+        drifted = held + toward * self.drift_speed() * (drift_until - away)
         drifted = drifted + p["wander"][self._index(drift_until)] - p["wander"][self._index(away)]
         if t < back:
             return drifted

@@ -165,7 +165,22 @@ def analyze_variant(
         out["auc"] = detection_auc(samples["alpha"], samples["distracted"])
         out["samples"] = int(samples["alpha"].size)
     out["safety_goals"] = goals(rows, samples)
+    kinds = sorted({r.get("operator_kind", "") for r in rows} - {""})
+    if len(kinds) > 1:
+        out["safety_goals_by_kind"] = {k: goals(*_of_kind(rows, samples, k)) for k in kinds}
     return out
+
+
+def _of_kind(
+    rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None, kind: str
+) -> tuple[list[dict[str, str]], dict[str, np.ndarray] | None]:
+    """The rows, and the samples, of one operator kind."""
+    mine = [r for r in rows if r.get("operator_kind") == kind]
+    if samples is None:
+        return mine, None
+    keys = [f"{r['subject']}-{r['trial']}" for r in mine]
+    m = np.isin(samples["key"], keys)
+    return mine, {k: v[m] for k, v in samples.items()}
 
 
 def analyze(folder: str | Path, figures: bool = True) -> dict[str, Any]:

@@ -138,3 +138,30 @@ def goals_markdown(summary: dict[str, Any]) -> str:
     met = " | ".join(f"{sg[v]['met']} of {sg[v]['of']}" for v in variants)
     lines.append(f"| goals met | | {met} |")
     return "\n".join(lines) + "\n"
+
+
+def kinds_markdown(summary: dict[str, Any], variant: str) -> str:
+    """One variant's goals per operator kind as a Markdown table: a row per kind, a
+    column per goal ("met" or **not met**)."""
+    by_kind = summary["variants"][variant].get("safety_goals_by_kind", {})
+    if not by_kind:
+        return ""
+    keys = list(next(iter(by_kind.values()))["goals"])
+    lines = ["| kind | floor / D | " + " | ".join(_LABELS.get(k, k) for k in keys) + " |"]
+    lines.append("| --- | --- |" + " --- |" * len(keys))
+    for kind, sg in by_kind.items():
+        cells = []
+        for k in keys:
+            g = sg["goals"][k]
+            v = g["value"]
+            if v is None or not math.isfinite(v):
+                text = "-"
+            elif k == "focused_false_alarms":
+                text = f"{v * 100:.1f} %"
+            else:
+                text = f"{v:.2f}"
+            cells.append(text if g["met"] else f"**{text}**")
+        floor = sg["floor_over_D"]
+        f = f"{floor:.2f}" if floor is not None and math.isfinite(floor) else "-"
+        lines.append(f"| {kind} | {f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -10,6 +10,7 @@ from typing import Any
 
 from ..config import InferenceConfig
 from ..errors import ConfigError
+from ..operators import OPERATOR_KINDS
 from ..operators.latency import LatencyModel
 from ..pipeline import Mode
 
@@ -43,6 +44,9 @@ class StudyConfig:
             the goal ambiguous for the autonomy side (mode S).
         recommended: Also run the recommended preset ("recommended" variant) on the same
             trials.
+        operators: The subjects' kinds, given to the subjects in turn (in an order the
+            seed shuffles): "standard" (focused, distracted when the bell rings) and the
+            kinds of ``operators.kinds``; name a kind twice to weight it.
     """
 
     seed: int = 2020
@@ -61,6 +65,7 @@ class StudyConfig:
     calibration_trials: int = 8
     cups: int = 1
     recommended: bool = True
+    operators: tuple[str, ...] = OPERATOR_KINDS
 
     def __post_init__(self) -> None:
         if isinstance(self.cups, bool) or not isinstance(self.cups, int) or not 1 <= self.cups <= 3:
@@ -69,6 +74,12 @@ class StudyConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"{name} must be an int >= 1, got {v!r}")
+        if not self.operators:
+            raise ConfigError("operators must name at least one kind")
+        bad = [k for k in self.operators if k not in OPERATOR_KINDS]
+        if bad:
+            raise ConfigError(f"unknown operator kinds {bad}; kinds: {list(OPERATOR_KINDS)}")
+        object.__setattr__(self, "operators", tuple(self.operators))
         if not self.modes:
             raise ConfigError("modes must name at least one mode")
         object.__setattr__(self, "modes", tuple(Mode.parse(m).value for m in self.modes))
@@ -90,6 +101,7 @@ class StudyConfig:
         out["latency"] = asdict(self.latency)
         out["inference"] = self.inference.to_dict()
         out["modes"] = list(self.modes)
+        out["operators"] = list(self.operators)
         out["bell_range_s"] = list(self.bell_range_s)
         return out
 
@@ -110,7 +122,7 @@ def config_from_dict(values: dict[str, Any]) -> StudyConfig:
     bad = sorted(set(study) - known)
     if bad:
         raise ConfigError(f"unknown [study] keys {bad}; valid: {sorted(known)}")
-    for key in ("modes", "bell_range_s"):
+    for key in ("modes", "bell_range_s", "operators"):
         if key in study:
             study[key] = tuple(study[key])
     lat = dict(values.get("latency", {}))

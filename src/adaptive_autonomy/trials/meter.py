@@ -33,6 +33,7 @@ SHARED_COLUMNS = (
 TRIAL_COLUMNS = (
     "variant",
     "operator",
+    "operator_kind",
     "subject",
     "trial",
     "condition",
@@ -239,6 +240,7 @@ def trial_row(
         operator=operator,
         subject=subject,
         trial=spec.trial,
+        operator_kind=spec.kind,
         condition=spec.condition,
         distractor=int(spec.distractor),
         mode=spec.mode,

@@ -10,11 +10,13 @@ import numpy as np
 
 from ..modes import Mode
 from ..operators import (
+    KINDS,
     DistractedOperator,
     Distraction,
     FocusedOperator,
     Operator,
     SubjectParams,
+    draw_kind_params,
     draw_subject,
 )
 from ..operators.models import HEAD_POSITION
@@ -49,6 +51,9 @@ class TrialSpec:
         seed: Seeds the trial's cup, noise and latency.
         params: The subject's movement parameters.
         distraction: The bell and the distractor (None without a distractor).
+        kind: The subject's kind of operator ("standard" or one of
+            ``operators.KINDS``).
+        kind_params: The subject's parameters of its kind.
     """
 
     subject: int
@@ -58,6 +63,8 @@ class TrialSpec:
     seed: int
     params: SubjectParams
     distraction: Distraction | None
+    kind: str = "standard"
+    kind_params: tuple[tuple[str, float], ...] = ()
 
     @property
     def condition(self) -> str:
@@ -67,6 +74,12 @@ class TrialSpec:
     def operator(self) -> Operator:
         """The operator model for this trial. It gets the subject and, when there is one,
         the distraction: never the mode (the condition is hidden from it)."""
+        if self.kind != "standard":
+            cls = KINDS[self.kind]
+            op: Operator = cls(
+                subject=self.params, distraction=self.distraction, **dict(self.kind_params)
+            )
+            return op
         if self.distraction is not None:
             return DistractedOperator(subject=self.params, distraction=self.distraction)
         return FocusedOperator(subject=self.params)
@@ -100,9 +113,15 @@ def plan_trials(
     out: list[TrialSpec] = []
     n_subjects = config.subjects if subjects is None else subjects
     n_trials = config.trials if trials is None else trials
+    # Kinds in turn, in an order of the seed's own (a stream apart: the subjects' and
+    # the trials' draws stay what they are with any mix).
+    kinds_rng = np.random.default_rng([config.seed if seed is None else seed, 7919])
+    order = [config.operators[int(i)] for i in kinds_rng.permutation(len(config.operators))]
     for s, child in enumerate(root.spawn(n_subjects), start=1):
         rng = np.random.default_rng(child)
         params = draw_subject(rng)
+        kind = order[(s - 1) % len(order)]
+        kind_params = tuple(sorted(draw_kind_params(kind, kinds_rng).items()))
         for k in range(1, n_trials + 1):
             distractor = bool(rng.random() < config.distractor_probability)
             mode = Mode.parse(config.modes[int(rng.integers(len(config.modes)))])
@@ -111,5 +130,8 @@ def plan_trials(
             place = _distractor_position(rng)
             colour = str(COLOURS[int(rng.integers(len(COLOURS)))])
             distraction = Distraction(bell, place, colour) if distractor else None
-            out.append(TrialSpec(s, k, distractor, mode, trial_seed, params, distraction))
+            spec = TrialSpec(
+                s, k, distractor, mode, trial_seed, params, distraction, kind, kind_params
+            )
+            out.append(spec)
     return out

@@ -51,6 +51,8 @@ class SessionConfig:
         inference_policy: Mode I's speed rule (None: speed = alpha, the thesis's).
         compare_predictors: In mode S, also run the memory-based and the amnesic
             predictor on the same inputs and trace their predictions.
+        feedback_latency: The operator sees the arm through the link: each robot state
+            reaches it after a delay drawn from ``latency`` (False: at once).
     """
 
     mode: Mode = Mode.INFERENCE
@@ -64,6 +66,7 @@ class SessionConfig:
     policy: SpeedPolicy = field(default_factory=default_shared_speed)
     inference_policy: SpeedPolicy | None = field(default_factory=default_inference_speed)
     compare_predictors: bool = False
+    feedback_latency: bool = True
 
     @classmethod
     def from_preset(cls, name: str, **options: Any) -> SessionConfig:
@@ -181,7 +184,8 @@ class Session:
         """
         cfg = self.config
         root = np.random.SeedSequence(seed)
-        cup_rng, op_rng, link_rng = (np.random.default_rng(s) for s in root.spawn(3))
+        streams = root.spawn(4)  # (the first three as they were before the fourth)
+        cup_rng, op_rng, link_rng, back_rng = (np.random.default_rng(s) for s in streams)
         cell = self.cell
         state = cell.reset(cup_rng)
         self.operator.reset(state.robot_state(), op_rng)
@@ -196,6 +200,11 @@ class Session:
         # Sample times as a message header holds them, so that a recording replays exactly.
         sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
         arrivals = cfg.latency.arrivals(sends, link_rng)
+        # The operator sees the arm through the link too: each robot state reaches it
+        # after a delay of its own (``feedback_latency``).
+        seen_at = cfg.latency.arrivals(sends, back_rng) if cfg.feedback_latency else sends
+        views: deque[tuple[float, Any]] = deque()
+        view = state.robot_state()
         rollout = self._rollout(state.gripper, meter, lambda t: start <= t < end)
         command = rollout.command
         assert command is not None  # the hold command _rollout starts with
@@ -210,9 +219,11 @@ class Session:
             if progress is not None and tick % 500 == 0:
                 progress(now, cfg.seconds)
             if next_send < n_samples and sends[next_send] <= now + 1e-12:
-                robot = cell.robot_state()
+                views.append((float(seen_at[next_send]), cell.robot_state()))
+                while views and views[0][0] <= now + 1e-12:
+                    view = views.popleft()[1]
                 while next_send < n_samples and sends[next_send] <= now + 1e-12:
-                    sample = self.operator.sample(float(sends[next_send]), robot)
+                    sample = self.operator.sample(float(sends[next_send]), view)
                     queue.append((float(arrivals[next_send]), sample))
                     next_send += 1
                     if self.recorder is not None:

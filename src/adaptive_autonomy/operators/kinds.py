@@ -1,0 +1,176 @@
+"""More kinds of simulated operator, to test the method honestly: each is a registered
+model (``operators.OPERATORS``) whose trial may or may not have a distractor, with its own
+parameters drawn per subject (:func:`draw_kind_params`). The study draws subjects' kinds
+from a mix (``StudyConfig.operators``) and reports its figures per kind.
+
+- ``closed_loop``: watches the gripper (through the link's latency): closes the gripper
+  only once the gripper it sees is at the cup, and leads a lagging arm with the hand.
+- ``glance``: the distraction is a short glance (0.2-0.5 s) and the hand keeps reaching.
+- ``moving_away``: looks away while the hand keeps moving, fast (the dangerous case).
+- ``work_gaze``: while working looks at the robot's gripper as much as at the cup (an
+  alarm would be false: the operator is on the work).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ..geometry import Pose
+from ..pipeline import RobotState, Sample
+from .models import DistractedOperator, Distraction
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass
+class _Kind(DistractedOperator):
+    """A distracted operator whose trial may have no distractor (``distraction`` None:
+    it then works as a focused one)."""
+
+    distraction: Distraction | None = None  # type: ignore[assignment]
+
+    def _extra_reset(self, rng: np.random.Generator) -> None:
+        if self.distraction is not None:
+            super()._extra_reset(rng)
+            return
+        assert self._plan is not None
+        self._plan["away"] = self._plan["back"] = math.inf
+        self._plan["wander"] = np.zeros_like(self._plan["hand_noise"])
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        if self.distraction is None:
+            self.distraction = Distraction(math.inf, (0.0, 0.0, 0.0))
+            try:
+                return super().sample(t, robot)
+            finally:
+                self.distraction = None
+        return super().sample(t, robot)
+
+
+@dataclass
+class ClosedLoopOperator(_Kind):
+    """Watches the gripper: leads it with the hand when it lags at the end of the reach
+    and closes the gripper only once the gripper it sees is within ``close_radius_m`` of
+    the cup (then keeps it closed).
+
+    Attributes:
+        close_radius_m: How near the seen gripper must be to the cup to close, [m].
+        lead_gain: How far past the cup the hand leads a lagging gripper, per metre of
+            lag (at most ``lead_max_m``).
+        lead_max_m: The most the hand leads, [m].
+    """
+
+    close_radius_m: float = 0.025
+    lead_gain: float = 0.5
+    lead_max_m: float = 0.03
+    _closed: bool = field(default=False, init=False, repr=False)
+
+    def reset(self, robot: RobotState, rng: np.random.Generator) -> None:
+        super().reset(robot, rng)
+        self._closed = False
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        if not robot.cups:
+            return s
+        cup = robot.cups[0].position
+        lag = cup - robot.gripper.position
+        gap = float(np.linalg.norm(lag))
+        self._closed = self._closed or gap < self.close_radius_m
+        proxy = s.proxy
+        if t >= self.reach_done_s() and not self._closed and gap > 1e-9:
+            lead = lag * min(self.lead_gain, self.lead_max_m / gap)
+            proxy = Pose(cup + lead, proxy.wxyz)
+        return Sample(s.t, s.head, proxy, s.tracking, self._closed)
+
+
+@dataclass
+class GlanceOperator(_Kind):
+    """The distraction is a glance: the head turns to the distractor for ``glance_s``
+    and back, and the hand keeps reaching all the while.
+
+    Attributes:
+        glance_s: How long the head stays on the distractor, [s].
+    """
+
+    glance_s: float = 0.3
+
+    def _extra_reset(self, rng: np.random.Generator) -> None:
+        super()._extra_reset(rng)
+        p = self._plan
+        assert p is not None
+        if math.isfinite(p["away"]):
+            p["back"] = p["away"] + 2 * self.subject.turn_s + self.glance_s
+
+    def _hand(self, t: float) -> FloatArray:
+        p = self._plan
+        assert p is not None
+        hand: FloatArray = p["start"] + self.progress(t) * (p["goal"] - p["start"])
+        return hand
+
+    def reach_done_s(self) -> float:
+        return self.subject.reach_s
+
+
+@dataclass
+class MovingAwayOperator(_Kind):
+    """Looks away while the hand keeps moving: it drifts toward where the head looks at
+    ``moving_mps`` (the dangerous case: what the arm follows is not where the work is).
+
+    Attributes:
+        moving_mps: The hand's speed while the head is away, [m/s].
+    """
+
+    moving_mps: float = 0.15
+
+    def drift_speed(self) -> float:
+        return self.moving_mps
+
+
+@dataclass
+class WorkGazeOperator(_Kind):
+    """Looks at the robot's gripper (where it sees it) as much as at the cup while it
+    works, switching every ``switch_s``: an operator on the work, for whom an alarm
+    would be false.
+
+    Attributes:
+        switch_s: How long each look lasts, [s].
+    """
+
+    switch_s: float = 0.7
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        interval = self.distraction_interval()
+        if interval is not None and interval[0] <= t < interval[1] + self.subject.turn_s:
+            return s  # the distraction as the distracted operator has it
+        if int(t / self.switch_s) % 2 == 0:
+            return s
+        return Sample(s.t, self._head(t, robot.gripper.position), s.proxy, s.tracking,
+                      s.gripper_closed)  # fmt: skip
+
+
+#: The kinds by name (the registry's entries beyond "focused" and "distracted").
+KINDS: dict[str, type] = {
+    "closed_loop": ClosedLoopOperator,
+    "glance": GlanceOperator,
+    "moving_away": MovingAwayOperator,
+    "work_gaze": WorkGazeOperator,
+}
+
+
+def draw_kind_params(kind: str, rng: np.random.Generator) -> dict[str, float]:
+    """A subject's parameters of its kind (uniform ranges around typical values)."""
+    if kind == "glance":
+        return {"glance_s": float(rng.uniform(0.2, 0.5))}
+    if kind == "moving_away":
+        return {"moving_mps": float(rng.uniform(0.1, 0.25))}
+    if kind == "work_gaze":
+        return {"switch_s": float(rng.uniform(0.4, 1.0))}
+    if kind == "closed_loop":
+        return {"close_radius_m": float(rng.uniform(0.02, 0.03))}
+    return {}

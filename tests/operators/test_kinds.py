@@ -1,0 +1,76 @@
+"""Every operator kind runs in the cell, with and without a distractor, finite and the
+same under the same seed (the registry-wide check), and each does what it is for."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.operators import KINDS, Distraction, SubjectParams
+from adaptive_autonomy.operators.kinds import GlanceOperator, MovingAwayOperator
+
+BELL = Distraction(1.0, (-0.5, 1.2, 1.2))
+
+
+def _run(cell, op, mode="D", seed=3):
+    from adaptive_autonomy.trials.meter import TrialMeter
+    from adaptive_autonomy.trials.session import Session, SessionConfig
+
+    meter = TrialMeter()
+    samples = []
+    cfg = SessionConfig(mode=mode, seconds=8.0, stop_on_success=False)
+    Session(cell, op, cfg, listeners=[lambda s, c, r: samples.append(s)]).run(seed, meter=meter)
+    return samples, meter
+
+
+@pytest.mark.parametrize("distraction", [None, BELL], ids=["no bell", "bell"])
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_every_kind_runs_finite_and_repeats(cell, kind, distraction):
+    def once():
+        samples, _ = _run(cell, KINDS[kind](subject=SubjectParams(), distraction=distraction))
+        return np.array([[*s.head.position, *s.head.wxyz, *s.proxy.position] for s in samples])
+
+    a, b = once(), once()
+    assert a.size and np.all(np.isfinite(a))
+    np.testing.assert_array_equal(a, b)
+
+
+def test_a_glance_is_short_and_the_hand_keeps_reaching(cell):
+    op = GlanceOperator(subject=SubjectParams(turn_s=0.3), distraction=BELL, glance_s=0.3)
+    samples, _ = _run(cell, op)
+    start, end = op.distraction_interval()
+    assert end - start == pytest.approx(0.9)
+    hand = np.array([s.proxy.position for s in samples])
+    t = np.array([s.t for s in samples])
+    moving = np.linalg.norm(np.diff(hand[(t > start) & (t < end)], axis=0), axis=1).sum()
+    assert moving > 0.03  # still reaching while the head is away
+
+
+def test_moving_away_moves_the_hand_fast_while_the_head_is_away(cell):
+    slow = MovingAwayOperator(subject=SubjectParams(), distraction=BELL, moving_mps=0.05)
+    fast = MovingAwayOperator(subject=SubjectParams(), distraction=BELL, moving_mps=0.2)
+    paths = []
+    for op in (slow, fast):
+        samples, _ = _run(cell, op)
+        start, end = op.distraction_interval()
+        hand = np.array([s.proxy.position for s in samples if start <= s.t < end])
+        paths.append(np.linalg.norm(hand[-1] - hand[0]))  # how far the hand went
+    assert paths[1] > 2.5 * paths[0]
+
+
+def test_the_closed_loop_operator_closes_only_at_the_cup(cell):
+    from adaptive_autonomy.operators.kinds import ClosedLoopOperator
+
+    op = ClosedLoopOperator(subject=SubjectParams())
+    from adaptive_autonomy.trials.session import Session, SessionConfig
+
+    seen = []
+    cfg = SessionConfig(mode="I", seconds=8.0, stop_on_success=False)
+    r = Session(cell, op, cfg, listeners=[lambda s, c, rb: seen.append((s, rb))]).run(2)
+    assert r.success
+    closing = next(i for i, (s, _) in enumerate(seen) if s.gripper_closed)
+    gap = np.linalg.norm(seen[closing][1].gripper.position - seen[closing][1].cups[0].position)
+    assert gap < op.close_radius_m and math.isfinite(gap)  # what it saw, through the link
+    assert all(s.gripper_closed for s, _ in seen[closing:])  # and it stays closed
