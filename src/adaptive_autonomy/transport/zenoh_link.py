@@ -253,8 +253,12 @@ class ZenohNode:
         with self._lock:
             if name not in self._pubs:
                 ke = key_expr(name, self.domain)
-                # express: send at once, no batching (a control loop wants latency)
-                pub = self.session.declare_publisher(ke, express=True)
+                # express: send at once, no batching (a control loop wants latency); block,
+                # not drop, when the queue is busy (dropping lost ~1 message in 1000 on
+                # loopback: docs/deploy.md)
+                pub = self.session.declare_publisher(
+                    ke, express=True, congestion_control=self._zenoh.CongestionControl.BLOCK
+                )
                 mangled = name.replace("/", "%")
                 pkg_type, digest = ke.split("/")[-2:]
                 self._tokens.append(
