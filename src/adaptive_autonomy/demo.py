@@ -12,8 +12,9 @@ from .inference import HeadHandInference
 from .synthetic import synthetic_session
 
 #: The demo's second readout: an option set that separates focus from distraction on
-#: this session (scales of 0.1 m instead of the thesis's 1 m, closest points on rays).
-CALIBRATED = InferenceConfig(distance_scale=0.1, sigma_scale=0.1, rays=True)
+#: this session: the recommended preset (the head's ray on the hand's work, attack and
+#: release; docs/method.md, "Presets").
+CALIBRATED = InferenceConfig.preset("recommended")
 
 
 def bar(value: float, width: int = 20) -> str:
@@ -58,7 +59,7 @@ def run_demo(
         "adaptive-autonomy demo: head-hand inference on a synthetic operator "
         f"(seed {seed}).\nA focused reach to a cup for 6 s, then 6 s looking at a "
         "distractor and around.\n"
-        "alpha: the thesis's formula (1 m scales); alpha*: scales 0.1 m with rays "
+        "alpha: the thesis's formula (1 m scales); alpha*: the recommended preset "
         "(docs/method.md).\n",
         file=out,
     )
@@ -91,7 +92,7 @@ def run_demo(
         "\nmean alpha        focused  distracted\n"
         f"thesis (1 m)        {result['thesis_focused']:5.3f}   "
         f"{result['thesis_distracted']:5.3f}\n"
-        f"0.1 m + rays        {result['calibrated_focused']:5.3f}   "
+        f"recommended         {result['calibrated_focused']:5.3f}   "
         f"{result['calibrated_distracted']:5.3f}\n"
         "With the thesis's 1 m scales alpha barely falls: a known weakness it names. "
         "`aa infer --help` lists the options.",
