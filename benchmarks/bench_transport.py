@@ -129,7 +129,19 @@ def bench_zenoh(n: int) -> tuple[list[float], list[float], list[float]]:
     ]
     procs.append(
         subprocess.Popen(
-            [AA, "zenoh", "run", "aa_user_inference", "--listen", eps["ours"]],
+            # The thesis preset: the figure measures the node and the transport, and so
+            # compares with the earlier ones (the recommended preset's attention step adds
+            # ~1.3 µs per pair in-process; benchmarks/bench_inference.py measures methods).
+            [
+                AA,
+                "zenoh",
+                "run",
+                "aa_user_inference",
+                "--listen",
+                eps["ours"],
+                "--preset",
+                "thesis",
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             text=True,
@@ -219,7 +231,8 @@ def bench_ros1(n: int) -> tuple[list[float], list[float]] | None:
                 break
             time.sleep(0.5)
         procs.append(subprocess.Popen([sys.executable, "-c", ROS_ECHO], env=env, **quiet))
-        procs.append(subprocess.Popen([AA, "ros1", "run", "aa_user_inference"], env=env, **quiet))
+        node = [AA, "ros1", "run", "aa_user_inference", "_preset:=thesis"]  # as above
+        procs.append(subprocess.Popen(node, env=env, **quiet))
         import rospy
         from geometry_msgs.msg import PoseStamped
         from std_msgs.msg import Float64

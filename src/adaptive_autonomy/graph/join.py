@@ -10,6 +10,8 @@ from typing import Any
 
 from ..errors import ConfigError
 
+_MISSING = object()
+
 
 class Join:
     """Calls ``on_sample(stamp, parts)`` once every part of a stamp has arrived.
@@ -61,9 +63,15 @@ class Join:
             self._followers.setdefault(companion, []).append(p)
         self._lock = threading.Lock()
         self.dropped = 0
+        self._two: tuple[OrderedDict[Hashable, Any], OrderedDict[Hashable, Any]] | None = None
+        if len(self.parts) == 2 and not self.companions:
+            self._two = (OrderedDict(), OrderedDict())
 
     def offer(self, part: str, stamp: Hashable | None, value: Any) -> None:
         """Offer one message's value (``stamp`` None: an unstamped part)."""
+        if self._two is not None and stamp is not None:
+            self._offer_two(part, stamp, value)
+            return
         with self._lock:
             if stamp is None:
                 waiting = self._awaiting.get(part)
@@ -81,6 +89,26 @@ class Join:
                     self._put(stamp, p, values.popleft())
                 else:
                     self._awaiting[p].append(stamp)
+
+    def _offer_two(self, part: str, stamp: Hashable, value: Any) -> None:
+        """Two stamped parts (head and proxy), the node's hot path: a waiting message of
+        the other part with the same stamp completes the sample (as StampPairs did)."""
+        two = self._two
+        assert two is not None
+        mine, other = two if part == self.parts[0] else (two[1], two[0])
+        with self._lock:
+            match = other.pop(stamp, _MISSING)
+            if match is _MISSING:
+                mine[stamp] = value
+                if len(mine) > self.queue:
+                    mine.popitem(last=False)
+                    self.dropped += 1
+                return
+            parts = {
+                part: value,
+                (self.parts[1] if part == self.parts[0] else self.parts[0]): match,
+            }
+            self._on_sample(stamp, parts)
 
     def _put(self, stamp: Hashable, part: str, value: Any) -> None:
         pending = self._pending
@@ -100,9 +128,11 @@ class Join:
         """Forget everything waiting (a new episode)."""
         with self._lock:
             self._pending.clear()
+            for side in self._two or ():
+                side.clear()
             for d in (*self._values.values(), *self._awaiting.values()):
                 d.clear()
 
     def waiting(self) -> int:
         """Samples waiting for a part."""
-        return len(self._pending)
+        return len(self._pending) + sum(len(side) for side in self._two or ())
