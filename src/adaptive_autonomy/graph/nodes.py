@@ -129,8 +129,10 @@ class UserInferenceNode(_Node):
         f = est.floats
         self._target.pose(f[6:], t)
         self._alpha.value(est.alpha, t)
-        # Last: a latency-bound consumer of the thesis's two topics does not wait for it.
-        self._inferred.pose((*f[3:6], *f[9:13]), t)
+        # Last, and only when read: a latency-bound consumer of the thesis's two topics
+        # does not wait for it.
+        if self._inferred.wanted():
+            self._inferred.pose((*f[3:6], *f[9:13]), t)
 
     def new_episode(self, mode: Mode) -> None:
         self.stage.reset()

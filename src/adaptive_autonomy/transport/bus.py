@@ -36,6 +36,10 @@ class Publisher(Protocol):
         """Publish a String."""
         ...
 
+    def wanted(self) -> bool:
+        """Whether anyone subscribes (a node may skip what nobody reads)."""
+        ...
+
 
 class Bus(Protocol):
     """A node's view of the middleware.
@@ -98,6 +102,9 @@ class _LocalPublisher:
 
     def text(self, text: str) -> None:
         self._bus.deliver(self._name, None, str(text))
+
+    def wanted(self) -> bool:
+        return bool(self._bus._subs.get(self._name))
 
 
 class LocalBus:

@@ -182,9 +182,9 @@ class Ros1Publisher:
         """Publish a String."""
         self._pub.publish(self._cls(data=str(text)))
 
-    def connections(self) -> int:
-        """Subscribers connected."""
-        return int(self._pub.get_num_connections())
+    def wanted(self) -> bool:
+        """Whether a subscriber is connected."""
+        return bool(self._pub.get_num_connections())
 
 
 class Ros1Bus:

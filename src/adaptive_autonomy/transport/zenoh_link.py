@@ -179,12 +179,21 @@ class TopicPublisher:
     """One topic's Zenoh publisher: puts CDR payloads with the rmw_zenoh attachment
     (a sequence number of its own, the source timestamp, the node's gid)."""
 
-    __slots__ = ("_gid", "_pub", "_seq")
+    __slots__ = ("_gid", "_listener", "_matching", "_pub", "_seq")
 
     def __init__(self, pub: Any, gid: bytes):
         self._pub = pub
         self._seq = itertools.count(1)  # next() on a count is atomic under the GIL
         self._gid = gid
+        self._matching = [bool(pub.matching_status.matching)]
+        # Kept up to date by Zenoh, so that asking costs nothing per message.
+        self._listener = pub.declare_matching_listener(
+            lambda status: self._matching.__setitem__(0, bool(status.matching))
+        )
+
+    def wanted(self) -> bool:
+        """Whether a subscriber matches."""
+        return self._matching[0]
 
     def put(self, data: bytes, stamp: float) -> None:
         """Put a CDR payload stamped ``stamp`` [s]."""
