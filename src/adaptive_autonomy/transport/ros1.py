@@ -146,6 +146,10 @@ class _StampCache:
         self._rospy = rospy
         self._last: tuple[float, Any] = (math.nan, None)
 
+    def remember(self, stamp: float, time: Any) -> None:
+        """A stamp that came in, with its rospy Time: an answer stamped alike reuses it."""
+        self._last = (stamp, time)
+
     def time(self, stamp: float) -> Any:
         last = self._last
         if last[0] == stamp:
@@ -228,6 +232,7 @@ class Ros1Bus:
         from std_msgs.msg import Float64, String
 
         kind = topics.topic(name).msgtype
+        stamps = self._stamps
         if kind == topics.POSE_STAMPED:
 
             def on_pose(msg: Any) -> None:
@@ -237,7 +242,9 @@ class Ros1Bus:
                     self.rospy.logwarn_throttle(5.0, f"dropped a malformed {name}")
                     return
                 st = msg.header.stamp
-                callback(st.secs + st.nsecs * 1e-9, v)
+                stamp = st.secs + st.nsecs * 1e-9
+                stamps.remember(stamp, st)
+                callback(stamp, v)
 
             self.rospy.Subscriber(name, PoseStamped, on_pose)
         else:
