@@ -136,3 +136,15 @@ def test_every_mode_runs_finite_and_repeats_exactly(mode):
     assert np.all(np.isfinite(a))
     assert np.all((a[:, 0] >= 0) & (a[:, 0] <= 1))
     np.testing.assert_array_equal(a, b)
+
+
+def test_a_pipeline_from_a_preset_takes_its_inference_and_its_speed_rules():
+    from adaptive_autonomy import InferenceConfig
+
+    thesis, recommended = Pipeline.from_preset("thesis"), Pipeline.from_preset("recommended")
+    assert thesis.user.config == InferenceConfig()
+    assert recommended.user.config == InferenceConfig.preset("recommended")
+    # Mode I: the thesis moves at alpha; the recommended preset at full speed above 0.6.
+    d_t = thesis.arbitration.step(Mode.INFERENCE, PROXY, Pose((1, 0, 0)), 0.7)
+    d_r = recommended.arbitration.step(Mode.INFERENCE, PROXY, Pose((1, 0, 0)), 0.7)
+    assert d_t.speed == pytest.approx(0.7) and d_r.speed == 1.0

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from adaptive_autonomy.study.goals import goals, goals_markdown, turn_latencies
+from adaptive_autonomy.study.goals import goals, goals_markdown, kinds_markdown, turn_latencies
 
 from ..conftest import require_or_skip
 
@@ -66,3 +66,13 @@ def test_the_goals_table_says_which_are_met():
     text = goals_markdown(summary)
     assert "| gripper path while distracted, I / D |" in text and "met" in text
     assert text.splitlines()[-1].startswith("| goals met | | ")
+
+
+def test_the_kinds_table_has_a_row_per_kind_and_bolds_what_is_not_met():
+    ok = goals([_row("1D", "0.4", "0.1"), _row("1I", "0.1", "0.1")], None)
+    bad = goals([_row("1D", "0.4", "0.1"), _row("1I", "0.4", "0.1")], None)
+    summary = {"variants": {"v": {"safety_goals_by_kind": {"a": ok, "b": bad}}}}
+    rows = kinds_markdown(summary, "v").splitlines()
+    assert rows[2].startswith("| a | 0.25 | 0.25 |") and rows[3].startswith(
+        "| b | 0.25 | **1.00** |"
+    )

@@ -22,12 +22,6 @@ def node_names() -> tuple[str, ...]:
     return tuple(NODES)
 
 
-def summary(name: str) -> str:
-    """The first sentence of a node's description."""
-    doc = (NODES[name].__doc__ or "").strip()
-    return " ".join(doc.split(". ")[0].split())
-
-
 _OPTION_TEXT = {
     "inference": "the fields of `InferenceConfig` (`window_s`, `distance_scale`, ...)",
     "autonomy": "the fields of `AutonomyConfig` (`predictor`, `rationality`, ...)",
