@@ -20,11 +20,14 @@ ROBOT = RobotState(0.0, Pose((0.5, 0.0, 0.35)), (Pose((0.75, 0.2, 0.06)),))
 
 
 def _trace(name, seed):
+    """The operator's samples with an ideal arm: the gripper is where the proxy was."""
     op = make_operator(name, subject=draw_subject(np.random.default_rng(seed)))
     op.reset(ROBOT, np.random.default_rng(seed))
     rows = []
+    robot = ROBOT
     for t in np.arange(0, 12.0, 1 / 90):
-        s = op.sample(float(t), ROBOT)
+        s = op.sample(float(t), robot)
+        robot = RobotState(float(t), Pose(s.proxy.position), ROBOT.cups)
         rows.append(
             [*s.head.position, *s.head.wxyz, *s.proxy.position, *s.proxy.wxyz, s.gripper_closed]
         )
@@ -39,8 +42,7 @@ def test_every_model_is_finite_unit_and_repeatable(name):
     np.testing.assert_allclose(np.linalg.norm(a[:, 10:14], axis=1), 1.0, atol=1e-12)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
-    if name != "closed_loop":  # it closes only once it sees the gripper at the cup
-        assert a[-1, 14] == 1.0  # gripper closed by the end
+    assert a[-1, 14] == 1.0  # closed by the end: each closes once it sees the gripper on the cup
 
 
 def test_focused_reaches_the_cup_and_looks_ahead():

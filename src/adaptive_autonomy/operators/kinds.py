@@ -113,7 +113,8 @@ class GlanceOperator(_Kind):
         return hand
 
     def reach_done_s(self) -> float:
-        return self.subject.reach_s
+        assert self._plan is not None
+        return float(self._plan["reach_s"])
 
 
 @dataclass

@@ -28,6 +28,15 @@ HEAD_POSITION = (-0.3, -0.7, 0.85)
 #: Fractions of the route on which the gaze anchors, ahead of the hand (Land & Hayhoe:
 #: the eyes lead the hand to intermediate points, then to the target).
 GAZE_ANCHORS = (0.35, 0.7, 1.0)
+#: The most the eyes stay turned in the head at the end of a gaze shift, [deg]: the
+#: head makes up the rest (Guitton and Volle, 1987; Freedman and Sparks, 1997).
+EYE_RANGE_DEG = 25.0
+#: The operator corrects the reach while the gripper it sees is farther than this from
+#: the cup, [m].
+ON_TARGET_M = 0.015
+#: When the cup it sees has moved since its last correction (the gripper pushes it), the
+#: operator's next correction aims this far above the cup, [m], and comes down after.
+BACK_OFF_M = 0.06
 
 
 @dataclass(frozen=True)
@@ -88,8 +97,93 @@ class FocusedOperator:
             "gaze_noise": _smooth_noise(rng, n, 1.0, 12),
             "aim_noise": _smooth_noise(rng, n, 1.0, 25),
             "rng": rng,
+            "reach_s": s.reach_s,
         }
         self._extra_reset(rng)
+        self._plan_motor_variability(rng)
+
+    def _plan_motor_variability(self, rng: np.random.Generator) -> None:
+        """This trial's reach duration (a mean-preserving log-normal factor of
+        ``reach_cv``) and the primary reach's endpoint error: it falls ``undershoot`` of
+        the route short of the cup and ``endpoint_sd_m`` off per axis. Corrections
+        follow (:meth:`_correct`)."""
+        s, p = self.subject, self._plan
+        assert p is not None
+        if s.reach_cv > 0:
+            sigma = math.sqrt(math.log1p(s.reach_cv**2))
+            p["reach_s"] = s.reach_s * math.exp(float(rng.normal(0.0, sigma)) - sigma**2 / 2)
+        route = p["goal"] - p["start"]
+        error = -s.undershoot * route + rng.normal(0.0, 1.0, size=3) * s.endpoint_sd_m
+        p["primary_error"] = error
+        p["offset_from"] = p["offset_to"] = error
+        p["corr_t0"] = -math.inf
+        p["next_look"] = None
+        p["seen"] = None
+        p["on_target"] = False
+        p["cup_seen"] = None
+
+    def _correct(self, t: float, robot: RobotState) -> None:
+        """Corrective submovements (Meyer et al., 1988), closed loop on the gripper the
+        operator sees (through the link) and move-and-wait (Ferrell, 1965): once the
+        primary reach is done, every ``correction_gap_s`` the operator looks; if the
+        gripper it sees has settled and is more than ``ON_TARGET_M`` off the cup, the
+        hand moves the proxy by that error over ``correction_s`` (from above, if the cup
+        moved since its last correction: ``BACK_OFF_M``)."""
+        p = self._plan
+        assert p is not None
+        s = self.subject
+        if not robot.cups or not robot.cups[0].is_valid() or not robot.gripper.is_valid():
+            return
+        done = self.reach_done_s()
+        if t < done:
+            return
+        if p["next_look"] is None:
+            p["next_look"] = done + s.correction_gap_s
+        if t < p["next_look"]:
+            return
+        seen = robot.gripper.position.copy()
+        moved = math.inf if p["seen"] is None else float(np.linalg.norm(seen - p["seen"]))
+        p["seen"] = seen
+        error = robot.cups[0].position - seen
+        if moved > ON_TARGET_M / 2 or float(np.linalg.norm(error)) <= ON_TARGET_M:
+            p["on_target"] = p["on_target"] or moved <= ON_TARGET_M / 2
+            p["next_look"] = t + s.correction_gap_s  # still moving, or on the cup: wait
+            return
+        now = self._endpoint(t)
+        cup = robot.cups[0].position
+        pushed = p.get("cup_seen") is not None and float(np.linalg.norm(cup - p["cup_seen"])) > 0.01
+        p["cup_seen"] = cup.copy()
+        if pushed:  # the gripper pushes the cup: back off above it, then come down again
+            error = error + np.array([0.0, 0.0, BACK_OFF_M])
+        p["offset_from"], p["offset_to"], p["corr_t0"] = now, now + error, t
+        p["next_look"] = t + s.correction_s + s.correction_gap_s
+        p["seen"] = None
+
+    def _closes(self, t: float) -> bool:
+        """Close the gripper once the reach is done and the gripper seen is on the cup
+        (then keep it closed)."""
+        p = self._plan
+        assert p is not None
+        return bool(p["on_target"]) and t >= self.reach_done_s() + self.close_after_s
+
+    def _endpoint(self, t: float) -> FloatArray:
+        """The hand's offset from its planned route at time t: the primary reach's
+        error grows with the reach; each correction then moves it by what it saw."""
+        p = self._plan
+        assert p is not None
+        done = self.reach_done_s()
+        if t < done:
+            out: FloatArray = p["primary_error"] * min_jerk(t / done)
+            return out
+        w = min_jerk((t - p["corr_t0"]) / self.subject.correction_s)
+        out = p["offset_from"] + w * (p["offset_to"] - p["offset_from"])
+        return out
+
+    def reach_done_s(self) -> float:
+        """When the primary reach arrives at the cup, [s]."""
+        p = self._plan
+        assert p is not None
+        return float(p["reach_s"])
 
     def _extra_reset(self, rng: np.random.Generator) -> None:
         """Hook for subclasses."""
@@ -109,11 +203,32 @@ class FocusedOperator:
         p = self._plan
         assert p is not None
         i = self._index(t)
-        base = look_rotation(gaze - p["head"])
+        base = look_rotation(self._head_direction(gaze - p["head"]))
         wobble = p["gaze_noise"][i] * self.subject.head_noise_rad
         angle = float(np.linalg.norm(wobble))
         q = quat_multiply(quat_from_axis_angle(wobble, angle), base) if angle > 0 else base
         return Pose(p["head"], q)
+
+    def _head_direction(self, look: FloatArray) -> FloatArray:
+        """Where the head points when the eyes look along ``look``: turned from the
+        direction the body faces (toward the arm's start) by ``head_gain`` of the gaze
+        shift, the eyes in the head never more than ``EYE_RANGE_DEG`` off."""
+        gain = self.subject.head_gain
+        if gain >= 1.0:
+            return look
+        p = self._plan
+        assert p is not None
+        body = p["start"] - p["head"]
+        b = body / np.linalg.norm(body)
+        g = look / np.linalg.norm(look)
+        angle = math.acos(min(1.0, max(-1.0, float(b @ g))))
+        if angle < 1e-9:
+            return g
+        eyes = min((1.0 - gain) * angle, math.radians(EYE_RANGE_DEG))
+        w = (angle - eyes) / angle  # slerp from the body's direction to the gaze
+        sin = math.sin(angle)
+        out: FloatArray = (math.sin((1 - w) * angle) * b + math.sin(w * angle) * g) / sin
+        return out
 
     def _proxy(self, t: float, position: FloatArray) -> Pose:
         p = self._plan
@@ -123,7 +238,7 @@ class FocusedOperator:
         angle = float(np.linalg.norm(wobble))
         aim = p["aim"]
         q = quat_multiply(quat_from_axis_angle(wobble, angle), aim) if angle > 0 else aim
-        return Pose(position + p["hand_noise"][i], q)
+        return Pose(position + p["hand_noise"][i] + self._endpoint(t), q)
 
     def _see(self, robot: RobotState) -> None:
         """Keep the goal on the cup where it is now: a person watches the cup (and aims
@@ -140,7 +255,8 @@ class FocusedOperator:
 
     def progress(self, t: float) -> float:
         """Fraction of the route done at time t (minimum jerk), in [0, 1]."""
-        return min_jerk(t / self.subject.reach_s)
+        assert self._plan is not None
+        return min_jerk(t / self._plan["reach_s"])
 
     def sample(self, t: float, robot: RobotState) -> Sample:
         """The head looks ahead on the route; the proxy moves along it."""
@@ -150,7 +266,8 @@ class FocusedOperator:
         self._see(robot)
         s = self.progress(t)
         hand = p["start"] + s * (p["goal"] - p["start"])
-        closed = t >= self.subject.reach_s + self.close_after_s
+        self._correct(t, robot)
+        closed = self._closes(t)
         return Sample(t, self._head(t, self._gaze_point(s)), self._proxy(t, hand), True, closed)
 
     def distracted_at(self, t: float) -> bool:
@@ -200,25 +317,25 @@ class DistractedOperator(FocusedOperator):
         return interval is not None and interval[0] <= t < interval[1]
 
     def _hand(self, t: float) -> FloatArray:
-        """Where the hand is at time t: reach, stop and drift, resume."""
+        """Where the hand is at time t: reach, slow down (``away_pace``) and drift,
+        resume."""
         p = self._plan
         assert p is not None
-        s = self.subject
         start, goal, away, back = p["start"], p["goal"], p["away"], p["back"]
         route = goal - start
         if t < away:
             return start + self.progress(t) * route
-        held = start + self.progress(away) * route
+        drift_until = min(t, back)
+        held = start + self.progress(self._clock(drift_until)) * route
         toward = np.asarray(self.distraction.position) - held
         toward /= max(float(np.linalg.norm(toward)), 1e-9)
-        drift_until = min(t, back)
         drifted = held + toward * self.drift_speed() * (drift_until - away)
         drifted = drifted + p["wander"][self._index(drift_until)] - p["wander"][self._index(away)]
         if t < back:
             return drifted
         # Resume: a new minimum-jerk reach from the drifted point, over the rest of the way.
-        left = max(1.0 - self.progress(away), 0.2)
-        dur = s.reach_s * left
+        left = max(1.0 - self.progress(self._clock(back)), 0.2)
+        dur = p["reach_s"] * left
         return drifted + min_jerk((t - back) / dur) * (goal - drifted)
 
     def sample(self, t: float, robot: RobotState) -> Sample:
@@ -239,16 +356,24 @@ class DistractedOperator(FocusedOperator):
             out = (back - t) / s.turn_s
             w = min(1.0, min_jerk(into), min_jerk(out))
             gaze = (1 - w) * route_gaze + w * target
-        done = self.reach_done_s()
-        closed = t >= done + self.close_after_s
+        self._correct(t, robot)
+        closed = self._closes(t)
         return Sample(t, self._head(t, gaze), self._proxy(t, hand), True, closed)
 
     def reach_done_s(self) -> float:
         """When the hand arrives at the cup, [s]."""
         p = self._plan
         assert p is not None
-        s = self.subject
-        if p["away"] >= s.reach_s:
-            return s.reach_s
-        left = max(1.0 - self.progress(p["away"]), 0.2)
-        return p["back"] + s.reach_s * left
+        reach = float(p["reach_s"])
+        if p["away"] >= reach:
+            return reach
+        left = max(1.0 - self.progress(self._clock(p["back"])), 0.2)
+        return float(p["back"] + reach * left)
+
+    def _clock(self, t: float) -> float:
+        """The reach's own time at t: while the head is away the hand goes on at
+        ``away_pace`` of its pace."""
+        p = self._plan
+        assert p is not None
+        away = p["away"]
+        return t if t <= away else away + self.subject.away_pace * (t - away)

@@ -20,6 +20,7 @@ from ..operators import (
     draw_subject,
 )
 from ..operators.models import HEAD_POSITION
+from ..operators.subject import on_trial
 from .config import StudyConfig
 
 #: The conditions: distractor (0, 1) x mode (D, I, S), in the report's order.
@@ -49,7 +50,7 @@ class TrialSpec:
         distractor: Whether the bell rings (condition 1) or not (0).
         mode: The robot mode (D, I or S): hidden from the operator.
         seed: Seeds the trial's cup, noise and latency.
-        params: The subject's movement parameters.
+        params: The subject's movement parameters on this trial (practised).
         distraction: The bell and the distractor (None without a distractor).
         kind: The subject's kind of operator ("standard" or one of
             ``operators.KINDS``).
@@ -131,7 +132,8 @@ def plan_trials(
             colour = str(COLOURS[int(rng.integers(len(COLOURS)))])
             distraction = Distraction(bell, place, colour) if distractor else None
             spec = TrialSpec(
-                s, k, distractor, mode, trial_seed, params, distraction, kind, kind_params
-            )
+                s, k, distractor, mode, trial_seed, on_trial(params, k), distraction, kind,
+                kind_params,
+            )  # fmt: skip
             out.append(spec)
     return out
