@@ -293,9 +293,9 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
     from adaptive_autonomy.cli import main
 
     results = tmp_path / "results"
-    # Seed 8 plans a distractor trial in mode I first for subject "p01" (checked below).
+    # Seed 17 plans a distractor trial in mode I first for subject "p01" (checked below).
     cfg = ConsoleConfig(
-        port=0, experiment=True, trials=1, seed=8, results=str(results), time_limit_s=90.0
+        port=0, experiment=True, trials=1, seed=17, results=str(results), time_limit_s=90.0
     )
     console = Console(cfg).start()
     try:
@@ -309,7 +309,7 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
         page.get_by_role("button", name="Start experiment").click()
         wait_for(lambda: exp.state == "ready", 20, "the first trial")
         spec = exp.spec
-        assert spec.condition == "1I", "seed 8 no longer plans a 1I trial first"
+        assert spec.condition == "1I", "seed 17 no longer plans a 1I trial first"
         page.get_by_role("button", name="Start trial").click()
         wait_for(lambda: exp.state == "running", 20, "the trial to start")
         page.locator("input[type=checkbox]:visible").first.click()
