@@ -330,9 +330,10 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
         wait_for(lambda: exp.answered_at is not None, 10, "the colour answer")
         # Look at the cup and drive the proxy there: the arm follows and the trial ends.
         cup = console.cell.cup_pose().position.copy()
+        client = _controller(console)
+        client.camera.look_at = tuple(cup)  # a focused operator looks at the cup first
         _drive_to(page, console, cup - np.array([0.15, 0.0, 0.0]), tol=0.03)  # behind it
         _drive_to(page, console, cup)  # then in along the gripper's approach (+x)
-        client = _controller(console)
         client.camera.look_at = tuple(cup)
         wait_for(lambda: exp.state == "questions", 60, "the trial to end")
         assert exp.success
