@@ -101,3 +101,74 @@ def not_blank(png: Path) -> bool:
         rgb = np.asarray(im.convert("RGB"), dtype=np.uint8)
     colours = np.unique(rgb[::4, ::4].reshape(-1, 3), axis=0)
     return bool(rgb.std() > 10 and len(colours) > 200)
+
+
+def controller(console: Any) -> Any:
+    return console.clients()[console.controller_id].client  # type: ignore[index]
+
+
+def show_gizmo(console: Any, axis_dir: np.ndarray) -> Any:
+    """Point the controller's camera at the gizmo from a side square to ``axis_dir`` (so
+    that arrow is seen at full length) and wait until the browser reports it."""
+    client = controller(console)
+    p = console.input.proxy.position  # type: ignore[union-attr]
+    a = axis_dir / np.linalg.norm(axis_dir)
+    for cand in ((0.0, -1.0, 0.0), (1.0, 0.0, 0.0)):
+        v = np.asarray(cand) - (np.asarray(cand) @ a) * a
+        if np.linalg.norm(v) > 0.7:
+            break
+    v /= np.linalg.norm(v)
+    up = np.array([0.0, 0.0, 1.0]) - (a[2] * a) - (v[2] * v)
+    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0.3 else np.zeros(3)
+    eye = p + 0.9 * v + 0.3 * up
+    client.camera.position = tuple(eye)
+    client.camera.look_at = tuple(p)
+    wait_for(
+        lambda: (
+            np.allclose(client.camera.position, eye, atol=1e-3)
+            and np.allclose(client.camera.look_at, p, atol=1e-3)
+        ),
+        30,
+        "the browser to report the camera",
+    )
+    time.sleep(0.5)  # a few frames so the gizmo is drawn where the camera now sees it
+    return client
+
+
+def drag_axis(page: Any, console: Any, axis: int, metres: float) -> None:
+    """Drag the proxy gizmo along one of its arrows by about ``metres``."""
+    from adaptive_autonomy.console.views import GIZMO_SCALE
+
+    proxy = console.input.proxy
+    assert proxy is not None
+    direction = axes_of(proxy.wxyz)[:, axis]
+    client = show_gizmo(console, direction)
+    grab = proxy.position + 0.75 * GIZMO_SCALE * direction
+    to = grab + metres * direction
+    box = canvas_box(page)
+    a, b = project(client.camera, grab, box), project(client.camera, to, box)
+    page.mouse.move(*a)
+    page.mouse.down()
+    page.mouse.move(*b, steps=12)
+    page.mouse.up()
+
+
+def axes_of(wxyz: np.ndarray) -> np.ndarray:
+    """The columns are the pose's x, y, z axes in the world."""
+    w, x, y, z = wxyz.tolist()
+    return Rotation.from_quat([x, y, z, w]).as_matrix()
+
+
+def drive_to(page: Any, console: Any, goal: np.ndarray, tol: float = 0.012) -> None:
+    """Drag the gizmo axis by axis until the proxy is within ``tol`` of ``goal``."""
+    for _ in range(12):
+        proxy = console.input.proxy
+        assert proxy is not None
+        err = goal - proxy.position
+        if np.linalg.norm(err) < tol:
+            return
+        local = axes_of(proxy.wxyz).T @ err
+        axis = int(np.argmax(np.abs(local)))
+        drag_axis(page, console, axis, float(local[axis]))
+        time.sleep(0.3)
+    raise AssertionError(f"could not drive the proxy to {goal}: at {console.input.proxy}")

@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import time
+from typing import Any
 
 import pytest
 
@@ -96,3 +97,13 @@ def _wait_topic(env, name, timeout=20.0):
             return
         time.sleep(0.3)
     pytest.fail(f"{name} did not appear")
+
+
+@pytest.fixture(scope="module")
+def chromium() -> Any:
+    """A headless chromium for a module's browser tests."""
+    from .browser import browser, require_browser
+
+    require_browser()
+    with browser() as b:
+        yield b

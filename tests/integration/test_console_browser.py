@@ -1,17 +1,15 @@
 """The console in a real browser: Debian's chromium driven by playwright.
 
-The page, the camera as the head, the proxy gizmo, the buttons, a watcher, the token,
-and one experiment trial end to end.
+The page, the camera as the head, the proxy gizmo, the buttons, a watcher, the token
+(the experiment trial is in test_console_experiment.py, away from this module's live
+console, whose loop would share the process with it).
 """
 
 from __future__ import annotations
 
-import csv
-import math
 import time
 import urllib.error
 import urllib.request
-from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -27,23 +25,14 @@ from adaptive_autonomy.sim.scene import FINGER_OPEN  # noqa: E402
 
 from .browser import (  # noqa: E402
     ARTIFACTS,
-    browser,
-    canvas_box,
+    controller,
+    drag_axis,
     not_blank,
     open_console,
-    project,
-    require_browser,
     wait_for,
 )
 
 LOCAL_SCHEMES = ("data", "about", "chrome")
-
-
-@pytest.fixture(scope="module")
-def chromium() -> Any:
-    require_browser()
-    with browser() as b:
-        yield b
 
 
 @pytest.fixture(scope="module")
@@ -58,64 +47,6 @@ def live(chromium: Any) -> Any:
     finally:
         page.close()
         console.stop()
-
-
-def _controller(console: Console) -> Any:
-    return console.clients()[console.controller_id].client  # type: ignore[index]
-
-
-def _show_gizmo(console: Console, axis_dir: np.ndarray) -> Any:
-    """Point the controller's camera at the gizmo from a side square to ``axis_dir`` (so
-    that arrow is seen at full length) and wait until the browser reports it."""
-    client = _controller(console)
-    p = console.input.proxy.position  # type: ignore[union-attr]
-    a = axis_dir / np.linalg.norm(axis_dir)
-    for cand in ((0.0, -1.0, 0.0), (1.0, 0.0, 0.0)):
-        v = np.asarray(cand) - (np.asarray(cand) @ a) * a
-        if np.linalg.norm(v) > 0.7:
-            break
-    v /= np.linalg.norm(v)
-    up = np.array([0.0, 0.0, 1.0]) - (a[2] * a) - (v[2] * v)
-    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0.3 else np.zeros(3)
-    eye = p + 0.9 * v + 0.3 * up
-    client.camera.position = tuple(eye)
-    client.camera.look_at = tuple(p)
-    wait_for(
-        lambda: (
-            np.allclose(client.camera.position, eye, atol=1e-3)
-            and np.allclose(client.camera.look_at, p, atol=1e-3)
-        ),
-        30,
-        "the browser to report the camera",
-    )
-    time.sleep(0.5)  # a few frames so the gizmo is drawn where the camera now sees it
-    return client
-
-
-def drag_axis(page: Any, console: Console, axis: int, metres: float) -> None:
-    """Drag the proxy gizmo along one of its arrows by about ``metres``."""
-    from adaptive_autonomy.console.views import GIZMO_SCALE
-
-    proxy = console.input.proxy
-    assert proxy is not None
-    direction = _axes(proxy.wxyz)[:, axis]
-    client = _show_gizmo(console, direction)
-    grab = proxy.position + 0.75 * GIZMO_SCALE * direction
-    to = grab + metres * direction
-    box = canvas_box(page)
-    a, b = project(client.camera, grab, box), project(client.camera, to, box)
-    page.mouse.move(*a)
-    page.mouse.down()
-    page.mouse.move(*b, steps=12)
-    page.mouse.up()
-
-
-def _axes(wxyz: np.ndarray) -> np.ndarray:
-    """The columns are the pose's x, y, z axes in the world."""
-    from scipy.spatial.transform import Rotation
-
-    w, x, y, z = wxyz.tolist()
-    return Rotation.from_quat([x, y, z, w]).as_matrix()
 
 
 def _host_ok(url: str) -> bool:
@@ -145,7 +76,7 @@ def test_page_loads_from_loopback_only_and_renders(live: Any) -> None:
 
 def test_moving_the_camera_changes_the_head_the_pipeline_receives(live: Any) -> None:
     console, page, _ = live
-    client = _controller(console)
+    client = controller(console)
     before = console.sample.head.position.copy()  # type: ignore[union-attr]
     page.mouse.move(250, 650)
     page.mouse.down()
@@ -272,90 +203,3 @@ def test_a_wrong_or_missing_token_is_refused(chromium: Any) -> None:
         assert console._gate is not None and console._gate.refused >= 3
     finally:
         console.stop()
-
-
-def _drive_to(page: Any, console: Console, goal: np.ndarray, tol: float = 0.012) -> None:
-    """Drag the gizmo axis by axis until the proxy is within ``tol`` of ``goal``."""
-    for _ in range(12):
-        proxy = console.input.proxy
-        assert proxy is not None
-        err = goal - proxy.position
-        if np.linalg.norm(err) < tol:
-            return
-        local = _axes(proxy.wxyz).T @ err
-        axis = int(np.argmax(np.abs(local)))
-        drag_axis(page, console, axis, float(local[axis]))
-        time.sleep(0.3)
-    raise AssertionError(f"could not drive the proxy to {goal}: at {console.input.proxy}")
-
-
-def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
-    from adaptive_autonomy.cli import main
-
-    results = tmp_path / "results"
-    # Seed 17 plans a distractor trial in mode I first for subject "p01" (checked below).
-    cfg = ConsoleConfig(
-        port=0, experiment=True, trials=1, seed=17, results=str(results), time_limit_s=90.0
-    )
-    console = Console(cfg).start()
-    try:
-        page = open_console(chromium, console.url)
-        wait_for(lambda: console.controller_id is not None, 60, "the page to connect")
-        exp = console.experiment
-        # The condition is never shown: no mode control, no read-out of alpha.
-        assert page.get_by_text("Mode", exact=True).count() == 0
-        assert "alpha" not in page.inner_text("body")
-        page.get_by_role("textbox").first.fill("p01")
-        page.get_by_role("button", name="Start experiment").click()
-        wait_for(lambda: exp.state == "ready", 20, "the first trial")
-        spec = exp.spec
-        assert spec.condition == "1I", "seed 17 no longer plans a 1I trial first"
-        page.get_by_role("button", name="Start trial").click()
-        wait_for(lambda: exp.state == "running", 20, "the trial to start")
-        page.locator("input[type=checkbox]:visible").first.click()
-        wait_for(lambda: console.input.tracking, 10, "tracking on")
-        # The bell: a real sound element that plays, a banner, the sphere.
-        wait_for(lambda: exp.rung_at is not None, 30, "the bell")
-        audio = page.locator("audio[data-bell]")
-        wait_for(lambda: audio.count() == 1, 20, "the bell's audio element")
-        # It played (or is playing): some of it has been heard, without a media error.
-        played = (
-            "() => { const a = document.querySelector('audio[data-bell]');"
-            " return a !== null && a.error === null && a.played.length > 0"
-            " && a.played.end(0) > 0.1; }"
-        )
-        wait_for(lambda: page.evaluate(played), 20, "the bell to play")
-        assert page.get_by_text("Bell!").count() >= 1
-        page.get_by_role("button", name=spec.distraction.colour, exact=True).click()
-        wait_for(lambda: exp.answered_at is not None, 10, "the colour answer")
-        # Look at the cup and drive the proxy there: the arm follows and the trial ends.
-        cup = console.cell.cup_pose().position.copy()
-        client = _controller(console)
-        client.camera.look_at = tuple(cup)  # a focused operator looks at the cup first
-        _drive_to(page, console, cup - np.array([0.15, 0.0, 0.0]), tol=0.03)  # behind it
-        _drive_to(page, console, cup)  # then in along the gripper's approach (+x)
-        client.camera.look_at = tuple(cup)
-        wait_for(lambda: exp.state == "questions", 60, "the trial to end")
-        assert exp.success
-        for label, value in (("Q1", "4"), ("Q2", "5")):
-            page.get_by_text(label, exact=False).first.wait_for()
-            select = page.get_by_role("combobox").nth(0 if label == "Q1" else 1)
-            select.click()
-            page.get_by_role("option", name=value, exact=True).click()
-        page.get_by_role("button", name="Submit answers").click()
-        wait_for(lambda: exp.state == "done", 20, "the experiment to finish")
-        wait_for(lambda: page.get_by_text("All 1 trials done").count() > 0, 20, "the thanks")
-    finally:
-        console.stop()
-    with (results / "trials.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    assert len(rows) == 1
-    row = rows[0]
-    assert row["subject"] == "p01" and row["variant"] == "console" and row["operator"] == "human"
-    assert row["q1_ease"] == "4" and row["q2_quality"] == "5"
-    assert row["condition"] == spec.condition and row["success"] == "1"
-    assert row["colour_answer"] == spec.distraction.colour == row["distractor_colour"]
-    assert 0 < float(row["completion_time_s"]) < 90
-    assert math.isfinite(float(row["distracted_path_m"]))
-    assert (results / "samples.csv").stat().st_size > 0
-    assert main(["analyze", str(results), "--no-figures"]) == 0
