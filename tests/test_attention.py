@@ -103,14 +103,32 @@ def test_the_rubber_target_does_not_follow_a_turned_away_head():
     pp = np.tile(pp[int(1.0 * RATE)], (len(t), 1))  # the hand holds still meanwhile
     est = stream(RECOMMENDED, t, hp, hq, pp, pq)
     plain = stream(
-        InferenceConfig(**{**RECOMMENDED.to_dict(), "trust_alpha": 0.0}), t, hp, hq, pp, pq
-    )
+        InferenceConfig(**{**RECOMMENDED.to_dict(), "trust_alpha": 0.0, "still_mps": 0.0}),
+        t, hp, hq, pp, pq,
+    )  # fmt: skip  # without the rule: the thesis's pull
     before = est[int(1.0 * RATE)].rubber.position  # as the turn starts
     late = [i for i in range(len(t)) if t[i] > 1.6]
     assert all(est[i].alpha < 0.5 for i in late)
     moved = max(np.linalg.norm(est[i].rubber.position - before) for i in late)
     swung = max(np.linalg.norm(plain[i].rubber.position - before) for i in late)
     assert moved < 0.02 and moved < 0.2 * swung  # without the rule it swings with the gaze
+
+
+def test_a_hand_at_rest_puts_the_arm_on_the_proxy_and_a_moving_one_is_pulled():
+    """still_mps: the head ray misses the cup by 5 deg; once the hand rests at the cup
+    the rubber target is the proxy, while it moves fast the pull is the thesis's."""
+    t, hp, hq, pp, pq = reach(4.5)
+    off = quat_from_axis_angle((0.0, 0.0, 1.0), math.radians(5.0))
+    hq = np.array([quat_multiply(off, q) for q in hq])
+    est = stream(RECOMMENDED, t, hp, hq, pp, pq)
+    full = stream(InferenceConfig(**{**RECOMMENDED.to_dict(), "still_mps": 0.0}), t, hp, hq, pp, pq)
+    rest = [i for i in range(len(t)) if t[i] > 3.3]  # the reach ended at 3 s
+    for i in rest:
+        np.testing.assert_allclose(est[i].rubber.position, pp[i], atol=1e-12)
+    assert min(np.linalg.norm(full[i].rubber.position - pp[i]) for i in rest) > 0.01
+    fast = [i for i in range(len(t)) if 0.8 < t[i] < 2.2]  # the hand at > 0.1 m/s
+    for i in fast:
+        np.testing.assert_allclose(est[i].rubber.position, full[i].rubber.position, atol=1e-12)
 
 
 @pytest.mark.parametrize("preset", ["thesis", "recommended"])

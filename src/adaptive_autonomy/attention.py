@@ -20,6 +20,14 @@ Three parts, each a named option:
   ``trust_alpha`` the rubber target is pulled toward the last inferred target that was
   trusted (as of ``gaze_lead_s`` before, so that the start of a turn, before the
   confidence has fallen, does not count), not toward where the head now points.
+- **Still hand** (``still_mps > 0``): while the confidence is at or above
+  ``trust_alpha``, the pull toward the inferred target is scaled by the proxy's speed
+  over ``gaze_lead_s``, full from ``still_mps`` up: while the hand moves the arm is
+  pulled ahead toward where the operator looks, and once the hand rests (placing the
+  gripper) the arm goes where the hand holds the proxy. The trusted target is this
+  scaled one, so a look away does not move the arm back to the full pull. A head ray
+  misses a target by a few degrees (the eyes make the last of a gaze shift), which
+  would otherwise hold the gripper centimetres off the proxy at the end of every reach.
 
 One :class:`AttentionFilter` step serves the streaming form and the batch form alike,
 so both give the same numbers.
@@ -49,11 +57,15 @@ class AttentionParams:
     release_s: float
     hold_s: float
     trust_alpha: float
+    still_mps: float = 0.0
 
     @property
     def plain(self) -> bool:
         """True when nothing here changes the thesis's output."""
-        return self.thesis and not self.gaze and self.release_s == 0.0 and self.trust_alpha == 0.0
+        return (
+            self.thesis and not self.gaze and self.release_s == 0.0 and self.trust_alpha == 0.0
+            and self.still_mps == 0.0
+        )  # fmt: skip
 
 
 def gaze_angle(
@@ -83,7 +95,8 @@ class AttentionFilter:
     trusted target."""
 
     __slots__ = (
-        "_alpha", "_high_since", "_kept", "_last_raw", "_p", "_recent", "_t", "_trusted",
+        "_alpha", "_high_since", "_kept", "_last_raw", "_p", "_proxies", "_recent", "_t",
+        "_trusted",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -99,6 +112,7 @@ class AttentionFilter:
         self._trusted: tuple[float, float, float] | None = None
         self._kept: deque[tuple[float, tuple[float, float, float]]] = deque()
         self._last_raw = math.nan
+        self._proxies: deque[tuple[float, float, float, float]] = deque()
 
     def step(
         self,
@@ -106,6 +120,7 @@ class AttentionFilter:
         theta: float,
         thesis_alpha: float,
         target: tuple[float, float, float],
+        proxy: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> tuple[float, float, tuple[float, float, float]]:
         """One accepted sample: (alpha, the raw score before filtering, the target the
         rubber target heads for).
@@ -115,6 +130,7 @@ class AttentionFilter:
             theta: The gaze angle, [rad].
             thesis_alpha: The thesis's ``erf(d0/d) * erf(s0/sigma_n)``.
             target: The inferred target (the window's mean), [m].
+            proxy: The proxy's position, [m] (used with ``still_mps``).
         """
         p = self._p
         dt = t - self._t
@@ -140,6 +156,14 @@ class AttentionFilter:
                 else:
                     alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / p.release_s))
         self._alpha = alpha
+        if p.still_mps > 0.0:
+            w = self._motion(t, proxy)
+            if alpha >= p.trust_alpha:
+                px, py, pz = proxy
+                target = (
+                    px + w * (target[0] - px), py + w * (target[1] - py),
+                    pz + w * (target[2] - pz),
+                )  # fmt: skip
         if p.trust_alpha > 0.0:
             if alpha >= p.trust_alpha or self._trusted is None:
                 # Trusted: the target of gaze_lead_s ago, so that the start of a turn
@@ -151,6 +175,21 @@ class AttentionFilter:
                 self._trusted = kept[0][1]
             return alpha, raw, self._trusted
         return alpha, raw, target
+
+    def _motion(self, t: float, proxy: tuple[float, float, float]) -> float:
+        """How much the proxy moves: its speed over ``gaze_lead_s`` over ``still_mps``,
+        at most 1 (1 for the first sample)."""
+        p = self._p
+        seen = self._proxies
+        seen.append((t, proxy[0], proxy[1], proxy[2]))
+        while seen[0][0] < t - p.lead_s:
+            seen.popleft()
+        t0, x0, y0, z0 = seen[0]
+        if t <= t0:
+            return 1.0
+        dx, dy, dz = proxy[0] - x0, proxy[1] - y0, proxy[2] - z0
+        speed = math.sqrt(dx * dx + dy * dy + dz * dz) / (t - t0)
+        return min(1.0, speed / p.still_mps)
 
 
 def filter_batch(
@@ -194,7 +233,9 @@ def filter_batch(
         vh = forward_scalar(q[0], q[1], q[2], q[3], axis)
         (hx, hy, hz), (px, py, pz) = hp[i], pp[i]
         theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
-        a, _, (gx, gy, gz) = f.step(ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]))
+        a, _, (gx, gy, gz) = f.step(
+            ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz)
+        )
         rx, ry, rz = gx - px, gy - py, gz - pz
         d_i = math.sqrt(rx * rx + ry * ry + rz * rz)
         k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0

@@ -30,6 +30,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "release_s": 0.25,
         "hold_s": 0.15,
         "trust_alpha": 0.5,
+        "still_mps": 0.1,
     },
 }
 
@@ -69,6 +70,10 @@ class InferenceConfig:
             above 0.5 this long, [s].
         trust_alpha: While alpha is below this, the rubber target heads for the last
             trusted inferred target, not the current one. 0 (thesis): never.
+        still_mps: While alpha is at or above ``trust_alpha``, the rubber target's pull
+            toward the inferred target scales with the proxy's speed (over
+            ``gaze_lead_s``), full from this speed up, [m/s]: a hand at rest puts the
+            arm where it holds the proxy. 0 (thesis): always the full pull.
     """
 
     window_s: float = 0.5
@@ -86,6 +91,7 @@ class InferenceConfig:
     release_s: float = 0.0
     hold_s: float = 0.0
     trust_alpha: float = 0.0
+    still_mps: float = 0.0
 
     def __post_init__(self) -> None:
         def positive(name: str) -> None:
@@ -102,7 +108,7 @@ class InferenceConfig:
             positive(name)
         if self.confidence not in CONFIDENCES:
             raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
-        for name in ("gaze_lead_s", "release_s", "hold_s"):
+        for name in ("gaze_lead_s", "release_s", "hold_s", "still_mps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{name} must be a number, got {value!r}")
@@ -136,6 +142,7 @@ class InferenceConfig:
             release_s=float(self.release_s),
             hold_s=float(self.hold_s),
             trust_alpha=float(self.trust_alpha),
+            still_mps=float(self.still_mps),
         )
 
     @classmethod

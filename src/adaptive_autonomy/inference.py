@@ -271,7 +271,9 @@ class HeadHandInference:
         gx, gy, gz = cx, cy, cz  # where the rubber target heads
         if self._attention is not None:
             theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
-            alpha, _, (gx, gy, gz) = self._attention.step(t, theta, alpha, (cx, cy, cz))
+            alpha, _, (gx, gy, gz) = self._attention.step(
+                t, theta, alpha, (cx, cy, cz), (px, py, pz)
+            )
 
         # Rubber target: atan(d_i)/pi from the proxy toward the inferred target.
         rx = gx - px
