@@ -101,43 +101,52 @@ def test_moving_the_camera_changes_the_head_the_pipeline_receives(live: Any) -> 
 def test_tracking_gates_the_arm_and_the_gizmo_drives_it(live: Any) -> None:
     console, page, _ = live
     cell = console.cell
+
+    def tcp() -> np.ndarray:  # read under the lock: the console's loop steps the cell
+        with console.lock:
+            return cell.tcp_position().copy()
+
+    def opening() -> float:
+        with console.lock:
+            return float(cell.state().opening)
+
     checkbox = page.locator("input[type=checkbox]:visible").first
     # Tracking off: the arm holds whatever the proxy does.
     assert console.input.tracking is False
     drag_axis(page, console, 0, 0.15)
     wait_for(lambda: console.command.hold_reason == "tracking off", 10, "a hold")  # type: ignore[union-attr]
-    still = cell.tcp_position().copy()
+    still = tcp()
     time.sleep(0.6)
-    assert np.linalg.norm(cell.tcp_position() - still) < 2e-3
-    gap = float(np.linalg.norm(cell.tcp_position() - console.input.proxy.position))  # type: ignore[union-attr]
+    assert np.linalg.norm(tcp() - still) < 2e-3
+    gap = float(np.linalg.norm(tcp() - console.input.proxy.position))  # type: ignore[union-attr]
     assert gap > 0.1, "the drag did not move the proxy"
 
     def near() -> bool:
         p = console.input.proxy.position  # type: ignore[union-attr]
-        return bool(np.linalg.norm(cell.tcp_position() - p) < 0.01)
+        return bool(np.linalg.norm(tcp() - p) < 0.01)
 
     # Tracking on: the arm goes to the proxy (mode D: target = proxy pose) ...
     checkbox.click()
     wait_for(lambda: console.input.tracking, 10, "tracking to turn on")
     wait_for(near, 30, "the arm to reach the proxy")
     # ... and follows it while it is dragged.
-    start = cell.tcp_position().copy()
+    start = tcp()
     drag_axis(page, console, 1, 0.12)
-    wait_for(lambda: np.linalg.norm(cell.tcp_position() - start) > 0.1, 30, "the arm to follow")
+    wait_for(lambda: np.linalg.norm(tcp() - start) > 0.1, 30, "the arm to follow")
     wait_for(near, 30, "the arm to reach the dragged proxy")
     # The gripper button closes and opens the fingers.
     page.get_by_role("button", name="Close gripper").click()
     wait_for(lambda: console.command.gripper_closed, 10, "the close command")  # type: ignore[union-attr]
-    wait_for(lambda: cell.state().opening < 0.3 * FINGER_OPEN, 10, "the fingers to close")
+    wait_for(lambda: opening() < 0.3 * FINGER_OPEN, 10, "the fingers to close")
     page.get_by_role("button", name="Open gripper").click()
-    wait_for(lambda: cell.state().opening > 0.8 * FINGER_OPEN, 10, "the fingers to open")
+    wait_for(lambda: opening() > 0.8 * FINGER_OPEN, 10, "the fingers to open")
     # Tracking off again: the arm stops following.
     checkbox.click()
     wait_for(lambda: not console.input.tracking, 10, "tracking to turn off")
-    held = cell.tcp_position().copy()
+    held = tcp()
     drag_axis(page, console, 0, -0.1)
     time.sleep(1.0)
-    assert np.linalg.norm(cell.tcp_position() - held) < 2e-3
+    assert np.linalg.norm(tcp() - held) < 2e-3
 
 
 def test_the_mode_control_switches_to_shared_and_back(live: Any) -> None:

@@ -61,7 +61,8 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
         page.get_by_role("button", name=spec.distraction.colour, exact=True).click()
         wait_for(lambda: exp.answered_at is not None, 10, "the colour answer")
         # Look at the cup and drive the proxy there: the arm follows and the trial ends.
-        cup = console.cell.cup_pose().position.copy()
+        with console.lock:  # the console's loop steps the cell
+            cup = console.cell.cup_pose().position.copy()
         client = controller(console)
         client.camera.look_at = tuple(cup)  # a focused operator looks at the cup first
         drive_to(page, console, cup - np.array([0.15, 0.0, 0.0]), tol=0.03)  # behind it
