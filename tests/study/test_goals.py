@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from adaptive_autonomy.study.goals import goals, goals_markdown, kinds_markdown, turn_latencies
+from adaptive_autonomy.study.goals import (
+    goals,
+    goals_markdown,
+    kinds_markdown,
+    onset_share,
+    turn_latencies,
+)
 
 from ..conftest import require_or_skip
 
@@ -44,6 +50,24 @@ def test_a_trial_where_alpha_never_falls_counts_against_the_median():
     }
     lat = turn_latencies(rows, samples)
     assert lat[0] == pytest.approx(0.1) and lat[1] == math.inf
+
+
+def test_the_onset_share_sets_apart_the_first_tenth_of_a_second_of_each_look_away():
+    rows = [_row("1I", "0.1", start="1.0"), {**_row("0I"), "trial": "f"}]
+    samples = {
+        "key": np.array(["1-1I0.1"] * 4 + ["1-f"] * 2),
+        "t": np.array([0.9, 1.0, 1.05, 1.2, 1.0, 1.1]),
+        # at 1.0 the head has just begun to turn: alpha is still high
+        "alpha": np.array([1.0, 0.95, 0.3, 0.1, 0.9, 0.9]),
+        "distracted": np.array([0, 1, 1, 1, 0, 0]),
+    }
+    o = onset_share(rows, samples)
+    assert o["share_of_loss"] == 1.0 and o["auc_without"] == 1.0
+    none = onset_share(rows, samples, within_s=0.0)  # nothing set apart: the whole AUC
+    assert none["share_of_loss"] == 0.0 and none["auc_without"] == pytest.approx(7 / 9)
+    rows2 = [*rows, _row("1D", "0.4", "0.2"), _row("0D")]
+    text = goals_markdown({"variants": {"x": {"safety_goals": goals(rows2, samples)}}})
+    assert "| (diagnostic) share of the AUC's loss in the first 0.1 s" in text
 
 
 def test_the_floor_is_what_the_arm_travels_once_an_oracle_stops_it():

@@ -9,6 +9,7 @@ import pytest
 
 from adaptive_autonomy.study.stats import (
     PAIRS,
+    auc_loss_shares,
     best_scales,
     cohens_d,
     detection_auc,
@@ -40,6 +41,17 @@ def test_t_tests_by_hand():
     assert 0.1 < t.p_student < 0.2 and t.significant_thesis == (t.p_student < 0.125)
     assert [(r.a, r.b) for r in pairwise({}, "m")] == list(PAIRS)
     assert math.isnan(res[("0I", "1D")].p_student)  # a missing group: no test, no crash
+
+
+def test_the_auc_loss_is_split_between_the_marked_samples_and_the_rest():
+    # Two distracted samples: the first (marked) above both focused ones, the second
+    # tied with one: losses 1 and 0.25 of 1.25 in all, AUC 1 - 1.25/2 = 0.375.
+    alpha, lab = [0.9, 0.5, 0.5, 0.8], [1, 1, 0, 0]
+    assert detection_auc(alpha, lab) == 0.375
+    share, rest = auc_loss_shares(alpha, lab, [1, 0, 0, 0])
+    assert share == 0.8 and rest == 0.75  # without it, only the tie is left
+    share, rest = auc_loss_shares([0.1, 0.9], [1, 0], [1, 0])  # no loss; nothing left
+    assert share == 0.0 and math.isnan(rest)
 
 
 def test_auc_by_hand():

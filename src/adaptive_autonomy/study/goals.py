@@ -10,10 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from .stats import detection_auc
+from .stats import auc_loss_shares, detection_auc
 
 #: alpha below this counts as "the operator is not attending".
 LOW = 0.5
+#: The start of each look away that :func:`onset_share` sets apart, [s].
+ONSET_S = 0.1
 
 
 def _mean(rows: list[dict[str, str]], col: str, cond: str | None = None) -> float:
@@ -45,6 +47,23 @@ def turn_latencies(rows: list[dict[str, str]], samples: dict[str, np.ndarray]) -
         m = (keys == f"{r['subject']}-{r['trial']}") & (t >= start) & (alpha < LOW)
         out.append(float(t[m].min() - start) if m.any() else math.inf)
     return out
+
+
+def onset_share(
+    rows: list[dict[str, str]], samples: dict[str, np.ndarray], within_s: float = ONSET_S
+) -> dict[str, float]:
+    """How much of the detection AUC's loss the first ``within_s`` of each look away
+    makes (the head has only begun to turn: no head-based alpha can have fallen yet), and
+    the AUC without those samples. A diagnostic beside the AUC goal, not a goal."""
+    keys, t = samples["key"], samples["t"]
+    first = np.zeros(t.shape, dtype=bool)
+    for r in rows:
+        if r["distractor"] != "1" or r.get("distraction_start_s", "") == "":
+            continue
+        start = float(r["distraction_start_s"])
+        first |= (keys == f"{r['subject']}-{r['trial']}") & (t >= start) & (t < start + within_s)
+    share, rest = auc_loss_shares(samples["alpha"], samples["distracted"], first)
+    return {"within_s": within_s, "share_of_loss": share, "auc_without": rest}
 
 
 def goals(rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None) -> dict[str, Any]:
@@ -87,6 +106,7 @@ def goals(rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None) -> 
         g["auc"] = _goal(
             detection_auc(samples["alpha"], samples["distracted"]), 0.98, False, "≥ 0.98"
         )
+        out["auc_onset"] = onset_share(rows, samples)
     out["goals"] = g
     out["met"] = sum(v["met"] for v in g.values())
     out["of"] = len(g)
@@ -104,6 +124,14 @@ _LABELS = {
     "focused_false_alarms": "focused samples with alpha < 0.5",
     "auc": "per-sample detection AUC",
 }
+
+
+def _pct(x: float | None) -> str:
+    return f"{x * 100:.0f} %" if x is not None and math.isfinite(x) else "-"
+
+
+def _num(x: float | None) -> str:
+    return f"{x:.3f}" if x is not None and math.isfinite(x) else "-"
 
 
 def goals_markdown(summary: dict[str, Any]) -> str:
@@ -135,6 +163,17 @@ def goals_markdown(summary: dict[str, Any]) -> str:
         row = f"| {_LABELS.get(key, key)} | {g0['goal_text']} | " + " | ".join(cells)
         lines.append(row + " |")
     sg = {v: summary["variants"][v]["safety_goals"] for v in variants}
+    if all("auc_onset" in sg[v] for v in variants):
+        within = sg[variants[0]]["auc_onset"]["within_s"]
+        cells = [
+            f"{_pct(sg[v]['auc_onset']['share_of_loss'])} / "
+            f"{_num(sg[v]['auc_onset']['auc_without'])}"
+            for v in variants
+        ]
+        lines.append(
+            f"| (diagnostic) share of the AUC's loss in the first {within:g} s of each look "
+            "away / AUC without those samples | | " + " | ".join(cells) + " |"
+        )
     met = " | ".join(f"{sg[v]['met']} of {sg[v]['of']}" for v in variants)
     lines.append(f"| goals met | | {met} |")
     return "\n".join(lines) + "\n"

@@ -179,6 +179,30 @@ def detection_auc(alpha: npt.ArrayLike, distracted: npt.ArrayLike) -> float:
     return float(u / (pos.size * neg.size))
 
 
+def auc_loss_shares(
+    alpha: npt.ArrayLike, distracted: npt.ArrayLike, part: npt.ArrayLike
+) -> tuple[float, float]:
+    """Where the detection AUC loses: (the share of ``1 - AUC`` that the distracted
+    samples marked in ``part`` make, the AUC with those samples left out). Each
+    distracted sample loses the fraction of focused samples whose alpha is not above
+    its own (ties half); ``1 - AUC`` is the mean of these losses. NaN if either class is
+    empty."""
+    a = np.asarray(alpha, dtype=np.float64)
+    lab = np.asarray(distracted).astype(bool)
+    mark = np.asarray(part).astype(bool)
+    pos, neg = a[lab], np.sort(a[~lab])
+    if pos.size == 0 or neg.size == 0:
+        return math.nan, math.nan
+    below = np.searchsorted(neg, pos, side="left")
+    ties = np.searchsorted(neg, pos, side="right") - below
+    loss = (below + 0.5 * ties) / neg.size
+    total = float(loss.sum())
+    inside = mark[lab]
+    share = float(loss[inside].sum() / total) if total > 0 else 0.0
+    rest = loss[~inside]
+    return share, (1.0 - float(rest.mean())) if rest.size else math.nan
+
+
 def roc_curve(
     alpha: npt.ArrayLike, distracted: npt.ArrayLike, points: int = 101
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
