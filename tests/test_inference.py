@@ -173,8 +173,9 @@ def test_huge_and_tiny_quaternions_are_rescaled_not_rejected():
 
 
 def test_timestamps_beyond_the_window_resolution_keep_the_current_sample():
-    # At t = 1e200, t - window_s == t: the window still holds the current sample.
-    inf = HeadHandInference()
+    # At t = 1e200, t - window_s == t: the window still holds the current sample (the
+    # jumps allowed here: the rule on them is tested apart).
+    inf = HeadHandInference(InferenceConfig(max_jump_s=1e300))
     head = _looking_at((0, 0, 1.5), (1, 0, 1))
     proxy = _looking_at((0.5, -0.5, 1), (1, 0, 1))
     for t in (1.0, 1e200, 2e200):

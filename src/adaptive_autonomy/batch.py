@@ -9,8 +9,9 @@ different libraries: scipy here, ``math`` there).
 from __future__ import annotations
 
 import importlib.util
+import itertools
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -20,6 +21,7 @@ from .config import WINDOW_BLOCK, InferenceConfig
 from .errors import ConfigError, InputShapeError
 from .geometry import closest_columns, forward_columns
 from .quaternion import unit_quaternions
+from .stamps import stamp_mask
 from .status import REJECTED, Status
 
 FloatArray = npt.NDArray[np.float64]
@@ -301,12 +303,37 @@ def infer_batch(
     hq = _check("head_wxyz", head_wxyz, n, 4)
     pp = _check("proxy_pos", proxy_pos, n, 3)
     pq = _check("proxy_wxyz", proxy_wxyz, n, 4)
-    if _use_compiled(engine, n):
+    compiled = _use_compiled(engine, n)
+    good, resyncs = stamp_mask(ts, cfg.max_jump_s, cfg.resync_samples)
+    if resyncs.size:  # the source's clock restarted: each time base is a stream anew
+        cuts = [0, *resyncs.tolist(), n]
+        parts = [
+            _infer_stream(cfg, ts[a:b], hp[a:b], hq[a:b], pp[a:b], pq[a:b], good[a:b], compiled)
+            for a, b in itertools.pairwise(cuts)
+        ]
+        return BatchEstimate(
+            *(np.concatenate([getattr(e, f.name) for e in parts]) for f in fields(BatchEstimate))
+        )
+    return _infer_stream(cfg, ts, hp, hq, pp, pq, good, compiled)
+
+
+def _infer_stream(
+    cfg: InferenceConfig,
+    ts: FloatArray,
+    hp: FloatArray,
+    hq: FloatArray,
+    pp: FloatArray,
+    pq: FloatArray,
+    good: npt.NDArray[np.bool_],
+    compiled: bool,
+) -> BatchEstimate:
+    """One time base of :func:`infer_batch`: ``good`` says which stamps are accepted."""
+    if compiled:
         from .batch_compiled import infer_compiled
 
-        est = infer_compiled(cfg, ts, hp, hq, pp, pq)
+        est = infer_compiled(cfg, ts, hp, hq, pp, pq, good)
     else:
-        est = _infer_numpy(cfg, ts, hp, hq, pp, pq)
+        est = _infer_numpy(cfg, ts, hp, hq, pp, pq, good)
     params = cfg.attention
     if params.plain:
         return est
@@ -326,17 +353,10 @@ def _infer_numpy(
     hq: FloatArray,
     pp: FloatArray,
     pq: FloatArray,
+    good_t: npt.NDArray[np.bool_],
 ) -> BatchEstimate:
-    """The numpy engine."""
+    """The numpy engine; ``good_t``: the accepted stamps (:func:`~.stamps.stamp_mask`)."""
     n = ts.shape[0]
-
-    # A timestamp is good if finite and above every earlier finite one (see status.py).
-    finite_t = np.isfinite(ts)
-    prev_max = np.empty(n)
-    if n:
-        prev_max[0] = -np.inf
-        np.maximum.accumulate(np.where(finite_t, ts, -np.inf)[:-1], out=prev_max[1:])
-    good_t = finite_t & (ts > prev_max)
 
     # Optimistic: one fused pass over all samples; if some are rejected, find them all and
     # run again on the accepted ones.
@@ -374,7 +394,7 @@ def _infer_numpy(
         return np.concatenate([base, values])[take]
 
     return BatchEstimate(
-        t=np.where(finite_t, ts, spread(ta, 0.0)),
+        t=np.where(np.isfinite(ts), ts, spread(ta, 0.0)),
         point=spread(point, 0.0),
         distance=spread(dist, 0.0),
         target=spread(target, 0.0),

@@ -137,46 +137,40 @@ def lines_kernel(hp, hq, pp, pq, rays, axis, tol, lim, flags, point, quat, dist,
 
 
 @numba.njit(**_JIT)
-def _largest_window(ts, window_s):
+def _largest_window(ts, good, window_s):
     """An upper bound on any window's count: the most samples with good timestamps in
-    one window (the accepted ones are a subset of them). Two passes over the timestamps,
-    the trailing one re-deciding which are good, so nothing is allocated."""
+    one window (the accepted ones are a subset of them; the good ones increase)."""
     n = ts.shape[0]
     most = 0
     inside = 0  # good samples in (t - window_s, t]
-    lead_t = -math.inf
     trail = 0
-    trail_t = -math.inf
     for i in range(n):
-        t = ts[i]
-        if not (t > lead_t and t - t == 0.0):
+        if not good[i]:
             continue
-        lead_t = t
+        t = ts[i]
         inside += 1
         edge = t - window_s
         while inside > 1:  # drop the oldest good samples at or before the edge
-            u = ts[trail]
-            good = u > trail_t and u - u == 0.0
-            if good and u > edge:
-                break
-            trail += 1
-            if good:
-                trail_t = u
+            if good[trail]:
+                if ts[trail] > edge:
+                    break
                 inside -= 1
+            trail += 1
         most = max(most, inside)
     return most
 
 
 @numba.njit(**_JIT)
-def window_kernel(ts, window_s, max_samples, flags, point, target, sigma, count, last):
-    """The window, in sample order: time checks, block-local prefix sums, inferred
-    target and sigma_n; for a rejected sample i, ``last[i]`` is the last
-    accepted sample before it (-1 before the first). Returns whether any was rejected."""
+def window_kernel(ts, good, window_s, max_samples, flags, point, target, sigma, count, last):
+    """The window, in sample order: time flags (``good``: the accepted stamps),
+    block-local prefix sums, inferred target and sigma_n; for a rejected sample i,
+    ``last[i]`` is the last accepted sample before it (-1 before the first). Returns
+    whether any was rejected."""
     n = ts.shape[0]
     block = WINDOW_BLOCK
     # The window's entries in a ring buffer big enough for the largest window, a power
     # of two so that indices wrap by a mask, not a division.
-    most = _largest_window(ts, window_s)
+    most = _largest_window(ts, good, window_s)
     if max_samples > 0:
         most = min(most, max_samples)
     cap = 1
@@ -195,15 +189,12 @@ def window_kernel(ts, window_s, max_samples, flags, point, target, sigma, count,
     block_count = 0
     first = 0
     k = 0
-    last_t = -math.inf
     prev = -1
     rejected = False
     for i in range(n):
         t = ts[i]
-        if not (t > last_t and t - t == 0.0):
+        if not good[i]:
             flags[i] |= _BAD_TIME
-        else:
-            last_t = t
         if flags[i]:
             last[i] = prev
             rejected = True
@@ -343,6 +334,7 @@ def infer_compiled(
     hq: FloatArray,
     pp: FloatArray,
     pq: FloatArray,
+    good: npt.NDArray[np.bool_],
 ) -> BatchEstimate:
     n = ts.shape[0]
     hp, hq = np.ascontiguousarray(hp), np.ascontiguousarray(hq)
@@ -372,8 +364,9 @@ def infer_compiled(
     )
     max_samples = cfg.max_samples if cfg.max_samples is not None else -1
     rejected = window_kernel(
-        ts, cfg.window_s, max_samples, flags, point, target, sigma, count, last
-    )
+        ts, np.ascontiguousarray(good), cfg.window_s, max_samples, flags, point, target, sigma,
+        count, last,
+    )  # fmt: skip
     finish_kernel(
         pp, cfg.distance_scale, cfg.sigma_scale, flags, target, dist, sigma, alpha, rubber
     )

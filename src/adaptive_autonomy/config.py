@@ -74,6 +74,12 @@ class InferenceConfig:
             toward the inferred target scales with the proxy's speed (over
             ``gaze_lead_s``), full from this speed up, [m/s]: a hand at rest puts the
             arm where it holds the proxy. 0 (thesis): always the full pull.
+        max_jump_s: A stamp more than this past the newest accepted one is dropped, [s]
+            (:mod:`~adaptive_autonomy.stamps`: one far-future stamp cannot latch the
+            stream).
+        resync_samples: This many stamps in a row, each jumped more than ``max_jump_s``
+            from the newest accepted one (ahead or behind) and consistent among
+            themselves, make a new time base: a source that restarted its clock.
     """
 
     window_s: float = 0.5
@@ -92,6 +98,8 @@ class InferenceConfig:
     hold_s: float = 0.0
     trust_alpha: float = 0.0
     still_mps: float = 0.0
+    max_jump_s: float = 2.0
+    resync_samples: int = 3
 
     def __post_init__(self) -> None:
         def positive(name: str) -> None:
@@ -103,9 +111,15 @@ class InferenceConfig:
 
         for name in (
             "window_s", "distance_scale", "sigma_scale", "max_abs_position",
-            "gaze_cone_deg", "gaze_softness_deg",
+            "gaze_cone_deg", "gaze_softness_deg", "max_jump_s",
         ):  # fmt: skip
             positive(name)
+        if (
+            isinstance(self.resync_samples, bool)
+            or not isinstance(self.resync_samples, int)
+            or self.resync_samples < 1
+        ):
+            raise ConfigError(f"resync_samples must be an int >= 1, got {self.resync_samples!r}")
         if self.confidence not in CONFIDENCES:
             raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
         for name in ("gaze_lead_s", "release_s", "hold_s", "still_mps"):

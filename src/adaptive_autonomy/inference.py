@@ -14,6 +14,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from numbers import Real
 
 import numpy as np
 import numpy.typing as npt
@@ -22,6 +23,7 @@ from .attention import AttentionFilter, gaze_angle
 from .config import WINDOW_BLOCK, InferenceConfig
 from .geometry import Pose, closest_scalar, forward_scalar
 from .quaternion import unit_quaternion
+from .stamps import DROP, RESYNC, StampGate
 from .status import Status
 
 FloatArray = npt.NDArray[np.float64]
@@ -110,6 +112,21 @@ class UserEstimate:
 _INITIAL = (0.0,) * 9 + (1.0, 0.0, 0.0, 0.0)  # identity orientation
 
 
+def _real(v: object) -> float:
+    """A real number as a float; NaN for anything else (a string, bytes, a complex
+    number, None), which the inference then rejects."""
+    if isinstance(v, (bool, str, bytes, bytearray, complex)) or not isinstance(v, Real):
+        return math.nan
+    return float(v)
+
+
+def _reals(
+    t: object, head: Sequence[object], proxy: Sequence[object]
+) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
+    """The slow path of :meth:`HeadHandInference.update_values`: each value checked."""
+    return _real(t), tuple(map(_real, head)), tuple(map(_real, proxy))
+
+
 class HeadHandInference:
     """Streaming head-hand inference. One instance per operator stream.
 
@@ -131,14 +148,20 @@ class HeadHandInference:
 
     def reset(self) -> None:
         """Forget every sample, as at construction."""
-        self._last_t = -math.inf
+        self.stamps = StampGate(self.config.max_jump_s, self.config.resync_samples)
+        self._restart()
+
+    def _restart(self) -> None:
+        """Forget the samples: the window, the attention filter and the last estimate (at
+        a reset, and when the source's clock restarts, a resync of
+        :mod:`~adaptive_autonomy.stamps`: the stream starts anew)."""
+        self._last = UserEstimate(0.0, 0.0, 0.0, 0.0, Status.OK, 0, _INITIAL)
         self._entries: deque[tuple[float, int, tuple[float, ...]]] = deque()
         self._block = 0
         self._block_count = 0
         self._inc: tuple[float, ...] = _ZERO6
         self._g_cur: tuple[float, ...] = _ZERO6
         self._totals: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
-        self._last = UserEstimate(0.0, 0.0, 0.0, 0.0, Status.OK, 0, _INITIAL)
         if self._attention is not None:
             self._attention.reset()
 
@@ -182,14 +205,22 @@ class HeadHandInference:
         as a node decodes them from a message: no arrays are built on the way in."""
         cfg = self.config
         inc: tuple[float, ...]
-        t = float(t)
-        flags = 0
-        if not (t > self._last_t and t - t == 0.0):
-            flags = _BAD_TIME
-        else:
-            self._last_t = t
         hx, hy, hz, hw_, hx_, hy_, hz_ = head
         px, py, pz, pw_, px_, py_, pz_ = proxy
+        f = float  # the fast path: plain floats, as nodes pass them; else each checked
+        if not (
+            type(t) is f and type(hx) is f and type(hy) is f and type(hz) is f
+            and type(hw_) is f and type(hx_) is f and type(hy_) is f and type(hz_) is f
+            and type(px) is f and type(py) is f and type(pz) is f and type(pw_) is f
+            and type(px_) is f and type(py_) is f and type(pz_) is f
+        ):  # fmt: skip
+            t, head, proxy = _reals(t, head, proxy)
+            hx, hy, hz, hw_, hx_, hy_, hz_ = head
+            px, py, pz, pw_, px_, py_, pz_ = proxy
+        verdict = self.stamps.accept(t)
+        flags = _BAD_TIME if verdict == DROP else 0
+        if verdict == RESYNC:
+            self._restart()
         lim = cfg.max_abs_position
         hq = None
         if abs(hx) <= lim and abs(hy) <= lim and abs(hz) <= lim:

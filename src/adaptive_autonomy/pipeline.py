@@ -7,15 +7,17 @@ from the samples, so a replay gives the same numbers.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from .arbitration import SharedStep
 from .config import InferenceConfig
 from .geometry import Pose
 from .inference import HeadHandInference, UserEstimate
 from .modes import Mode
-from .stages import ArbitrationStage, AutonomyStage, UserStage
+from .stages import ArbitrationStage, AutonomyStage, UserStage, clean_pose
+from .status import Status
 
 __all__ = ["Command", "Mode", "Pipeline", "RobotState", "Sample"]
 
@@ -68,6 +70,10 @@ class Command:
             /aa_user_inference).
         hold_reason: Why the arm holds ("tracking off", "invalid proxy", ...), or None.
         shared: In mode S, the autonomy's step (its estimate, the blend), or None.
+        dropped: The sample's stamp was dropped by the timestamp rules (a duplicate, a
+            late or a far-future stamp: :mod:`~adaptive_autonomy.stamps`): this is the
+            last good command, standing (``user`` says why it was dropped). A driver's
+            input watchdog does not count a dropped sample as fresh input.
     """
 
     t: float
@@ -78,6 +84,7 @@ class Command:
     user: UserEstimate
     hold_reason: str | None = None
     shared: SharedStep | None = None
+    dropped: bool = False
 
     @property
     def holds(self) -> bool:
@@ -111,6 +118,7 @@ class Pipeline:
         self.autonomy = autonomy if autonomy is not None else AutonomyStage()
         self.arbitration = arbitration if arbitration is not None else ArbitrationStage()
         self.mode = Mode.parse(mode)
+        self._last: Command | None = None
 
     @classmethod
     def from_preset(
@@ -146,6 +154,7 @@ class Pipeline:
         self.user.reset()
         self.autonomy.reset()
         self.arbitration.reset()
+        self._last = None
 
     def step(self, sample: Sample, robot: RobotState | None = None) -> Command:
         """Take one operator sample and return the command for the robot.
@@ -153,11 +162,21 @@ class Pipeline:
         Bad input never raises: the inference rejects it with a status and the arm holds.
         """
         user = self.user.step_poses(sample.t, sample.head, sample.proxy)
-        t = sample.t if math.isfinite(sample.t) else user.t
+        if user.status & Status.BAD_TIME:  # dropped: the last good command stands
+            last = self._last
+            if last is None:
+                hold = clean_pose(robot.gripper) if robot is not None and _sane(robot) else None
+                last = Command(
+                    user.t, self._mode, hold if hold is not None else Pose.identity(), 0.0,
+                    False, user, "no command yet",
+                )  # fmt: skip
+            return replace(last, user=user, dropped=True)
+        t = user.t
         mode = self._mode
         auto = None
+        robot = _checked(robot)
         gripper = robot.gripper if robot is not None else None
-        if mode is Mode.SHARED:
+        if mode is Mode.SHARED and not user.status.rejected:
             p = sample.proxy
             auto = self.autonomy.step(
                 t,
@@ -186,7 +205,37 @@ class Pipeline:
                 auto, decision.target, decision.speed, decision.blend_alpha,
                 dict(self.autonomy.compared),
             )  # fmt: skip
-        return Command(
+        command = Command(
             t, mode, decision.target, decision.speed, bool(sample.gripper_closed), user,
             reason, shared,
         )  # fmt: skip
+        self._last = command
+        return command
+
+
+#: A position beyond this in magnitude is not a place in a work cell, [m]; a robot state
+#: that reports one is not used (the inference's own bound, ``max_abs_position``).
+MAX_ABS_POSITION = 1e6
+
+
+def _sane(pose: object) -> bool:
+    """True for a Pose (or a RobotState's gripper) that is valid and in the cell."""
+    if isinstance(pose, RobotState):
+        pose = pose.gripper
+    if not isinstance(pose, Pose) or not pose.is_valid():
+        return False
+    return bool(np.all(np.abs(pose.position) <= MAX_ABS_POSITION))
+
+
+def _checked(robot: RobotState | None) -> RobotState | None:
+    """The robot state with what cannot be used left out: no state for a gripper pose
+    that is not finite or not in the cell, and no cup that is not (the autonomy's
+    arithmetic would overflow). ``None`` stays ``None``."""
+    if robot is None:
+        return None
+    cups = robot.cups
+    if not _sane(robot.gripper):
+        return None
+    if all(_sane(c) for c in cups):
+        return robot
+    return RobotState(robot.t, robot.gripper, tuple(c for c in cups if _sane(c)))

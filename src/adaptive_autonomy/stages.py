@@ -270,7 +270,8 @@ class ArbitrationStage:
     def _hold(self, gripper: Pose | None) -> Pose:
         if self._last is not None:
             return self._last
-        return gripper if gripper is not None else Pose.identity()
+        held = clean_pose(gripper)
+        return held if held is not None else Pose.identity()
 
 
 __all__ = [

@@ -3,6 +3,7 @@ loop, recording, and experiment mode with a simulated operator."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import http.server
 import io
@@ -43,6 +44,25 @@ def _wait(cond: Any, timeout: float, what: str) -> None:
             return
         time.sleep(0.02)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+@contextlib.contextmanager
+def _alive(console: Console, goal: np.ndarray, wxyz: np.ndarray):
+    """A live browser: its input comes again every 50 ms (the page's heartbeat resends
+    its camera; here the proxy is sent again)."""
+    stop = threading.Event()
+
+    def beat() -> None:
+        while not stop.wait(0.05):
+            console.on_proxy(0, goal, wxyz)
+
+    t = threading.Thread(target=beat, daemon=True)
+    t.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        t.join(timeout=2)
 
 
 def _port_free(port: int) -> bool:
@@ -206,10 +226,48 @@ def test_the_arm_holds_until_tracking_is_on_and_then_follows(console: Console) -
     assert console.command.hold_reason == "tracking off"  # type: ignore[union-attr]
     assert np.linalg.norm(cell.tcp_position() - start) < 1e-3
     console.on_button(0, "tracking", True)
-    _wait(lambda: np.linalg.norm(cell.tcp_position() - goal) < 0.01, 10, "the arm to follow")
+    with _alive(console, goal, console.input.proxy.wxyz):  # type: ignore[union-attr]
+        _wait(lambda: np.linalg.norm(cell.tcp_position() - goal) < 0.01, 10, "the arm to follow")
     lat = list(console.latency)
     assert lat and all(r.applied >= r.received for r in lat)
     assert all(r.applied - r.received < 1.0 for r in lat)
+
+
+def test_when_the_browser_goes_silent_the_arm_stops_short_and_resumes_on_input(
+    cell: Cell,
+) -> None:
+    console = Console(ConsoleConfig(port=0, mode="D"), cell=cell)
+    console.controller_id = 0  # a client in control, without a browser
+    try:
+        far = cell.tcp_position() + np.array([0.0, -0.4, 0.0])
+        wxyz = console.input.proxy.wxyz  # type: ignore[union-attr]
+        console.on_proxy(0, far, wxyz)
+        console.start()
+        console.on_button(0, "tracking", True)  # one input, then silence
+        _wait(lambda: console.stops == 1, 5, "the stale-input stop")
+        time.sleep(1.0)  # the ramp is over
+        with console.lock:
+            a = cell.tcp_position().copy()
+            stale, speed = console.rollout.watchdog.stale, console.rollout.applied_speed
+        time.sleep(0.3)
+        with console.lock:
+            b = cell.tcp_position().copy()
+        assert stale and speed == 0.0 and console.command.speed == 1.0  # type: ignore[union-attr]
+        assert np.linalg.norm(b - a) < 1e-3 and np.linalg.norm(far - b) > 0.1  # short of it
+        with _alive(console, far, wxyz):  # input again: it goes on
+            _wait(lambda: np.linalg.norm(cell.tcp_position() - far) < 0.01, 10, "the arm")
+        assert console.stops >= 1
+    finally:
+        console.stop()
+
+
+def test_a_tracking_value_that_is_not_a_boolean_is_ignored(cell: Cell) -> None:
+    console = Console(ConsoleConfig(port=0, mode="D"), cell=cell)
+    console.controller_id = 0
+    for value in ("false", "no", 1, None):
+        assert console.on_button(0, "tracking", value) is False
+        assert console.input.tracking is False
+    assert console.on_button(0, "tracking", True) is True and console.input.tracking
 
 
 def test_the_port_is_freed_on_stop_and_a_busy_port_is_an_error(cell: Cell) -> None:

@@ -144,3 +144,55 @@ def test_each_node_declares_the_topics_it_uses(name):
     cls = NODES[name]
     assert bus.subscribed() == set(cls.subscribes)
     assert bus.publishers == set(cls.publishes)
+
+
+def test_a_duplicate_late_or_far_future_stamp_publishes_nothing():
+    bus, nodes = _graph(True)
+    user = nodes[0]
+    run = steps(30)
+    drive(bus, run, "I", settle_s=0, robot_lead_s=0)
+    sent, dropped = dict(bus.sent), user.dropped
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    last = run[-1][0]
+    for t in (last.t, last.t - 0.05, last.t + 1e6):  # duplicate, late, far future
+        head.pose((*last.head.position.tolist(), *last.head.wxyz.tolist()), t)
+        proxy.pose((*last.proxy.position.tolist(), *last.proxy.wxyz.tolist()), t)
+    assert user.dropped == dropped + 3
+    for name in (topics.USER_ALPHA, topics.USER_TARGET, topics.SHARED_TARGET):
+        assert bus.sent.get(name, 0) == sent.get(name, 0), name  # the last command stands
+
+
+def test_sim_ros_interface_stops_the_arm_when_commands_stop(cell):
+    import threading
+    import time
+
+    from adaptive_autonomy.graph.world import SimNode
+
+    bus = LocalBus(True)
+    node = SimNode(bus, NodeOptions(input_timeout_s=0.2, stop_s=0.6))
+    node.start()
+    stop = threading.Event()
+    runner = threading.Thread(target=node.run, args=(stop,), daemon=True)
+    runner.start()
+    try:
+        target, conf = bus.publisher(topics.SHARED_TARGET), bus.publisher(topics.SHARED_CONFIDENCE)
+        start = node.cell.tcp_position().copy()
+        goal = start + np.array([0.0, 0.6, 0.0])  # far: the arm is still moving at the end
+        for _ in range(15):  # commands for 0.3 s, then nothing
+            conf.value(1.0, 0.0)
+            target.pose((*goal.tolist(), *node.cell.tcp_pose().wxyz.tolist()), 0.0)
+            time.sleep(0.02)
+        moved_while_fed = float(np.linalg.norm(node.cell.tcp_position() - start))
+        time.sleep(1.2)  # past the age limit and the ramp
+        with node.lock:
+            a = node.cell.tcp_position().copy()
+        time.sleep(0.3)
+        with node.lock:
+            b = node.cell.tcp_position().copy()
+    finally:
+        stop.set()
+        runner.join(timeout=5)
+    assert moved_while_fed > 0.02  # it was moving
+    assert node.stops == 1 and node.watchdog.stale
+    assert float(np.linalg.norm(b - a)) < 1e-3  # at rest, short of the goal
+    assert float(np.linalg.norm(goal - b)) > 0.1

@@ -17,6 +17,11 @@ from ..conftest import require_or_skip
 #: Where tests leave screenshots (CI keeps the folder).
 ARTIFACTS = Path(os.environ.get("AA_ARTIFACTS", Path(__file__).parents[2] / "artifacts"))
 VIEWPORT = {"width": 1200, "height": 800}
+#: The consoles' input age limit in these tests, [s]: headless chromium renders with
+#: SwiftShader, whose frames take 150-400 ms here, so the page's 50 ms heartbeat comes
+#: every 0.4 s or so (measured: median 415 ms, at most 560 ms). A page on a GPU keeps the
+#: default 0.2 s.
+SLOW_PAGE_S = 1.5
 
 
 def require_browser() -> None:

@@ -22,9 +22,11 @@ viser = pytest.importorskip("viser")
 from adaptive_autonomy.console import Console, ConsoleConfig  # noqa: E402
 from adaptive_autonomy.frames import from_opencv_camera  # noqa: E402
 from adaptive_autonomy.sim.scene import FINGER_OPEN  # noqa: E402
+from adaptive_autonomy.watchdog import WatchdogConfig  # noqa: E402
 
 from .browser import (  # noqa: E402
     ARTIFACTS,
+    SLOW_PAGE_S,
     controller,
     drag_axis,
     not_blank,
@@ -37,7 +39,8 @@ LOCAL_SCHEMES = ("data", "about", "chrome")
 
 @pytest.fixture(scope="module")
 def live(chromium: Any) -> Any:
-    console = Console(ConsoleConfig(port=0, mode="D", seed=3)).start()
+    cfg = ConsoleConfig(port=0, mode="D", seed=3, watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S))
+    console = Console(cfg).start()
     requests: list[str] = []
     page = open_console(chromium, console.url, requests)
     wait_for(lambda: console.controller_id is not None, 60, "the page to connect")
@@ -149,6 +152,26 @@ def test_tracking_gates_the_arm_and_the_gizmo_drives_it(live: Any) -> None:
     assert np.linalg.norm(tcp() - held) < 2e-3
 
 
+def test_the_page_keeps_itself_fresh_and_a_frozen_page_stops_the_arm(live: Any) -> None:
+    console, page, _ = live
+    # Nobody touches the page: its heartbeat alone keeps the input fresh.
+    wait_for(lambda: not console.rollout.watchdog.stale, 20, "fresh input")
+    ages = []
+    for _ in range(40):
+        ages.append(time.monotonic() - console.input.last_at)
+        time.sleep(0.05)
+    assert max(ages) < SLOW_PAGE_S, ages
+    # The page freezes (its main thread busy for 4 s): no heartbeat, stale input, stop.
+    page.evaluate(
+        "() => { setTimeout(() => { const t = Date.now(); while (Date.now() - t < 4000); }, 0); }"
+    )
+    wait_for(lambda: console.rollout.watchdog.stale, 4, "stale input")
+    assert console.rollout.applied_speed < 1.0
+    wait_for(lambda: console.rollout.applied_speed == 0.0, 3, "the controlled stop")
+    # It thaws: fresh input again.
+    wait_for(lambda: not console.rollout.watchdog.stale, 20, "fresh input after the freeze")
+
+
 def test_the_mode_control_switches_to_shared_and_back(live: Any) -> None:
     console, page, _ = live
     for mode in ("S", "D"):
@@ -176,7 +199,8 @@ def test_a_second_client_watches_and_cannot_take_control(live: Any, chromium: An
         other.mouse.move(500, 500, steps=10)
         other.mouse.up()
         time.sleep(1.0)
-        assert console.input.head is head, "a watcher's camera moved the head"
+        # (The controller's page resends its camera as a heartbeat: the same pose.)
+        np.testing.assert_allclose(console.input.head.position, head.position, atol=1e-9)
         watcher = next(k for k in console.clients() if k != first)
         assert console.on_button(watcher, "tracking", True) is False
         assert console.input.tracking is False

@@ -17,8 +17,9 @@ pytest.importorskip("mujoco")
 viser = pytest.importorskip("viser")
 
 from adaptive_autonomy.console import Console, ConsoleConfig  # noqa: E402
+from adaptive_autonomy.watchdog import WatchdogConfig  # noqa: E402
 
-from .browser import controller, drive_to, open_console, wait_for  # noqa: E402
+from .browser import SLOW_PAGE_S, controller, drive_to, open_console, wait_for  # noqa: E402
 
 
 def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
@@ -27,8 +28,9 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
     results = tmp_path / "results"
     # Seed 17 plans a distractor trial in mode I first for subject "p01" (checked below).
     cfg = ConsoleConfig(
-        port=0, experiment=True, trials=1, seed=17, results=str(results), time_limit_s=90.0
-    )
+        port=0, experiment=True, trials=1, seed=17, results=str(results), time_limit_s=90.0,
+        watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S),
+    )  # fmt: skip
     console = Console(cfg).start()
     try:
         page = open_console(chromium, console.url)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..watchdog import MAX_AGE_S, WatchdogConfig
 from .common import add_inference_options, inference_config
 
 
@@ -27,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
         publish=args.publish,
         zenoh_listen=tuple(args.listen),
         zenoh_connect=tuple(args.connect),
+        watchdog=WatchdogConfig(max_age_s=args.input_timeout),
     )
     console = Console(cfg).start()
     try:
@@ -72,6 +74,14 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="who drives: the browser (default) or a simulated operator while you watch",
     )
     co.add_argument("--seed", type=int, default=0, help="seed of the cups and the protocol")
+    co.add_argument(
+        "--input-timeout",
+        type=float,
+        default=MAX_AGE_S,
+        metavar="SECONDS",
+        help="stop the arm (a controlled stop) when the controlling browser has sent "
+        f"nothing for this long (default {MAX_AGE_S:g}; the page sends a heartbeat)",
+    )
     co.add_argument("--experiment", action="store_true", help="run the protocol for a subject")
     co.add_argument("--trials", type=int, default=20, help="trials per subject (default 20)")
     co.add_argument(

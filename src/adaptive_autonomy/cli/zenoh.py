@@ -16,7 +16,7 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
     params = {"preset": args.preset, **parse_params(args.param), **inference_values(args)}
-    for name in ("sync", "cups", "seed"):
+    for name in ("sync", "cups", "seed", "input_timeout_s"):
         if getattr(args, name) is not None:
             params[name] = getattr(args, name)
     if args.shared_mode is not None:
@@ -77,6 +77,14 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     zr.add_argument("--cups", type=int, help="sim_ros_interface: cups in the scene, 1-3")
     zr.add_argument("--seed", type=int, help="sim_ros_interface, vr_rig: first episode's seed")
+    zr.add_argument(
+        "--input-timeout",
+        dest="input_timeout_s",
+        type=float,
+        metavar="SECONDS",
+        help="sim_ros_interface: stop the arm (a controlled stop) when no command has come "
+        "for this long (default 0.2)",
+    )
     zr.add_argument(
         "--param",
         action="append",

@@ -71,7 +71,7 @@ class Console(ClientInput):
             ArbitrationStage(speeds.shared_speed, speeds.inference_speed),
         )
         # The rollout loop's body; this console paces it on the wall clock.
-        self.rollout = Rollout(cell, pipeline)
+        self.rollout = Rollout(cell, pipeline, cfg.watchdog)
         self.rollout.sample_listeners.append(self._on_step)
         self.robot: RobotState | None = None  # as the latest pipeline step saw it
         self.token: str | None = None
@@ -81,6 +81,7 @@ class Console(ClientInput):
         self.input = Input()
         self.sample: Sample | None = None
         self.ignored_inputs = 0
+        self.stops = 0  # controlled stops for stale input
         self.latency: deque[LatencyRecord] = deque(maxlen=100_000)
         self.controller_id: int | None = None
         self._views: dict[int, Any] = {}
@@ -287,22 +288,33 @@ class Console(ClientInput):
         return self._t_offset + self.cell.t
 
     def _tick(self) -> None:
-        self.rollout.tick(gripper_closed=self.input.gripper_closed)
+        rollout = self.rollout
+        was_stale = rollout.watchdog.stale
+        rollout.tick(gripper_closed=self.input.gripper_closed, now=time.monotonic())
+        command = rollout.command
+        if rollout.watchdog.stale and not was_stale and command is not None and command.speed > 0:
+            self.stops += 1
+            log.warning(
+                "console: stale input: the controlling browser sent nothing for %g s; "
+                "stopping the arm", self.config.watchdog.max_age_s,
+            )  # fmt: skip
 
     def _step_pipeline(self) -> None:
         robot = self.cell.robot_state()
         t = self._sim_clock()
+        received = self.input.last_at  # the watchdog's input age: the browser's
         if self.config.operator == "simulated":
             s = self._operator.sample(self.cell.t, robot)
             sample = replace(s, t=t)
             pending: list[tuple[str, float]] = []
+            received = time.monotonic()  # in the process: always fresh
         else:
             inp = self.input
             head = inp.head if inp.head is not None else _default_head(robot)
             proxy = inp.proxy if inp.proxy is not None else robot.gripper
             sample = Sample(t, head, proxy, inp.tracking, inp.gripper_closed)
             pending, inp.pending = inp.pending, []
-        self.rollout.deliver(sample, robot)
+        self.rollout.deliver(sample, robot, received=received)
         applied = time.time()
         for kind, received in pending:
             self.latency.append(LatencyRecord(kind, received, applied))

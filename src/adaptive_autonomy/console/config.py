@@ -16,6 +16,7 @@ from ..geometry import Pose
 from ..modes import Mode
 from ..presets import DEFAULT_PRESET, default_inference, preset
 from ..quaternion import near_unit, unit_quaternion
+from ..watchdog import WatchdogConfig
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -73,6 +74,9 @@ class ConsoleConfig:
             "ros1" or "zenoh" (None: neither).
         zenoh_listen: Zenoh endpoints to listen on (with ``publish="zenoh"``).
         zenoh_connect: Zenoh endpoints to connect to (with ``publish="zenoh"``).
+        watchdog: The input watchdog: when the controlling browser has sent nothing
+            (its page sends a heartbeat every 50 ms while it runs) for ``max_age_s``, the
+            arm comes to a controlled stop and the panel says "stale input".
     """
 
     host: str = "127.0.0.1"
@@ -95,6 +99,7 @@ class ConsoleConfig:
     publish: str | None = None
     zenoh_listen: tuple[str, ...] = ()
     zenoh_connect: tuple[str, ...] = ()
+    watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
 
     def __post_init__(self) -> None:
         if self.publish not in (None, "ros1", "zenoh"):
@@ -148,6 +153,9 @@ class Input:
     tracking: bool = False
     gripper_closed: bool = False
     pending: list[tuple[str, float]] = field(default_factory=list)
+    #: When the controlling client last sent anything (input or heartbeat), on
+    #: ``time.monotonic()``.
+    last_at: float = -math.inf
 
 
 def check_pose(what: str, position: Any, wxyz: Any) -> tuple[FloatArray, FloatArray] | str:

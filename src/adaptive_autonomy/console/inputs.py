@@ -19,6 +19,32 @@ FloatArray = npt.NDArray[np.float64]
 log = logging.getLogger("adaptive_autonomy.console")
 
 
+#: The page's heartbeat: every 50 ms while the page runs and is shown, it sends its
+#: camera again (viser's own message, which the console takes as the head and as a sign
+#: of life). A frozen, hidden or closed page stops it, and the input watchdog stops the
+#: arm (docs/console.md, "The deadman").
+HEARTBEAT_JS = """
+(() => {
+  if (window.__aaHeartbeat) return;
+  window.__aaHeartbeat = setInterval(() => {
+    const m = window.__viserMutable;
+    if (m && m.sendCamera && document.visibilityState === "visible") m.sendCamera();
+  }, 50);
+})();
+"""
+
+
+def start_heartbeat(client: Any) -> None:
+    """Start the page's heartbeat in a client (viser's message for running JavaScript;
+    without it the arm still stops 0.2 s after the last real input)."""
+    try:
+        from viser import _messages
+
+        client._websock_connection.queue_message(_messages.RunJavascriptMessage(HEARTBEAT_JS))
+    except (ImportError, AttributeError) as exc:  # another viser: no heartbeat
+        log.warning("console: cannot start the page's heartbeat (%s)", exc)
+
+
 class ClientInput:
     """Connection and input handlers of the console (viser's callbacks call them)."""
 
@@ -47,6 +73,7 @@ class ClientInput:
                 self.controller_id = client.client_id
             view = ClientView(self, client, controls)
             self._views[client.client_id] = view
+        start_heartbeat(client)
 
         @client.camera.on_update
         def _(camera: Any) -> None:
@@ -111,6 +138,7 @@ class ClientInput:
         with self.lock:
             self.input.head = head
             self.input.pending.append(("head", time.time()))
+            self.input.last_at = time.monotonic()  # also the page's heartbeat
         return True
 
     def on_proxy(self, client_id: int, position: Any, wxyz: Any) -> bool:
@@ -123,6 +151,7 @@ class ClientInput:
         with self.lock:
             self.input.proxy = Pose(*pose)
             self.input.pending.append(("proxy", time.time()))
+            self.input.last_at = time.monotonic()
         return True
 
     def on_button(self, client_id: int, name: str, value: Any = None) -> bool:
@@ -144,4 +173,5 @@ class ClientInput:
             else:
                 self._ignore(client_id, f"control {name!r} with value {value!r}")
                 return False
+            self.input.last_at = time.monotonic()
         return True

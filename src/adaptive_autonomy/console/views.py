@@ -79,7 +79,9 @@ class ClientView:
 
         @self.tracking.on_update
         def _(event: Any) -> None:
-            console.on_button(self.client.client_id, "tracking", bool(self.tracking.value))
+            # As the client sent it: only a real boolean is taken (a "false" string,
+            # truthy, would turn tracking on).
+            console.on_button(self.client.client_id, "tracking", self.tracking.value)
 
         @self.gripper.on_click
         def _(event: Any) -> None:
@@ -160,6 +162,11 @@ class ClientView:
         if command is not None and self._frame % 3 == 0:
             u = command.user
             why = f" · holds: {command.hold_reason}" if command.hold_reason else ""
+            if console.rollout.watchdog.stale and console.config.operator == "human":
+                why = (
+                    f" · **stale input**: nothing from the browser for "
+                    f"{console.config.watchdog.max_age_s:g} s, the arm stops"
+                )
             self.readout.content = (
                 f"mode **{command.mode.value}** · alpha **{u.alpha:.3f}** · "
                 f"d {u.distance:.3f} m · sigma_n {u.sigma_n:.3f} m · "

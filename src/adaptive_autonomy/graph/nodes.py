@@ -12,6 +12,7 @@ nodes that stand in for the world (the simulator, a simulated operator) are in
 from __future__ import annotations
 
 import functools
+import logging
 import math
 import threading
 from collections.abc import Hashable
@@ -22,12 +23,14 @@ from ..geometry import Pose
 from ..modes import Mode
 from ..pipeline import RobotState
 from ..stages import ArbitrationStage, AutonomyStage, UserStage
+from ..status import Status
 from ..transport import topics
 from ..transport.bus import Bus
 from .join import Join
 from .options import NodeOptions
 
 SYNCS = ("exact", "latest")
+log = logging.getLogger("adaptive_autonomy.graph")
 
 
 def _is_finite(values: Any) -> bool:
@@ -125,7 +128,19 @@ class UserInferenceNode(_Node):
             return
         t = float(stamp)  # type: ignore[arg-type]
         with self.lock:
+            gate = self.stage.inference.stamps
+            newest, resyncs = gate.last, gate.resyncs
             est = self.stage.step(t, head, proxy)
+            if gate.resyncs != resyncs:
+                log.warning(
+                    "%s: the source's clock restarted (stamp %.6f after %.6f): window reset",
+                    self.name, t, newest,
+                )  # fmt: skip
+        if est.status & Status.BAD_TIME:
+            # A duplicate, late or far-future stamp: dropped, and nothing published, so
+            # that the last command stands (as Pipeline.step leaves it).
+            self.dropped += 1
+            return
         f = est.floats
         self._target.pose(f[6:], t)
         self._alpha.value(est.alpha, t)

@@ -20,6 +20,7 @@ from ..presets import (
     preset,
 )
 from ..transport import topics
+from ..watchdog import MAX_AGE_S, STOP_S, WatchdogConfig
 
 SYNCS = ("exact", "latest")
 
@@ -41,6 +42,9 @@ class NodeOptions:
             takes the next).
         state_rate_hz: sim_ros_interface: rate of the gripper and cup poses, [Hz].
         sample_rate_hz: vr_rig: the operator's sample rate, [Hz].
+        input_timeout_s: sim_ros_interface: the input watchdog's age limit for
+            /aa_shared's commands, on the node's own clock, [s].
+        stop_s: sim_ros_interface: the controlled stop past it, full speed to 0, [s].
     """
 
     inference: InferenceConfig = field(default_factory=default_inference)
@@ -53,9 +57,12 @@ class NodeOptions:
     seed: int = 0
     state_rate_hz: float = 50.0
     sample_rate_hz: float = 90.0
+    input_timeout_s: float = MAX_AGE_S
+    stop_s: float = STOP_S
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode.parse(self.mode))
+        self.watchdog  # noqa: B018  (checks the two values)
         if self.sync not in SYNCS:
             raise ConfigError(f"sync must be one of {list(SYNCS)}, got {self.sync!r}")
         if not (isinstance(self.cups, int) and 1 <= self.cups <= len(topics.CUPS)):
@@ -64,6 +71,11 @@ class NodeOptions:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= 500):
                 raise ConfigError(f"{name} must be in (0, 500] Hz, got {v!r}")
+
+    @property
+    def watchdog(self) -> WatchdogConfig:
+        """sim_ros_interface's input watchdog."""
+        return WatchdogConfig(self.input_timeout_s, self.stop_s)
 
     @classmethod
     def from_params(cls, values: dict[str, Any]) -> NodeOptions:

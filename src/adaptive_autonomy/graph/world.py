@@ -13,6 +13,7 @@ import numpy as np
 from ..geometry import Pose
 from ..modes import Mode
 from ..transport import topics
+from ..watchdog import Watchdog
 from .nodes import RobotView, _Node
 
 
@@ -21,7 +22,12 @@ class SimNode(_Node):
     /aa_shared/target at the speed /aa_shared/confidence sets (holding until both have
     come); publishes GripperPose and a pose per cup at ``state_rate_hz``, stamped with
     the bus's clock. Each new episode places the cups anew (seed, seed + 1, ...). Prints
-    ``gripper x y z cup x y z`` (the first cup) twice a second."""
+    ``gripper x y z cup x y z`` (the first cup) twice a second.
+
+    An input watchdog (:mod:`~adaptive_autonomy.watchdog`, ``input_timeout_s`` and
+    ``stop_s``) on the node's own monotonic clock: when no /aa_shared/target has come
+    for ``input_timeout_s``, the arm comes to a controlled stop until one comes; it
+    says so once per stop."""
 
     name = "sim_ros_interface"
     subscribes: tuple[str, ...] = (
@@ -37,6 +43,8 @@ class SimNode(_Node):
         "cups",
         "seed",
         "state_rate_hz",
+        "input_timeout_s",
+        "stop_s",
     )
 
     def start(self) -> None:
@@ -48,6 +56,8 @@ class SimNode(_Node):
         self.cell.reset(self.options.seed)
         self.target: Pose | None = None
         self.speed = 0.0
+        self.watchdog = Watchdog(self.options.watchdog)
+        self.stops = 0
         self._gripper = self.bus.publisher(topics.GRIPPER)
         self._cups = [self.bus.publisher(n) for n in topics.CUPS[: self.options.cups]]
         self.bus.subscribe(topics.SHARED_TARGET, self._on_target)
@@ -55,7 +65,10 @@ class SimNode(_Node):
 
     def _on_target(self, _: float | None, values: Any) -> None:
         if self._finite(values):
-            self.target = Pose(values[:3], values[3:])
+            pose = Pose(values[:3], values[3:])
+            with self.lock:
+                self.target = pose
+                self.watchdog.feed(time.monotonic())
 
     def _on_speed(self, _: float | None, value: float) -> None:
         self.speed = value if math.isfinite(value) else 0.0
@@ -63,6 +76,7 @@ class SimNode(_Node):
     def new_episode(self, mode: Mode) -> None:
         self.cell.reset(self.options.seed + self.episodes)
         self.target, self.speed = None, 0.0
+        self.watchdog.reset()
 
     def run(self, stop: threading.Event) -> None:
         """Step the cell in real time until ``stop`` is set."""
@@ -73,7 +87,17 @@ class SimNode(_Node):
         tick = 0
         while not stop.is_set():
             with self.lock:
-                self.cell.follow(self.target, self.speed)
+                was_stale = self.watchdog.stale
+                speed = self.watchdog.speed(
+                    time.monotonic(), self.speed, self.cell.controller.speed_fraction
+                )
+                if self.watchdog.stale and not was_stale:
+                    self.stops += 1
+                    print(
+                        f"sim_ros_interface: stale input: no /aa_shared/target for "
+                        f"{self.options.input_timeout_s:g} s, stopping", flush=True,
+                    )  # fmt: skip
+                self.cell.follow(self.target, speed)
                 tick += 1
                 if tick % every == 0:
                     now = self.bus.now()

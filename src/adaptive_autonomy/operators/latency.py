@@ -57,3 +57,77 @@ class LatencyModel:
         but never before the one sent before it (the link keeps the order)."""
         sent = np.asarray(send_times, dtype=np.float64)
         return np.maximum.accumulate(sent + self.delays(sent.shape[0], rng))
+
+
+@dataclass(frozen=True)
+class LinkFaults:
+    """Faults the operator link injects, on top of its delays (docs/sim.md, "Link
+    faults"). All off by default; each draws from the session's own fault stream, so
+    turning one on changes nothing else of the episode.
+
+    Attributes:
+        loss: Probability that a sample is lost.
+        duplicate: Probability that a sample arrives twice (the copy 0-5 ms later).
+        reorder: Probability that a sample is held back by 1-3 sample periods, so that
+            later samples overtake it.
+        burst: Fraction of the time the link is in an outage that loses every sample;
+            outages last ``burst_s`` on average (exponential).
+        burst_s: Mean length of an outage, [s].
+        cut_s: From this time on, no sample arrives (the link is cut), [s]; None: never.
+    """
+
+    loss: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    burst: float = 0.0
+    burst_s: float = 0.3
+    cut_s: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("loss", "duplicate", "reorder", "burst"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v < 1.0:
+                raise ConfigError(f"link fault {name} must be a probability in [0, 1), got {v!r}")
+        if not (isinstance(self.burst_s, (int, float)) and math.isfinite(self.burst_s)
+                and self.burst_s > 0):  # fmt: skip
+            raise ConfigError(f"burst_s must be finite and > 0, got {self.burst_s!r}")
+        if self.cut_s is not None and not (
+            isinstance(self.cut_s, (int, float)) and math.isfinite(self.cut_s) and self.cut_s >= 0
+        ):
+            raise ConfigError(f"cut_s must be None or a time >= 0, got {self.cut_s!r}")
+
+    @property
+    def any(self) -> bool:
+        """True when some fault is on."""
+        return bool(self.loss or self.duplicate or self.reorder or self.burst) or (
+            self.cut_s is not None
+        )
+
+    def schedule(
+        self, sends: FloatArray, arrivals: FloatArray, period: float, rng: np.random.Generator
+    ) -> list[tuple[float, int]]:
+        """The deliveries of the samples sent at ``sends`` that would arrive at
+        ``arrivals`` on a faultless link: ``(arrival, sample index)``, in arrival order
+        (a duplicated sample appears twice, a lost one not at all)."""
+        n = sends.shape[0]
+        keep: npt.NDArray[np.bool_] = rng.random((n,)) >= self.loss
+        if self.burst > 0.0 and n:
+            # Outages as a two-state process: mean outage burst_s, mean gap between
+            # them burst_s * (1 - burst) / burst.
+            end = float(sends[-1]) + 1.0
+            gap_s = self.burst_s * (1.0 - self.burst) / self.burst
+            t = float(rng.exponential(gap_s))
+            while t < end:
+                length = float(rng.exponential(self.burst_s))
+                keep &= ~((sends >= t) & (sends < t + length))
+                t += length + float(rng.exponential(gap_s))
+        held = rng.random((n,)) < self.reorder
+        at: FloatArray = arrivals + np.where(held, rng.integers(1, 4, n) * period, 0.0)
+        copies: npt.NDArray[np.bool_] = rng.random((n,)) < self.duplicate
+        extra: FloatArray = rng.uniform(0.0, 0.005, (n,))
+        out = [(float(at[i]), i) for i in range(n) if keep[i]]
+        out += [(float(at[i] + extra[i]), i) for i in range(n) if keep[i] and copies[i]]
+        if self.cut_s is not None:
+            out = [(a, i) for a, i in out if a < self.cut_s]
+        out.sort()
+        return out

@@ -153,6 +153,12 @@ class IKController:
         self.status = ControlStatus.HOLDING
         self.data.ctrl[self.actuators] = self.q_ref
 
+    @property
+    def speed_fraction(self) -> float:
+        """How fast the joints are commanded to move now, as the speed scale that would
+        cap them there: the largest ``|qd| / (velocity_margin * vmax)``, in [0, 1]."""
+        return min(float(np.max(np.abs(self.qd_cmd) / self._vmax)), 1.0)
+
     def clamp(self, position: FloatArray) -> tuple[FloatArray, bool]:
         """The position moved into the workspace box and within reach of the shoulder."""
         lo, hi = self.config.workspace_lo, self.config.workspace_hi

@@ -59,6 +59,7 @@ def run_trial(
         mode=Mode.parse(spec.mode),
         seconds=config.time_limit_s,
         latency=config.latency,
+        faults=config.faults,
         inference=behaviour.inference,
         policy=behaviour.shared_speed,
         inference_policy=behaviour.inference_speed,
@@ -121,7 +122,7 @@ def run_floor(spec: TrialSpec, config: StudyConfig) -> float:
 
     cfg = SessionConfig.from_preset(
         "thesis", mode=Mode.TELEOPERATION, seconds=config.time_limit_s,
-        latency=config.latency, stop_on_success=True,
+        latency=config.latency, faults=config.faults, stop_on_success=True,
     )  # fmt: skip
     operator = OracleStop(spec.operator())
     meter = TrialMeter(config.alpha_threshold)

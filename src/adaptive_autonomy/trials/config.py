@@ -11,7 +11,7 @@ from typing import Any
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..operators import OPERATOR_KINDS
-from ..operators.latency import LatencyModel
+from ..operators.latency import LatencyModel, LinkFaults
 from ..pipeline import Mode
 
 if sys.version_info >= (3, 11):
@@ -35,6 +35,8 @@ class StudyConfig:
         alpha_threshold: The bell-to-detection time is until alpha first drops below this.
         bell_range_s: The bell rings at a uniform time in this range, [s].
         latency: The operator link.
+        faults: Faults the link injects (TOML table ``[faults]``: loss, duplicate,
+            reorder, burst, burst_s, cut_s); none by default.
         inference: The inference of the main ("thesis") variant.
         calibrate: Also run a variant with d0 and s0 chosen on separate calibration trials.
         calibration_seed: Seed of the calibration trials (never one the study reports).
@@ -58,6 +60,7 @@ class StudyConfig:
     alpha_threshold: float = 0.5
     bell_range_s: tuple[float, float] = (0.6, 2.2)
     latency: LatencyModel = field(default_factory=LatencyModel)
+    faults: LinkFaults = field(default_factory=LinkFaults)
     inference: InferenceConfig = field(default_factory=InferenceConfig)
     calibrate: bool = True
     calibration_seed: int = 7
@@ -99,6 +102,7 @@ class StudyConfig:
         """The configuration as nested plain values (the TOML tables)."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out["latency"] = asdict(self.latency)
+        out["faults"] = asdict(self.faults)
         out["inference"] = self.inference.to_dict()
         out["modes"] = list(self.modes)
         out["operators"] = list(self.operators)
@@ -107,18 +111,17 @@ class StudyConfig:
 
 
 def config_from_dict(values: dict[str, Any]) -> StudyConfig:
-    """Build from the TOML tables: [study], [latency], [inference].
+    """Build from the TOML tables: [study], [latency], [faults], [inference].
 
     Raises:
         ConfigError: naming unknown tables or keys.
     """
-    unknown_tables = sorted(set(values) - {"study", "latency", "inference"})
+    tables = ("faults", "inference", "latency", "study")
+    unknown_tables = sorted(set(values) - set(tables))
     if unknown_tables:
-        raise ConfigError(
-            f"unknown tables {unknown_tables}; valid: ['inference', 'latency', 'study']"
-        )
+        raise ConfigError(f"unknown tables {unknown_tables}; valid: {list(tables)}")
     study = dict(values.get("study", {}))
-    known = {f.name for f in fields(StudyConfig)} - {"latency", "inference"}
+    known = {f.name for f in fields(StudyConfig)} - {"latency", "faults", "inference"}
     bad = sorted(set(study) - known)
     if bad:
         raise ConfigError(f"unknown [study] keys {bad}; valid: {sorted(known)}")
@@ -129,9 +132,15 @@ def config_from_dict(values: dict[str, Any]) -> StudyConfig:
     bad = sorted(set(lat) - {"mean_s", "sd_s"})
     if bad:
         raise ConfigError(f"unknown [latency] keys {bad}; valid: ['mean_s', 'sd_s']")
+    faults = dict(values.get("faults", {}))
+    valid = sorted(f.name for f in fields(LinkFaults))
+    bad = sorted(set(faults) - set(valid))
+    if bad:
+        raise ConfigError(f"unknown [faults] keys {bad}; valid: {valid}")
     return StudyConfig(
         **study,
         latency=LatencyModel(**lat),
+        faults=LinkFaults(**faults),
         inference=InferenceConfig.from_dict(values.get("inference", {})),
     )
 
@@ -169,10 +178,12 @@ def dump_toml(config: StudyConfig) -> str:
     d = config.to_dict()
     lines = ["[study]"]
     for k, v in d.items():
-        if k in ("latency", "inference"):
+        if k in ("latency", "faults", "inference"):
             continue
         lines.append(f"{k} = {value(v)}")
     lines += ["", "[latency]"] + [f"{k} = {value(v)}" for k, v in d["latency"].items()]
+    lines += ["", "[faults]"]
+    lines += [f"{k} = {value(v)}" for k, v in d["faults"].items() if v is not None]
     lines += ["", "[inference]"]
     for k, v in d["inference"].items():
         if v is not None:

@@ -19,13 +19,14 @@ from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
 from ..operators.base import Operator
-from ..operators.latency import LatencyModel
+from ..operators.latency import LatencyModel, LinkFaults
 from ..pipeline import Command, Mode, Pipeline, Sample
 from ..presets import default_inference, default_inference_speed, default_shared_speed, preset
 from ..sim.cell import Cell
 from ..stages import ArbitrationStage, AutonomyStage
 from ..transport.messages import stamp_seconds
 from ..transport.record import record_inputs, record_outputs
+from ..watchdog import WatchdogConfig
 from .meter import SampleTrace, TrialMeter
 from .rollout import Rollout
 
@@ -53,6 +54,10 @@ class SessionConfig:
             predictor on the same inputs and trace their predictions.
         feedback_latency: The operator sees the arm through the link: each robot state
             reaches it after a delay drawn from ``latency`` (False: at once).
+        watchdog: The input watchdog: the age limit of the newest sample that arrived
+            (on the simulated clock) and the controlled stop past it.
+        faults: Faults the link injects (loss, duplicates, reordering, bursts, a cut);
+            none by default.
     """
 
     mode: Mode = Mode.INFERENCE
@@ -67,6 +72,8 @@ class SessionConfig:
     inference_policy: SpeedPolicy | None = field(default_factory=default_inference_speed)
     compare_predictors: bool = False
     feedback_latency: bool = True
+    watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
+    faults: LinkFaults = field(default_factory=LinkFaults)
 
     @classmethod
     def from_preset(cls, name: str, **options: Any) -> SessionConfig:
@@ -95,7 +102,8 @@ class TickTrace:
         t: End of each tick, shape (T,), [s].
         q: Joint positions, shape (T, 6), [rad].
         tcp: Gripper (TCP) position, shape (T, 3), [m].
-        speed: The commanded speed scale, shape (T,).
+        speed: The speed scale applied: the command's, through the input watchdog,
+            shape (T,).
     """
 
     t: FloatArray
@@ -184,8 +192,8 @@ class Session:
         """
         cfg = self.config
         root = np.random.SeedSequence(seed)
-        streams = root.spawn(4)  # (the first three as they were before the fourth)
-        cup_rng, op_rng, link_rng, back_rng = (np.random.default_rng(s) for s in streams)
+        streams = root.spawn(5)  # (the first ones as they were before the later ones)
+        cup_rng, op_rng, link_rng, back_rng, fault_rng = (np.random.default_rng(s) for s in streams)
         cell = self.cell
         state = cell.reset(cup_rng)
         self.operator.reset(state.robot_state(), op_rng)
@@ -200,6 +208,9 @@ class Session:
         # Sample times as a message header holds them, so that a recording replays exactly.
         sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
         arrivals = cfg.latency.arrivals(sends, link_rng)
+        # What the link delivers, in arrival order: (arrival, sample index); the faults
+        # lose, repeat and reorder samples (none by default: each sample once, in order).
+        plan = cfg.faults.schedule(sends, arrivals, period, fault_rng)
         # The operator sees the arm through the link too: each robot state reaches it
         # after a delay of its own (``feedback_latency``).
         seen_at = cfg.latency.arrivals(sends, back_rng) if cfg.feedback_latency else sends
@@ -208,8 +219,8 @@ class Session:
         rollout = self._rollout(state.gripper, meter, lambda t: start <= t < end)
         command = rollout.command
         assert command is not None  # the hold command _rollout starts with
-        queue: deque[tuple[float, Sample]] = deque()
-        next_send = delivered = done = 0
+        made: list[Sample] = []
+        next_send = next_delivery = delivered = done = 0
         alpha_sum = path = peak = 0.0
         success_t: float | None = None
         prev = cell.tcp_position().copy()
@@ -224,27 +235,29 @@ class Session:
                     view = views.popleft()[1]
                 while next_send < n_samples and sends[next_send] <= now + 1e-12:
                     sample = self.operator.sample(float(sends[next_send]), view)
-                    queue.append((float(arrivals[next_send]), sample))
+                    made.append(sample)
                     next_send += 1
                     if self.recorder is not None:
                         record_inputs(self.recorder, sample)
-            if queue and queue[0][0] <= now + 1e-12:
+            if next_delivery < len(plan) and plan[next_delivery][0] <= now + 1e-12:
                 robot = cell.robot_state()
-                while queue and queue[0][0] <= now + 1e-12:
-                    _, sample = queue.popleft()
-                    command = rollout.deliver(sample, robot)
+                while next_delivery < len(plan) and plan[next_delivery][0] <= now + 1e-12:
+                    arrived, index = plan[next_delivery]
+                    next_delivery += 1
+                    sample = made[index]
+                    command = rollout.deliver(sample, robot, received=arrived)
                     alpha_sum += command.user.alpha
                     delivered += 1
                 self._show(sample, command)
             t_end = (tick + 1) * dt
-            tcp = rollout.tick(t_end)
+            tcp = rollout.tick(t_end, now=now)
             dx, dy, dz = (tcp - prev).tolist()
             step = math.sqrt(dx * dx + dy * dy + dz * dz)
             path += step
             peak = max(peak, step / dt)
             prev[:] = tcp
             if rec is not None:
-                rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, command.speed)
+                rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, rollout.applied_speed)
             done = tick + 1
             if success_t is None and cell.success():
                 success_t = t_end
@@ -276,7 +289,7 @@ class Session:
             AutonomyStage(cfg.autonomy, compare=cfg.compare_predictors),
             ArbitrationStage(cfg.policy, cfg.inference_policy),
         )
-        rollout = Rollout(self.cell, pipeline)
+        rollout = Rollout(self.cell, pipeline, cfg.watchdog)
         rollout.command = Command(0.0, pipeline.mode, gripper, 0.0, False, pipeline.inference.last)
         if self.recorder is not None:
             rollout.sample_listeners.append(functools.partial(record_outputs, self.recorder))
