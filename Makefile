@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint format bench screenshot venv clean
+.PHONY: demo test lint format bench fuzz screenshot venv clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "adaptive-autonomy needs Python 3.10 or newer; set PYTHON=python3.x")'
@@ -38,6 +38,15 @@ bench: venv
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_transport.py
 	$(BIN)/python benchmarks/bench_console.py
+
+# Coverage-guided fuzzing of the file readers (atheris), each target FUZZ_SECONDS long;
+# `make test` runs the same targets briefly under hypothesis.
+FUZZ_SECONDS ?= 60
+fuzz: venv
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[fuzz]'
+	for t in csv study toml bag; do \
+	  $(BIN)/python fuzz/readers.py $$t -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=4096 || exit 1; \
+	done
 
 # The README's picture of the console (needs chromium: apt-get install -y chromium).
 screenshot: venv

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -14,6 +13,7 @@ import numpy.typing as npt
 from .batch import BatchEstimate
 from .errors import DataFormatError
 from .status import Status
+from .textfiles import csv_dicts, csv_rows, read_text
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -91,39 +91,37 @@ def read_samples(path: str | Path) -> SampleArrays:
         FileNotFoundError: if the file does not exist.
     """
     path = Path(path)
-    with path.open(newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise DataFormatError("the file is empty; expected a header row", line=1) from None
-        missing = [c for c in SAMPLE_COLUMNS if c not in header]
-        if missing:
-            raise DataFormatError(
-                f"missing columns {missing}; a samples CSV needs {list(SAMPLE_COLUMNS)}", line=1
-            )
-        dupes = sorted({h for h in header if header.count(h) > 1 and h in SAMPLE_COLUMNS})
-        if dupes:
-            raise DataFormatError(f"duplicate columns {dupes}", line=1)
-        index = [header.index(c) for c in SAMPLE_COLUMNS]
-        rows: list[list[float]] = []
-        for line_no, row in enumerate(reader, start=2):
-            if not row or all(not cell.strip() for cell in row):
-                continue
-            if len(row) != len(header):
+    # Read whole: a bad byte or a malformed row is a clear error, never a traceback.
+    reader = csv_rows(read_text(path))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise DataFormatError("the file is empty; expected a header row", line=1) from None
+    missing = [c for c in SAMPLE_COLUMNS if c not in header]
+    if missing:
+        raise DataFormatError(
+            f"missing columns {missing}; a samples CSV needs {list(SAMPLE_COLUMNS)}", line=1
+        )
+    dupes = sorted({h for h in header if header.count(h) > 1 and h in SAMPLE_COLUMNS})
+    if dupes:
+        raise DataFormatError(f"duplicate columns {dupes}", line=1)
+    index = [header.index(c) for c in SAMPLE_COLUMNS]
+    rows: list[list[float]] = []
+    for line_no, row in enumerate(reader, start=2):
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        if len(row) != len(header):
+            raise DataFormatError(f"expected {len(header)} fields, found {len(row)}", line=line_no)
+        values = []
+        for col, i in zip(SAMPLE_COLUMNS, index, strict=True):
+            cell = row[i].strip()
+            try:
+                values.append(float(cell))
+            except ValueError:
                 raise DataFormatError(
-                    f"expected {len(header)} fields, found {len(row)}", line=line_no
-                )
-            values = []
-            for col, i in zip(SAMPLE_COLUMNS, index, strict=True):
-                cell = row[i].strip()
-                try:
-                    values.append(float(cell))
-                except ValueError:
-                    raise DataFormatError(
-                        f"cannot read {cell!r} as a number", line=line_no, column=col
-                    ) from None
-            rows.append(values)
+                    f"cannot read {cell!r} as a number", line=line_no, column=col
+                ) from None
+        rows.append(values)
     if not rows:
         raise DataFormatError("no data rows after the header", line=2)
     return SampleArrays.from_matrix(np.array(rows, dtype=np.float64))
@@ -193,18 +191,25 @@ def write_estimates(
 
 def read_estimates(path: str | Path) -> dict[str, npt.NDArray]:
     """Read an estimates CSV back into arrays, one per column (status_text as str)."""
-    with Path(path).open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        cols: dict[str, list[str]] = {c: [] for c in reader.fieldnames or []}
-        for row in reader:
-            for k, v in row.items():
-                cols[k].append(v)
+    header, rows = csv_dicts(read_text(path))
+    cols: dict[str, list[str]] = {c: [] for c in header}
+    lines: list[int] = []
+    for line, row in rows:
+        lines.append(line)
+        for k, v in row.items():
+            cols[k].append(v)
     out: dict[str, npt.NDArray] = {}
-    for k, v in cols.items():
+    for k, cells in cols.items():
         if k == "status_text":
-            out[k] = np.array(v, dtype=str)
-        elif k in ("status", "window_count"):
-            out[k] = np.array([int(x) for x in v], dtype=np.int64)
-        else:
-            out[k] = np.array([float(x) for x in v])
+            out[k] = np.array(cells, dtype=str)
+            continue
+        kind = int if k in ("status", "window_count") else float
+        values = []
+        for line, x in zip(lines, cells, strict=True):
+            try:
+                values.append(kind(x))
+            except ValueError:
+                msg = f"cannot read {x!r} as a number"
+                raise DataFormatError(msg, line=line, column=k) from None
+        out[k] = np.array(values, dtype=np.int64 if kind is int else np.float64)
     return out

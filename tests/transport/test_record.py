@@ -143,3 +143,89 @@ def test_recorder_refuses_an_existing_folder(tmp_path):
 
     with pytest.raises(ConfigError, match="exists"):
         BagRecorder(tmp_path)
+
+
+PAIRS_WRITER = r"""
+import sys, time
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.transport import topics
+from adaptive_autonomy.transport.record import BagRecorder
+bag = BagRecorder(sys.argv[1])
+t0 = time.time()
+i = 0
+while True:
+    t = time.time() - t0
+    bag.pose(topics.HEAD, t, Pose((0.0, 0.0, 1.5)))
+    bag.pose(topics.PROXY, t, Pose((0.4, -0.5 + 0.0001 * i, 1.0)))
+    i += 1
+    if i % 20 == 0:
+        print(i, t, flush=True)
+    time.sleep(0.005)
+"""
+
+
+def test_aa_replay_recovers_a_killed_recording_but_its_last_second(tmp_path):
+    bag = tmp_path / "live"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", PAIRS_WRITER, str(bag)], stdout=subprocess.PIPE, text=True
+    )
+    lines = []
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line.split())
+        if float(lines[-1][1]) > 3.0:
+            break
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    proc.stdout.close()
+    written, last_t = int(lines[-1][0]), float(lines[-1][1])
+    assert (bag / "metadata.yaml").exists()  # the folder as the dead recorder left it
+    out = subprocess.run([str(AA), "replay", str(bag)], capture_output=True, text=True,
+                         timeout=120)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "Traceback" not in out.stderr
+    assert "unfinished or damaged" in out.stderr and "recovered" in out.stderr, out.stderr
+    samples = int(out.stdout.split(": ")[1].split(" samples")[0])
+    rate = written / last_t  # pairs per second
+    assert samples >= written - 1.2 * rate, (samples, written)  # all but the last second
+    assert samples <= written + 20
+
+
+def test_a_garbage_metadata_yaml_is_recovered_from_the_mcap(session_bag, tmp_path):
+    import shutil
+
+    bag, _ = session_bag
+    copy = tmp_path / "copy"
+    shutil.copytree(bag, copy)
+    (copy / "metadata.yaml").write_bytes(b"\x00\x01: [[[ not yaml")
+    out = subprocess.run([str(AA), "replay", str(copy)], capture_output=True, text=True,
+                         timeout=120)  # fmt: skip
+    assert out.returncode == 0 and "identical" in out.stdout, out.stderr
+    assert "unfinished or damaged" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_bag_cut_anywhere_is_read_up_to_the_cut_or_refused_clearly(session_bag, tmp_path):
+    from adaptive_autonomy.errors import DataFormatError
+    from adaptive_autonomy.transport.record import ReadReport
+
+    bag, _ = session_bag
+    data = next(bag.glob("*.mcap")).read_bytes()
+    full = len(list(read_messages(bag)))
+    for k, frac in enumerate((0.1, 0.25, 0.5, 0.75, 0.9, 0.999)):
+        cut = tmp_path / f"cut{k}.mcap"
+        cut.write_bytes(data[: int(frac * len(data))])
+        report = ReadReport()
+        try:
+            got = list(read_messages(cut, report))
+        except DataFormatError:
+            continue
+        assert report.recovered and len(got) == report.messages <= full
+        assert len(got) >= (frac - 0.2) * full  # the prefix, less the open chunk
+    half = tmp_path / "half.mcap"
+    half.write_bytes(data[: len(data) // 2])
+    out = subprocess.run([str(AA), "replay", str(half)], capture_output=True, text=True,
+                         timeout=120)  # fmt: skip
+    assert out.returncode == 0 and "recovered" in out.stderr  # no longer silent

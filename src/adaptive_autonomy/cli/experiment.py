@@ -12,9 +12,17 @@ from .common import UsageError, progress_bar
 
 def run(args: argparse.Namespace) -> int:
     from ..study.experiment import run_experiment
-    from ..trials.config import load_config
+    from ..trials.config import StudyConfig, load_config
 
     config = load_config(args.config)
+    if args.config is not None and config == StudyConfig():
+        print(
+            f"aa experiment: {args.config} sets nothing but the defaults: running the default "
+            f"study ({config.subjects} subjects x {config.trials} trials, modes "
+            f"{' '.join(config.modes)}, seed {config.seed}; all of it is written to "
+            f"{args.out}/config.toml)",
+            flush=True,
+        )
     if args.seed is not None:
         config = replace(config, seed=args.seed)
     if args.subjects or args.trials:

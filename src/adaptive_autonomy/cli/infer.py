@@ -19,9 +19,13 @@ def run(args: argparse.Namespace) -> int:
     cfg = inference_config(args)
     source = Path(args.input)
     if source.is_dir() or source.suffix in (".mcap", ".bag", ".db3"):
+        from ..transport.record import ReadReport
         from ..transport.replay import infer_bag
 
-        _, est = infer_bag(source, cfg, engine=args.engine)
+        bag = ReadReport()
+        _, est = infer_bag(source, cfg, engine=args.engine, report=bag)
+        if bag.recovered:
+            print(f"aa infer: warning: {bag.text()}", file=sys.stderr)
     else:
         s = read_samples(source)
         est = infer_batch(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from .common import add_inference_options, inference_config
 
@@ -11,6 +12,8 @@ def run(args: argparse.Namespace) -> int:
     from ..transport.replay import replay
 
     report = replay(args.bag, config=inference_config(args), settle_s=args.settle)
+    if report.bag.recovered:
+        print(f"aa replay: warning: {report.bag.text()}", file=sys.stderr)
     same = report.first_difference_t is None and report.compared > 0
     if same:
         verdict = "identical"

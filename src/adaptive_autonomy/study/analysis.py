@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import warnings
@@ -13,6 +12,7 @@ import numpy as np
 from scipy import stats as sps
 
 from ..errors import DataFormatError
+from ..textfiles import csv_dicts, read_text
 from ..trials.meter import SAMPLE_COLUMNS, SHARED_COLUMNS, TRIAL_COLUMNS
 from ..trials.protocol import CONDITIONS
 from .goals import goals
@@ -35,28 +35,58 @@ def read_trials(path: Path) -> list[dict[str, str]]:
     Raises:
         DataFormatError: if the file lacks columns of the schema.
     """
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = [c for c in TRIAL_COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise DataFormatError(f"{path.name} lacks columns {missing}", line=1)
-        return list(reader)
+    header, reader = csv_dicts(read_text(path))
+    missing = [c for c in TRIAL_COLUMNS if c not in header]
+    if missing:
+        raise DataFormatError(f"{path.name} lacks columns {missing}", line=1)
+    rows = []
+    for line, row in reader:
+        for col in _NUMERIC_TRIAL_COLUMNS:
+            cell = row.get(col, "")
+            if cell != "" and not _is_number(cell):
+                raise DataFormatError(
+                    f"{path.name}: cannot read {cell!r} as a number", line=line, column=col
+                )
+        rows.append(row)
+    return rows
+
+
+#: The columns of trials.csv that hold numbers (or nothing).
+_NUMERIC_TRIAL_COLUMNS = tuple(
+    c for c in TRIAL_COLUMNS
+    if c not in ("variant", "operator", "operator_kind", "subject", "condition", "mode",
+                 "distractor_colour", "colour_answer")
+)  # fmt: skip
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
 
 
 def read_samples(path: Path) -> dict[str, dict[str, np.ndarray]]:
     """samples.csv as arrays per variant: alpha, distracted, trial keys."""
     out: dict[str, dict[str, list[Any]]] = {}
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = [c for c in SAMPLE_COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise DataFormatError(f"{path.name} lacks columns {missing}", line=1)
-        for row in reader:
-            v = out.setdefault(row["variant"], {"alpha": [], "distracted": [], "key": [], "t": []})
-            v["alpha"].append(float(row["alpha"]))
-            v["distracted"].append(int(row["distracted"]))
-            v["key"].append(f"{row['subject']}-{row['trial']}")
-            v["t"].append(float(row["t"]))
+    header, reader = csv_dicts(read_text(path))
+    missing = [c for c in SAMPLE_COLUMNS if c not in header]
+    if missing:
+        raise DataFormatError(f"{path.name} lacks columns {missing}", line=1)
+    for line, row in reader:
+        v = out.setdefault(row["variant"], {"alpha": [], "distracted": [], "key": [], "t": []})
+        try:
+            alpha, distracted, t = float(row["alpha"]), int(row["distracted"]), float(row["t"])
+        except ValueError:
+            bad = next((c for c in ("alpha", "t") if not _is_number(row[c])), "distracted")
+            raise DataFormatError(
+                f"{path.name}: cannot read {row[bad]!r} as a number", line=line, column=bad
+            ) from None
+        v["alpha"].append(alpha)
+        v["distracted"].append(distracted)
+        v["key"].append(f"{row['subject']}-{row['trial']}")
+        v["t"].append(t)
     return {k: {kk: np.asarray(vv) for kk, vv in v.items()} for k, v in out.items()}
 
 

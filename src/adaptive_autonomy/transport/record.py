@@ -10,11 +10,12 @@ here reads such a file too). ``metadata.yaml`` is rewritten at every flush.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, DataFormatError
 from ..geometry import Pose
 from . import topics
 from .messages import float_to_msg, pose_to_msg, typestore
@@ -188,33 +189,119 @@ def record_step(recorder: BagRecorder, sample: Any, command: Any, robot: Any) ->
     record_outputs(recorder, sample, command, robot)
 
 
-def read_messages(path: str | Path) -> Iterator[tuple[str, float, Any]]:
+#: The magic bytes that open and close an MCAP file.
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class ReadReport:
+    """What reading a bag found (filled in as :func:`read_messages` goes).
+
+    Attributes:
+        path: The file read.
+        messages: Messages read.
+        recovered: The file was unfinished (a writer that died) or damaged: its readable
+            part was read, up to the first damage, as ``mcap recover`` does.
+        read_bytes: With ``recovered``: the bytes read before the damage.
+        size: The file's size, [bytes].
+        reason: With ``recovered``: what was wrong.
+    """
+
+    path: Path | None = None
+    messages: int = 0
+    recovered: bool = False
+    read_bytes: int = 0
+    size: int = 0
+    reason: str = ""
+
+    def text(self) -> str:
+        """One line for a person."""
+        if not self.recovered:
+            return f"{self.path}: {self.messages} messages"
+        share = self.read_bytes / self.size if self.size else 0.0
+        return (
+            f"{self.path}: the bag is unfinished or damaged ({self.reason}): recovered "
+            f"{self.messages} messages from its first {self.read_bytes} of {self.size} bytes "
+            f"({share:.0%})"
+        )
+
+
+def _mcap_of(p: Path) -> Path | None:
+    """The MCAP file of a path (a .mcap, or a folder holding one), or None."""
+    if p.suffix == ".mcap":
+        return p
+    if p.is_dir():
+        found = sorted(p.glob("*.mcap"))
+        return found[0] if found else None
+    return None
+
+
+def _finished(path: Path) -> bool:
+    """True when an MCAP file ends as a finished one does: footer and closing magic."""
+    size = path.stat().st_size
+    if size < 2 * len(MCAP_MAGIC) + 29:
+        return False
+    with path.open("rb") as fh:
+        head = fh.read(len(MCAP_MAGIC))
+        fh.seek(-len(MCAP_MAGIC), 2)
+        tail = fh.read()
+    return head == MCAP_MAGIC and tail == MCAP_MAGIC
+
+
+def read_messages(
+    path: str | Path, report: ReadReport | None = None
+) -> Iterator[tuple[str, float, Any]]:
     """(topic, stamp of the log time [s], message) of every message in a bag, in order.
 
-    Reads ROS 2 bags (folders, MCAP or SQLite) and ROS 1 ``.bag`` files through rosbags;
-    a lone ``.mcap`` whose writer died (no summary) through the ``mcap`` streaming
-    reader, up to its last complete chunk.
+    Reads ROS 2 bags (folders, MCAP or SQLite) and ROS 1 ``.bag`` files through rosbags.
+    An MCAP file that is not finished (its writer died: no summary, no footer) or is cut
+    short is read as ``mcap recover`` reads it: record by record in file order, up to the
+    first damage; ``report`` then says so and how much was read.
+
+    Raises:
+        DataFormatError: for a bag that cannot be read at all, or that is damaged in a
+            way the file's own structure does not show (bad bytes in a finished file).
     """
     p = Path(path)
-    mcap_file = p if p.suffix == ".mcap" else None
-    if mcap_file is None and p.is_dir() and not (p / "metadata.yaml").exists():
-        found = sorted(p.glob("*.mcap"))
-        mcap_file = found[0] if found else None
+    rep = report if report is not None else ReadReport()
+    mcap_file = _mcap_of(p)
     if mcap_file is not None:
-        yield from _read_mcap(mcap_file)
-        return
+        rep.path, rep.size = mcap_file, mcap_file.stat().st_size
+        if not _finished(mcap_file):
+            rep.recovered, rep.reason = True, "no footer: its writer did not finish it"
+            yield from _read_mcap(mcap_file, rep)
+            return
+    else:
+        rep.path = p
     from rosbags.highlevel import AnyReader
 
     ts = typestore()
-    with AnyReader([p], default_typestore=ts) as reader:
-        for conn, stamp, raw in reader.messages():
-            yield conn.topic, stamp * 1e-9, reader.deserialize(raw, conn.msgtype)
+    try:
+        with AnyReader([p], default_typestore=ts) as reader:
+            for conn, stamp, raw in reader.messages():
+                msg = reader.deserialize(raw, conn.msgtype)
+                rep.messages += 1
+                yield conn.topic, stamp * 1e-9, msg
+    except GeneratorExit:
+        raise
+    except Exception as exc:  # a reader library's error on a damaged file: one clear line
+        if mcap_file is not None and rep.messages == 0:
+            # The folder's metadata.yaml or the file's summary is unreadable: read the
+            # records themselves.
+            why = " ".join(str(exc).split())  # one line
+            rep.recovered, rep.reason = True, f"{type(exc).__name__}: {why}"
+            yield from _read_mcap(mcap_file, rep)
+            return
+        why = " ".join(str(exc).split())
+        raise DataFormatError(
+            f"{p}: cannot read the bag after {rep.messages} messages ({type(exc).__name__}: {why})"
+        ) from None
 
 
-def _read_mcap(path: Path) -> Iterator[tuple[str, float, Any]]:
+def _read_mcap(path: Path, report: ReadReport) -> Iterator[tuple[str, float, Any]]:
     """Stream the records in file order, so that a file cut off by a crash yields all it
-    holds up to the cut (a reader that sorts by time or wants the summary would not)."""
-    from mcap.exceptions import McapError
+    holds up to the cut (a reader that sorts by time or wants the summary would not).
+    Chunks whose checksum fails count as damage."""
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
@@ -223,13 +310,22 @@ def _read_mcap(path: Path) -> Iterator[tuple[str, float, Any]]:
     channels: dict[int, tuple[str, int]] = {}
     with path.open("rb") as fh:
         try:
-            for rec in StreamReader(fh, skip_magic=False).records:
+            for rec in StreamReader(fh, skip_magic=False, validate_crcs=True).records:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec.name
                 elif isinstance(rec, Channel):
                     channels[rec.id] = (rec.topic, rec.schema_id)
                 elif isinstance(rec, Message) and rec.channel_id in channels:
                     name, sid = channels[rec.channel_id]
-                    yield name, rec.log_time * 1e-9, ts.deserialize_cdr(rec.data, schemas[sid])
-        except (McapError, EOFError, ValueError):
-            return  # cut off by a crash: everything before the cut has been read
+                    msg = ts.deserialize_cdr(rec.data, schemas[sid])
+                    report.messages += 1
+                    report.read_bytes = fh.tell()
+                    yield name, rec.log_time * 1e-9, msg
+                report.read_bytes = fh.tell()
+        except GeneratorExit:
+            raise
+        except Exception as exc:  # cut off or damaged: everything before it has been read
+            report.recovered = True
+            if not report.reason or report.reason.startswith("no footer"):
+                kind = "cut short" if fh.tell() >= report.size else "damaged"
+                report.reason = f"{kind} after byte {report.read_bytes} ({type(exc).__name__})"

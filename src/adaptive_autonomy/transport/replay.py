@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +14,7 @@ from ..config import InferenceConfig
 from ..errors import DataFormatError
 from ..stages import UserStage
 from .messages import msg_to_pose, pose_arrays
-from .record import read_messages
+from .record import ReadReport, read_messages
 from .topics import HEAD, PROXY, USER_ALPHA, USER_TARGET
 
 
@@ -43,8 +43,9 @@ class OperatorStream:
         return int(self.t.shape[0])
 
 
-def operator_stream(path: str | Path) -> OperatorStream:
-    """Read a bag's head and proxy topics (and any recorded inference outputs).
+def operator_stream(path: str | Path, report: ReadReport | None = None) -> OperatorStream:
+    """Read a bag's head and proxy topics (and any recorded inference outputs);
+    ``report`` says whether the bag was unfinished or damaged and what was recovered.
 
     Raises:
         DataFormatError: if the bag has no proxy or no head messages.
@@ -53,7 +54,7 @@ def operator_stream(path: str | Path) -> OperatorStream:
     proxies: list[Any] = []
     alphas: list[tuple[float, float]] = []  # (log time, value): Float64 has no stamp
     targets: list[tuple[float, float, tuple[float, float, float]]] = []  # log time, stamp
-    for name, logged, msg in read_messages(path):
+    for name, logged, msg in read_messages(path, report):
         if name == HEAD:
             heads.append(msg)
         elif name == PROXY:
@@ -93,10 +94,14 @@ def operator_stream(path: str | Path) -> OperatorStream:
 
 
 def infer_bag(
-    path: str | Path, config: InferenceConfig | None = None, engine: str = "auto"
+    path: str | Path,
+    config: InferenceConfig | None = None,
+    engine: str = "auto",
+    report: ReadReport | None = None,
 ) -> tuple[OperatorStream, BatchEstimate]:
-    """Batch inference over a bag's operator stream."""
-    s = operator_stream(path)
+    """Batch inference over a bag's operator stream (``report``: as
+    :func:`operator_stream`)."""
+    s = operator_stream(path, report)
     est = infer_batch(s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config, engine)
     return s, est
 
@@ -113,6 +118,7 @@ class ReplayReport:
             (rubber targets), [m].
         first_difference_t: Stamp of the first sample that differs by more than the
             tolerance, or None.
+        bag: What reading the bag found (an unfinished or damaged bag is recovered).
     """
 
     samples: int
@@ -120,6 +126,7 @@ class ReplayReport:
     max_alpha_diff: float
     max_target_diff_m: float
     first_difference_t: float | None
+    bag: ReadReport = field(default_factory=ReadReport)
 
 
 def replay(
@@ -136,7 +143,8 @@ def replay(
             that started while the node was already running misses samples that the
             node's window held; one window length later they agree again.
     """
-    s = operator_stream(path)
+    bag = ReadReport()
+    s = operator_stream(path, bag)
     user = UserStage(config)
     alpha = np.empty(len(s))
     target = np.empty((len(s), 3))
@@ -161,4 +169,5 @@ def replay(
         max_alpha_diff=float(da[have].max()) if have.any() else 0.0,
         max_target_diff_m=float(np.nanmax(dt[have])) if have.any() else 0.0,
         first_difference_t=first,
+        bag=bag,
     )

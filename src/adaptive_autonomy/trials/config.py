@@ -9,10 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from ..config import InferenceConfig
-from ..errors import ConfigError
+from ..errors import ConfigError, DataFormatError
 from ..operators import OPERATOR_KINDS
 from ..operators.latency import LatencyModel, LinkFaults
 from ..pipeline import Mode
+from ..textfiles import read_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -110,39 +111,80 @@ class StudyConfig:
         return out
 
 
+def _typed(table: str, values: Any, defaults: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A TOML table's values, each of the kind its default has (a number for a number, a
+    list for a tuple, ...), or a ConfigError naming the table and the key."""
+    if not isinstance(values, dict):
+        raise ConfigError(f"[{table}] must be a table of keys, got {values!r}")
+    out = dict(values)
+    for key, value in values.items():
+        if key in skip or not hasattr(defaults, key):
+            continue
+        default = getattr(defaults, key)
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+            kind = "true or false"
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+            kind = "a whole number"
+        elif isinstance(default, float):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            kind = "a number"
+        elif isinstance(default, tuple):
+            ok = isinstance(value, list)
+            kind = "a list"
+            if ok:
+                out[key] = tuple(value)
+        elif isinstance(default, str):
+            ok = isinstance(value, str)
+            kind = "a string"
+        else:
+            continue
+        if not ok:
+            raise ConfigError(f"[{table}] {key} must be {kind}, got {value!r}")
+    return out
+
+
 def config_from_dict(values: dict[str, Any]) -> StudyConfig:
     """Build from the TOML tables: [study], [latency], [faults], [inference].
 
     Raises:
-        ConfigError: naming unknown tables or keys.
+        ConfigError: naming unknown tables or keys, or a value of the wrong kind.
     """
     tables = ("faults", "inference", "latency", "study")
     unknown_tables = sorted(set(values) - set(tables))
     if unknown_tables:
         raise ConfigError(f"unknown tables {unknown_tables}; valid: {list(tables)}")
-    study = dict(values.get("study", {}))
+    study = _typed("study", values.get("study", {}), _DEFAULTS)
     known = {f.name for f in fields(StudyConfig)} - {"latency", "faults", "inference"}
     bad = sorted(set(study) - known)
     if bad:
         raise ConfigError(f"unknown [study] keys {bad}; valid: {sorted(known)}")
-    for key in ("modes", "bell_range_s", "operators"):
-        if key in study:
-            study[key] = tuple(study[key])
-    lat = dict(values.get("latency", {}))
+    if "bell_range_s" in study and len(study["bell_range_s"]) != 2:
+        raise ConfigError(
+            f"[study] bell_range_s must be two numbers, got {study['bell_range_s']!r}"
+        )
+    lat = _typed("latency", values.get("latency", {}), LatencyModel())
     bad = sorted(set(lat) - {"mean_s", "sd_s"})
     if bad:
         raise ConfigError(f"unknown [latency] keys {bad}; valid: ['mean_s', 'sd_s']")
-    faults = dict(values.get("faults", {}))
+    faults = _typed("faults", values.get("faults", {}), LinkFaults(), skip=("cut_s",))
     valid = sorted(f.name for f in fields(LinkFaults))
     bad = sorted(set(faults) - set(valid))
     if bad:
         raise ConfigError(f"unknown [faults] keys {bad}; valid: {valid}")
-    return StudyConfig(
-        **study,
-        latency=LatencyModel(**lat),
-        faults=LinkFaults(**faults),
-        inference=InferenceConfig.from_dict(values.get("inference", {})),
-    )
+    inference = values.get("inference", {})
+    if not isinstance(inference, dict):
+        raise ConfigError(f"[inference] must be a table of keys, got {inference!r}")
+    try:
+        return StudyConfig(
+            **study,
+            latency=LatencyModel(**lat),
+            faults=LinkFaults(**faults),
+            inference=InferenceConfig.from_dict(inference),
+        )
+    except TypeError as exc:  # a value of a kind no check above names
+        raise ConfigError(f"bad value in the study configuration: {exc}") from None
 
 
 def load_config(path: str | Path | None) -> StudyConfig:
@@ -155,10 +197,19 @@ def load_config(path: str | Path | None) -> StudyConfig:
     if path is None:
         return StudyConfig()
     try:
-        data = tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(read_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return config_from_dict(data)
+    except DataFormatError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    try:
+        return config_from_dict(data)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+#: The defaults, for the kinds of the [study] keys.
+_DEFAULTS = StudyConfig()
 
 
 def dump_toml(config: StudyConfig) -> str:
