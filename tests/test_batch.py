@@ -110,7 +110,7 @@ def test_streaming_equals_batch_with_bad_samples_mixed_in(engine):
 sane = st.floats(-3, 3, allow_nan=False)
 wild = st.one_of(sane, st.sampled_from([0.0, math.nan, math.inf, -math.inf, 1e300, 1e-300]))
 row = st.tuples(
-    st.one_of(st.floats(0.0005, 0.3), st.sampled_from([0.0, -0.1, math.nan])),
+    st.one_of(st.floats(0.0005, 0.3), st.sampled_from([0.0, -0.1, math.nan, 5.0, -5.0, 1e6])),
     st.tuples(wild, sane, sane),
     st.tuples(wild, wild, sane, sane),
     st.tuples(sane, wild, sane),

@@ -132,3 +132,33 @@ def test_the_pipeline_never_raises_and_never_gives_nan(mode, preset, steps):
         if c.shared is not None and c.shared.auto is not None:
             assert np.all(np.isfinite(c.shared.auto.probabilities))
             assert 0.0 <= c.shared.alpha <= 1.0
+
+
+@pytest.mark.parametrize("preset", ["thesis", "recommended"])
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_the_batch_form_never_gives_nan_on_bad_samples_and_wild_stamps(preset, engine):
+    from adaptive_autonomy import InferenceConfig, infer_batch
+    from adaptive_autonomy.batch import compiled_available
+
+    from .conftest import require_or_skip
+
+    if engine == "compiled":
+        require_or_skip(compiled_available(), "numba is not installed ([fast])")
+    rng = np.random.default_rng(11)
+    n = 3000
+    t = np.cumsum(rng.choice([1 / 90, 0.0, -0.05, 5.0, -50.0], n,
+                             p=[0.92, 0.03, 0.03, 0.01, 0.01]))  # fmt: skip
+    t[rng.integers(0, n, 5)] = 1e15  # far-future glitches
+    t[rng.integers(0, n, 40)] = np.nan
+    hp = rng.normal(size=(n, 3))
+    hq = rng.normal(size=(n, 4))
+    pp = rng.normal(size=(n, 3))
+    pq = rng.normal(size=(n, 4))
+    for arr in (hp, hq, pp, pq):
+        rows = rng.integers(0, n, 60)
+        arr[rows, 0] = rng.choice([np.nan, np.inf, -np.inf, 1e300, 1e154, 0.0], 60)
+    est = infer_batch(t, hp, hq, pp, pq, config=InferenceConfig.preset(preset), engine=engine)
+    for name in ("point", "target", "rubber", "rubber_wxyz", "distance", "sigma_n", "alpha"):
+        assert np.all(np.isfinite(getattr(est, name))), name
+    assert np.all((est.alpha >= 0) & (est.alpha <= 1))
+    assert 0.5 < np.mean(est.alpha > 0) <= 1  # most samples are used: nothing latched

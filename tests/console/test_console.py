@@ -91,7 +91,9 @@ def _port_free(port: int) -> bool:
         ({"stream_hz": 500.0}, "stream_hz"),
         ({"trials": 0}, "trials"),
         ({"time_limit_s": float("nan")}, "time_limit_s"),
-        ({"token": "short"}, "8 characters"),
+        ({"token": "short"}, "16 characters"),
+        ({"token": "fifteen-chars-x"}, "16 characters"),
+        ({"tls_cert": "c.pem"}, "both a certificate and its key"),
         ({"time_scale": 100.0}, "time_scale"),
     ],
 )
@@ -107,7 +109,7 @@ def test_bad_options_are_refused_with_a_clear_error(kwargs: dict[str, Any], matc
 )  # fmt: skip
 def test_a_token_is_required_beyond_loopback(host: str, needs: bool) -> None:
     assert ConsoleConfig(host=host).needs_token() is needs
-    assert ConsoleConfig(host=host, token="given-token").needs_token() is True
+    assert ConsoleConfig(host=host, token="given-token-16-chars").needs_token() is True
 
 
 # -- the token gate ----------------------------------------------------------------------
@@ -117,14 +119,31 @@ def test_the_gate_decides_on_the_url_token_and_the_cookie() -> None:
     tok = "abcdefgh12345"
     get = "GET {} HTTP/1.1\r\nHost: x\r\n{}\r\n"
     assert check_request(get.format("/", ""), tok) == ("refuse", None)
-    assert check_request(get.format("/?token=wrong", ""), tok) == ("refuse", None)
+    assert check_request(get.format("/?token=wrong", ""), tok) == ("guess", None)  # counted
     assert check_request(get.format("/?token=" + tok, ""), tok) == ("redirect", "/")
     assert check_request(get.format(f"/?a=1&token={tok}", ""), tok) == ("redirect", "/?a=1")
     cookie = f"Cookie: other=1; {COOKIE}={tok}\r\n"
     assert check_request(get.format("/", cookie), tok) == ("pass", None)
     bad_cookie = f"Cookie: {COOKIE}=nope\r\n"
-    assert check_request(get.format("/", bad_cookie), tok) == ("refuse", None)
+    assert check_request(get.format("/", bad_cookie), tok) == ("guess", None)
     assert check_request("garbage\r\n\r\n", tok) == ("refuse", None)
+    # A redirect never leaves the site: "/\\evil.example" is "//evil.example" to a browser.
+    for evil in ("/\\evil.example/", "//evil.example/", "/\\/evil.example"):
+        assert check_request(get.format(f"{evil}?token={tok}", ""), tok) == ("redirect", "/")
+
+
+def test_a_page_of_another_site_may_not_connect() -> None:
+    ws = (
+        "GET /ws HTTP/1.1\r\nHost: 127.0.0.1:8080\r\nUpgrade: websocket\r\n"
+        "Connection: Upgrade\r\nOrigin: {}\r\n\r\n"
+    )
+    for token in (None, "a-token-of-16-chars"):
+        cookie_ok = "pass" if token is None else "refuse"
+        assert check_request(ws.format("http://127.0.0.1:8080"), token)[0] == cookie_ok
+        for foreign in ("http://evil.example", "http://127.0.0.1:9999", "null"):
+            assert check_request(ws.format(foreign), token) == ("foreign", None)
+    plain = "GET / HTTP/1.1\r\nHost: 127.0.0.1:8080\r\n\r\n"  # no Origin: a navigation
+    assert check_request(plain, None) == ("pass", None)
 
 
 class _Upstream(http.server.BaseHTTPRequestHandler):
@@ -167,6 +186,129 @@ def test_the_gate_refuses_redirects_with_a_cookie_and_passes_through() -> None:
         up.shutdown()
         up.server_close()
     assert _port_free(gate.port)
+
+
+@contextlib.contextmanager
+def _gate(token: str | None, limits: Any = None):
+    from adaptive_autonomy.console.gate import GateLimits
+
+    up = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Upstream)
+    threading.Thread(target=up.serve_forever, daemon=True).start()
+    gate = TokenGate("127.0.0.1", 0, up.server_address[1], token, limits=limits or GateLimits())
+    try:
+        yield gate
+    finally:
+        gate.stop()
+        up.shutdown()
+        up.server_close()
+
+
+def _get(port: int, path: str, cookie: str = "", source: str = "127.0.0.1") -> str:
+    """A raw GET from a given loopback source address; the reply's status line."""
+    with socket.create_connection(("127.0.0.1", port), timeout=5, source_address=(source, 0)) as c:
+        extra = f"Cookie: {cookie}\r\n" if cookie else ""
+        c.sendall(f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n{extra}\r\n".encode())
+        return c.recv(4096).decode("latin-1").split("\r\n", 1)[0]
+
+
+def test_idle_sockets_time_out_and_cannot_lock_out_the_user() -> None:
+    from adaptive_autonomy.console.gate import GateLimits
+
+    tok = "the-right-token-16"
+    limits = GateLimits(header_timeout_s=1.0, pending_per_peer=8, pending=32)
+    with _gate(tok, limits) as gate:
+        # An attacker opens 200 sockets from one address and sends nothing.
+        idle = []
+        for _ in range(200):
+            try:
+                idle.append(socket.create_connection(("127.0.0.1", gate.port), timeout=5,
+                                                     source_address=("127.0.0.2", 0)))  # fmt: skip
+            except OSError:
+                break
+        try:
+            # The user, from another address, still gets in at once.
+            t0 = time.monotonic()
+            assert _get(gate.port, "/", f"{COOKIE}={tok}") == "HTTP/1.0 200 OK"
+            assert time.monotonic() - t0 < 1.0
+            assert gate.dropped >= 150  # beyond the per-address cap, dropped at once
+            # The ones let wait are closed after the header timeout.
+            time.sleep(1.5)
+            assert gate.timed_out >= 1
+            closed = 0
+            for s_ in idle[:8]:
+                s_.settimeout(2)
+                try:
+                    closed += s_.recv(1) == b""
+                except OSError:
+                    closed += 1
+            assert closed == 8
+        finally:
+            for s_ in idle:
+                s_.close()
+
+
+def test_token_guesses_are_throttled_and_logged_once(caplog: Any) -> None:
+    from adaptive_autonomy.console.gate import GateLimits
+
+    tok = "the-right-token-16"
+    with _gate(tok, GateLimits(guesses=10, guess_window_s=60.0)) as gate:
+        with caplog.at_level("WARNING", logger="adaptive_autonomy.console.gate"):
+            codes = [_get(gate.port, f"/?token=guess{i:012d}") for i in range(30)]
+        assert codes[:10] == ["HTTP/1.1 403 Forbidden"] * 10
+        assert codes[10:] == ["HTTP/1.1 429 Too Many Requests"] * 20
+        # The right token from another address is not held back.
+        assert _get(gate.port, f"/?token={tok}", source="127.0.0.3") == "HTTP/1.1 303 See Other"
+        assert gate.throttled == 20
+        logged = [r for r in caplog.records if "127.0.0.1" in r.getMessage()]
+        assert len(logged) == 1  # once per address per 10 s, not once per guess
+
+
+def test_the_share_tunnel_is_refused_on_the_server(cell: Cell, caplog: Any) -> None:
+    c = Console(ConsoleConfig(port=0), cell=cell)
+    try:
+        with caplog.at_level("WARNING", logger="adaptive_autonomy.console"):
+            assert c.server.request_share_url() is None
+        assert c.server._share_tunnel is None
+        assert any("share URL" in r.getMessage() for r in caplog.records)
+    finally:
+        c.stop()
+
+
+def test_tls_with_a_self_signed_certificate_and_a_secure_cookie(cell: Cell) -> None:
+    import ssl
+
+    pytest.importorskip("cryptography")
+    tok = "the-right-token-16"
+    c = Console(ConsoleConfig(port=0, token=tok, tls_self_signed=True), cell=cell).start()
+    try:
+        assert c.url.startswith("https://127.0.0.1:") and c.fingerprint is not None
+        assert len(c.fingerprint.split(":")) == 32
+        ctx = ssl.create_default_context()
+        ctx.check_hostname, ctx.verify_mode = False, ssl.CERT_NONE
+        with (
+            socket.create_connection(("127.0.0.1", c.port), timeout=10) as raw,
+            ctx.wrap_socket(raw) as tls,
+        ):
+            der = tls.getpeercert(binary_form=True)
+            tls.sendall(f"GET /?token={tok} HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n".encode())
+            reply = tls.recv(4096).decode()
+        assert reply.startswith("HTTP/1.1 303") and "; Secure" in reply
+        import hashlib
+
+        fp = ":".join(f"{b:02X}" for b in hashlib.sha256(der).digest())
+        assert fp == c.fingerprint  # the printed fingerprint is the served certificate's
+    finally:
+        c.stop()
+
+
+def test_a_generated_token_has_128_bits() -> None:
+    import base64
+
+    from adaptive_autonomy.console.config import new_token
+
+    tokens = {new_token() for _ in range(100)}
+    assert len(tokens) == 100
+    assert all(len(base64.urlsafe_b64decode(t + "==")) == 16 for t in tokens)
 
 
 # -- the console's input checks ----------------------------------------------------------

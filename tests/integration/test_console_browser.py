@@ -172,6 +172,38 @@ def test_the_page_keeps_itself_fresh_and_a_frozen_page_stops_the_arm(live: Any) 
     wait_for(lambda: not console.rollout.watchdog.stale, 20, "fresh input after the freeze")
 
 
+def test_the_share_tunnel_request_is_refused_on_the_server(live: Any, caplog: Any) -> None:
+    console, page, _ = live
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.console"):
+        # What viser's share button sends (the button is hidden; the message is not).
+        page.evaluate("() => window.__viserMutable.sendMessage({type: 'ShareUrlRequest'})")
+        wait_for(
+            lambda: any("share URL" in r.getMessage() for r in caplog.records), 20, "the refusal"
+        )
+    assert console.server._share_tunnel is None
+
+
+def test_a_page_of_another_site_cannot_open_the_websocket(live: Any, chromium: Any) -> None:
+    console, _, _ = live
+    before = console._gate.refused
+    other = chromium.new_page()
+    try:
+        other.set_content("<html><body>another site</body></html>")  # origin: not ours
+        opened = other.evaluate(
+            """port => new Promise(res => {
+                 const ws = new WebSocket(`ws://127.0.0.1:${port}/`);
+                 ws.onopen = () => res(true);
+                 ws.onerror = () => res(false);
+                 setTimeout(() => res(null), 10000);
+               })""",
+            console.port,
+        )
+    finally:
+        other.close()
+    assert opened is False
+    assert console._gate.refused > before
+
+
 def test_the_mode_control_switches_to_shared_and_back(live: Any) -> None:
     console, page, _ = live
     for mode in ("S", "D"):
@@ -211,7 +243,7 @@ def test_a_second_client_watches_and_cannot_take_control(live: Any, chromium: An
 
 
 def test_a_wrong_or_missing_token_is_refused(chromium: Any) -> None:
-    token = "s3cret-token-for-test"
+    token = "s3cret-token-for-the-test"
     console = Console(ConsoleConfig(port=0, token=token)).start()
     try:
         base = f"http://127.0.0.1:{console.port}/"

@@ -29,6 +29,9 @@ def run(args: argparse.Namespace) -> int:
         zenoh_listen=tuple(args.listen),
         zenoh_connect=tuple(args.connect),
         watchdog=WatchdogConfig(max_age_s=args.input_timeout),
+        tls_cert=args.tls_cert,
+        tls_key=args.tls_key,
+        tls_self_signed=args.tls_self_signed,
     )
     console = Console(cfg).start()
     try:
@@ -36,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"aa console ({what}, operator: {cfg.operator}): open {console.url}", flush=True)
         if console.token is not None:
             print("  the token is required in the URL; keep it secret", flush=True)
+        if console.fingerprint is not None:
+            print(f"  TLS certificate SHA-256 fingerprint: {console.fingerprint}", flush=True)
         print("  press Ctrl-C to stop", flush=True)
         console.wait(args.seconds)
     finally:
@@ -64,7 +69,16 @@ def add(sub: argparse._SubParsersAction) -> None:
     co.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     co.add_argument(
         "--token",
-        help="secret required in the URL (default: none on loopback, a random one elsewhere)",
+        help="secret required in the URL, at least 16 characters (default: none on loopback, "
+        "a random 128-bit one elsewhere)",
+    )
+    co.add_argument("--tls-cert", metavar="PEM", help="serve HTTPS with this certificate")
+    co.add_argument("--tls-key", metavar="PEM", help="the certificate's private key")
+    co.add_argument(
+        "--tls-self-signed",
+        action="store_true",
+        help="serve HTTPS with a certificate made at start (its fingerprint is printed; "
+        "a headset needs HTTPS for WebXR)",
     )
     co.add_argument("--mode", default="I", help="starting mode: D, I or S (default I)")
     co.add_argument(

@@ -14,7 +14,6 @@ import contextlib
 import functools
 import io
 import logging
-import secrets
 import threading
 import time
 from collections import deque
@@ -37,6 +36,7 @@ from .config import (
     ConsoleConfig,
     Input,
     LatencyRecord,
+    new_token,
 )
 from .inputs import ClientInput
 from .server import make_server, post
@@ -76,7 +76,7 @@ class Console(ClientInput):
         self.robot: RobotState | None = None  # as the latest pipeline step saw it
         self.token: str | None = None
         if cfg.needs_token():
-            self.token = cfg.token if cfg.token is not None else secrets.token_urlsafe(18)
+            self.token = cfg.token if cfg.token is not None else new_token()
         self.lock = threading.RLock()
         self.input = Input()
         self.sample: Sample | None = None
@@ -119,6 +119,7 @@ class Console(ClientInput):
             )
         if self.bridge is not None:
             self.on_sample(self.bridge)
+        self.fingerprint: str | None = None  # of the TLS certificate, under TLS
         self._server, self._gate = self._serve()
         from .scene import CellView
 
@@ -135,7 +136,9 @@ class Console(ClientInput):
     def _serve(self) -> tuple[Any, Any]:
         cfg = self.config
         top = float(self.cell.config.scene.table_top)
-        server, gate = make_server(cfg, self.token, look_at=(0.6, 0.0, top + 0.05))
+        server, gate, self.fingerprint = make_server(
+            cfg, self.token, look_at=(0.6, 0.0, top + 0.05)
+        )
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         return server, gate
@@ -143,14 +146,15 @@ class Console(ClientInput):
     @property
     def port(self) -> int:
         """The port the console listens on."""
-        return int(self._gate.port if self._gate is not None else self._server.get_port())
+        return int(self._gate.port)
 
     @property
     def url(self) -> str:
         """The URL to open (with the token when one is needed)."""
         host = self.config.host
         shown = f"[{host}]" if ":" in host else host
-        base = f"http://{shown}:{self.port}/"
+        scheme = "https" if self.config.tls else "http"
+        base = f"{scheme}://{shown}:{self.port}/"
         return base + (f"?token={self.token}" if self.token is not None else "")
 
     @property
@@ -234,8 +238,7 @@ class Console(ClientInput):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
-        if self._gate is not None:
-            self._gate.stop()
+        self._gate.stop()
         with contextlib.redirect_stdout(io.StringIO()):
             self._server.stop()
         if self.recorder is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ipaddress
 import math
+import secrets
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -74,6 +75,10 @@ class ConsoleConfig:
             "ros1" or "zenoh" (None: neither).
         zenoh_listen: Zenoh endpoints to listen on (with ``publish="zenoh"``).
         zenoh_connect: Zenoh endpoints to connect to (with ``publish="zenoh"``).
+        tls_cert: A TLS certificate (PEM) to serve HTTPS with, and ``tls_key`` its key.
+        tls_key: The certificate's private key (PEM).
+        tls_self_signed: Serve HTTPS with a certificate the console makes (its
+            fingerprint is printed).
         watchdog: The input watchdog: when the controlling browser has sent nothing
             (its page sends a heartbeat every 50 ms while it runs) for ``max_age_s``, the
             arm comes to a controlled stop and the panel says "stale input".
@@ -99,6 +104,9 @@ class ConsoleConfig:
     publish: str | None = None
     zenoh_listen: tuple[str, ...] = ()
     zenoh_connect: tuple[str, ...] = ()
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    tls_self_signed: bool = False
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
 
     def __post_init__(self) -> None:
@@ -120,13 +128,31 @@ class ConsoleConfig:
             raise ConfigError(f"time_limit_s must be > 0, got {self.time_limit_s}")
         if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 20.0):
             raise ConfigError(f"time_scale must be in [0.1, 20], got {self.time_scale}")
-        if self.token is not None and len(self.token) < 8:
-            raise ConfigError("a token must have at least 8 characters")
+        if self.token is not None and len(self.token) < MIN_TOKEN:
+            raise ConfigError(f"a token must have at least {MIN_TOKEN} characters")
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise ConfigError("TLS needs both a certificate and its key (--tls-cert, --tls-key)")
+        if self.tls_self_signed and self.tls_cert is not None:
+            raise ConfigError("choose a certificate or a self-signed one, not both")
+
+    @property
+    def tls(self) -> bool:
+        """True when the console serves HTTPS."""
+        return self.tls_cert is not None or self.tls_self_signed
 
     def needs_token(self) -> bool:
         """True when the console must check a token (any non-loopback host, or a token
         given)."""
         return self.token is not None or not _loopback(self.host)
+
+
+#: The shortest token a user may choose, [characters]; a generated one has 128 bits.
+MIN_TOKEN = 16
+
+
+def new_token() -> str:
+    """A fresh random token: 128 bits, URL-safe (22 characters)."""
+    return secrets.token_urlsafe(16)
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,11 @@ and written to from its own event loop only."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import logging
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
@@ -17,42 +19,63 @@ log = logging.getLogger("adaptive_autonomy.console")
 
 def make_server(
     cfg: ConsoleConfig, token: str | None, look_at: tuple[float, float, float]
-) -> tuple[Any, Any]:
-    """The viser server (and the token gate in front of it, or None).
+) -> tuple[Any, Any, str | None]:
+    """The viser server, the gate in front of it (:mod:`~.gate`: every connection passes
+    it, on loopback too) and, under TLS, the certificate's fingerprint.
 
     Raises:
-        ConfigError: when the port is taken or the address cannot be listened on.
+        ConfigError: when the port is taken, the address cannot be listened on, or the
+            TLS files cannot be used.
     """
     import viser
 
-    def quiet_server(host: str, port: int) -> Any:
-        # viser prints its own banner with its own URL; ours (with the gate's port
-        # and the token) is the one to open.
-        with contextlib.redirect_stdout(io.StringIO()):
-            return viser.ViserServer(host=host, port=port, verbose=False)
+    from .gate import TokenGate
 
-    gate = None
-    if token is None:
-        server = quiet_server(cfg.host, cfg.port)
-        if cfg.port and server.get_port() != cfg.port:
-            server.stop()
-            raise ConfigError(f"port {cfg.port} is in use; choose another with --port")
-    else:
-        from .gate import TokenGate
+    # viser prints its own banner with its own URL; ours (the gate's port, the token)
+    # is the one to open. viser itself listens on an ephemeral loopback port.
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    _no_share_tunnel(server)
+    tls, print_fp = None, None
+    try:
+        if cfg.tls:
+            from .tls import fingerprint, self_signed, server_context
 
-        server = quiet_server("127.0.0.1", 0)
-        try:
-            gate = TokenGate(cfg.host, cfg.port, server.get_port(), token)
-        except OSError as e:
-            server.stop()
-            raise ConfigError(f"cannot listen on {cfg.host}:{cfg.port}: {e}") from e
+            if cfg.tls_self_signed:
+                cert, key = self_signed(cfg.host)
+            else:
+                assert cfg.tls_cert is not None and cfg.tls_key is not None
+                cert, key = Path(cfg.tls_cert), Path(cfg.tls_key)
+            tls = server_context(cert, key)
+            print_fp = fingerprint(Path(cert).read_bytes())
+        gate = TokenGate(cfg.host, cfg.port, server.get_port(), token, tls=tls)
+    except OSError as e:
+        server.stop()
+        what = "is in use; choose another with --port" if e.errno == errno.EADDRINUSE else str(e)
+        raise ConfigError(f"port {cfg.port} on {cfg.host} {what}") from None
+    except BaseException:
+        server.stop()
+        raise
     server.gui.configure_theme(show_share_button=False, control_width="medium")
     server.scene.configure_default_lights(cast_shadow=cfg.shadows)
     server.gui.set_panel_label("adaptive-autonomy console")
     server.initial_camera.position = CAMERA_START
     server.initial_camera.look_at = look_at
     server.initial_camera.up = (0.0, 0.0, 1.0)
-    return server, gate
+    return server, gate, print_fp
+
+
+def _no_share_tunnel(server: Any) -> None:
+    """Refuse viser's share tunnel on the server: hiding the button is not enough, since
+    any client can still send the request, and the tunnel would open the un-gated
+    loopback port to the internet."""
+
+    def refuse(*_: Any, **__: Any) -> None:
+        log.warning("console: a client asked for a public share URL: refused")
+        return None
+
+    server.request_share_url = refuse
+    server.disconnect_share_url = lambda *_, **__: None
 
 
 def post(server: Any, fn: Callable[[], None]) -> None:
