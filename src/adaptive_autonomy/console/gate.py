@@ -187,6 +187,7 @@ class TokenGate:
         self._pending: OrderedDict[asyncio.StreamWriter, str] = OrderedDict()
         self._throttle = _Throttle(self.limits.guesses, self.limits.guess_window_s)
         self._logged: dict[str, float] = {}
+        self._stopping = False
         self._loop = asyncio.new_event_loop()
         self._loop.set_exception_handler(self._on_loop_error)
         self._server: asyncio.base_events.Server | None = None
@@ -229,6 +230,8 @@ class TokenGate:
             log.warning("console gate: %s from %s (further ones for 10 s not logged)", what, peer)
 
     def _on_loop_error(self, loop: asyncio.AbstractEventLoop, context: dict) -> None:
+        if self._stopping:  # the connections' tasks cancelled at stop: nothing to say
+            return
         self._note("the accept loop", str(context.get("message", "error")))
 
     # -- connections -------------------------------------------------------------------
@@ -350,6 +353,7 @@ class TokenGate:
 
     def stop(self) -> None:
         """Close the listening socket and the gate's thread."""
+        self._stopping = True
 
         async def shutdown() -> None:
             if self._server is not None:
