@@ -467,6 +467,26 @@ def test_experiment_input_is_checked(cell: Cell, tmp_path: Path) -> None:
         c.stop()
 
 
+def test_the_protocol_for_people_is_the_thesis_2x2_unless_s_is_asked_for(
+    cell: Cell, tmp_path: Path
+) -> None:
+    for modes, want in (((), {"D", "I"}), (("D", "I", "S"), {"D", "I", "S"})):
+        extra = {"modes": modes} if modes else {}
+        c = Console(
+            ConsoleConfig(port=0, experiment=True, trials=60, results=str(tmp_path / "r"),
+                          **extra),
+            cell=cell,
+        )  # fmt: skip
+        try:
+            c.controller_id = 0
+            c.experiment.start("p08")
+            assert {s.mode for s in c.experiment.plan} == want
+        finally:
+            c.stop()
+    with pytest.raises(ConfigError, match="modes"):
+        ConsoleConfig(modes=("D", "X"))
+
+
 def test_a_simulated_subject_runs_the_protocol_and_aa_analyze_reads_it(
     cell: Cell, tmp_path: Path
 ) -> None:
@@ -478,6 +498,7 @@ def test_a_simulated_subject_runs_the_protocol_and_aa_analyze_reads_it(
         experiment=True,
         trials=3,
         seed=11,
+        modes=("D", "I", "S"),  # (the S trial's autonomy columns are checked below)
         results=str(tmp_path),
         time_scale=8.0,
     )

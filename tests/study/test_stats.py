@@ -16,6 +16,7 @@ from adaptive_autonomy.study.stats import (
     holm,
     pairwise,
     rank_tests,
+    roc_curve,
 )
 
 
@@ -52,6 +53,20 @@ def test_the_auc_loss_is_split_between_the_marked_samples_and_the_rest():
     assert share == 0.8 and rest == 0.75  # without it, only the tie is left
     share, rest = auc_loss_shares([0.1, 0.9], [1, 0], [1, 0])  # no loss; nothing left
     assert share == 0.0 and math.isnan(rest)
+
+
+def test_the_roc_is_exact_and_its_area_is_the_auc():
+    rng = np.random.default_rng(3)
+    alpha = np.round(rng.uniform(size=400), 2)  # ties included
+    lab = rng.uniform(size=400) < 0.4
+    alpha[lab] -= 0.2
+    fpr, tpr = roc_curve(alpha, lab)
+    assert (fpr[0], tpr[0], fpr[-1], tpr[-1]) == (0.0, 0.0, 1.0, 1.0)
+    assert np.all(np.diff(fpr) >= 0) and np.all(np.diff(tpr) >= 0)
+    area = float(np.sum(np.diff(fpr) * (tpr[1:] + tpr[:-1]) / 2))
+    assert area == pytest.approx(detection_auc(alpha, lab), abs=1e-12)
+    # Every distinct alpha is a threshold: more points than the 101 of a fixed grid.
+    assert fpr.size == np.unique(alpha).size + 2
 
 
 def test_auc_by_hand():

@@ -22,6 +22,7 @@ def run(args: argparse.Namespace) -> int:
         preset=args.preset,
         experiment=args.experiment,
         trials=args.trials,
+        modes=tuple(m.strip().upper() for m in args.modes.split(",") if m.strip()),
         results=args.results,
         record=args.record,
         shadows=args.shadows,
@@ -98,6 +99,12 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     co.add_argument("--experiment", action="store_true", help="run the protocol for a subject")
     co.add_argument("--trials", type=int, default=20, help="trials per subject (default 20)")
+    co.add_argument(
+        "--modes",
+        default="D,I",
+        help="experiment mode's modes, comma-separated: D,I (the thesis's 2x2, default) or "
+        "D,I,S (adds the shared mode)",
+    )
     co.add_argument(
         "--results",
         default="console-results",

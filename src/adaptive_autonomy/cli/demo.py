@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .common import positive_float
+
 
 def run(args: argparse.Namespace) -> int:
     from ..demo import run_demo
@@ -22,6 +24,8 @@ def add(sub: argparse._SubParsersAction) -> None:
         ),
     )
     d.add_argument("--seed", type=int, default=0, help="seed of the synthetic session")
-    d.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+    d.add_argument(
+        "--speed", type=positive_float, default=1.0, help="playback speed (1 = real time; > 0)"
+    )
     d.add_argument("--fast", action="store_true", help="no waiting: run as fast as possible")
     d.set_defaults(func=run)

@@ -7,13 +7,18 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .common import UsageError, progress_bar
+from .common import UsageError, positive_int, progress_bar
 
 
 def run(args: argparse.Namespace) -> int:
     from ..study.experiment import run_experiment
     from ..trials.config import StudyConfig, load_config
 
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()) and not args.force:
+        raise UsageError(
+            f"{out} exists and is not empty: choose another --out, or --force to overwrite it"
+        )
     config = load_config(args.config)
     if args.config is not None and config == StudyConfig():
         print(
@@ -98,7 +103,10 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     ex.add_argument("--config", help="study TOML (default: the built-in thesis study)")
     ex.add_argument("--out", default="results", help="results folder (default results/)")
-    ex.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ex.add_argument(
+        "--force", action="store_true", help="overwrite the results folder if it exists"
+    )
+    ex.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default 2)")
     ex.add_argument("--seed", type=int, help="override the study's seed (default 2020)")
     ex.add_argument("--subjects", type=int, help="override the number of subjects")
     ex.add_argument("--trials", type=int, help="override the trials per subject")

@@ -7,7 +7,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from .common import UsageError, add_inference_options, inference_config
+from ..sim.scene import CAMERAS
+from .common import UsageError, add_inference_options, inference_config, positive_int
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,8 +86,10 @@ def add(sub: argparse._SubParsersAction) -> None:
     sm.add_argument(
         "--record", metavar="BAG", help="record every topic to a new ROS 2 MCAP bag folder"
     )
-    sm.add_argument("--camera", default="front", help="front (default), side or top")
-    sm.add_argument("--width", type=int, default=640, help="image width (default 640)")
-    sm.add_argument("--height", type=int, default=480, help="image height (default 480)")
+    sm.add_argument(
+        "--camera", default="front", choices=CAMERAS, help="front (default), side or top"
+    )
+    sm.add_argument("--width", type=positive_int, default=640, help="image width (default 640)")
+    sm.add_argument("--height", type=positive_int, default=480, help="image height (default 480)")
     add_inference_options(sm)
     sm.set_defaults(func=run)

@@ -64,6 +64,8 @@ class ConsoleConfig:
             or "thesis").
         experiment: Run the thesis's protocol (subject id, 20 trials, hidden conditions).
         trials: Trials per subject in experiment mode.
+        modes: The modes experiment mode draws: the thesis's 2x2 (distractor or not x D or
+            I) by default; add "S" for the shared mode.
         time_limit_s: A trial ends after this long without success, [s].
         results: Folder where experiment mode appends trials.csv and samples.csv.
         record: Path of an MCAP bag recording every topic, or None.
@@ -96,6 +98,7 @@ class ConsoleConfig:
     preset: str = DEFAULT_PRESET
     experiment: bool = False
     trials: int = 20
+    modes: tuple[str, ...] = ("D", "I")
     time_limit_s: float = 20.0
     results: str = "console-results"
     record: str | None = None
@@ -122,6 +125,9 @@ class ConsoleConfig:
             raise ConfigError(f"sample_rate_hz must be in [1, 500], got {self.sample_rate_hz}")
         if not (1.0 <= self.stream_hz <= 120.0):
             raise ConfigError(f"stream_hz must be in [1, 120], got {self.stream_hz}")
+        if not self.modes or any(m not in ("D", "I", "S") for m in self.modes):
+            raise ConfigError(f"modes must be some of D, I and S, got {self.modes!r}")
+        object.__setattr__(self, "modes", tuple(dict.fromkeys(self.modes)))
         if not (1 <= self.trials <= 1000):
             raise ConfigError(f"trials must be in 1..1000, got {self.trials}")
         if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):

@@ -1,10 +1,11 @@
 """Experiment mode: the thesis's protocol for real people, in the console.
 
 A subject enters an id and runs ``trials`` trials. The conditions (distractor or not,
-mode D or I) are drawn by the study's own :func:`~adaptive_autonomy.trials.protocol.plan_trials`
-and never shown. On a distractor trial a bell rings at a random moment (a sound and a
-banner) and a sphere of a random colour appears; the subject picks its colour. After each
-trial come Q1 and Q2 (1-5). Each trial appends one row to ``trials.csv`` (the study's
+mode D or I: the thesis's 2x2, with S too when ``modes`` has it) are drawn by the
+study's own :func:`~adaptive_autonomy.trials.protocol.plan_trials` and never shown. On a
+distractor trial a bell rings at a random moment (a sound and a banner) and a sphere of
+a random colour appears; the subject picks its colour. After each trial come Q1 and Q2
+(1-5). Each trial appends one row to ``trials.csv`` (the study's
 schema, so ``aa analyze`` reads it) and its samples to ``samples.csv``, at once: a crash
 loses at most the trial in progress.
 """
@@ -86,6 +87,7 @@ class Experiment:
             seed=cfg.seed,
             subjects=1,
             trials=cfg.trials,
+            modes=cfg.modes,
             time_limit_s=cfg.time_limit_s,
             calibrate=False,
             calibration_seed=cfg.seed + 1,

@@ -204,15 +204,22 @@ def auc_loss_shares(
 
 
 def roc_curve(
-    alpha: npt.ArrayLike, distracted: npt.ArrayLike, points: int = 101
+    alpha: npt.ArrayLike, distracted: npt.ArrayLike
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """False and true positive rates of "alpha < threshold" over thresholds in [0, 1]."""
+    """The exact ROC of "alpha < threshold" as a detector of distraction: (false positive
+    rates, true positive rates) at every threshold where either changes, from (0, 0) to
+    (1, 1). Its area is :func:`detection_auc`."""
     a = np.asarray(alpha, dtype=np.float64)
     lab = np.asarray(distracted).astype(bool)
-    thresholds = np.linspace(0.0, 1.0 + 1e-12, points)
-    tpr = np.array([(a[lab] < th).mean() if lab.any() else math.nan for th in thresholds])
-    fpr = np.array([(a[~lab] < th).mean() if (~lab).any() else math.nan for th in thresholds])
-    return fpr, tpr
+    pos, neg = np.sort(a[lab]), np.sort(a[~lab])
+    thresholds = np.concatenate([np.unique(a), [np.inf]])
+    if pos.size == 0 or neg.size == 0:
+        nan = np.full(thresholds.size + 1, np.nan)
+        return nan, nan.copy()
+    tpr = np.searchsorted(pos, thresholds, side="left") / pos.size
+    fpr = np.searchsorted(neg, thresholds, side="left") / neg.size
+    # (0, 0) first; ties at one threshold move both rates at once (a diagonal step).
+    return np.concatenate([[0.0], fpr]), np.concatenate([[0.0], tpr])
 
 
 def best_scales(
