@@ -132,3 +132,34 @@ def test_a_missing_extra_gives_an_install_hint(monkeypatch, capsys):
     assert main(["replay", "nowhere.bag"]) == 2
     err = capsys.readouterr().err
     assert "adaptive-autonomy[record]" in err and "Traceback" not in err
+
+
+def test_progress_off_a_terminal_prints_periodic_lines_with_an_eta():
+    import io
+
+    from adaptive_autonomy.cli.common import StageProgress
+
+    out = io.StringIO()  # not a terminal
+    p = StageProgress(every_s=0.0, stream=out)
+    for k in range(1, 5):
+        p("thesis", k, 4)
+    p("floor", 1, 1)
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("thesis: 1/4 trials, ") and "ETA" in lines[0]
+    assert lines[3].startswith("thesis: 4/4 trials, ") and "ETA" not in lines[3]
+    assert lines[-1].startswith("floor: 1/1 trials")
+    quiet = io.StringIO()
+    q = StageProgress(every_s=3600.0, stream=quiet)
+    for k in range(1, 101):
+        q("thesis", k, 100)
+    assert len(quiet.getvalue().splitlines()) == 2  # the first, and the end of the stage
+
+
+def test_the_demo_line_fits_the_terminal():
+    from adaptive_autonomy.demo import readout
+
+    for columns in (60, 80, 100, 120, 200):
+        line = readout(3.21, "distracted", 0.5, 0.25, 0.123, 0.045, columns)
+        assert len(line) <= max(columns - 1, 57), (columns, len(line), line)
+        assert "alpha 0.50" in line and "alpha* 0.25" in line
+    assert "sigma_n" in readout(3.21, "focused", 1.0, 1.0, 0.1, 0.01, 120)

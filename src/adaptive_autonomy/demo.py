@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from typing import TextIO
@@ -22,6 +23,24 @@ def bar(value: float, width: int = 20) -> str:
     value = min(max(value, 0.0), 1.0)
     full = round(value * width)
     return "#" * full + "." * (width - full)
+
+
+def readout(
+    t: float, phase: str, alpha: float, alpha_rec: float, d: float, sigma: float, columns: int
+) -> str:
+    """One line of the live read-out, fitted to a terminal ``columns`` wide: the bars
+    shrink first, then d and sigma_n go (it is redrawn in place, so it must not wrap)."""
+    tail = f" d={d:5.3f} m sigma_n={sigma:5.3f} m"
+    head = f"t={t:5.2f}s {phase:<10}"
+    fixed = len(head) + len(f" alpha {alpha:4.2f} || alpha* {alpha_rec:4.2f} ||")
+    room = columns - 1 - fixed
+    if room - len(tail) < 8:  # too narrow for both: keep the bars, drop d and sigma_n
+        tail = ""
+    width = max(2, min(20, (room - len(tail)) // 2))
+    return (
+        f"{head} alpha {alpha:4.2f} |{bar(alpha, width)}| alpha* {alpha_rec:4.2f} "
+        f"|{bar(alpha_rec, width)}|{tail}"
+    )
 
 
 def run_demo(
@@ -47,6 +66,7 @@ def run_demo(
     thesis = HeadHandInference()
     calibrated = HeadHandInference(CALIBRATED)
     live = out.isatty()
+    columns = shutil.get_terminal_size((120, 24)).columns if live else 120
     every = max(1, round(90.0 / rate_hz))
     sums = {
         "thesis_focused": 0.0,
@@ -80,11 +100,7 @@ def run_demo(
             delay = start + t / speed - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-        line = (
-            f"t={t:5.2f}s {phase:<10} alpha {a.alpha:4.2f} |{bar(a.alpha)}| "
-            f"alpha* {b.alpha:4.2f} |{bar(b.alpha)}| d={a.distance:5.3f} m "
-            f"sigma_n={a.sigma_n:5.3f} m"
-        )
+        line = readout(t, phase, a.alpha, b.alpha, a.distance, a.sigma_n, columns)
         print(("\r" + line) if live else line, end="" if live else "\n", file=out, flush=True)
     result = {k: v / max(counts[k.split("_")[1]], 1) for k, v in sums.items()}
     print("\n" if live else "", file=out, end="")

@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from typing import Any
 
 from ..errors import AdaptiveAutonomyError
@@ -105,14 +106,53 @@ def parse_params(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
-def progress_bar(stage: str, done: int, total: int) -> None:
-    """A progress bar on a terminal; one line per stage in a log."""
-    if not sys.stderr.isatty():
+class StageProgress:
+    """Progress of a long command's stages: on a terminal a tqdm bar per stage (rate,
+    elapsed time, ETA); elsewhere (a log, CI) a line every ``every_s`` seconds and one at
+    the end of each stage, each with the elapsed time and the ETA.
+
+    Call it as ``progress(stage, done, total)``.
+    """
+
+    def __init__(self, every_s: float = 10.0, stream: Any = None):
+        self.every_s = every_s
+        self.stream = stream if stream is not None else sys.stderr
+        self._stage: str | None = None
+        self._bar: Any = None
+        self._t0 = 0.0
+        self._last = 0.0
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        now = time.monotonic()
+        if stage != self._stage:
+            self._close()
+            self._stage, self._t0, self._last = stage, now, -math.inf
+            if self.stream.isatty():
+                from tqdm import tqdm
+
+                self._bar = tqdm(total=total, desc=f"{stage:<12}", unit="trial",
+                                 file=self.stream, dynamic_ncols=True)  # fmt: skip
+        if self._bar is not None:
+            self._bar.update(done - self._bar.n)
+        elif done == total or now - self._last >= self.every_s:
+            self._last = now
+            elapsed = now - self._t0
+            eta = elapsed / done * (total - done) if done else math.nan
+            left = f", ETA {eta:.0f} s" if done < total and math.isfinite(eta) else ""
+            print(f"{stage}: {done}/{total} trials, {elapsed:.0f} s{left}",
+                  file=self.stream, flush=True)  # fmt: skip
         if done == total:
-            print(f"{stage}: {total} trials done", file=sys.stderr, flush=True)
-        return
-    width = 30
-    full = int(width * done / max(total, 1))
-    end = "\n" if done == total else ""
-    bar = "#" * full + "." * (width - full)
-    print(f"\r{stage:<12} [{bar}] {done}/{total}", end=end, file=sys.stderr, flush=True)
+            self._close()
+
+    def _close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+        self._bar, self._stage = None, None
+
+
+def progress_bar(stage: str, done: int, total: int) -> None:
+    """The CLI's progress (:class:`StageProgress` on stderr)."""
+    _PROGRESS(stage, done, total)
+
+
+_PROGRESS = StageProgress()

@@ -90,7 +90,8 @@ def print_summary(summary: dict) -> None:
 def add(sub: argparse._SubParsersAction) -> None:
     ex = sub.add_parser(
         "experiment",
-        help="run the thesis's 2x2 study on simulated operators and write a report",
+        help="run the thesis's 2x2 study (and the shared mode S) on simulated operators and "
+        "write a report",
         description=(
             "Run the thesis's study in silico: simulated subjects x trials with the "
             "conditions (distractor 0/1 x mode D/I/S) drawn at random per trial and hidden "

@@ -45,7 +45,11 @@ def _endpoints(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--connect", action="append", help="endpoint to connect to")
     p.add_argument(
-        "--mode", default="peer", choices=("peer", "client", "router"), help="Zenoh session mode"
+        "--mode",
+        default="peer",
+        choices=("peer", "client", "router"),
+        help="Zenoh session mode: peer (default; talks to the endpoints it is given), client "
+        "(through a router) or router (routes for the others)",
     )
 
 
@@ -62,7 +66,13 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     znsub = zn.add_subparsers(dest="zenoh_command", metavar="ZENOH_COMMAND", required=True)
     zr = znsub.add_parser("run", help="run nodes")
-    zr.add_argument("nodes", nargs="+", choices=node_names(), metavar="NODE", help="node names")
+    zr.add_argument(
+        "nodes",
+        nargs="+",
+        choices=node_names(),
+        metavar="NODE",
+        help=f"one or more of: {', '.join(node_names())}",
+    )
     _endpoints(zr)
     zr.add_argument(
         "--shared-mode",
