@@ -66,14 +66,33 @@ def test_key_expressions_follow_rmw_zenoh():
     )
 
 
-def test_attachment_round_trip_and_malformed():
+def test_the_attachment_is_rmw_zenohs_current_33_bytes_and_the_old_one_is_read():
+    import struct
+
+    from zenoh.ext import Int64, z_deserialize, z_serialize
+
     from adaptive_autonomy.transport.zenoh_link import decode_attachment, encode_attachment
 
     gid = bytes(range(16))
     raw = encode_attachment(42, 1_700_000_000_123_456_789, gid)
-    assert raw.startswith(b"\x0fsequence_number")  # LEB128 length, then the key
+    # int64 sequence number, int64 source timestamp [ns], uint8 16, the 16-byte gid
+    assert len(raw) == 33 and raw[16] == 16 and raw[17:] == gid
+    assert struct.unpack_from("<qq", raw) == (42, 1_700_000_000_123_456_789)
+    assert raw == z_serialize((Int64(42), Int64(1_700_000_000_123_456_789), gid)).to_bytes()
+    from zenoh import ZBytes
+
+    back = z_deserialize(tuple[Int64, Int64, bytes], ZBytes(raw))
+    assert back == (42, 1_700_000_000_123_456_789, gid)
     assert decode_attachment(raw) == (42, 1_700_000_000_123_456_789, gid)
-    for bad in (raw[:-3], raw.replace(b"source_gid", b"source_gix"), b""):
+
+    # The older format, with key strings (77 bytes), as older rmw_zenoh and aa wrote it.
+    def text(k: str) -> bytes:
+        return bytes([len(k)]) + k.encode()
+
+    old = (text("sequence_number") + struct.pack("<q", 7) + text("source_timestamp")
+           + struct.pack("<q", 99) + text("source_gid") + bytes([16]) + gid)  # fmt: skip
+    assert len(old) == 77 and decode_attachment(old) == (7, 99, gid)
+    for bad in (raw[:-3], old.replace(b"source_gid", b"source_gix"), b"", b"x" * 33):
         with pytest.raises(ValueError):
             decode_attachment(bad)
 
@@ -165,7 +184,10 @@ def test_odd_stamps_publish_or_fail_clearly():
         deadline = time.time() + 5
         while time.time() < deadline and len(got) < 4:
             time.sleep(0.05)
-        assert got == [0, 0, 0, 5_500_000_000]  # what int64 nanoseconds cannot hold: 0
+        # The source timestamp is the publication time (as rmw_zenoh sets it), whatever
+        # the stamp: nothing odd reaches the attachment.
+        now = time.time_ns()
+        assert len(got) == 4 and all(abs(ns - now) < 10e9 for ns in got)
     finally:
         a.close()
         b.close()

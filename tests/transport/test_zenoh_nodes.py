@@ -43,6 +43,35 @@ def _start(bus, sync: str = "exact"):
     return _user
 
 
+class _Answers:
+    """What aa_user_inference answers, as a client sees it: the stamped user_target and
+    the unstamped user_alpha published with it, paired one for one (as the graph pairs
+    them: a Float64 has no stamp of its own)."""
+
+    def __init__(self, client):
+        from adaptive_autonomy.transport import topics
+
+        self.targets: list[tuple[float, np.ndarray]] = []
+        self.alphas: list[float] = []
+        self.lock = threading.Lock()
+        client.subscribe(topics.USER_TARGET, self._on_target)
+        client.subscribe(topics.USER_ALPHA, self._on_alpha)
+
+    def _on_target(self, stamp, v) -> None:
+        with self.lock:
+            self.targets.append((stamp, np.array(v[:3])))
+
+    def _on_alpha(self, stamp, a) -> None:
+        assert stamp is None  # the Float64 carries no stamp
+        with self.lock:
+            self.alphas.append(a)
+
+    def pairs(self) -> list[tuple[float, float, np.ndarray]]:
+        """(stamp, alpha, target) of each answer complete so far."""
+        with self.lock:
+            return [(st, a, tg) for (st, tg), a in zip(self.targets, self.alphas, strict=False)]
+
+
 def _stream(n: int) -> list[tuple[float, Pose, Pose]]:
     """Samples whose every pose differs, so that a head paired with the wrong proxy
     changes the output."""
@@ -68,21 +97,8 @@ def test_user_inference_over_zenoh_equals_the_core(proxy_first):
     client = ZenohNode("client", connect=[ep])
     try:
         _start(node)
-        alphas: dict[float, float] = {}
-        targets: dict[float, np.ndarray] = {}
-        done = threading.Event()
         samples = _stream(150)
-
-        def on_alpha(stamp: float, a: float) -> None:
-            alphas[round(stamp, 6)] = a
-            if len(alphas) == len(samples):
-                done.set()
-
-        client.subscribe(topics.USER_ALPHA, on_alpha)
-        client.subscribe(
-            topics.USER_TARGET,
-            lambda st, v: targets.__setitem__(round(st, 6), np.array(v[:3])),
-        )
+        answers = _Answers(client)
         time.sleep(1.0)
         for t, head, proxy in samples:
             first, second = (topics.PROXY, proxy), (topics.HEAD, head)
@@ -91,14 +107,18 @@ def test_user_inference_over_zenoh_equals_the_core(proxy_first):
             client.publish_pose(*first, t)
             client.publish_pose(*second, t)  # at once: the node's two threads race
             time.sleep(0.002)  # between pairs: Zenoh drops what a burst overflows
-        assert done.wait(15), f"{len(alphas)} of {len(samples)} answered"
+        deadline = time.time() + 15
+        while time.time() < deadline and len(answers.pairs()) < len(samples):
+            time.sleep(0.05)
+        got = {round(st, 6): (a, tg) for st, a, tg in answers.pairs()}
+        assert len(got) == len(samples), f"{len(got)} of {len(samples)} answered"
         core = HeadHandInference(_user.options.inference)  # the node's own (the default preset)
         for t, head, proxy in samples:
             sent_t = round(t * 1e9) * 1e-9  # what the header carries
             est = core.update(sent_t, head, proxy)
             key = round(sent_t, 6)
-            assert alphas[key] == pytest.approx(est.alpha, abs=1e-12)
-            np.testing.assert_allclose(targets[key], est.rubber.position, atol=1e-12)
+            assert got[key][0] == pytest.approx(est.alpha, abs=1e-12)
+            np.testing.assert_allclose(got[key][1], est.rubber.position, atol=1e-12)
         assert node.dropped == 0 and _user.dropped == 0
     finally:
         client.close()
@@ -115,8 +135,7 @@ def test_user_inference_over_zenoh_drops_malformed_pairs():
     client = ZenohNode("client", connect=[ep])
     try:
         user = _start(node)
-        alphas: list[tuple[float, float]] = []
-        client.subscribe(topics.USER_ALPHA, lambda st, a: alphas.append((st, a)))
+        answers = _Answers(client)
         time.sleep(1.0)
         head, proxy = Pose((0, 0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.3826834))
         good = encode_pose_stamped(1.0, head)
@@ -129,10 +148,11 @@ def test_user_inference_over_zenoh_drops_malformed_pairs():
         client.publish_pose(topics.HEAD, head, 3.0)
         client.publish_pose(topics.PROXY, proxy, 3.0)  # a good pair
         deadline = time.time() + 10
-        while time.time() < deadline and not (alphas and node.dropped + user.dropped >= 3):
+        while time.time() < deadline and not (answers.pairs() and node.dropped + user.dropped >= 3):
             time.sleep(0.05)
         time.sleep(0.3)
-        assert [round(st, 6) for st, _ in alphas] == [3.0]
+        alphas = answers.pairs()
+        assert [round(st, 6) for st, _, _ in alphas] == [3.0]
         assert 0.0 < alphas[0][1] <= 1.0
         assert node.dropped == 2 and user.dropped == 1  # two that do not decode, one NaN
     finally:
@@ -150,7 +170,7 @@ def test_latest_sync_pairs_each_proxy_with_the_latest_head():
     try:
         _start(node, sync="latest")
         got: list[float] = []
-        client.subscribe(topics.USER_ALPHA, lambda st, a: got.append(st))
+        client.subscribe(topics.USER_TARGET, lambda st, v: got.append(st))
         time.sleep(1.0)
         client.publish_pose(topics.HEAD, Pose((0, 0, 1.6)), 5.0)
         time.sleep(0.2)

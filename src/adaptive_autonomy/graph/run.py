@@ -48,7 +48,14 @@ def run_zenoh(
     from ..transport.zenoh_link import ZenohNode
 
     registry.check_names(names)
-    bus = ZenohNode("_".join(names), listen=listen, connect=connect, mode=mode)
+    # One liveliness token per node, and each topic's token under the node that uses it.
+    owners: dict[str, str] = {}
+    for n in names:
+        cls = registry.NODES[n]
+        for t in (*cls.publishes, *cls.subscribes):
+            owners.setdefault(t, n)
+    bus = ZenohNode(names[0], listen=listen, connect=connect, mode=mode, nodes=list(names),
+                    owners=owners)  # fmt: skip
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())

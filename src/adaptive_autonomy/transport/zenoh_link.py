@@ -28,6 +28,7 @@ from __future__ import annotations
 import itertools
 import json
 import logging
+import secrets
 import struct
 import threading
 import time
@@ -91,25 +92,38 @@ def _text(s: str) -> bytes:
 
 
 _SEQ, _TS, _GID = _text("sequence_number"), _text("source_timestamp"), _text("source_gid")
-# The whole attachment in one struct: each key, then its value (the gid with its length).
-_ATTACHMENT = struct.Struct(f"<{len(_SEQ)}sq{len(_TS)}sq{len(_GID)}sB16s")
+# The older rmw_zenoh attachment, with key strings: each key, then its value.
+_OLD_ATTACHMENT = struct.Struct(f"<{len(_SEQ)}sq{len(_TS)}sq{len(_GID)}sB16s")
+#: The length of the current rmw_zenoh attachment: int64, int64, then 16 bytes with their
+#: LEB128 length (zenoh-ext's serialisation of ``(int64, int64, bytes)``).
+ATTACHMENT_SIZE = 33
 
 
 def encode_attachment(sequence_number: int, source_timestamp_ns: int, gid: bytes) -> bytes:
-    """The rmw_zenoh attachment of a sample."""
+    """The rmw_zenoh attachment of a sample, in the current format, written by zenoh's own
+    serializer: ``z_serialize((Int64(seq), Int64(timestamp), gid))``, 33 bytes."""
+    from zenoh.ext import Int64, z_serialize  # (cached after the first call)
+
     if len(gid) != 16:
         raise ConfigError("a source gid has 16 bytes")
-    return _ATTACHMENT.pack(_SEQ, sequence_number, _TS, source_timestamp_ns, _GID, 16, gid)
+    return bytes(
+        z_serialize((Int64(sequence_number), Int64(source_timestamp_ns), bytes(gid))).to_bytes()
+    )
 
 
 def decode_attachment(data: bytes) -> tuple[int, int, bytes]:
-    """(sequence_number, source_timestamp [ns], gid) of an attachment.
+    """(sequence_number, source_timestamp [ns], gid) of an attachment, in the current
+    format (33 bytes) or the older one with key strings (77 bytes).
 
     Raises:
         ValueError: for a malformed attachment.
     """
-    if len(data) == _ATTACHMENT.size:
-        k1, seq, k2, ts, k3, n, gid = _ATTACHMENT.unpack(data)
+    data = bytes(data)
+    if len(data) == ATTACHMENT_SIZE and data[16] == 16:
+        seq, ts = struct.unpack_from("<qq", data, 0)
+        return seq, ts, data[17:33]
+    if len(data) == _OLD_ATTACHMENT.size:
+        k1, seq, k2, ts, k3, n, gid = _OLD_ATTACHMENT.unpack(data)
         if k1 == _SEQ and k2 == _TS and k3 == _GID and n == 16:
             return seq, ts, gid
     pos = 0
@@ -117,7 +131,7 @@ def decode_attachment(data: bytes) -> tuple[int, int, bytes]:
     for key, kind in (("sequence_number", "q"), ("source_timestamp", "q"), ("source_gid", "b")):
         n, pos = _read_leb128(data, pos)
         if data[pos : pos + n].decode(errors="replace") != key:
-            raise ValueError(f"attachment: expected {key}")
+            raise ValueError(f"attachment: neither format ({len(data)} bytes)")
         pos += n
         if kind == "q":
             if pos + 8 > len(data):
@@ -176,8 +190,9 @@ def session_config(
 
 
 class TopicPublisher:
-    """One topic's Zenoh publisher: puts CDR payloads with the rmw_zenoh attachment
-    (a sequence number of its own, the source timestamp, the node's gid)."""
+    """One topic's Zenoh publisher: puts CDR payloads with the rmw_zenoh attachment (a
+    sequence number of its own, the source timestamp as rmw_zenoh sets it: the
+    publication time on the publisher's clock, and a gid of its own)."""
 
     __slots__ = ("_gid", "_listener", "_matching", "_pub", "_seq")
 
@@ -196,10 +211,9 @@ class TopicPublisher:
         return self._matching[0]
 
     def put(self, data: bytes, stamp: float) -> None:
-        """Put a CDR payload stamped ``stamp`` [s]."""
-        ns = stamp_ns(stamp)
-        self._pub.put(data, attachment=_ATTACHMENT.pack(_SEQ, next(self._seq), _TS, ns, _GID,
-                                                        16, self._gid))  # fmt: skip
+        """Put a CDR payload (``stamp`` [s] is its header's, if it has one)."""
+        self._pub.put(data, attachment=encode_attachment(next(self._seq), time.time_ns(),
+                                                         self._gid))  # fmt: skip
 
     def pose(self, values: Sequence[float], stamp: float, frame_id: str = "world") -> None:
         """Put a PoseStamped given as ``(px, py, pz, w, x, y, z)``."""
@@ -217,15 +231,22 @@ class TopicPublisher:
 @dataclass
 class ZenohNode:
     """A Zenoh session for our nodes: publishes and subscribes topics of the table. It
-    is the Zenoh :class:`~.bus.Bus` (``float_stamps``: a Float64's stamp is the
-    attachment's source timestamp).
+    is the Zenoh :class:`~.bus.Bus`. A Float64 carries no stamp of its own (its
+    attachment's source timestamp is its publication time, as rmw_zenoh sets it), so
+    ``float_stamps`` is False: the graph pairs it with its companion pose, as over ROS 1.
+
+    Liveliness tokens as rmw_zenoh declares them: one per node (``nodes``: several nodes
+    may share the session, each gets its own), one per publisher and one per subscriber,
+    under the node that owns the topic (``owners``, default: the first node).
 
     Args:
-        name: Node name (for the liveliness tokens).
+        name: Node name (the first node of the session).
         listen: Endpoints to listen on, e.g. ["tcp/10.0.0.2:7447"] (never all interfaces).
         connect: Endpoints of peers or routers to connect to.
         mode: "peer", "client" or "router".
         domain: ROS domain id.
+        nodes: The names of the nodes on this session (default: ``[name]``).
+        owners: Which node publishes or subscribes a topic, by topic name.
     """
 
     name: str
@@ -233,6 +254,8 @@ class ZenohNode:
     connect: list[str] = field(default_factory=list)
     mode: str = "peer"
     domain: int = 0
+    nodes: list[str] = field(default_factory=list)
+    owners: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         import zenoh
@@ -240,22 +263,38 @@ class ZenohNode:
         self._zenoh = zenoh
         self.session = zenoh.open(session_config(self.listen, self.connect, self.mode))
         self._ts = typestore()
-        zid = str(self.session.zid())
-        self._gid = bytes.fromhex(zid.rjust(32, "0"))[:16]
+        self._zid = str(self.session.zid())
+        self._ids = itertools.count(len(self.nodes or [self.name]))
+        self._node_ids = {n: i for i, n in enumerate(self.nodes or [self.name])}
         self._tokens = [
             self.session.liveliness().declare_token(
-                f"@ros2_lv/{self.domain}/{zid}/0/0/NN/%/%/{self.name}"
+                f"@ros2_lv/{self.domain}/{self._zid}/{i}/{i}/NN/%/%/{n}"
             )
+            for n, i in self._node_ids.items()
         ]
         self._pubs: dict[str, TopicPublisher] = {}
         self._subs: list[Any] = []
         self._lock = threading.Lock()
         self.dropped = 0
-        self.float_stamps = True
+        self.dropped_by_topic: dict[str, int] = {}
+        self.float_stamps = False
+
+    def _token(self, kind: str, name: str, ke: str) -> None:
+        """A publisher's (MP) or subscriber's (MS) liveliness token."""
+        owner = self.owners.get(name, self.name)
+        nid = self._node_ids.get(owner, 0)
+        mangled = name.replace("/", "%")
+        pkg_type, digest = ke.split("/")[-2:]
+        self._tokens.append(
+            self.session.liveliness().declare_token(
+                f"@ros2_lv/{self.domain}/{self._zid}/{nid}/{next(self._ids)}/{kind}/%/%/"
+                f"{owner}/{mangled}/{pkg_type}/{digest}/::,10:,:,:,,"
+            )
+        )
 
     def publisher(self, name: str) -> TopicPublisher:
-        """The publisher of a topic of the table, declared (with its liveliness token) on
-        first use. A node that publishes per message holds on to it."""
+        """The publisher of a topic of the table, declared (with its liveliness token and
+        a gid of its own) on first use. A node that publishes per message holds on to it."""
         got = self._pubs.get(name)
         if got is not None:
             return got
@@ -268,15 +307,8 @@ class ZenohNode:
                 pub = self.session.declare_publisher(
                     ke, express=True, congestion_control=self._zenoh.CongestionControl.BLOCK
                 )
-                mangled = name.replace("/", "%")
-                pkg_type, digest = ke.split("/")[-2:]
-                self._tokens.append(
-                    self.session.liveliness().declare_token(
-                        f"@ros2_lv/{self.domain}/{self.session.zid()}/0/{len(self._pubs) + 1}/"
-                        f"MP/%/%/{self.name}/{mangled}/{pkg_type}/{digest}/::,10:,:,:,,"
-                    )
-                )
-                self._pubs[name] = TopicPublisher(pub, self._gid)
+                self._token("MP", name, ke)
+                self._pubs[name] = TopicPublisher(pub, secrets.token_bytes(16))
             return self._pubs[name]
 
     def publish_pose(self, name: str, pose: Pose, stamp: float, frame_id: str = "world") -> None:
@@ -293,16 +325,20 @@ class ZenohNode:
         return time.time()
 
     def drop(self, name: str, reason: object) -> None:
-        """Count a sample on ``name`` as dropped, with a log line saying why."""
-        self.dropped += 1
-        log.warning("dropped a malformed sample on %s: %s", name, reason)
+        """Count a sample on ``name`` as dropped: the first on a topic is logged with why,
+        the rest are counted and reported once, when the session closes."""
+        with self._lock:
+            self.dropped += 1
+            n = self.dropped_by_topic[name] = self.dropped_by_topic.get(name, 0) + 1
+        if n == 1:
+            log.warning("dropped a malformed sample on %s: %s (further ones counted)", name, reason)
 
     def subscribe(self, name: str, callback: Callback) -> None:
         """Call ``callback(stamp, value)`` for each valid sample (the bus interface:
         :mod:`.bus`): a PoseStamped as its header stamp and seven floats, a Float64 as
-        the attachment's source timestamp and its value, a String as None and its text.
-        Samples that do not decode (truncated CDR, bad attachment) are dropped with a
-        log line."""
+        None and its value, a String as None and its text. Samples whose payload does not
+        decode are dropped and counted; the attachment (either rmw_zenoh format, or none)
+        is not needed."""
         kind = topic(name).msgtype
 
         def on_sample(sample: Any) -> None:
@@ -316,18 +352,19 @@ class ZenohNode:
                     value = decode_string(data)
                 else:
                     value = decode_float64(data)
-                    att = sample.attachment
-                    if att is not None:
-                        stamp = ns_seconds(decode_attachment(att.to_bytes())[1])
             except Exception as exc:  # anything that does not decode is dropped
                 self.drop(name, exc)
                 return
             callback(stamp, value)
 
-        self._subs.append(self.session.declare_subscriber(key_expr(name, self.domain), on_sample))
+        ke = key_expr(name, self.domain)
+        self._subs.append(self.session.declare_subscriber(ke, on_sample))
+        self._token("MS", name, ke)
 
     def close(self) -> None:
-        """Undeclare everything and close the session."""
+        """Undeclare everything and close the session (reporting the drops per topic)."""
+        for name, n in sorted(self.dropped_by_topic.items()):
+            log.warning("dropped %d malformed samples on %s", n, name)
         for t in self._tokens:
             t.undeclare()
         self.session.close()

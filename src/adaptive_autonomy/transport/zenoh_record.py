@@ -5,12 +5,20 @@ from __future__ import annotations
 import signal
 import threading
 import time
+from collections import deque
 from typing import Any
 
 from ..geometry import Pose
 from . import topics
 from .record import BagRecorder
 from .zenoh_link import ZenohNode
+
+#: The pose each Float64 topic is published with, one for one.
+COMPANIONS = {
+    topics.USER_ALPHA: topics.USER_TARGET,
+    topics.AUTO_ALPHA: topics.AUTO_TARGET,
+    topics.SHARED_CONFIDENCE: topics.SHARED_TARGET,
+}
 
 
 def record(bag_path: str, listen: list[str], connect: list[str], mode: str = "peer",
@@ -25,10 +33,19 @@ def record(bag_path: str, listen: list[str], connect: list[str], mode: str = "pe
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
 
+    # A Float64 has no stamp: it is logged at the stamp of its companion pose (the k-th
+    # value with the k-th pose, as the graph pairs them), else at the wall clock.
+    waiting: dict[str, deque[float]] = {c: deque(maxlen=1000) for c in COMPANIONS.values()}
+
     def writer(name: str, kind: str) -> Any:
         def on(stamp: float | None, value: Any) -> None:
-            t = stamp if stamp is not None else time.time()
             with lock:
+                if stamp is None:
+                    q = waiting.get(COMPANIONS.get(name, ""))
+                    stamp = q.popleft() if q else time.time()
+                elif name in waiting:
+                    waiting[name].append(stamp)
+                t = stamp
                 if kind == topics.POSE_STAMPED:
                     bag.pose(name, t, Pose(value[:3], value[3:]))
                 elif kind == topics.STRING:
@@ -46,7 +63,7 @@ def record(bag_path: str, listen: list[str], connect: list[str], mode: str = "pe
         while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
             stop.wait(0.1)
     finally:
-        node.close()
+        node.close()  # (it reports the samples it dropped, per topic)
         with lock:
             bag.close()
-    return bag.message_count
+    return bag.message_count  # the messages written: a dropped one is not counted
