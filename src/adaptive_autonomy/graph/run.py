@@ -33,6 +33,17 @@ def run_ros1(name: str, options: dict[str, object] | None = None) -> None:
         th.join(timeout=2)
 
 
+def owners_of(names: list[str]) -> dict[str, str]:
+    """Which of the named nodes uses each topic (the first that does): a shared session
+    declares each topic's liveliness token under that node."""
+    owners: dict[str, str] = {}
+    for n in names:
+        cls = registry.NODES[n]
+        for t in (*cls.publishes, *cls.subscribes):
+            owners.setdefault(t, n)
+    return owners
+
+
 def run_zenoh(
     names: list[str],
     listen: list[str],
@@ -48,14 +59,8 @@ def run_zenoh(
     from ..transport.zenoh_link import ZenohNode
 
     registry.check_names(names)
-    # One liveliness token per node, and each topic's token under the node that uses it.
-    owners: dict[str, str] = {}
-    for n in names:
-        cls = registry.NODES[n]
-        for t in (*cls.publishes, *cls.subscribes):
-            owners.setdefault(t, n)
     bus = ZenohNode(names[0], listen=listen, connect=connect, mode=mode, nodes=list(names),
-                    owners=owners)  # fmt: skip
+                    owners=owners_of(names))  # fmt: skip
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())

@@ -8,16 +8,16 @@ What follows rmw_zenoh (its design notes and attachment helpers, 2024-25):
   topic without its leading slash, the hash the type's RIHS01 description hash.
 - Payloads in CDR with the 4-byte encapsulation header (little endian), as rosbags and
   ROS 2 serialise them.
-- An attachment per sample, serialised as zenoh-ext does it: the strings
-  ``sequence_number``, ``source_timestamp`` and ``source_gid`` each followed by its value
-  (int64 little endian, int64 nanoseconds, 16 bytes), strings and buffers prefixed by
-  their LEB128 length.
-- Liveliness tokens for nodes and publishers under ``@ros2_lv/<domain>/...``.
+- An attachment per sample in the current format (33 bytes): int64 sequence number,
+  int64 source timestamp (the publication time, ns), then the publisher's 16-byte gid
+  with its length, written by zenoh-ext's serializer; the older format with key
+  strings is read too.
+- Liveliness tokens for each node, publisher and subscriber under ``@ros2_lv/<domain>/...``.
 
 What does not: the liveliness tokens' QoS and enclave fields are written in a fixed,
-simplified form (``%`` for empty, default QoS), subscribers declare no tokens, no
-services, no publication caches (no TRANSIENT_LOCAL), and no type description service:
-enough for a ROS 2 system on rmw_zenoh to see the data in principle, not a full RMW.
+simplified form (``%`` for empty, default QoS), no services, no publication caches (no
+TRANSIENT_LOCAL), and no type description service: enough for a ROS 2 client on
+rmw_zenoh to see and decode the data (tested with zenoh-ros2-sdk), not a full RMW.
 
 Sessions never listen on all interfaces by default (explicit endpoints only) and
 multicast scouting is off unless asked for.
