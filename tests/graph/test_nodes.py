@@ -196,3 +196,25 @@ def test_sim_ros_interface_stops_the_arm_when_commands_stop(cell):
     assert node.stops == 1 and node.watchdog.stale
     assert float(np.linalg.norm(b - a)) < 1e-3  # at rest, short of the goal
     assert float(np.linalg.norm(goal - b)) > 0.1
+
+
+def test_a_source_that_restarts_its_clock_is_followed_again_and_logged(caplog):
+    from dataclasses import replace
+
+    bus, nodes = _graph(True)
+    user = nodes[0]
+    # The client's clock is at 100 s ...
+    run = [(replace(s, t=s.t + 100.0), replace(r, t=r.t + 100.0)) for s, r in steps(40)]
+    drive(bus, run, "I", settle_s=0, robot_lead_s=0)
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    sent = bus.sent.get(topics.USER_ALPHA, 0)
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for k in range(6):  # ... then it restarted: its clock starts again near 0
+            s = run[k][0]
+            t = 0.5 + k / 90
+            head.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), t)
+            proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), t)
+    # The first two are dropped (a glitch is not a restart), the third starts anew.
+    assert bus.sent.get(topics.USER_ALPHA, 0) == sent + 4
+    assert user.stage.inference.stamps.resyncs == 1
+    assert any("clock restarted" in r.getMessage() for r in caplog.records)
