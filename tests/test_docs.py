@@ -44,3 +44,26 @@ def test_every_autonomy_option_is_in_method_md():
     text = (ROOT / "docs" / "method.md").read_text()
     for field in dataclasses.fields(AutonomyConfig):
         assert f"`{field.name}`" in text, field.name
+
+
+def test_the_study_tables_are_generated_from_the_results_they_report():
+    # docs/study.md's tables are renderings of docs/results (summary.json, trials.csv of
+    # the runs reported): a hand-edited number, or a table not regenerated after a new
+    # run, fails here (python -m adaptive_autonomy.study.doc_tables --write).
+    from adaptive_autonomy.study.doc_tables import stale, tables
+
+    assert len(tables()) == 8
+    assert stale() == []
+
+
+def test_a_changed_number_in_a_study_table_is_caught(tmp_path):
+    from adaptive_autonomy.study.doc_tables import DOC, stale
+
+    doc = tmp_path / "study.md"
+    text = DOC.read_text()
+    marker = "<!-- table conditions -->\n"
+    i = text.index(marker) + len(marker)
+    row = text.index("| detection AUC", i)
+    end = text.index("\n", row)
+    doc.write_text(text[:row] + text[row:end].replace("0.", "0.9", 1) + text[end:])
+    assert stale(doc) == ["conditions"]

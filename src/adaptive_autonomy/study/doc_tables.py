@@ -1,0 +1,283 @@
+"""The tables of docs/study.md, made from the results they report, so that the docs cannot
+go stale: each table sits between ``<!-- table NAME -->`` and ``<!-- end table NAME -->``
+and is the rendering of a results folder kept in ``docs/results/`` (its summary.json and
+trials.csv, as ``aa experiment`` wrote them). A test fails when a table and its rendering
+differ.
+
+    python -m adaptive_autonomy.study.doc_tables            # check
+    python -m adaptive_autonomy.study.doc_tables --write    # rewrite the tables
+
+To report a new run: ``aa experiment --out results --jobs 2``, copy its summary.json and
+trials.csv to ``docs/results/seed-2020/`` (and the others), then ``--write``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from .goals import goals_markdown, kinds_markdown
+
+ROOT = Path(__file__).resolve().parents[3]
+DOC = ROOT / "docs" / "study.md"
+RESULTS = ROOT / "docs" / "results"
+VARIANTS = ("thesis", "calibrated", "recommended")
+_HEAD = "| | thesis scales (1 m) | calibrated scales | recommended |\n| --- | --- | --- | --- |"
+
+
+class Results:
+    """One results folder: its summary and its trials."""
+
+    def __init__(self, folder: Path):
+        self.summary: dict[str, Any] = json.loads((folder / "summary.json").read_text())
+        with (folder / "trials.csv").open(newline="") as fh:
+            self.rows = list(csv.DictReader(fh))
+
+    def v(self, variant: str) -> dict[str, Any]:
+        return dict(self.summary["variants"][variant])
+
+    def pair(self, variant: str, metric: str, a: str, b: str) -> tuple[float, float, float]:
+        for r in self.v(variant)[metric]:
+            if {r["a"], r["b"]} == {a, b}:
+                ma, mb = (r["mean_a"], r["mean_b"]) if r["a"] == a else (r["mean_b"], r["mean_a"])
+                return float(ma), float(mb), float(r["p_student"])
+        raise KeyError((metric, a, b))
+
+    def mean(self, variant: str, cond: str, col: str = "completion_time_s") -> float:
+        x = [float(r[col]) for r in self.rows
+             if r["variant"] == variant and r["condition"] == cond and r[col] != ""]  # fmt: skip
+        return sum(x) / len(x)
+
+    def success(self, variant: str, cond: str) -> float:
+        x = [int(r["success"]) for r in self.rows
+             if r["variant"] == variant and r["condition"] == cond]  # fmt: skip
+        return sum(x) / len(x)
+
+
+def _row(label: str, cells: list[str]) -> str:
+    return f"| {label} | " + " | ".join(cells) + " |"
+
+
+def conditions_table(r: Results) -> str:
+    """The thesis's conditions (D and I), per variant."""
+    lines = [_HEAD]
+    lines.append(_row("success rate (all 120 trials)",
+                      [f"{r.v(v)['success_rate'] * 100:.0f} %" for v in VARIANTS]))  # fmt: skip
+    for a, b in (("1D", "1I"), ("1I", "0D")):
+        lines.append(_row(f"completion time {a} vs {b}", [
+            "{:.2f} s vs {:.2f} s, p = {:.2g}".format(*r.pair(v, "completion_time", a, b))
+            for v in VARIANTS
+        ]))  # fmt: skip
+    lines.append(_row("average alpha 0I vs 1I", [
+        "{:.3f} vs {:.3f}, p = {:.2g}".format(*r.pair(v, "mean_alpha", "0I", "1I"))
+        for v in VARIANTS
+    ]))  # fmt: skip
+    lines.append(_row("detection AUC of per-sample alpha",
+                      [f"{r.v(v)['auc']:.3f}" for v in VARIANTS]))  # fmt: skip
+
+    def det(v: str) -> str:
+        t = r.v(v)["detection_time"]
+        m = t.get("median_s")
+        tail = f", median {m:.2f} s after the bell" if isinstance(m, float) and m == m else ""
+        return f"{t['detected']} of {t['trials']}" + tail
+
+    lines.append(_row(
+        "1I trials where alpha fell below 0.5 after the bell (reaction time included)",
+        [det(v) for v in VARIANTS],
+    ))  # fmt: skip
+    sf = [r.v(v)["safety"] for v in VARIANTS]
+    lines.append(_row("gripper path while distracted, 1I vs 1D", [
+        f"{s['path_1I_mean_m']:.3f} m vs {s['path_1D_mean_m']:.3f} m (Welch p = {s['p_welch']:.2g})"
+        for s in sf
+    ]))  # fmt: skip
+    lines.append(_row("peak gripper speed while distracted, 1I vs 1D", [
+        f"{s['peak_1I_mean_mps']:.2f} vs {s['peak_1D_mean_mps']:.2f} m/s" for s in sf
+    ]))  # fmt: skip
+    return "\n".join(lines)
+
+
+def shared_table(r: Results) -> str:
+    """Mode S against D and I, per variant."""
+    lines = [_HEAD]
+    lines.append(_row("completion time, focused: 0S vs 0D vs 0I", [
+        "{:.2f} vs {:.2f} vs {:.2f} s (0S-0D p = {:.2g})".format(
+            r.mean(v, "0S"), r.mean(v, "0D"), r.mean(v, "0I"),
+            r.pair(v, "completion_time_shared", "0S", "0D")[2],
+        ) for v in VARIANTS
+    ]))  # fmt: skip
+    sf = [r.v(v)["safety"] for v in VARIANTS]
+    lines.append(_row("gripper path while distracted: 1S vs 1I vs 1D", [
+        f"{s['path_1S_mean_m']:.3f} m vs {s['path_1I_mean_m']:.3f} m vs "
+        f"{s['path_1D_mean_m']:.3f} m (1S-1D p = {s['p_welch_1S_1D']:.2g})" for s in sf
+    ]))  # fmt: skip
+    lines.append(_row("peak speed while distracted, 1S vs 1I vs 1D", [
+        f"{s['peak_1S_mean_mps']:.2f} vs {s['peak_1I_mean_mps']:.2f} vs "
+        f"{s['peak_1D_mean_mps']:.2f} m/s" for s in sf
+    ]))  # fmt: skip
+    lines.append(_row("completion time, distracted: 1S vs 1I vs 1D", [
+        "{:.2f} vs {:.2f} vs {:.2f} s".format(r.mean(v, "1S"), r.mean(v, "1I"), r.mean(v, "1D"))
+        for v in VARIANTS
+    ]))  # fmt: skip
+    lines.append(_row("success rate 1S (1I, 1D)", [
+        "{:.0f} % ({:.0f} %, {:.0f} %)".format(
+            100 * r.success(v, "1S"), 100 * r.success(v, "1I"), 100 * r.success(v, "1D"))
+        for v in VARIANTS
+    ]))  # fmt: skip
+    sh = [r.v(v)["shared"] for v in VARIANTS]
+    lines.append(_row("mean autonomy alpha / helpfulness / friendliness (S trials)", [
+        f"{h['mean_auto_alpha']:.2f} / {h['mean_helpfulness']:.2f} / {h['mean_friendliness']:.2f}"
+        for h in sh
+    ]))  # fmt: skip
+    return "\n".join(lines)
+
+
+def cups_table(r: Results) -> str:
+    """Three cups: the predictors and mode S, per variant."""
+    sh = [r.v(v)["shared"] for v in VARIANTS]
+    n = sh[-1]["predictors"]["trials"]
+    lines = [_HEAD]
+    lines.append(_row(
+        f"prediction accuracy, memory-based vs amnesic ({n} S trials, fraction of samples)",
+        [f"{p['memory_mean']:.2f} vs {p['amnesic_mean']:.2f} (Wilcoxon p = {p['wilcoxon_p']:.0e}; "
+         f"{p['memory_better']} vs {p['amnesic_better']} trials)"
+         for p in (h["predictors"] for h in sh)],
+    ))  # fmt: skip
+    lines.append(_row(
+        "time until the prediction settles on the true cup for good (mean where it does)",
+        [f"{h['prediction_settle_s']:.1f} s" for h in sh],
+    ))  # fmt: skip
+    lines.append(_row("completion time, focused: 0S vs 0D vs 0I", [
+        "{:.2f} vs {:.2f} vs {:.2f} s".format(r.mean(v, "0S"), r.mean(v, "0D"), r.mean(v, "0I"))
+        for v in VARIANTS
+    ]))  # fmt: skip
+    sf = [r.v(v)["safety"] for v in VARIANTS]
+    lines.append(_row("gripper path while distracted: 1S vs 1I vs 1D", [
+        f"{s['path_1S_mean_m']:.3f} vs {s['path_1I_mean_m']:.3f} vs {s['path_1D_mean_m']:.3f} m"
+        for s in sf
+    ]))  # fmt: skip
+    lines.append(_row("success rate 1S (1D)", [
+        "{:.0f} % ({:.0f} %)".format(100 * r.success(v, "1S"), 100 * r.success(v, "1D"))
+        for v in VARIANTS
+    ]))  # fmt: skip
+    return "\n".join(lines)
+
+
+#: The thesis's finding for each pair, and whether I must be the slower.
+THESIS_PATTERN = (
+    ("0D", "0I", "completion time", "not significant"),
+    ("0I", "1D", "completion time", "not significant"),
+    ("1D", "1I", "completion time", "significant (I slower)"),
+    ("1I", "0D", "completion time", "significant (I slower)"),
+    ("0D", "1D", "completion time", "not significant"),
+    ("0I", "1I", "completion time", "not significant"),
+)
+
+
+def _pattern_cells(r: Results) -> list[tuple[str, str]]:
+    """(ours, same?) for each row of the pattern table, thesis preset."""
+    out = []
+    for a, b, _, want in THESIS_PATTERN:
+        ma, mb, p = r.pair("thesis", "completion_time", a, b)
+        sig = p < 0.125
+        ok = sig == want.startswith("significant")
+        if ok and sig:  # I must be the slower one
+            ok = (ma if a.endswith("I") else mb) > (mb if a.endswith("I") else ma)
+        out.append((f"{ma:.2f} vs {mb:.2f} s, p = {p:.2g}", "yes" if ok else "**no**"))
+    ma, mb, p = r.pair("thesis", "mean_alpha", "0I", "1I")
+    ok = p < 0.125 and mb < ma
+    out.append((f"{ma:.3f} vs {mb:.3f}, p = {p:.2g}", "yes" if ok else "**no**"))
+    return out
+
+
+def pattern_table(r2020: Results, r2021: Results) -> str:
+    """The thesis's pattern of significant pairs against the study's, on two seeds."""
+    lines = [
+        "| pair | measure | the thesis (6 subjects, p < 0.125) | seed 2020 | same? | seed 2021 "
+        "| same? |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    rows = [(f"{a}-{b}", m, w) for a, b, m, w in THESIS_PATTERN]
+    rows.append(("0I-1I", "average alpha", "significant (lower with the distractor)"))
+    for (pair, measure, want), c20, c21 in zip(
+        rows, _pattern_cells(r2020), _pattern_cells(r2021), strict=True
+    ):
+        lines.append(f"| {pair} | {measure} | {want} | {c20[0]} | {c20[1]} | {c21[0]} | {c21[1]} |")
+    return "\n".join(lines)
+
+
+def tables(results: Path = RESULTS) -> dict[str, str]:
+    """Every table of docs/study.md by name, rendered from ``results``."""
+    r20 = Results(results / "seed-2020")
+    r21 = Results(results / "seed-2021")
+    cups = Results(results / "three-cups")
+    renders: dict[str, Callable[[], str]] = {
+        "goals-2020": lambda: goals_markdown(r20.summary).rstrip("\n"),
+        "goals-2021": lambda: goals_markdown(r21.summary).rstrip("\n"),
+        "kinds-recommended": lambda: kinds_markdown(r20.summary, "recommended").rstrip("\n"),
+        "kinds-thesis": lambda: kinds_markdown(r20.summary, "thesis").rstrip("\n"),
+        "conditions": lambda: conditions_table(r20),
+        "pattern": lambda: pattern_table(r20, r21),
+        "shared": lambda: shared_table(r20),
+        "three-cups": lambda: cups_table(cups),
+    }
+    return {k: f() for k, f in renders.items()}
+
+
+def _block(name: str) -> re.Pattern[str]:
+    n = re.escape(name)
+    return re.compile(rf"(<!-- table {n} -->\n).*?(\n<!-- end table {n} -->)", re.S)
+
+
+def stale(doc: Path = DOC, results: Path = RESULTS) -> list[str]:
+    """The names of the tables of ``doc`` that differ from their rendering (or are
+    missing from it)."""
+    text = doc.read_text()
+    out = []
+    for name, table in tables(results).items():
+        m = _block(name).search(text)
+        if m is None or text[m.end(1) : m.start(2)] != table:
+            out.append(name)
+    return out
+
+
+def _replacer(table: str) -> Callable[[re.Match[str]], str]:
+    def sub(m: re.Match[str]) -> str:
+        return m.group(1) + table + m.group(2)
+
+    return sub
+
+
+def write(doc: Path = DOC, results: Path = RESULTS) -> None:
+    """Rewrite the tables of ``doc`` from ``results``."""
+    text = doc.read_text()
+    for name, table in tables(results).items():
+        pattern = _block(name)
+        if pattern.search(text) is None:
+            raise SystemExit(f"{doc} has no markers for the table {name!r}")
+        text = pattern.sub(_replacer(table), text)
+    doc.write_text(text)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="the tables of docs/study.md, from docs/results")
+    ap.add_argument("--write", action="store_true", help="rewrite the tables")
+    args = ap.parse_args()
+    if args.write:
+        write()
+        print(f"rewrote the tables of {DOC}")
+        return
+    bad = stale()
+    if bad:
+        print(f"stale tables in {DOC}: {bad} (python -m {__spec__.name} --write)")
+        sys.exit(1)
+    print("the tables of docs/study.md match docs/results")
+
+
+if __name__ == "__main__":
+    main()
