@@ -625,3 +625,19 @@ def test_mode_s_in_the_console_reaches_the_cup_with_a_simulated_operator(cell: C
         assert c.command.shared.auto is not None
     finally:
         c.stop()
+
+
+def test_a_wildcard_address_prints_the_machines_real_addresses(cell: Cell) -> None:
+    from adaptive_autonomy.console.app import machine_addresses
+
+    addrs = machine_addresses()
+    assert addrs[0] == "127.0.0.1" and "0.0.0.0" not in addrs
+    c = Console(ConsoleConfig(port=0), cell=cell)  # on loopback (tests bind nowhere else)
+    try:
+        object.__setattr__(c.config, "host", "0.0.0.0")  # as --host 0.0.0.0 would print
+        urls = c.urls()
+        assert urls == [f"http://{a}:{c.port}/" for a in addrs]
+        assert all("0.0.0.0" not in u for u in urls)
+    finally:
+        object.__setattr__(c.config, "host", "127.0.0.1")
+        c.stop()

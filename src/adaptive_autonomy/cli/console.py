@@ -37,7 +37,10 @@ def run(args: argparse.Namespace) -> int:
     console = Console(cfg).start()
     try:
         what = "experiment mode" if cfg.experiment else f"live, mode {console.pipeline.mode.value}"
-        print(f"aa console ({what}, operator: {cfg.operator}): open {console.url}", flush=True)
+        urls = console.urls()
+        print(f"aa console ({what}, operator: {cfg.operator}): open {urls[0]}", flush=True)
+        for other in urls[1:]:
+            print(f"  or, from another machine: {other}", flush=True)
         if console.token is not None:
             print("  the token is required in the URL; keep it secret", flush=True)
         if console.fingerprint is not None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import io
+import itertools
 import logging
 import threading
 import time
@@ -43,6 +44,45 @@ from .server import make_server, post
 
 FloatArray = npt.NDArray[np.float64]
 log = logging.getLogger(__name__)
+
+
+def machine_addresses(ipv6: bool = False) -> list[str]:
+    """This machine's addresses, loopback first (from the interfaces, as ``ip`` lists
+    them; the host name's addresses where ``ip`` is missing). Nothing is sent anywhere."""
+    import ipaddress
+    import shutil
+    import socket
+    import subprocess
+
+    found: list[str] = []
+    ip = shutil.which("ip")
+    if ip is not None:
+        try:
+            out = subprocess.run([ip, "-o", "addr", "show"], capture_output=True, text=True,
+                                 timeout=5).stdout  # fmt: skip
+        except (OSError, subprocess.SubprocessError):
+            out = ""
+        for line in out.splitlines():
+            parts = line.split()
+            for kind, value in itertools.pairwise(parts):
+                if kind in ("inet", "inet6"):
+                    found.append(value.split("/")[0])
+    if not found:
+        try:
+            found = [str(a[4][0]) for a in socket.getaddrinfo(socket.gethostname(), None)]
+        except OSError:
+            found = []
+    out_: list[str] = []
+    for a in ["127.0.0.1", *found]:
+        try:
+            addr = ipaddress.ip_address(a)
+        except ValueError:
+            continue
+        if addr.version == 6 and (not ipv6 or addr.is_link_local):
+            continue
+        if a not in out_:
+            out_.append(a)
+    return out_
 
 
 class Console(ClientInput):
@@ -151,11 +191,17 @@ class Console(ClientInput):
     @property
     def url(self) -> str:
         """The URL to open (with the token when one is needed)."""
-        host = self.config.host
-        shown = f"[{host}]" if ":" in host else host
+        return self.urls()[0]
+
+    def urls(self) -> list[str]:
+        """The URLs that reach the console: for a wildcard address (0.0.0.0, ::) one per
+        address of this machine (the wildcard itself opens nowhere), else the one."""
+        hosts = [self.config.host]
+        if self.config.host in ("0.0.0.0", "::", ""):
+            hosts = machine_addresses(ipv6=self.config.host == "::")
         scheme = "https" if self.config.tls else "http"
-        base = f"{scheme}://{shown}:{self.port}/"
-        return base + (f"?token={self.token}" if self.token is not None else "")
+        query = f"?token={self.token}" if self.token is not None else ""
+        return [f"{scheme}://{f'[{h}]' if ':' in h else h}:{self.port}/{query}" for h in hosts]
 
     @property
     def server(self) -> Any:
