@@ -112,23 +112,29 @@ while True:
 """
 
 
-def test_sigkill_loses_at_most_the_last_second(tmp_path):
-    bag = tmp_path / "live"
-    proc = subprocess.Popen(
-        [sys.executable, "-c", WRITER, str(bag)], stdout=subprocess.PIPE, text=True
-    )
-    lines = []
+def _killed_after(script: str, bag: Path, seconds: float) -> list[list[str]]:
+    """Run a writer script on ``bag``, kill it with SIGKILL once it has written for
+    ``seconds``, and return the lines it printed (count, stamp)."""
+    proc = subprocess.Popen([sys.executable, "-c", script, str(bag)], stdout=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    lines: list[list[str]] = []
     deadline = time.time() + 30
     while time.time() < deadline:
         line = proc.stdout.readline()
         if not line:
             break
         lines.append(line.split())
-        if float(lines[-1][1]) - float(lines[0][1]) > 2.5:
+        if float(lines[-1][1]) - float(lines[0][1]) > seconds:
             break
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     proc.stdout.close()
+    return lines
+
+
+def test_sigkill_loses_at_most_the_last_second(tmp_path):
+    bag = tmp_path / "live"
+    lines = _killed_after(WRITER, bag, 2.5)
     written, last_t = int(lines[-1][0]), float(lines[-1][1])
     got = list(read_messages(bag / "live.mcap"))
     assert got, "nothing readable after SIGKILL"
@@ -166,21 +172,7 @@ while True:
 
 def test_aa_replay_recovers_a_killed_recording_but_its_last_second(tmp_path):
     bag = tmp_path / "live"
-    proc = subprocess.Popen(
-        [sys.executable, "-c", PAIRS_WRITER, str(bag)], stdout=subprocess.PIPE, text=True
-    )
-    lines = []
-    deadline = time.time() + 30
-    while time.time() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line.split())
-        if float(lines[-1][1]) > 3.0:
-            break
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    proc.stdout.close()
+    lines = _killed_after(PAIRS_WRITER, bag, 3.0)
     written, last_t = int(lines[-1][0]), float(lines[-1][1])
     assert (bag / "metadata.yaml").exists()  # the folder as the dead recorder left it
     out = subprocess.run([str(AA), "replay", str(bag)], capture_output=True, text=True,

@@ -60,6 +60,21 @@ class Results:
         return sum(x) / len(x)
 
 
+def _times(r: Results, conds: tuple[str, ...]) -> list[str]:
+    """Per variant: the mean completion times of ``conds``, "a vs b vs c s"."""
+    return [" vs ".join(f"{r.mean(v, c):.2f}" for c in conds) + " s" for v in VARIANTS]
+
+
+def _successes(r: Results, first: str, others: tuple[str, ...]) -> list[str]:
+    """Per variant: the success rate of ``first``, then of ``others`` in brackets."""
+    return [
+        f"{100 * r.success(v, first):.0f} % ("
+        + ", ".join(f"{100 * r.success(v, c):.0f} %" for c in others)
+        + ")"
+        for v in VARIANTS
+    ]
+
+
 def _row(label: str, cells: list[str]) -> str:
     return f"| {label} | " + " | ".join(cells) + " |"
 
@@ -120,15 +135,9 @@ def shared_table(r: Results) -> str:
         f"{s['peak_1S_mean_mps']:.2f} vs {s['peak_1I_mean_mps']:.2f} vs "
         f"{s['peak_1D_mean_mps']:.2f} m/s" for s in sf
     ]))  # fmt: skip
-    lines.append(_row("completion time, distracted: 1S vs 1I vs 1D", [
-        "{:.2f} vs {:.2f} vs {:.2f} s".format(r.mean(v, "1S"), r.mean(v, "1I"), r.mean(v, "1D"))
-        for v in VARIANTS
-    ]))  # fmt: skip
-    lines.append(_row("success rate 1S (1I, 1D)", [
-        "{:.0f} % ({:.0f} %, {:.0f} %)".format(
-            100 * r.success(v, "1S"), 100 * r.success(v, "1I"), 100 * r.success(v, "1D"))
-        for v in VARIANTS
-    ]))  # fmt: skip
+    lines.append(_row("completion time, distracted: 1S vs 1I vs 1D",
+                      _times(r, ("1S", "1I", "1D"))))  # fmt: skip
+    lines.append(_row("success rate 1S (1I, 1D)", _successes(r, "1S", ("1I", "1D"))))
     sh = [r.v(v)["shared"] for v in VARIANTS]
     lines.append(_row("mean autonomy alpha / helpfulness / friendliness (S trials)", [
         f"{h['mean_auto_alpha']:.2f} / {h['mean_helpfulness']:.2f} / {h['mean_friendliness']:.2f}"
@@ -152,19 +161,13 @@ def cups_table(r: Results) -> str:
         "time until the prediction settles on the true cup for good (mean where it does)",
         [f"{h['prediction_settle_s']:.1f} s" for h in sh],
     ))  # fmt: skip
-    lines.append(_row("completion time, focused: 0S vs 0D vs 0I", [
-        "{:.2f} vs {:.2f} vs {:.2f} s".format(r.mean(v, "0S"), r.mean(v, "0D"), r.mean(v, "0I"))
-        for v in VARIANTS
-    ]))  # fmt: skip
+    lines.append(_row("completion time, focused: 0S vs 0D vs 0I", _times(r, ("0S", "0D", "0I"))))
     sf = [r.v(v)["safety"] for v in VARIANTS]
     lines.append(_row("gripper path while distracted: 1S vs 1I vs 1D", [
         f"{s['path_1S_mean_m']:.3f} vs {s['path_1I_mean_m']:.3f} vs {s['path_1D_mean_m']:.3f} m"
         for s in sf
     ]))  # fmt: skip
-    lines.append(_row("success rate 1S (1D)", [
-        "{:.0f} % ({:.0f} %)".format(100 * r.success(v, "1S"), 100 * r.success(v, "1D"))
-        for v in VARIANTS
-    ]))  # fmt: skip
+    lines.append(_row("success rate 1S (1D)", _successes(r, "1S", ("1D",))))
     return "\n".join(lines)
 
 
