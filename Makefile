@@ -14,13 +14,21 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# JavaScript the tests need (Meta's WebXR emulator for the headset page's tests), pinned
+# in package-lock.json; without npm those tests skip (and fail in CI).
+JS_STAMP := node_modules/.installed-stamp
+$(JS_STAMP): package.json package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+	  npm ci --no-audit --no-fund --silent && touch $@; \
+	else echo "npm not found: the headset page's tests will skip (apt-get install -y npm)"; fi
+
 # The console on the simulated arm: open the printed URL; Ctrl-C stops it.
 # (`make demo DEMO_ARGS="--seconds 60"` stops by itself; `aa demo` and `aa sim` are the
 # terminal-only demos.)
 demo: venv
 	$(BIN)/aa console $(DEMO_ARGS)
 
-test: venv lint
+test: venv lint $(JS_STAMP)
 	$(BIN)/python -m pytest
 
 lint: venv
@@ -38,6 +46,7 @@ bench: venv
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_transport.py
 	$(BIN)/python benchmarks/bench_console.py
+	$(BIN)/python benchmarks/bench_xr.py
 
 # Coverage-guided fuzzing of the file readers (atheris), each target FUZZ_SECONDS long;
 # `make test` runs the same targets briefly under hypothesis.

@@ -41,6 +41,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"aa console ({what}, operator: {cfg.operator}): open {urls[0]}", flush=True)
         for other in urls[1:]:
             print(f"  or, from another machine: {other}", flush=True)
+        xr = console.urls(page="xr")
+        print(f"  headset (WebXR) page: {xr[-1]}", flush=True)
+        for other in xr[:-1]:
+            print(f"    or: {other}", flush=True)
+        _print_qr(xr[-1])
+        if not cfg.tls and len(xr) > 1:
+            print("  a headset on the network needs HTTPS for WebXR: add --tls-self-signed",
+                  flush=True)  # fmt: skip
         if console.token is not None:
             print("  the token is required in the URL; keep it secret", flush=True)
         if console.fingerprint is not None:
@@ -56,6 +64,20 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_qr(url: str) -> None:
+    """The headset page's URL as a QR code in the terminal (when ``qrcode`` is installed
+    and the URL is for another machine: a headset cannot open loopback)."""
+    if "://127." in url or "://localhost" in url or "://[::1]" in url:
+        return
+    try:
+        import qrcode
+    except ImportError:
+        return
+    qr = qrcode.QRCode(border=1)
+    qr.add_data(url)
+    qr.print_ascii(invert=True)
+
+
 def add(sub: argparse._SubParsersAction) -> None:
     co = sub.add_parser(
         "console",
@@ -65,8 +87,10 @@ def add(sub: argparse._SubParsersAction) -> None:
             "in the browser. Your view is the operator's head; drag the gizmo (the "
             "interaction proxy), turn Tracking on and the arm follows. --experiment runs the "
             "thesis's protocol for a subject (20 trials, hidden conditions, bell and "
-            "distractor, Likert questions) and appends to RESULTS/trials.csv. Needs the "
-            "[console] and [sim] extras."
+            "distractor, Likert questions) and appends to RESULTS/trials.csv. A WebXR "
+            "headset opens the printed /xr page instead: its head and right controller "
+            "drive (grip: Tracking, trigger: gripper, B: recenter; docs/console.md, "
+            "'Headset mode'). Needs the [console] and [sim] extras."
         ),
     )
     co.add_argument("--host", default="127.0.0.1", help="address (default 127.0.0.1)")

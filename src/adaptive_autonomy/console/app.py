@@ -1,7 +1,8 @@
 """The operator console: the simulated cell, the pipeline and a viser server.
 
-One loop thread runs the cell in real time at 500 Hz and, at the operator's sample rate,
-turns the controlling browser's camera (the head) and the proxy gizmo into a
+One loop thread runs the cell in real time at 500 Hz and, at the operator's sample rate
+(and at once for each headset frame), turns the controlling browser's camera (the head)
+and the proxy gizmo, or the headset's head and controller, into a
 :class:`~adaptive_autonomy.pipeline.Sample` for :meth:`Pipeline.step
 <adaptive_autonomy.pipeline.Pipeline.step>`, like every other driver. It streams the
 scene to the browsers at ``stream_hz``. viser's callbacks only store input (after
@@ -41,6 +42,7 @@ from .config import (
 )
 from .inputs import ClientInput
 from .server import make_server, post
+from .xr_input import XrInput
 
 FloatArray = npt.NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -85,7 +87,7 @@ def machine_addresses(ipv6: bool = False) -> list[str]:
     return out_
 
 
-class Console(ClientInput):
+class Console(ClientInput, XrInput):
     """The console's server and loop. Use :meth:`start` and :meth:`stop` (or ``with``).
 
     Args:
@@ -160,7 +162,15 @@ class Console(ClientInput):
         if self.bridge is not None:
             self.on_sample(self.bridge)
         self.fingerprint: str | None = None  # of the TLS certificate, under TLS
-        self._server, self._gate = self._serve()
+        self._init_xr()
+        from .xr import XrServer
+
+        self._xr = XrServer(self, stream_hz=min(cfg.stream_hz, 60.0))
+        try:
+            self._server, self._gate = self._serve()
+        except BaseException:
+            self._xr.stop()
+            raise
         from .scene import CellView
 
         self.view = CellView(self._server.scene, self.cell.model)
@@ -177,7 +187,7 @@ class Console(ClientInput):
         cfg = self.config
         top = float(self.cell.config.scene.table_top)
         server, gate, self.fingerprint = make_server(
-            cfg, self.token, look_at=(0.6, 0.0, top + 0.05)
+            cfg, self.token, look_at=(0.6, 0.0, top + 0.05), xr_port=self._xr.port
         )
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
@@ -193,15 +203,23 @@ class Console(ClientInput):
         """The URL to open (with the token when one is needed)."""
         return self.urls()[0]
 
-    def urls(self) -> list[str]:
-        """The URLs that reach the console: for a wildcard address (0.0.0.0, ::) one per
-        address of this machine (the wildcard itself opens nowhere), else the one."""
+    @property
+    def xr_url(self) -> str:
+        """The headset page's URL (with the token when one is needed)."""
+        return self.urls(page="xr")[0]
+
+    def urls(self, page: str = "") -> list[str]:
+        """The URLs that reach the console (``page="xr"``: its headset page): for a
+        wildcard address (0.0.0.0, ::) one per address of this machine (the wildcard
+        itself opens nowhere), else the one."""
         hosts = [self.config.host]
         if self.config.host in ("0.0.0.0", "::", ""):
             hosts = machine_addresses(ipv6=self.config.host == "::")
         scheme = "https" if self.config.tls else "http"
         query = f"?token={self.token}" if self.token is not None else ""
-        return [f"{scheme}://{f'[{h}]' if ':' in h else h}:{self.port}/{query}" for h in hosts]
+        return [
+            f"{scheme}://{f'[{h}]' if ':' in h else h}:{self.port}/{page}{query}" for h in hosts
+        ]
 
     @property
     def server(self) -> Any:
@@ -285,6 +303,7 @@ class Console(ClientInput):
         if self._thread is not None:
             self._thread.join(timeout=5)
         self._gate.stop()
+        self._xr.stop()
         with contextlib.redirect_stdout(io.StringIO()):
             self._server.stop()
         if self.recorder is not None:
@@ -316,7 +335,11 @@ class Console(ClientInput):
                 behind = (now - wall0) * scale - (self._sim_clock() - sim0)
                 steps = 0
                 while behind > dt / 2 and steps < max_steps:
-                    if self.cell.t + 1e-9 >= self._next_sample:
+                    if self.input.xr_frame:  # a headset frame: step at once, then
+                        self.input.xr_frame = False  # resample at 90 Hz until the next
+                        self._step_pipeline()
+                        self._next_sample = self.cell.t + period
+                    elif self.cell.t + 1e-9 >= self._next_sample:
                         self._step_pipeline()
                         self._next_sample += period
                     self._tick()

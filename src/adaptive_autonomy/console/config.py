@@ -188,6 +188,8 @@ class Input:
     #: When the controlling client last sent anything (input or heartbeat), on
     #: ``time.monotonic()``.
     last_at: float = -math.inf
+    #: A headset frame came since the last pipeline step (the loop steps at once).
+    xr_frame: bool = False
 
 
 def check_pose(what: str, position: Any, wxyz: Any) -> tuple[FloatArray, FloatArray] | str:

@@ -279,6 +279,7 @@ class Experiment:
 
     def _distractor(self, position: Any, rgb: Any) -> None:
         view = self.console.view
+        self.console.distractor_state = None if position is None else (position, rgb)
         self.console.post(lambda: view.show_distractor(position, rgb))
 
     # -- GUI --------------------------------------------------------------------------

@@ -12,7 +12,8 @@ each connection's first HTTP request head (within ``header_timeout_s``) and
     without the token, on this site only;
   - any request carrying the cookie (the page, and its websocket upgrade): passes;
   - anything else: ``403 Forbidden``;
-- passes the connection through to viser, byte for byte.
+- passes the connection through to viser, byte for byte (``/xr`` and the paths under
+  it go to the headset page's server, :mod:`~.xr`, instead).
 
 Limits, each against one way of denying the console to the person who should have it:
 connections still sending their request head are capped per peer address and in all
@@ -129,6 +130,13 @@ def check_request(head: str, token: str | None) -> tuple[str, str | None]:
     return "refuse", None
 
 
+def is_xr_path(head: str) -> bool:
+    """True when a request is for the headset page (``/xr``, ``/xr/...``)."""
+    parts = head.split("\r\n", 1)[0].split(" ")
+    path = urlsplit(parts[1]).path if len(parts) == 3 else ""
+    return path == "/xr" or path.startswith("/xr/")
+
+
 class _Throttle:
     """Wrong tokens per peer address in a sliding window."""
 
@@ -165,6 +173,7 @@ class TokenGate:
             Origin check and the limits only).
         tls: A server TLS context (HTTPS), or None.
         limits: The limits.
+        xr_port: The headset page's loopback port (``/xr``), or None.
     """
 
     def __init__(
@@ -175,8 +184,10 @@ class TokenGate:
         token: str | None,
         tls: ssl.SSLContext | None = None,
         limits: GateLimits | None = None,
+        xr_port: int | None = None,
     ):
         self.host, self.upstream_port, self.token, self.tls = host, upstream_port, token, tls
+        self.xr_port = xr_port
         self.limits = limits if limits is not None else GateLimits()
         self.refused = 0
         self.throttled = 0
@@ -322,8 +333,11 @@ class TokenGate:
         if self._passing >= self.limits.open:
             await self._answer(writer, 503, "Service Unavailable", "503: too many clients.\n", peer)
             return
+        port = self.upstream_port
+        if self.xr_port is not None and is_xr_path(head.decode("latin-1")):
+            port = self.xr_port
         try:
-            up_reader, up_writer = await asyncio.open_connection("127.0.0.1", self.upstream_port)
+            up_reader, up_writer = await asyncio.open_connection("127.0.0.1", port)
         except OSError:
             writer.close()
             return
@@ -358,8 +372,8 @@ class TokenGate:
         async def shutdown() -> None:
             if self._server is not None:
                 self._server.close()
-            for w in list(self._open):
-                w.close()
+            for w in list(self._open):  # at once: a TLS close would wait for the peer
+                w.transport.abort()
             tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
             for t in tasks:
                 t.cancel()

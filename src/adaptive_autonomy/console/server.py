@@ -18,10 +18,14 @@ log = logging.getLogger("adaptive_autonomy.console")
 
 
 def make_server(
-    cfg: ConsoleConfig, token: str | None, look_at: tuple[float, float, float]
+    cfg: ConsoleConfig,
+    token: str | None,
+    look_at: tuple[float, float, float],
+    xr_port: int | None = None,
 ) -> tuple[Any, Any, str | None]:
     """The viser server, the gate in front of it (:mod:`~.gate`: every connection passes
-    it, on loopback too) and, under TLS, the certificate's fingerprint.
+    it, on loopback too; it routes ``/xr`` to ``xr_port``, the headset page's server)
+    and, under TLS, the certificate's fingerprint.
 
     Raises:
         ConfigError: when the port is taken, the address cannot be listened on, or the
@@ -48,7 +52,7 @@ def make_server(
                 cert, key = Path(cfg.tls_cert), Path(cfg.tls_key)
             tls = server_context(cert, key)
             print_fp = fingerprint(Path(cert).read_bytes())
-        gate = TokenGate(cfg.host, cfg.port, server.get_port(), token, tls=tls)
+        gate = TokenGate(cfg.host, cfg.port, server.get_port(), token, tls=tls, xr_port=xr_port)
     except OSError as e:
         server.stop()
         what = "is in use; choose another with --port" if e.errno == errno.EADDRINUSE else str(e)

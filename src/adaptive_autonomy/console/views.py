@@ -14,6 +14,15 @@ from .config import LIVE_MODES, WORKSPACE
 GIZMO_SCALE = 0.25
 
 
+def headset_link(console: Any) -> str:
+    """The read-out's note on the headset in control: its link's round trip."""
+    xr = getattr(console, "xr_clients", {}).get(console.controller_id)
+    if xr is None:
+        return ""
+    rtt = "…" if xr.rtt_ms is None else f"{xr.rtt_ms:.0f} ms"
+    return f" · headset in control, link round trip {rtt}"
+
+
 class ClientView:
     """One client's GUI (client-scoped: each browser gets its own).
 
@@ -66,7 +75,10 @@ class ClientView:
     def take_control(self) -> None:
         """Make this client the one in control: its camera is the head, it gets the
         gizmo and the buttons."""
-        if self.controls or self.closed:
+        if self.closed:
+            return
+        if self.controls:  # had it before a headset took it
+            self.status.content = "**In control**: your view is the operator's head."
             return
         self.controls = True
         console, gui = self.console, self.client.gui
@@ -109,6 +121,11 @@ class ClientView:
             self._add_gizmo(console.input.proxy)
         else:
             self.status.content = "**Watching a simulated operator** (it drives the arm)."
+
+    def watch(self, why: str) -> None:
+        """Control went elsewhere (``why``): this client watches until it comes back."""
+        if not self.closed:
+            self.status.content = f"**Watching**: {why}."
 
     def _add_gizmo(self, proxy: Pose | None) -> None:
         console = self.console
@@ -157,8 +174,10 @@ class ClientView:
             return
         console = self.console
         self._frame += 1
-        if console.experiment is not None:
-            return  # no cue to the hidden condition
+        if console.experiment is not None:  # no cue to the hidden condition
+            if self._frame % 15 == 0:
+                self.readout.content = headset_link(console).removeprefix(" · ")
+            return
         if command is not None and self._frame % 3 == 0:
             u = command.user
             why = f" · holds: {command.hold_reason}" if command.hold_reason else ""
@@ -170,7 +189,7 @@ class ClientView:
             self.readout.content = (
                 f"mode **{command.mode.value}** · alpha **{u.alpha:.3f}** · "
                 f"d {u.distance:.3f} m · sigma_n {u.sigma_n:.3f} m · "
-                f"speed {command.speed:.2f}{why}"
+                f"speed {command.speed:.2f}{why}{headset_link(console)}"
             )
         if self.plot is not None and self._frame % 8 == 0:
             data = console.plot_data()
