@@ -487,6 +487,51 @@ def test_the_protocol_for_people_is_the_thesis_2x2_unless_s_is_asked_for(
         ConsoleConfig(modes=("D", "X"))
 
 
+def test_practice_trials_come_first_in_their_own_file_and_the_subject_is_recorded(
+    cell: Cell, tmp_path: Path
+) -> None:
+    results = tmp_path / "r"
+    plans = {}
+    for practice in (0, 2):
+        cfg = ConsoleConfig(port=0, experiment=True, trials=4, practice=practice, seed=5,
+                            results=str(results / str(practice)))  # fmt: skip
+        c = Console(cfg, cell=cell)
+        try:
+            exp = c.experiment
+            with pytest.raises(ConfigError, match="handedness"):
+                exp.start("p02", "sideways")
+            with pytest.raises(ConfigError, match="age range"):
+                exp.start("p02", "left", "12")
+            exp.start("p02", "left", "25-34")
+            plans[practice] = list(exp.plan)
+            if practice == 0:
+                continue
+            assert exp.numbering() == ("Practice trial", 1, 2)
+            first, second = exp.plan[:2]
+            assert first.mode.value == "D" and not first.distractor
+            assert second.mode.value == "D" and second.distractor and second.distraction
+            for _ in range(2):  # each practice trial: begin, end, answer
+                exp.begin()
+                assert exp.state == "running"
+                exp._end(2.0, True)
+                exp.submit(3, 4)
+            assert exp.numbering() == ("Trial", 1, 4) and not exp.in_practice
+        finally:
+            c.stop()
+    # The real trials are the plan without practice, unchanged.
+    assert [s.condition for s in plans[2][2:]] == [s.condition for s in plans[0]]
+    assert [s.seed for s in plans[2][2:]] == [s.seed for s in plans[0]]
+    folder = results / "2"
+    with (folder / "practice.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["condition"] for r in rows] == ["0D", "1D"] and rows[0]["q1_ease"] == "3"
+    assert not (folder / "trials.csv").exists()
+    with (folder / "subjects.csv").open(newline="") as fh:
+        (subject,) = list(csv.DictReader(fh))
+    assert subject["subject"] == "p02" and subject["handedness"] == "left"
+    assert subject["age_range"] == "25-34" and subject["practice"] == "2"
+
+
 def test_a_simulated_subject_runs_the_protocol_and_aa_analyze_reads_it(
     cell: Cell, tmp_path: Path
 ) -> None:

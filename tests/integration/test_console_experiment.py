@@ -29,7 +29,8 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
     # Seed 17 plans a distractor trial in mode I first for subject "p01" with the modes
     # D, I and S (--modes D,I,S; checked below).
     cfg = ConsoleConfig(
-        port=0, experiment=True, trials=1, seed=17, modes=("D", "I", "S"), results=str(results),
+        port=0, experiment=True, trials=1, practice=0, seed=17, modes=("D", "I", "S"),
+        results=str(results),
         time_limit_s=90.0,
         watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S),
     )  # fmt: skip

@@ -40,7 +40,8 @@ def test_one_experiment_trial_in_the_headset(chromium: Any, tmp_path: Path) -> N
     # Seed 17 plans a distractor trial in mode I first for subject "p01" (as the desktop
     # experiment's test: the one protocol serves both front ends).
     cfg = ConsoleConfig(
-        port=0, experiment=True, trials=1, seed=17, modes=("D", "I", "S"), results=str(results),
+        port=0, experiment=True, trials=1, practice=0, seed=17, modes=("D", "I", "S"),
+        results=str(results),
         time_limit_s=120.0, watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S),
     )  # fmt: skip
     console = Console(cfg).start()

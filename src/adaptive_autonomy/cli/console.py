@@ -22,6 +22,7 @@ def run(args: argparse.Namespace) -> int:
         preset=args.preset,
         experiment=args.experiment,
         trials=args.trials,
+        practice=args.practice,
         modes=tuple(m.strip().upper() for m in args.modes.split(",") if m.strip()),
         results=args.results,
         record=args.record,
@@ -126,6 +127,13 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     co.add_argument("--experiment", action="store_true", help="run the protocol for a subject")
     co.add_argument("--trials", type=int, default=20, help="trials per subject (default 20)")
+    co.add_argument(
+        "--practice",
+        type=int,
+        default=2,
+        help="practice trials before them, in mode D, the second with the bell; written to "
+        "RESULTS/practice.csv (default 2; 0: none)",
+    )
     co.add_argument(
         "--modes",
         default="D,I",

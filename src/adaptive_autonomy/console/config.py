@@ -64,6 +64,9 @@ class ConsoleConfig:
             or "thesis").
         experiment: Run the thesis's protocol (subject id, 20 trials, hidden conditions).
         trials: Trials per subject in experiment mode.
+        practice: Practice trials before them (mode D; the second has the bell, so the
+            subject learns to answer it), written to ``practice.csv``, not trials.csv.
+            None with a simulated operator.
         modes: The modes experiment mode draws: the thesis's 2x2 (distractor or not x D or
             I) by default; add "S" for the shared mode.
         time_limit_s: A trial ends after this long without success, [s].
@@ -98,6 +101,7 @@ class ConsoleConfig:
     preset: str = DEFAULT_PRESET
     experiment: bool = False
     trials: int = 20
+    practice: int = 2
     modes: tuple[str, ...] = ("D", "I")
     time_limit_s: float = 20.0
     results: str = "console-results"
@@ -130,6 +134,8 @@ class ConsoleConfig:
         object.__setattr__(self, "modes", tuple(dict.fromkeys(self.modes)))
         if not (1 <= self.trials <= 1000):
             raise ConfigError(f"trials must be in 1..1000, got {self.trials}")
+        if not (0 <= self.practice <= 20):
+            raise ConfigError(f"practice must be in 0..20, got {self.practice}")
         if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
             raise ConfigError(f"time_limit_s must be > 0, got {self.time_limit_s}")
         if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 20.0):

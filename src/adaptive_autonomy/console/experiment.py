@@ -1,6 +1,9 @@
-"""Experiment mode: the thesis's protocol for real people, in the console.
+"""Experiment mode: the thesis's protocol for real people, in the console (the desktop
+page and the headset page run this one object).
 
-A subject enters an id and runs ``trials`` trials. The conditions (distractor or not,
+A subject enters an id, handedness and age range (``subjects.csv``), runs ``practice``
+practice trials (mode D; the second has the bell; ``practice.csv``) and then ``trials``
+trials. The conditions (distractor or not,
 mode D or I: the thesis's 2x2, with S too when ``modes`` has it) are drawn by the
 study's own :func:`~adaptive_autonomy.trials.protocol.plan_trials` and never shown. On a
 distractor trial a bell rings at a random moment (a sound and a banner) and a sphere of
@@ -16,10 +19,12 @@ import csv
 import re
 import zlib
 from dataclasses import replace
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from ..modes import Mode
 from ..pipeline import Command, Sample
 from ..trials.config import StudyConfig
 from ..trials.meter import (
@@ -42,6 +47,11 @@ Q2 = (
     "(1 very bad - 5 very good)"
 )
 LIKERT = ("-", "1", "2", "3", "4", "5")
+HANDEDNESS = ("unspecified", "right", "left", "both")
+AGE_RANGES = ("unspecified", "18-24", "25-34", "35-44", "45-54", "55-64", "65+")
+SUBJECT_COLUMNS = (
+    "subject", "handedness", "age_range", "started_at", "trials", "practice", "modes", "seed",
+)  # fmt: skip
 
 
 def check_results(folder: Path, name: str, columns: tuple[str, ...]) -> None:
@@ -96,6 +106,7 @@ class Experiment:
             self.study = replace(self.study, bell_range_s=HUMAN_BELL_RANGE_S)
         self.state = "idle"
         self.subject = ""
+        self.practice = 0 if self.simulated else cfg.practice
         self.plan: list[TrialSpec] = []
         self.index = -1
         self.operator: Any = None
@@ -113,25 +124,65 @@ class Experiment:
         """The current trial, or None."""
         return self.plan[self.index] if 0 <= self.index < len(self.plan) else None
 
-    def start(self, subject: str) -> None:
-        """Plan the subject's trials and get the first one ready.
+    @property
+    def in_practice(self) -> bool:
+        """True during the practice trials."""
+        return 0 <= self.index < self.practice
+
+    def numbering(self) -> tuple[str, int, int]:
+        """("Practice trial" or "Trial", k, n) of the current trial, for the screens."""
+        if self.in_practice:
+            return "Practice trial", self.index + 1, self.practice
+        return "Trial", self.index + 1 - self.practice, len(self.plan) - self.practice
+
+    def start(
+        self, subject: str, handedness: str = "unspecified", age_range: str = "unspecified"
+    ) -> None:
+        """Record the subject, plan the practice and the trials, get the first ready.
 
         Raises:
-            ConfigError: for an id that is not 1-32 of A-Z a-z 0-9 _ . -, or a results
-                folder whose files have another schema.
+            ConfigError: for an id that is not 1-32 of A-Z a-z 0-9 _ . -, a handedness
+                or age range not offered, or a results folder whose files have another
+                schema.
         """
         subject = subject.strip()
         if not SUBJECT_ID.match(subject):
             raise ConfigError("the subject id must be 1-32 letters, digits, '_', '.' or '-'")
+        if handedness not in HANDEDNESS:
+            raise ConfigError(f"handedness must be one of {', '.join(HANDEDNESS)}")
+        if age_range not in AGE_RANGES:
+            raise ConfigError(f"the age range must be one of {', '.join(AGE_RANGES)}")
         self.folder.mkdir(parents=True, exist_ok=True)
         check_results(self.folder, "trials.csv", TRIAL_COLUMNS)
+        check_results(self.folder, "practice.csv", TRIAL_COLUMNS)
         check_results(self.folder, "samples.csv", SAMPLE_COLUMNS)
+        check_results(self.folder, "subjects.csv", SUBJECT_COLUMNS)
         with self.console.lock:
             self.subject = subject
             seed = (self.study.seed * 1_000_003 + zlib.crc32(subject.encode())) % (2**31 - 1)
-            self.plan = plan_trials(self.study, seed=seed)
+            self.plan = self._practice_plan(seed) + plan_trials(self.study, seed=seed)
+            _append(self.folder / "subjects.csv", SUBJECT_COLUMNS, [{
+                "subject": subject, "handedness": handedness, "age_range": age_range,
+                "started_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "trials": self.study.trials, "practice": self.practice,
+                "modes": "".join(self.study.modes), "seed": self.study.seed,
+            }])  # fmt: skip
             self.index = -1
             self._next()
+
+    def _practice_plan(self, seed: int) -> list[TrialSpec]:
+        """The practice trials: mode D, the second (and every other after it) with the
+        bell, on cups of their own (a seed apart from the real trials')."""
+        if self.practice == 0:
+            return []
+        specs = plan_trials(replace(self.study, distractor_probability=1.0), seed=seed + 1,
+                            trials=self.practice)  # fmt: skip
+        out = []
+        for k, sp in enumerate(specs):
+            bell = k % 2 == 1
+            out.append(replace(sp, trial=k + 1, mode=Mode.TELEOPERATION, distractor=bell,
+                               distraction=sp.distraction if bell else None))  # fmt: skip
+        return out
 
     def _next(self) -> None:
         self.index += 1
@@ -264,6 +315,10 @@ class Experiment:
                     start = interval[0]
             end = self.answered_at if self.answered_at is not None else self.ended_at
             row.update(distraction_start_s=start, distraction_end_s=end, colour_answer=self.answer)
+        if self.in_practice:  # its own file: never mixed with the real trials
+            _append(self.folder / "practice.csv", TRIAL_COLUMNS, [row])
+            self._next()
+            return
         self.rows.append(row)
         _append(self.folder / "trials.csv", TRIAL_COLUMNS, [row])
         head = {

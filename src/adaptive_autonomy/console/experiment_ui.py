@@ -6,7 +6,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..trials.protocol import COLOURS
-from .experiment import LIKERT, Q1, Q2, Experiment
+from .experiment import AGE_RANGES, HANDEDNESS, LIKERT, Q1, Q2, Experiment
 
 
 class ExperimentUI:
@@ -23,6 +23,8 @@ class ExperimentUI:
         gui = client.gui
         self.info = gui.add_markdown("")
         self.subject = gui.add_text("Subject id", initial_value="")
+        self.handedness = gui.add_dropdown("Handedness", options=HANDEDNESS)
+        self.age = gui.add_dropdown("Age range", options=AGE_RANGES)
         self.start = gui.add_button("Start experiment")
         self.begin = gui.add_button("Start trial", visible=False)
         self.bell = gui.add_html("", visible=False)
@@ -36,7 +38,9 @@ class ExperimentUI:
         @self.start.on_click
         def _(event: Any) -> None:
             try:
-                experiment.start(str(self.subject.value))
+                experiment.start(
+                    str(self.subject.value), str(self.handedness.value), str(self.age.value)
+                )
             except ConfigError as e:
                 self._tell(str(e))
 
@@ -70,9 +74,10 @@ class ExperimentUI:
         """Show the controls that fit the protocol's state (never the condition)."""
         e = self.experiment
         state = e.state
-        n = len(e.plan)
-        k = e.index + 1
-        self.subject.visible = self.start.visible = state == "idle"
+        label, k, n = e.numbering()
+        idle = state == "idle"
+        self.subject.visible = self.start.visible = idle
+        self.handedness.visible = self.age.visible = idle
         self.begin.visible = state == "ready" and not e.simulated
         questions = state == "questions"
         self.q1.visible = self.q2.visible = self.submit.visible = questions
@@ -92,9 +97,9 @@ class ExperimentUI:
         self._state = state
         self.info.content = {
             "idle": "**Experiment.** Enter the subject id and press *Start experiment*.",
-            "ready": f"**Trial {k} of {n}.** Press *Start trial*, then *Tracking*, and "
+            "ready": f"**{label} {k} of {n}.** Press *Start trial*, then *Tracking*, and "
             "move the arm to the cup.",
-            "running": f"**Trial {k} of {n}**: reach the cup.",
-            "questions": f"**Trial {k} of {n} done.** Please answer both questions.",
+            "running": f"**{label} {k} of {n}**: reach the cup.",
+            "questions": f"**{label} {k} of {n} done.** Please answer both questions.",
             "done": f"**All {n} trials done. Thank you!** Results: `{e.folder}/trials.csv`.",
         }[state]

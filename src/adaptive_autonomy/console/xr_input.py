@@ -253,7 +253,11 @@ class XrInput:
         action = msg.get("action")
         try:
             if action == "start":
-                exp.start(str(msg.get("subject", "")))
+                exp.start(
+                    str(msg.get("subject", "")),
+                    str(msg.get("handedness", "unspecified")),
+                    str(msg.get("age_range", "unspecified")),
+                )
             elif action == "begin":
                 exp.begin()
             elif action == "colour":
@@ -346,10 +350,12 @@ def _experiment_state(exp: Any) -> dict[str, Any]:
     from ..trials.protocol import COLOURS
     from .experiment import Q1, Q2
 
+    label, k, n = exp.numbering()
     return {
         "state": exp.state,
-        "trial": exp.index + 1,
-        "trials": len(exp.plan),
+        "label": label,
+        "trial": k,
+        "trials": n,
         "subject": exp.subject,
         "rung": exp.rung_at is not None,
         "answered": exp.answered_at is not None,

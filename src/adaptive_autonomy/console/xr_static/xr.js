@@ -172,9 +172,9 @@ function buildPanel(s) {
   if (e) {
     info.push({
       idle: "Experiment: enter the subject id on the page (before VR).",
-      ready: `Trial ${e.trial} of ${e.trials}: pick Start trial, hold grip, reach the cup.`,
-      running: `Trial ${e.trial} of ${e.trials}: reach the cup.`,
-      questions: `Trial ${e.trial} of ${e.trials} done: answer both questions.`,
+      ready: `${e.label} ${e.trial} of ${e.trials}: pick Start trial, hold grip, reach the cup.`,
+      running: `${e.label} ${e.trial} of ${e.trials}: reach the cup.`,
+      questions: `${e.label} ${e.trial} of ${e.trials} done: answer both questions.`,
       done: `All ${e.trials} trials done. Thank you!`,
     }[e.state]);
   }
@@ -493,7 +493,10 @@ async function offerXR() {
   }
 }
 $("recenter").onclick = () => send({ type: "recenter" });
-$("startExp").onclick = () => send({ type: "exp", action: "start", subject: $("subject").value });
+$("startExp").onclick = () => send({
+  type: "exp", action: "start", subject: $("subject").value,
+  handedness: $("handedness").value, age_range: $("age").value,
+});
 window.addEventListener("resize", () => {
   camera.aspect = window.innerWidth / window.innerHeight;
   camera.updateProjectionMatrix();
