@@ -213,6 +213,9 @@ def test_the_mode_control_switches_to_shared_and_back(live: Any) -> None:
         wait_for(lambda m=mode: console.command.mode.value == m, 10, f"a mode-{mode} command")  # type: ignore[union-attr]
         if mode == "S":
             assert console.command.shared is not None  # type: ignore[union-attr]
+            # The autonomy's side in the read-out: its cup, its alpha, the shared speed.
+            wait_for(lambda: page.get_by_text("autonomy: cup").count() > 0, 20, "mode S text")
+            assert page.get_by_text("shared speed", exact=False).count() > 0
 
 
 def test_a_second_client_watches_and_cannot_take_control(live: Any, chromium: Any) -> None:
@@ -240,6 +243,34 @@ def test_a_second_client_watches_and_cannot_take_control(live: Any, chromium: An
         other.close()
     wait_for(lambda: len(console.clients()) == 1, 30, "the watcher to leave")
     assert console.controller_id == first
+
+
+def test_the_view_starts_aligned_resets_and_stays_above_the_table(chromium: Any) -> None:
+    cfg = ConsoleConfig(port=0, mode="I", seed=6, watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S))
+    with Console(cfg) as console:
+        page = open_console(chromium, console.url)
+        try:
+            wait_for(lambda: console.input.head is not None, 60, "the first camera report")
+            # Untouched, head and hand agree: alpha begins high (the view starts on the
+            # proxy's ray), and the read-out names the preset.
+            wait_for(lambda: console.command is not None and console.sample is not None
+                     and console.sample.head is console.input.head, 30, "a command")  # fmt: skip
+            assert console.command.user.alpha > 0.9, console.command.user  # type: ignore[union-attr]
+            wait_for(lambda: page.get_by_text("preset recommended").count() > 0, 20, "preset")
+            assert page.get_by_text("arrows", exact=False).count() > 0  # the hints
+            client = controller(console)
+            start = np.asarray(console.start_view[0])
+            # Orbit under the table: the console lifts the camera back above it.
+            client.camera.position = (0.3, -1.0, -0.4)
+            top = float(console.cell.config.scene.table_top)
+            wait_for(lambda: client.camera.position[2] >= top + 0.04, 20, "the camera lifted")
+            client.camera.position = (1.5, 1.5, 2.0)
+            wait_for(lambda: np.linalg.norm(client.camera.position - start) > 1.0, 20, "moved")
+            page.get_by_role("button", name="Reset view").click()
+            wait_for(lambda: np.allclose(client.camera.position, start, atol=1e-3), 20,
+                     "the view back at the start")  # fmt: skip
+        finally:
+            page.close()
 
 
 def test_a_wrong_or_missing_token_is_refused(chromium: Any) -> None:

@@ -51,6 +51,9 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
         wait_for(lambda: exp.state == "running", 20, "the trial to start")
         page.locator("input[type=checkbox]:visible").first.click()
         wait_for(lambda: console.input.tracking, 10, "tracking on")
+        # The time bar runs; the subject is told in plain words, no jargon.
+        assert page.get_by_role("progressbar").count() >= 1
+        assert "operator's head" not in page.inner_text("body")
         # The bell: a real sound element that plays, a banner, the sphere.
         wait_for(lambda: exp.rung_at is not None, 30, "the bell")
         audio = page.locator("audio[data-bell]")
@@ -82,6 +85,7 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
                 f"(t, alpha, d, sigma_n) {plot}"
             )
         assert exp.success, why
+        wait_for(lambda: page.get_by_text("you reached the cup in").count() > 0, 20, "outcome")
         for label, value in (("Q1", "4"), ("Q2", "5")):
             page.get_by_text(label, exact=False).first.wait_for()
             select = page.get_by_role("combobox").nth(0 if label == "Q1" else 1)

@@ -34,6 +34,7 @@ from ..quaternion import look_rotation
 from ..stages import ArbitrationStage, AutonomyStage
 from ..trials.rollout import Rollout
 from .config import (
+    CAMERA_START,
     PLOT_SECONDS,
     ConsoleConfig,
     Input,
@@ -46,6 +47,10 @@ from .xr_input import XrInput
 
 FloatArray = npt.NDArray[np.float64]
 log = logging.getLogger(__name__)
+#: The start view looks at the point this far along the proxy's ray, [m].
+START_LOOK_AHEAD_M = 0.3
+#: A camera is kept at least this far above the table top (no view from under it), [m].
+MIN_EYE_ABOVE_TABLE_M = 0.05
 
 
 def machine_addresses(ipv6: bool = False) -> list[str]:
@@ -185,13 +190,43 @@ class Console(ClientInput, XrInput):
 
     def _serve(self) -> tuple[Any, Any]:
         cfg = self.config
-        top = float(self.cell.config.scene.table_top)
+        # The view starts on the proxy's ray (the gripper's +x, where the gizmo starts),
+        # so that head and hand agree and alpha begins high.
+        grip = self.cell.robot_state().gripper
+        ahead = grip.position + START_LOOK_AHEAD_M * grip.forward()
+        look_at = (float(ahead[0]), float(ahead[1]), float(ahead[2]))
+        self.start_view: tuple[tuple[float, float, float], tuple[float, float, float]] = (
+            CAMERA_START,
+            look_at,
+        )
         server, gate, self.fingerprint = make_server(
-            cfg, self.token, look_at=(0.6, 0.0, top + 0.05), xr_port=self._xr.port
+            cfg, self.token, look_at=look_at, xr_port=self._xr.port
         )
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         return server, gate
+
+    def reset_view(self, client: Any) -> None:
+        """Put a client's camera back at the start (the operator's place, on the
+        proxy's ray)."""
+        position, look_at = self.start_view
+
+        def move() -> None:
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+            client.camera.position = position
+            client.camera.look_at = look_at
+
+        self.post(move)
+
+    def keep_above_table(self, client: Any) -> bool:
+        """Lift a camera that orbited under the table top back above it; True when it
+        did."""
+        x, y, z = (float(v) for v in client.camera.position)
+        low = float(self.cell.config.scene.table_top) + MIN_EYE_ABOVE_TABLE_M
+        if z >= low:
+            return False
+        self.post(lambda: setattr(client.camera, "position", (x, y, low)))
+        return True
 
     @property
     def port(self) -> int:

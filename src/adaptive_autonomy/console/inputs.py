@@ -64,6 +64,9 @@ class ClientInput:
 
     def reset(self, seed: int | None = None, mode: str | None = None) -> None: ...
 
+    def keep_above_table(self, client: Any) -> bool:
+        raise NotImplementedError  # the Console's
+
     def _on_connect(self, client: Any) -> None:
         from .views import ClientView
 
@@ -77,7 +80,8 @@ class ClientInput:
 
         @client.camera.on_update
         def _(camera: Any) -> None:
-            self.on_camera(client.client_id, camera.position, camera.wxyz)
+            if not self.keep_above_table(client):
+                self.on_camera(client.client_id, camera.position, camera.wxyz)
 
     def _on_disconnect(self, client: Any) -> None:
         with self.lock:

@@ -12,6 +12,12 @@ from .config import LIVE_MODES, WORKSPACE
 
 #: Length of the gizmo's arrows, [m].
 GIZMO_SCALE = 0.25
+#: On-screen hints for the one in control (live mode).
+HINTS = (
+    "*Move the hand*: drag the gizmo's **arrows** (the rings turn it). "
+    "*Look*: left-drag orbits, right-drag pans: look away from the cup and alpha falls, "
+    "and in mode I the arm slows. *Tracking*: the arm follows the hand only while it is on."
+)
 
 
 def headset_link(console: Any) -> str:
@@ -21,6 +27,20 @@ def headset_link(console: Any) -> str:
         return ""
     rtt = "…" if xr.rtt_ms is None else f"{xr.rtt_ms:.0f} ms"
     return f" · headset in control, link round trip {rtt}"
+
+
+def autonomy_side(command: Any) -> str:
+    """Mode S's read-out: the autonomy's predicted cup and its probability, its alpha
+    (its share in the blend) and the shared speed (which follows the user's alpha)."""
+    shared = command.shared
+    auto = getattr(shared, "auto", None)
+    if auto is None or auto.goal < 0:
+        return ""
+    p = float(auto.probabilities[auto.goal])
+    return (
+        f"  \nautonomy: cup {auto.goal + 1} (p {p:.2f}) · auto alpha {shared.alpha:.2f} · "
+        f"shared speed {shared.speed:.2f}"
+    )
 
 
 class ClientView:
@@ -68,8 +88,14 @@ class ClientView:
                 uplot.Series(label="sigma_n [m]", stroke="#2f9e44", width=1.5, scale="m"),
             ),
             scales={"x": uplot.Scale(time=False), "a": uplot.Scale(range=(0.0, 1.0))},
+            axes=(
+                uplot.Axis(label="time [s]"),
+                uplot.Axis(scale="a", label="alpha", side=3, stroke="#e03131"),
+                uplot.Axis(scale="m", label="d, sigma_n [m]", side=1, grid={"show": False}),
+            ),
+            legend=uplot.Legend(show=True, live=True),
             title="confidence (last 10 s)",
-            aspect=1.6,
+            aspect=1.4,
         )
 
     def take_control(self) -> None:
@@ -78,11 +104,11 @@ class ClientView:
         if self.closed:
             return
         if self.controls:  # had it before a headset took it
-            self.status.content = "**In control**: your view is the operator's head."
+            self.status.content = self._in_control()
             return
         self.controls = True
         console, gui = self.console, self.client.gui
-        self.status.content = "**In control**: your view is the operator's head."
+        self.status.content = self._in_control()
         self.tracking = gui.add_checkbox(
             "Tracking", initial_value=False, hint="The arm follows only while this is on"
         )
@@ -101,12 +127,20 @@ class ClientView:
             if console.on_button(self.client.client_id, "gripper", closed):
                 self.gripper.label = "Open gripper" if closed else "Close gripper"
 
+        self.view_reset = gui.add_button("Reset view", hint="Back to the operator's place")
+        self._handles.append(self.view_reset)
+
+        @self.view_reset.on_click
+        def _(event: Any) -> None:
+            console.reset_view(self.client)
+
         if console.experiment is None:
             self.mode = gui.add_dropdown(
                 "Mode", options=LIVE_MODES, initial_value=console.pipeline.mode.value
             )
             self.reset = gui.add_button("New cup (reset)")
-            self._handles += [self.mode, self.reset]
+            self.hints = gui.add_markdown(HINTS)
+            self._handles += [self.mode, self.reset, self.hints]
 
             @self.mode.on_update
             def _(event: Any) -> None:
@@ -121,6 +155,11 @@ class ClientView:
             self._add_gizmo(console.input.proxy)
         else:
             self.status.content = "**Watching a simulated operator** (it drives the arm)."
+
+    def _in_control(self) -> str:
+        if self.console.experiment is not None:  # plain words for a subject
+            return "**You control the robot.** What you see is what you look at."
+        return "**In control**: your view is the operator's head (alpha watches it)."
 
     def watch(self, why: str) -> None:
         """Control went elsewhere (``why``): this client watches until it comes back."""
@@ -177,6 +216,8 @@ class ClientView:
         if console.experiment is not None:  # no cue to the hidden condition
             if self._frame % 15 == 0:
                 self.readout.content = headset_link(console).removeprefix(" · ")
+            if self.experiment_ui is not None and self._frame % 5 == 0:
+                self.experiment_ui.tick()
             return
         if command is not None and self._frame % 3 == 0:
             u = command.user
@@ -187,9 +228,10 @@ class ClientView:
                     f"{console.config.watchdog.max_age_s:g} s, the arm stops"
                 )
             self.readout.content = (
-                f"mode **{command.mode.value}** · alpha **{u.alpha:.3f}** · "
-                f"d {u.distance:.3f} m · sigma_n {u.sigma_n:.3f} m · "
-                f"speed {command.speed:.2f}{why}{headset_link(console)}"
+                f"preset **{console.config.preset}** · mode **{command.mode.value}** · "
+                f"alpha **{u.alpha:.3f}** · d {u.distance:.3f} m · "
+                f"sigma_n {u.sigma_n:.3f} m · speed {command.speed:.2f}{why}"
+                f"{autonomy_side(command)}{headset_link(console)}"
             )
         if self.plot is not None and self._frame % 8 == 0:
             data = console.plot_data()

@@ -349,6 +349,7 @@ def _markers(head: Pose, proxy: Pose, command: Any) -> dict[str, Any] | None:
 def _experiment_state(exp: Any) -> dict[str, Any]:
     from ..trials.protocol import COLOURS
     from .experiment import Q1, Q2
+    from .experiment_ui import outcome
 
     label, k, n = exp.numbering()
     return {
@@ -364,4 +365,8 @@ def _experiment_state(exp: Any) -> dict[str, Any]:
         "q1": Q1,
         "q2": Q2,
         "results": str(exp.folder),
+        "outcome": outcome(exp),
+        "time_used": min(1.0, exp.console.episode_time / exp.study.time_limit_s)
+        if exp.state == "running"
+        else None,
     }

@@ -173,8 +173,9 @@ function buildPanel(s) {
     info.push({
       idle: "Experiment: enter the subject id on the page (before VR).",
       ready: `${e.label} ${e.trial} of ${e.trials}: pick Start trial, hold grip, reach the cup.`,
-      running: `${e.label} ${e.trial} of ${e.trials}: reach the cup.`,
-      questions: `${e.label} ${e.trial} of ${e.trials} done: answer both questions.`,
+      running: `${e.label} ${e.trial} of ${e.trials}: reach the cup.` +
+        (e.time_used === null ? "" : ` Time used: ${Math.round(10 * e.time_used) * 10} %`),
+      questions: `${e.label} ${e.trial} of ${e.trials}: ${e.outcome} Answer both questions.`,
       done: `All ${e.trials} trials done. Thank you!`,
     }[e.state]);
   }
