@@ -148,3 +148,34 @@ def test_aa_experiment_runs_from_the_command_line(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     assert "[thesis]" in out.stdout and "[recommended]" in out.stdout
     assert (tmp_path / "r" / "trials.csv").exists()
+
+
+def test_the_report_speaks_in_words_and_shows_answers_when_there_are_some(results, tmp_path):
+    """A results folder with questionnaire answers (as experiment mode writes them): the
+    Likert box plot and tests appear; no raw field names, no dict repr."""
+    import random
+
+    from adaptive_autonomy.study.analysis import analyze
+
+    out, _ = results
+    with (out / "trials.csv").open(newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["variant"] == "thesis"]
+    rng = random.Random(3)
+    for r in rows:
+        r["q1_ease"], r["q2_quality"] = str(rng.randint(2, 5)), str(rng.randint(1, 5))
+    with (tmp_path / "trials.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(TRIAL_COLUMNS))
+        w.writeheader()
+        w.writerows(rows)
+    summary = analyze(tmp_path)
+    assert (tmp_path / "likert.png").stat().st_size > 1000
+    html = (tmp_path / "report.html").read_text()
+    assert "Questionnaire, Q1: ease" in html and "Mann-Whitney U" in html
+    assert "likert.png" in html and "thesis Figure 5.3" in html
+    for raw in ("p_welch_holm", "significant_thesis", "n_a<", "{'0D'", "cohens_d"):
+        assert raw not in html, raw
+    assert "p (Welch, Holm-adjusted over the six pairs)" in html
+    assert summary["variants"]["thesis"]["q1_ease"][0]["a"] == "0D"
+    # Two subjects are too few for the mixed model: it says so instead of fitting.
+    assert "skipped" in summary["variants"]["thesis"]["mixed_model"]
+    assert "Mixed model: not fitted" in html

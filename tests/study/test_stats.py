@@ -91,3 +91,29 @@ def test_best_scales_finds_the_separating_scale():
     lab = np.r_[np.zeros(500), np.ones(500)]
     d0, _s0, auc = best_scales(d, s, lab)
     assert auc > 0.99 and d0 < 0.5  # any scale below the distracted distances separates
+
+
+def test_the_mixed_model_recovers_a_distractor_effect_with_subject_intercepts():
+    pytest.importorskip("statsmodels")
+    from adaptive_autonomy.study.stats import mixed_model
+
+    rng = np.random.default_rng(4)
+    rows = []
+    for s in range(8):
+        base = 4.0 + rng.normal(0.0, 1.0)  # each subject's own speed
+        for k in range(24):
+            d, mode = k % 2, "DI"[(k // 2) % 2]
+            y = base + 2.0 * d + 0.5 * (mode == "I") + rng.normal(0.0, 0.3)
+            rows.append({"subject": str(s), "distractor": str(d), "mode": mode,
+                         "completion_time_s": f"{y:.4f}"})  # fmt: skip
+    rows.append({"subject": "0", "distractor": "0", "mode": "S", "completion_time_s": "99"})
+    m = mixed_model(rows, "completion_time_s")
+    assert m["converged"] and m["subjects"] == 8 and m["trials"] == 8 * 24  # S left out
+    fx = m["fixed"]
+    assert abs(fx["distractor (1D - 0D)"]["estimate"] - 2.0) < 0.2
+    assert fx["distractor (1D - 0D)"]["p"] < 1e-6
+    assert abs(fx["mode I (0I - 0D)"]["estimate"] - 0.5) < 0.2
+    assert abs(fx["distractor x mode I"]["estimate"]) < 0.3
+    assert 0.3 < m["subject_variance"] < 3.0  # the intercepts' spread, about 1 s²
+    few = mixed_model(rows[:30], "completion_time_s")
+    assert "skipped" in few

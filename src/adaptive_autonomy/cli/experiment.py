@@ -7,6 +7,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from ..study.goals import LABELS as GOAL_LABELS
 from .common import UsageError, positive_int, progress_bar
 
 
@@ -73,7 +74,7 @@ def print_summary(summary: dict) -> None:
         auc_text = f"{auc:.3f}" if isinstance(auc, float) else "-"
         sa = v["safety"]
         print(
-            f"[{name}] {v['trials']} trials {v['counts']}: completion 1D "
+            f"[{name}] {v['trials']} trials ({counts_text(v['counts'])}): completion 1D "
             f"{_f(t_11['mean_a'], '.2f')} s vs 1I {_f(t_11['mean_b'], '.2f')} s "
             f"(p {_f(t_11['p_student'], '.3g')}); mean alpha 0I {_f(a_01['mean_a'], '.3f')} vs "
             f"1I {_f(a_01['mean_b'], '.3f')} (p {_f(a_01['p_student'], '.3g')}); detection AUC "
@@ -82,9 +83,17 @@ def print_summary(summary: dict) -> None:
         )
         sg = v.get("safety_goals")
         if sg:
-            bits = [f"{k} {_f(g['value'], '.3f')} ({'met' if g['met'] else 'NOT met'})"
-                    for k, g in sg["goals"].items()]  # fmt: skip
+            bits = [
+                f"{GOAL_LABELS.get(k, k)} {_f(g['value'], '.3f')} "
+                f"({'met' if g['met'] else 'NOT met'})"
+                for k, g in sg["goals"].items()
+            ]
             print(f"  safety goals {sg['met']}/{sg['of']} met: " + "; ".join(bits))
+
+
+def counts_text(counts: dict[str, int]) -> str:
+    """Trials per condition, in words: "0D 21, 0I 21, ..."."""
+    return ", ".join(f"{c} {n}" for c, n in counts.items() if n)
 
 
 def add(sub: argparse._SubParsersAction) -> None:

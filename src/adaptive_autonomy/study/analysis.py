@@ -22,6 +22,7 @@ from .stats import (
     THESIS_ALPHA,
     as_dicts,
     detection_auc,
+    mixed_model,
     pairwise,
     rank_tests,
 )
@@ -152,6 +153,7 @@ def analyze_variant(
             for col in SHARED_COLUMNS
         }
         out["shared"]["predictors"] = _compare_predictors(rows)
+    out["mixed_model"] = mixed_model(rows, "completion_time_s")
     for q in ("q1_ease", "q2_quality"):
         vals = _by_condition(rows, q)
         if any(v.size for v in vals.values()):

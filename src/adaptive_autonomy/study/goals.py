@@ -113,7 +113,7 @@ def goals(rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None) -> 
     return out
 
 
-_LABELS = {
+LABELS = {
     "path_I_over_D": "gripper path while distracted, I / D",
     "path_S_over_D": "gripper path while distracted, S / D",
     "focused_time_I_over_D": "focused completion time, I / D",
@@ -160,7 +160,7 @@ def goals_markdown(summary: dict[str, Any]) -> str:
             else:
                 text = f"{value:.3f}"
             cells.append(f"{text} ({g['goal']:.3f}) {'met' if g['met'] else '**not met**'}")
-        row = f"| {_LABELS.get(key, key)} | {g0['goal_text']} | " + " | ".join(cells)
+        row = f"| {LABELS.get(key, key)} | {g0['goal_text']} | " + " | ".join(cells)
         lines.append(row + " |")
     sg = {v: summary["variants"][v]["safety_goals"] for v in variants}
     if all("auc_onset" in sg[v] for v in variants):
@@ -186,7 +186,7 @@ def kinds_markdown(summary: dict[str, Any], variant: str) -> str:
     if not by_kind:
         return ""
     keys = list(next(iter(by_kind.values()))["goals"])
-    lines = ["| kind | floor / D | " + " | ".join(_LABELS.get(k, k) for k in keys) + " |"]
+    lines = ["| kind | floor / D | " + " | ".join(LABELS.get(k, k) for k in keys) + " |"]
     lines.append("| --- | --- |" + " --- |" * len(keys))
     for kind, sg in by_kind.items():
         cells = []

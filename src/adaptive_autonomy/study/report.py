@@ -70,6 +70,8 @@ def write_report(
         _save(_traces_figure(plt, rows, samples, variants), folder / "alpha_traces.png", plt),
         _save(_roc_figure(plt, samples, summary, variants), folder / "roc.png", plt),
     ]
+    if _has_answers(rows):
+        figs.append(_save(_likert_figure(plt, rows, variants), folder / "likert.png", plt))
     (folder / "report.html").write_text(_html(summary, figs))
     return figs
 
@@ -86,6 +88,34 @@ def _completion_figure(plt: Any, rows: list[dict[str, str]], variants: list[str]
         axes[r][1].set_title(f"{v}: completion time (standard box plot)")
         for ax in axes[r]:
             ax.set_ylabel("s")
+    fig.tight_layout()
+    return fig
+
+
+def _has_answers(rows: list[dict[str, str]]) -> bool:
+    return any(r.get("q1_ease", "") != "" or r.get("q2_quality", "") != "" for r in rows)
+
+
+def _likert_figure(plt: Any, rows: list[dict[str, str]], variants: list[str]) -> Any:
+    """The thesis's Figure 5.3: per condition, the answers to Q1 (left, blue) and Q2
+    (right, green), as box plots (median, quartiles, whiskers to 1.5 IQR)."""
+    shown = [v for v in variants if any(
+        r["variant"] == v and r.get("q1_ease", "") != "" for r in rows)]  # fmt: skip
+    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 3.4 * len(shown)), squeeze=False)
+    for ax, v in zip(axes[:, 0], shown, strict=True):
+        conds = [c for c in CONDITIONS if _values(rows, v, "q1_ease", c).size]
+        for k, (col, colour) in enumerate((("q1_ease", "tab:blue"), ("q2_quality", "tab:green"))):
+            data = [_values(rows, v, col, c) for c in conds]
+            pos = [i * 3 + k for i in range(len(conds))]
+            b = ax.boxplot(data, positions=pos, widths=0.8, patch_artist=True)
+            for patch in b["boxes"]:
+                patch.set_facecolor(colour)
+                patch.set_alpha(0.5)
+        ax.set_xticks([i * 3 + 0.5 for i in range(len(conds))], conds)
+        ax.set_ylim(0.5, 5.5)
+        ax.set_yticks([1, 2, 3, 4, 5])
+        ax.set_ylabel("answer (1-5)")
+        ax.set_title(f"{v}: Q1 ease (blue, left) and Q2 quality (green, right)")
     fig.tight_layout()
     return fig
 
@@ -128,7 +158,8 @@ def _traces_figure(
         ax.set_ylabel("alpha")
         ax.set_title(f"{v}: alpha over distractor trials (shaded: the operator looks away)")
         if picks:
-            ax.legend(fontsize=7, loc="lower left")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     return fig
 
@@ -153,7 +184,8 @@ def _roc_figure(
     ax.set_xlabel("false positive rate")
     ax.set_ylabel("true positive rate")
     ax.set_title("alpha as a distraction detector")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -174,26 +206,67 @@ def _num(x: Any, digits: int = 3) -> str:
     return html.escape(str(x))
 
 
-def _table(tests: list[dict[str, Any]]) -> str:
-    cols = [
-        "a",
-        "b",
-        "n_a",
-        "n_b",
-        "mean_a",
-        "mean_b",
-        "t_student",
-        "p_student",
-        "p_welch",
-        "p_welch_holm",
-        "cohens_d",
-        "significant_thesis",
-    ]
-    head = "".join(f"<th>{c}</th>" for c in cols)
+#: Column headings of the report's tables, in words.
+HEADINGS = {
+    "a": "condition A",
+    "b": "condition B",
+    "n_a": "trials A",
+    "n_b": "trials B",
+    "mean_a": "mean A",
+    "mean_b": "mean B",
+    "median_a": "median A",
+    "median_b": "median B",
+    "t_student": "t (Student)",
+    "p_student": "p (Student, as the thesis)",
+    "p_welch": "p (Welch)",
+    "p_welch_holm": "p (Welch, Holm-adjusted over the six pairs)",
+    "cohens_d": "Cohen's d",
+    "significant_thesis": "significant at the thesis's threshold",
+    "U": "Mann-Whitney U",
+    "p": "p (Mann-Whitney, two-sided)",
+    "p_holm": "p (Holm-adjusted)",
+}
+T_COLUMNS = ("a", "b", "n_a", "n_b", "mean_a", "mean_b", "t_student", "p_student", "p_welch",
+             "p_welch_holm", "cohens_d", "significant_thesis")  # fmt: skip
+RANK_COLUMNS = ("a", "b", "n_a", "n_b", "median_a", "median_b", "U", "p", "p_holm")
+FIGURE_TITLES = {
+    "completion_time": "Completion time by condition",
+    "confidence": "Average confidence (alpha) in mode I",
+    "alpha_traces": "Alpha over time, distracted trials",
+    "roc": "Detection of distraction from per-sample alpha (ROC)",
+    "likert": "The questionnaire's answers (thesis Figure 5.3)",
+}
+
+
+def _table(tests: list[dict[str, Any]], cols: tuple[str, ...] = T_COLUMNS) -> str:
+    head = "".join(f"<th>{html.escape(HEADINGS.get(c, c))}</th>" for c in cols)
     body = "".join(
         "<tr>" + "".join(f"<td>{_num(t.get(c))}</td>" for c in cols) + "</tr>" for t in tests
     )
     return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _counts(counts: dict[str, int]) -> str:
+    return ", ".join(f"{c}: {n}" for c, n in counts.items() if n)
+
+
+def _mixed(m: dict[str, Any]) -> str:
+    if "skipped" in m:
+        return f"<p>Mixed model: not fitted ({html.escape(str(m['skipped']))}).</p>"
+    rows = "".join(
+        f"<tr><td style='text-align:left'>{html.escape(k)}</td><td>{_num(v['estimate'])}</td>"
+        f"<td>{_num(v['se'])}</td><td>{_num(v['p'])}</td></tr>"
+        for k, v in m["fixed"].items()
+    )
+    note = "" if m["converged"] else " <b>The fit did not converge: read it with care.</b>"
+    return (
+        "<p>Linear mixed model of the completion time over the thesis's 2x2, with a random "
+        f"intercept per subject ({m['subjects']} subjects, {m['trials']} trials; "
+        f"statsmodels MixedLM, REML): subjects' intercept variance "
+        f"{_num(m['subject_variance'])} s², residual {_num(m['residual_variance'])} s².{note}"
+        "</p><table><tr><th>effect [s]</th><th>estimate</th><th>standard error</th>"
+        f"<th>p</th></tr>{rows}</table>"
+    )
 
 
 def _html(summary: dict[str, Any], figs: list[Path]) -> str:
@@ -221,7 +294,7 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
         sa, dt = v["safety"], v["detection_time"]
         parts.append(f"<h2>Variant: {html.escape(name)}</h2>")
         parts.append(
-            f"<p>{v['trials']} trials, counts {html.escape(str(v['counts']))}, success rate "
+            f"<p>{v['trials']} trials ({html.escape(_counts(v['counts']))}), success rate "
             f"{_num(v['success_rate'])}; detection AUC of per-sample alpha "
             f"{_num(v.get('auc'))}; gripper path while distracted: 1I "
             f"{_num(sa['path_1I_mean_m'])} m vs 1D {_num(sa['path_1D_mean_m'])} m (Welch p "
@@ -245,9 +318,18 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
                 + _table(v["completion_time_shared"])
             )
         parts.append("<h3>Completion time [s]</h3>" + _table(v["completion_time"]))
+        if "mixed_model" in v:
+            parts.append(_mixed(v["mixed_model"]))
         parts.append("<h3>Average confidence</h3>" + _table(v["mean_alpha"]))
+        for q, label in (("q1_ease", "Q1: ease"), ("q2_quality", "Q2: quality")):
+            if q in v:
+                parts.append(
+                    f"<h3>Questionnaire, {label} (1-5)</h3><p>Mann-Whitney U tests over the "
+                    "thesis's six pairs, ours: the thesis ran no test on the answers (it "
+                    "says t-tests do not suit them).</p>" + _table(v[q], RANK_COLUMNS)
+                )
     for f in figs:
-        title = html.escape(f.stem.replace("_", " "))
+        title = html.escape(FIGURE_TITLES.get(f.stem, f.stem.replace("_", " ")))
         parts.append(f"<h2>{title}</h2><img src='{html.escape(f.name)}'>")
     parts.append("</body></html>")
     return "\n".join(parts)

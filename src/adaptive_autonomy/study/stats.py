@@ -252,3 +252,68 @@ def best_scales(
 def as_dicts(tests: Sequence[PairTest]) -> list[dict[str, object]]:
     """For JSON."""
     return [asdict(t) for t in tests]
+
+
+def mixed_model(rows: Sequence[Mapping[str, str]], metric: str) -> dict[str, Any]:
+    """A linear mixed model of one metric over the thesis's 2x2 (modes D and I):
+    ``metric ~ distractor * mode`` with a random intercept per subject (statsmodels'
+    ``MixedLM``, REML). Trials are nested in subjects; the t-tests treat them as
+    independent, this does not. Returns the fixed effects (estimate, standard error,
+    p), the subjects' intercept variance, the counts, and whether the fit converged; or
+    ``{"skipped": why}`` (statsmodels missing, or too few subjects or trials)."""
+    try:
+        import pandas as pd
+        import statsmodels.formula.api as smf
+    except ImportError:
+        return {"skipped": "statsmodels is not installed (pip install statsmodels)"}
+    data = [
+        {
+            "y": float(r[metric]),
+            "distractor": int(r["distractor"]),
+            "mode_I": int(r["mode"] == "I"),
+            "subject": str(r["subject"]),
+        }
+        for r in rows
+        if r.get("mode") in ("D", "I") and r.get(metric, "") not in ("", None)
+    ]
+    df = pd.DataFrame(data)
+    if df.empty or df["subject"].nunique() < 3 or len(df) < 12:
+        return {"skipped": "needs at least 3 subjects and 12 trials in modes D and I"}
+    if df["distractor"].nunique() < 2 or df["mode_I"].nunique() < 2:
+        return {"skipped": "needs both levels of the distractor and of the mode"}
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = smf.mixedlm("y ~ distractor * mode_I", df, groups=df["subject"])
+        try:
+            fit = model.fit(reml=True)
+        except (ValueError, np.linalg.LinAlgError) as e:
+            return {"skipped": f"the fit failed: {e}"}
+    names = {
+        "Intercept": "0D (intercept)",
+        "distractor": "distractor (1D - 0D)",
+        "mode_I": "mode I (0I - 0D)",
+        "distractor:mode_I": "distractor x mode I",
+    }
+    fixed = {
+        names.get(k, k): {
+            "estimate": float(fit.params[k]),
+            "se": float(fit.bse[k]),
+            "p": float(fit.pvalues[k]),
+        }
+        for k in names
+        if k in fit.params
+    }
+    group_var = float(np.asarray(fit.cov_re)[0, 0]) if fit.cov_re.size else math.nan
+    return {
+        "metric": metric,
+        "formula": f"{metric} ~ distractor * mode_I + (1 | subject)",
+        "fixed": fixed,
+        "subject_variance": group_var,
+        "residual_variance": float(fit.scale),
+        "subjects": int(df["subject"].nunique()),
+        "trials": len(df),
+        "converged": bool(fit.converged)
+        and not any("converge" in str(w.message).lower() for w in caught),
+    }
