@@ -52,22 +52,22 @@ def test_infer_round_trip(tmp_path):
     np.testing.assert_array_equal(read_estimates(dst)["alpha"], want.alpha)
 
 
-def test_malformed_csv_gives_line_and_column_and_exit_2(tmp_path):
+def test_malformed_csv_gives_line_and_column_and_exit_3(tmp_path):
     src = tmp_path / "bad.csv"
     good = ["0.1"] * 15
     bad = list(good)
     bad[SAMPLE_COLUMNS.index("head_qx")] = "oops"
     src.write_text("\n".join(",".join(r) for r in (SAMPLE_COLUMNS, good, bad)) + "\n")
     out = _aa("infer", str(src), "-o", str(tmp_path / "o.csv"))
-    assert out.returncode == 2
+    assert out.returncode == 3  # data
     assert "line 3" in out.stderr and "column 'head_qx'" in out.stderr and "'oops'" in out.stderr
     assert "Traceback" not in out.stderr
     assert not (tmp_path / "o.csv").exists()
 
 
-def test_missing_file_and_bad_option_exit_2(tmp_path):
+def test_a_missing_file_exits_3_and_a_bad_option_2(tmp_path):
     out = _aa("infer", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "o.csv"))
-    assert out.returncode == 2 and "Traceback" not in out.stderr and "nope.csv" in out.stderr
+    assert out.returncode == 3 and "Traceback" not in out.stderr and "nope.csv" in out.stderr
     out = _aa("infer", str(tmp_path / "nope.csv"), "-o", "x.csv", "--window", "-1")
     assert out.returncode == 2 and "window_s must be finite and > 0" in out.stderr
     assert main([]) == 2
@@ -129,7 +129,7 @@ def test_a_missing_extra_gives_an_install_hint(monkeypatch, capsys):
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", no_rosbags)
-    assert main(["replay", "nowhere.bag"]) == 2
+    assert main(["replay", "nowhere.bag"]) == 4  # the environment: a missing extra
     err = capsys.readouterr().err
     assert "adaptive-autonomy[record]" in err and "Traceback" not in err
 

@@ -1,7 +1,8 @@
 """The file readers under fuzzed input (the short run; ``make fuzz`` runs the same
 targets coverage-guided with atheris): every input is read or refused with one clear
 error, never a traceback. Plus the bad files of the reliability audit, by name, through
-the CLI: one line on stderr and exit code 2."""
+the CLI: one line on stderr and the documented exit code (3 for data, 2 for a
+configuration)."""
 
 from __future__ import annotations
 
@@ -121,24 +122,27 @@ def _aa(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.mark.parametrize(
-    ("name", "data", "command", "says"),
+    ("name", "data", "command", "says", "code"),
     [
-        ("bad.csv", b"t,head_x\n1,\xff\xfe\n", "infer", "not UTF-8"),
-        ("big.csv", CSV[:200] + b"x" * 140_000 + b"\n", "infer", "malformed CSV"),
-        ("t1.toml", b"study = 5\n", "experiment", "[study] must be a table"),
-        ("t2.toml", b'[latency]\nmean_s = "fast"\n', "experiment", "mean_s must be a number"),
-        ("t3.toml", b"[study]\nbell_range_s = 5\n", "experiment", "bell_range_s must be a list"),
-        ("t4.toml", b"[study]\nseed = \xff\n", "experiment", "not UTF-8"),
+        ("bad.csv", b"t,head_x\n1,\xff\xfe\n", "infer", "not UTF-8", 3),
+        ("big.csv", CSV[:200] + b"x" * 140_000 + b"\n", "infer", "malformed CSV", 3),
+        ("t1.toml", b"study = 5\n", "experiment", "[study] must be a table", 2),
+        ("t2.toml", b'[latency]\nmean_s = "fast"\n', "experiment", "mean_s must be a number", 2),
+        ("t3.toml", b"[study]\nbell_range_s = 5\n", "experiment", "bell_range_s must be a list", 2),
+        ("t4.toml", b"[study]\nseed = \xff\n", "experiment", "not UTF-8", 2),
     ],
 )
-def test_each_bad_file_is_one_clear_line_and_exit_2(tmp_path, name, data, command, says):
+def test_each_bad_file_is_one_clear_line_and_its_exit_code(
+    tmp_path, name, data, command, says, code
+):
+    """Data that cannot be read exits 3; a configuration that is wrong, 2."""
     path = tmp_path / name
     path.write_bytes(data)
     if command == "infer":
         out = _aa("infer", str(path), "-o", str(tmp_path / "out.csv"))
     else:
         out = _aa("experiment", "--config", str(path), "--out", str(tmp_path / "o"))
-    assert out.returncode == 2, out.stderr
+    assert out.returncode == code, out.stderr
     assert "Traceback" not in out.stderr and says in out.stderr, out.stderr
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
 
@@ -155,7 +159,7 @@ def test_text_in_a_numeric_column_of_trials_csv_is_named(tmp_path):
         ",".join(TRIAL_COLUMNS) + "\n" + ",".join(row[c] for c in TRIAL_COLUMNS) + "\n"
     )
     out = _aa("analyze", str(folder), "--no-figures")
-    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert out.returncode == 3 and "Traceback" not in out.stderr
     assert "line 2" in out.stderr and "completion_time_s" in out.stderr, out.stderr
 
 

@@ -75,7 +75,7 @@ def test_analyze_reruns_the_statistics(results):
         == json.loads(json.dumps(summary))["variants"]["thesis"]["mean_alpha"]
     )
     bad = subprocess.run([str(AA), "analyze", str(out / "nowhere")], capture_output=True, text=True)
-    assert bad.returncode == 2 and "trials.csv" in bad.stderr and "Traceback" not in bad.stderr
+    assert bad.returncode == 3 and "trials.csv" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_trials_can_be_recorded_and_replayed(tmp_path):

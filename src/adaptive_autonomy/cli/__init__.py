@@ -8,11 +8,25 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from ..errors import AdaptiveAutonomyError
+from ..errors import (
+    AdaptiveAutonomyError,
+    ConfigError,
+    DataFormatError,
+    InputShapeError,
+    InvalidPoseError,
+)
 from . import console, demo, experiment, infer, replay, ros1, sim, zenoh
-from .common import UsageError
+from .common import (
+    EXIT_DATA,
+    EXIT_ENVIRONMENT,
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    MissingData,
+    MissingTool,
+    UsageError,
+)
 
-__all__ = ["UsageError", "build_parser", "main"]
+__all__ = ["UsageError", "build_parser", "exit_code", "main"]
 
 _COMMANDS = (infer, demo, sim, zenoh, replay, ros1, console, experiment)
 
@@ -26,6 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
             "head and hand point, score how far they can be trusted (alpha), and slow the "
             "robot when they are distracted."
         ),
+        epilog=(
+            "exit codes: 0 done; 2 usage (the command line or a configuration is wrong); "
+            "3 data (an input file is missing, unreadable or malformed); 4 environment (a "
+            "module or tool the command needs is not installed); 130 interrupted (Ctrl-C)."
+        ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -34,13 +53,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: What each kind of error exits with (the first match counts).
+_CODES: tuple[tuple[tuple[type[BaseException], ...], int], ...] = (
+    ((UsageError, ConfigError), EXIT_USAGE),
+    ((MissingTool,), EXIT_ENVIRONMENT),
+    (
+        (
+            MissingData,
+            DataFormatError,
+            InputShapeError,
+            InvalidPoseError,
+            FileNotFoundError,
+            IsADirectoryError,
+            PermissionError,
+        ),
+        EXIT_DATA,
+    ),
+    ((AdaptiveAutonomyError,), EXIT_DATA),
+)
+
+
+def exit_code(exc: BaseException) -> int:
+    """The exit code of an error (``EXIT_USAGE``, ``EXIT_DATA`` or ``EXIT_ENVIRONMENT``)."""
+    for kinds, code in _CODES:
+        if isinstance(exc, kinds):
+            return code
+    return EXIT_DATA
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``aa``. Returns the exit code: 0 ok, 2 bad input or usage."""
+    """Entry point of ``aa``. Returns the exit code: 0 ok, 2 usage (the command line or
+    a configuration), 3 data (an input missing, unreadable or malformed), 4 environment
+    (a module or tool not installed), 130 interrupted."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
-        return 2
+        return EXIT_USAGE
     try:
         return int(args.func(args))
     except (AdaptiveAutonomyError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
@@ -50,7 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             else ""
         )
         print(f"aa {args.command}: error: {where}{exc}", file=sys.stderr)
-        return 2
+        return exit_code(exc)
     except ModuleNotFoundError as exc:
         extra = {
             "mujoco": "sim",
@@ -65,10 +114,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         }.get(exc.name or "", "")
         hint = f": pip install 'adaptive-autonomy[{extra}]'" if extra else ""
         print(f"aa {args.command}: error: needs the module {exc.name!r}{hint}", file=sys.stderr)
-        return 2
+        return EXIT_ENVIRONMENT
     except KeyboardInterrupt:
         print(file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

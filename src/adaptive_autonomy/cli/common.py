@@ -11,9 +11,24 @@ from typing import Any
 
 from ..errors import AdaptiveAutonomyError
 
+#: ``aa``'s exit codes (docs: README, "Exit codes").
+EXIT_OK = 0
+EXIT_USAGE = 2  # the command line or a configuration is wrong
+EXIT_DATA = 3  # an input file is missing, unreadable or malformed
+EXIT_ENVIRONMENT = 4  # something the command needs is not installed or not running
+EXIT_INTERRUPTED = 130  # Ctrl-C
+
 
 class UsageError(AdaptiveAutonomyError):
-    """A problem with the command line or the environment, reported without a traceback."""
+    """A problem with the command line, reported without a traceback (exit 2)."""
+
+
+class MissingData(AdaptiveAutonomyError):
+    """An input the command needs is not there (exit 3)."""
+
+
+class MissingTool(AdaptiveAutonomyError):
+    """Something the command needs is not installed or not running (exit 4)."""
 
 
 def positive_float(text: str) -> float:

@@ -8,7 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..study.goals import LABELS as GOAL_LABELS
-from .common import UsageError, positive_int, progress_bar
+from .common import MissingData, UsageError, positive_int, progress_bar
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,7 +52,7 @@ def run_analyze(args: argparse.Namespace) -> int:
 
     folder = Path(args.folder)
     if not (folder / "trials.csv").exists():
-        raise UsageError(f"{folder} has no trials.csv (run aa experiment first)")
+        raise MissingData(f"{folder} has no trials.csv (run aa experiment first)")
     summary = analyze(folder, figures=not args.no_figures)
     print_summary(summary)
     print(f"wrote {folder}/summary.json" + ("" if args.no_figures else " and report.html"))

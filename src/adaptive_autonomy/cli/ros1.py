@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..graph.registry import node_names
-from .common import UsageError
+from .common import MissingTool
 
 
 def _doctor() -> int:
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         run_ros1(args.node)
     except ImportError as exc:
-        raise UsageError(f"{exc}: run `aa ros1 doctor`") from None
+        raise MissingTool(f"{exc}: run `aa ros1 doctor`") from None
     return 0
 
 

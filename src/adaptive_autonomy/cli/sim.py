@@ -8,7 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..sim.scene import CAMERAS
-from .common import UsageError, add_inference_options, inference_config, positive_int
+from .common import MissingTool, add_inference_options, inference_config, positive_int
 
 
 def run(args: argparse.Namespace) -> int:
@@ -16,7 +16,7 @@ def run(args: argparse.Namespace) -> int:
         from ..sim import Cell, write_png
         from ..trials.session import Session, SessionConfig
     except ImportError as exc:
-        raise UsageError(str(exc)) from None
+        raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[sim]'") from None
     from ..operators.latency import LatencyModel
     from ..operators.scripted import ScriptedReach
 

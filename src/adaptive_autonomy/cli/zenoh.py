@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..graph.registry import node_names
-from .common import UsageError, add_inference_options, inference_values, parse_params
+from .common import MissingTool, add_inference_options, inference_values, parse_params
 
 
 def run(args: argparse.Namespace) -> int:
@@ -14,7 +14,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         from ..graph.run import run_zenoh
     except ImportError as exc:
-        raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
+        raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
     params = {"preset": args.preset, **parse_params(args.param), **inference_values(args)}
     for name in ("sync", "cups", "seed", "input_timeout_s"):
         if getattr(args, name) is not None:
@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         run_zenoh(args.nodes, args.listen or [], args.connect or [], args.mode, options)
     except ImportError as exc:
-        raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
+        raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
     return 0
 
 
@@ -33,7 +33,7 @@ def run_record(args: argparse.Namespace) -> int:
     try:
         from ..transport.zenoh_record import record
     except ImportError as exc:
-        raise UsageError(f"{exc}: pip install 'adaptive-autonomy[zenoh,record]'") from None
+        raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[zenoh,record]'") from None
     n = record(args.output, args.listen or [], args.connect or [], args.mode, args.seconds)
     print(f"recorded {n} messages to {args.output}")
     return 0
