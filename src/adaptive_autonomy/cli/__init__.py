@@ -41,9 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
             "robot when they are distracted."
         ),
         epilog=(
-            "exit codes: 0 done; 2 usage (the command line or a configuration is wrong); "
-            "3 data (an input file is missing, unreadable or malformed); 4 environment (a "
-            "module or tool the command needs is not installed); 130 interrupted (Ctrl-C)."
+            "exit codes: 0 done; 1 a check failed (aa replay: the replay differs); "
+            "2 usage (the command line or a configuration is wrong); 3 data (an input file "
+            "is missing, unreadable or malformed); 4 environment (a module or tool the "
+            "command needs is not installed); 130 interrupted (Ctrl-C)."
         ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -82,9 +83,9 @@ def exit_code(exc: BaseException) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``aa``. Returns the exit code: 0 ok, 2 usage (the command line or
-    a configuration), 3 data (an input missing, unreadable or malformed), 4 environment
-    (a module or tool not installed), 130 interrupted."""
+    """Entry point of ``aa``. Returns the exit code: 0 ok, 1 a check failed, 2 usage
+    (the command line or a configuration), 3 data (an input missing, unreadable or
+    malformed), 4 environment (a module or tool not installed), 130 interrupted."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -13,6 +13,7 @@ from ..errors import AdaptiveAutonomyError
 
 #: ``aa``'s exit codes (docs: README, "Exit codes").
 EXIT_OK = 0
+EXIT_FAILED = 1  # a check the command makes failed (aa replay: the replay differs)
 EXIT_USAGE = 2  # the command line or a configuration is wrong
 EXIT_DATA = 3  # an input file is missing, unreadable or malformed
 EXIT_ENVIRONMENT = 4  # something the command needs is not installed or not running
