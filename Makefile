@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "adaptive-autonomy needs Python 3.10 or newer; set PYTHON=python3.x")'
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,sim,fast,study,record,ros1,zenoh,console]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,sim,fast,io,study,record,ros1,zenoh,console]'
 	@touch $(STAMP)
 
 venv: $(STAMP)
@@ -45,6 +45,7 @@ bench: venv
 	$(BIN)/python benchmarks/bench_sim.py
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_transport.py
+	$(BIN)/python benchmarks/bench_io.py
 	$(BIN)/python benchmarks/bench_console.py
 	$(BIN)/python benchmarks/bench_xr.py
 

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -72,6 +73,11 @@ def test_streaming_equals_batch_on_a_session(engine):
         InferenceConfig(rays=True, distance_scale=0.1, sigma_scale=0.1),
         InferenceConfig(max_samples=7, window_s=1.0),
         InferenceConfig(forward_axis="-z"),
+        # The attention pass (compiled in the compiled engine): every preset, and an
+        # axis of its own.
+        InferenceConfig.preset("recommended"),
+        InferenceConfig.preset("thesis"),
+        replace(InferenceConfig.preset("recommended"), forward_axis="-z", still_mps=0.0),
     ):
         args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
         batch = infer_batch(*args, config=cfg, engine=engine)

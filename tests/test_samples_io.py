@@ -87,3 +87,76 @@ def test_estimates_round_trip(tmp_path):
 def test_status_text():
     assert status_text(0) == "OK"
     assert status_text(int(Status.BEHIND_HEAD | Status.BEHIND_PROXY)) == "BEHIND_HEAD|BEHIND_PROXY"
+
+
+def _samples(n: int = 500, seed: int = 2):
+    from adaptive_autonomy.samples_io import SampleArrays
+
+    rng = np.random.default_rng(seed)
+    m = rng.normal(size=(n, 15))
+    m[:, 0] = np.arange(n) / 90.0
+    m[3, 5] = np.nan  # the inference rejects it; the files keep it
+    m[4, 2] = np.inf
+    return SampleArrays.from_matrix(m)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_the_fast_engine_and_parquet_give_the_careful_readers_arrays(tmp_path, monkeypatch, suffix):
+    pytest.importorskip("pyarrow")
+    from adaptive_autonomy.samples_io import read_samples, write_samples
+
+    s = _samples()
+    path = tmp_path / f"s{suffix}"
+    write_samples(path, s)
+    fast = read_samples(path).to_matrix()
+    np.testing.assert_array_equal(fast, s.to_matrix())  # exact, NaN and inf included
+    if suffix == ".csv":
+        monkeypatch.setenv("AA_IO", "python")  # today's reader and writer alone
+        careful = read_samples(path).to_matrix()
+        np.testing.assert_array_equal(careful, fast)
+        write_samples(tmp_path / "c.csv", s)
+        np.testing.assert_array_equal(read_samples(tmp_path / "c.csv").to_matrix(), fast)
+
+
+def test_aa_infer_reads_and_writes_parquet(tmp_path):
+    pytest.importorskip("pyarrow")
+    from adaptive_autonomy import InferenceConfig, infer_batch
+    from adaptive_autonomy.cli import main
+    from adaptive_autonomy.samples_io import read_estimates, write_samples
+
+    s = _samples(2000)
+    write_samples(tmp_path / "s.parquet", s)
+    assert main(["infer", str(tmp_path / "s.parquet"), "-o", str(tmp_path / "e.parquet")]) == 0
+    assert main(["infer", str(tmp_path / "s.parquet"), "-o", str(tmp_path / "e.csv")]) == 0
+    want = infer_batch(s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz,
+                       InferenceConfig.preset("recommended"))  # fmt: skip
+    for name in ("e.parquet", "e.csv"):
+        got = read_estimates(tmp_path / name)
+        np.testing.assert_array_equal(got["alpha"], want.alpha)
+        np.testing.assert_array_equal(got["status"], want.status)
+        assert got["status_text"][3] != "OK"  # the NaN sample, rejected and named
+
+
+def test_bad_parquet_files_are_one_clear_error(tmp_path):
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    from adaptive_autonomy.errors import DataFormatError
+    from adaptive_autonomy.samples_io import SAMPLE_COLUMNS, read_samples
+
+    (tmp_path / "x.parquet").write_bytes(b"PAR1 not really")
+    with pytest.raises(DataFormatError, match="not a Parquet file"):
+        read_samples(tmp_path / "x.parquet")
+    cols = {c: pa.array([0.0, 1.0]) for c in SAMPLE_COLUMNS[:-1]}
+    pq.write_table(pa.table(cols), tmp_path / "m.parquet")
+    with pytest.raises(DataFormatError, match="missing columns"):
+        read_samples(tmp_path / "m.parquet")
+    cols = {c: pa.array([0.0, 1.0]) for c in SAMPLE_COLUMNS}
+    cols["head_qx"] = pa.array([0.0, None], type=pa.float64())
+    pq.write_table(pa.table(cols), tmp_path / "n.parquet")
+    with pytest.raises(DataFormatError, match="empty values in column 'head_qx'"):
+        read_samples(tmp_path / "n.parquet")
+    cols["head_qx"] = pa.array(["a", "b"])
+    pq.write_table(pa.table(cols), tmp_path / "s.parquet")
+    with pytest.raises(DataFormatError, match="as numbers"):
+        read_samples(tmp_path / "s.parquet")

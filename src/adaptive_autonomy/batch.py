@@ -337,10 +337,12 @@ def _infer_stream(
     params = cfg.attention
     if params.plain:
         return est
-    from .attention import filter_batch
-
     accepted = (est.status & REJECTED) == 0
-    alpha, rubber = filter_batch(
+    if compiled:
+        from .batch_compiled import filter_compiled as attention_pass
+    else:
+        from .attention import filter_batch as attention_pass
+    alpha, rubber = attention_pass(
         params, cfg.axis, ts, hp, hq, pp, est.target, est.alpha, est.rubber, accepted
     )
     return replace(est, alpha=alpha, rubber=rubber)

@@ -376,3 +376,113 @@ def infer_compiled(
             ts, flags, last, point, target, rubber, quat, dist, sigma, alpha, geo, count, out_t
         )
     return BatchEstimate(out_t, point, dist, target, sigma, alpha, rubber, quat, geo, count)
+
+
+@numba.njit(**_JIT)
+def attention_kernel(
+    thesis, gaze, cone, softness, lead_s, release_s, hold_s, trust_alpha, still_mps, low,
+    ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber,
+):  # fmt: skip
+    """The attention pass (``attention.filter_batch``) compiled: the same scalar steps in
+    the same order, its deques as sliding windows over arrays."""
+    n = ts.shape[0]
+    rec_t, rec_th = np.empty(n), np.empty(n)
+    kept_t, kept_g = np.empty(n), np.empty((n, 3))
+    pr_t, pr_p = np.empty(n), np.empty((n, 3))
+    rh = rt = kh = kt = ph = pt = 0
+    prev_t = -np.inf
+    state = np.nan
+    high_since = -np.inf
+    has_trusted = False
+    trx = try_ = trz = 0.0
+    has_last = False
+    lx = ly = lz = 0.0
+    for i in range(n):
+        if not accepted[i]:
+            if has_last:
+                out_rubber[i, 0], out_rubber[i, 1], out_rubber[i, 2] = lx, ly, lz
+            continue
+        _, w, x, y, z = _unit(hq[i, 0], hq[i, 1], hq[i, 2], hq[i, 3])
+        vx, vy, vz = _forward(w, x, y, z, ax, ay, az)
+        hx, hy, hz = hp[i, 0], hp[i, 1], hp[i, 2]
+        px, py, pz = pp[i, 0], pp[i, 1], pp[i, 2]
+        ux, uy, uz = px - hx, py - hy, pz - hz
+        cx = vy * uz - vz * uy
+        cy = vz * ux - vx * uz
+        cz = vx * uy - vy * ux
+        theta = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vx * ux + vy * uy + vz * uz)
+        t = ts[i]
+        dt = t - prev_t
+        raw = al[i] if thesis else 1.0
+        if gaze:
+            while rh < rt and rec_t[rh] < t - lead_s:
+                rh += 1
+            grown = theta - rec_th[rh] if rh < rt else 0.0
+            rec_t[rt], rec_th[rt] = t, theta
+            rt += 1
+            xx = ((theta + grown if grown > 0.0 else theta) - cone) / softness
+            raw *= 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
+        prev_t = t
+        alpha = raw
+        if release_s > 0.0:
+            prev = state
+            if raw < low:
+                high_since = np.inf
+            elif high_since == np.inf or high_since == -np.inf:
+                high_since = t
+            if prev == prev and raw > prev:
+                if t - high_since < hold_s:
+                    alpha = prev
+                else:
+                    alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / release_s))
+        state = alpha
+        gx, gy, gz = tg[i, 0], tg[i, 1], tg[i, 2]
+        if still_mps > 0.0:
+            pr_t[pt], pr_p[pt, 0], pr_p[pt, 1], pr_p[pt, 2] = t, px, py, pz
+            pt += 1
+            while pr_t[ph] < t - lead_s:
+                ph += 1
+            t0 = pr_t[ph]
+            if t <= t0:
+                wgt = 1.0
+            else:
+                dx, dy, dz = px - pr_p[ph, 0], py - pr_p[ph, 1], pz - pr_p[ph, 2]
+                speed = math.sqrt(dx * dx + dy * dy + dz * dz) / (t - t0)
+                wgt = min(1.0, speed / still_mps)
+            if alpha >= trust_alpha:
+                gx, gy, gz = px + wgt * (gx - px), py + wgt * (gy - py), pz + wgt * (gz - pz)
+        if trust_alpha > 0.0:
+            if alpha >= trust_alpha or not has_trusted:
+                kept_t[kt], kept_g[kt, 0], kept_g[kt, 1], kept_g[kt, 2] = t, gx, gy, gz
+                kt += 1
+                while kept_t[kh] < t - lead_s:
+                    kh += 1
+                trx, try_, trz = kept_g[kh, 0], kept_g[kh, 1], kept_g[kh, 2]
+                has_trusted = True
+            gx, gy, gz = trx, try_, trz
+        rx, ry, rz = gx - px, gy - py, gz - pz
+        d_i = math.sqrt(rx * rx + ry * ry + rz * rz)
+        k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
+        lx, ly, lz = px + k * rx, py + k * ry, pz + k * rz
+        out_alpha[i] = alpha
+        out_rubber[i, 0], out_rubber[i, 1], out_rubber[i, 2] = lx, ly, lz
+        has_last = True
+
+
+def filter_compiled(params, axis, t, head_pos, head_wxyz, proxy_pos, target, alpha, rubber,
+                    accepted):  # fmt: skip
+    """:func:`~adaptive_autonomy.attention.filter_batch`, compiled: (alpha, rubber)."""
+    from .attention import LOW
+
+    out_alpha = np.array(alpha, dtype=np.float64, copy=True)
+    out_rubber = np.array(rubber, dtype=np.float64, copy=True)
+    c = np.ascontiguousarray
+    attention_kernel(
+        params.thesis, params.gaze, params.cone, params.softness, params.lead_s,
+        params.release_s, params.hold_s, params.trust_alpha, params.still_mps, LOW,
+        float(axis[0]), float(axis[1]), float(axis[2]),
+        c(t, dtype=np.float64), c(head_pos, dtype=np.float64), c(head_wxyz, dtype=np.float64),
+        c(proxy_pos, dtype=np.float64), c(target, dtype=np.float64), c(alpha, dtype=np.float64),
+        c(accepted, dtype=np.bool_), out_alpha, out_rubber,
+    )  # fmt: skip
+    return out_alpha, out_rubber

@@ -1,11 +1,20 @@
-"""Reading operator samples from CSV and writing estimates to CSV."""
+"""Reading operator samples and writing estimates: CSV, and Parquet (``.parquet``).
+
+With pyarrow installed (extra ``[io]``) a CSV is read and written by pyarrow's CSV
+engine; a file that engine does not take whole (a malformed row, text in a number
+column, bytes that are not UTF-8) is read again by the careful reader here, which names
+the line and the column of the first problem. Both give the same arrays.
+"""
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -16,6 +25,8 @@ from .status import Status
 from .textfiles import csv_dicts, csv_rows, read_text
 
 FloatArray = npt.NDArray[np.float64]
+#: Rows per chunk of the CSV writer (chunks are formatted in parallel, written in order).
+CSV_CHUNK_ROWS = 65536
 
 #: The columns of a samples CSV, in order. Quaternions are (w, x, y, z).
 SAMPLE_COLUMNS: tuple[str, ...] = (
@@ -82,15 +93,118 @@ class SampleArrays:
         return int(self.t.shape[0])
 
 
+def _arrow() -> Any:
+    """pyarrow, or None when it is not installed (or ``AA_IO=python`` asks for the
+    careful reader and writer alone)."""
+    if os.environ.get("AA_IO") == "python":
+        return None
+    try:
+        import pyarrow
+        import pyarrow.csv
+        import pyarrow.parquet
+    except ImportError:
+        return None
+    return pyarrow
+
+
+def _need_arrow(path: Path) -> Any:
+    pa = _arrow()
+    if pa is None:
+        raise ModuleNotFoundError(
+            f"{path.name}: Parquet needs pyarrow (pip install 'adaptive-autonomy[io]')",
+            name="pyarrow",
+        )
+    return pa
+
+
+def _matrix(table: Any, columns: tuple[str, ...]) -> FloatArray:
+    """An (N, len(columns)) float64 matrix from an Arrow table's columns, filled one
+    column at a time (peak memory: the table and the matrix)."""
+    m = np.empty((table.num_rows, len(columns)), dtype=np.float64)
+    for j, c in enumerate(columns):
+        m[:, j] = table.column(c).to_numpy()
+    return m
+
+
+def _header_ok(path: Path, columns: tuple[str, ...]) -> bool:
+    """The CSV's first line names every column once (else the careful reader says
+    what is wrong)."""
+    try:
+        with path.open("rb") as fh:
+            first = fh.readline(65536).decode("utf-8")
+    except (OSError, UnicodeDecodeError):
+        return False
+    header = [h.strip() for h in first.strip("\r\n\ufeff").split(",")]
+    return all(header.count(c) == 1 for c in columns)
+
+
+def _read_csv_fast(path: Path, columns: tuple[str, ...]) -> FloatArray | None:
+    """The columns of a CSV by pyarrow's engine, or None (no pyarrow, or a file it does
+    not take whole: the careful reader then reads it and names the problem)."""
+    pa = _arrow()
+    if pa is None or not path.is_file() or not _header_ok(path, columns):
+        return None
+    import pyarrow.csv as pc
+
+    convert = pc.ConvertOptions(
+        include_columns=list(columns),
+        column_types=dict.fromkeys(columns, pa.float64()),
+        null_values=[],
+        strings_can_be_null=False,
+        quoted_strings_can_be_null=False,
+    )
+    try:
+        table = pc.read_csv(path, convert_options=convert)
+    except (pa.ArrowException, OSError, UnicodeDecodeError):
+        return None
+    if table.num_rows == 0:
+        return None
+    return _matrix(table, columns)
+
+
+def _read_parquet(path: Path, columns: tuple[str, ...]) -> FloatArray:
+    pa = _need_arrow(path)
+    import pyarrow.parquet as pq
+
+    try:
+        schema = pq.read_schema(path)
+    except (pa.ArrowException, OSError) as e:
+        raise DataFormatError(f"not a Parquet file ({e})") from None
+    missing = [c for c in columns if c not in schema.names]
+    if missing:
+        raise DataFormatError(f"missing columns {missing}; it needs {list(columns)}")
+    try:
+        table = pq.read_table(path, columns=list(columns))
+        table = table.cast(pa.schema([(c, pa.float64()) for c in columns]))
+    except (pa.ArrowException, OSError) as e:
+        raise DataFormatError(f"cannot read the columns as numbers ({e})") from None
+    for c in columns:
+        nulls = table.column(c).null_count
+        if nulls:
+            first = int(np.flatnonzero(table.column(c).is_null().to_numpy(zero_copy_only=False))[0])
+            raise DataFormatError(f"{nulls} empty values in column {c!r}, the first in row {first}")
+    if table.num_rows == 0:
+        raise DataFormatError("no rows")
+    return _matrix(table, columns)
+
+
 def read_samples(path: str | Path) -> SampleArrays:
-    """Read a samples CSV (header row with :data:`SAMPLE_COLUMNS`, any order, extra
-    columns ignored). "nan" and "inf" are read as such; the inference rejects them.
+    """Read samples: a CSV (header row with :data:`SAMPLE_COLUMNS`, any order, extra
+    columns ignored) or a Parquet file (``.parquet``, the same column names). "nan" and
+    "inf" are read as such; the inference rejects them.
 
     Raises:
         DataFormatError: naming the line and column of the first problem.
         FileNotFoundError: if the file does not exist.
     """
     path = Path(path)
+    if path.suffix == ".parquet":
+        if not path.exists():
+            raise FileNotFoundError(f"no such file: {path}")
+        return SampleArrays.from_matrix(_read_parquet(path, SAMPLE_COLUMNS))
+    fast = _read_csv_fast(path, SAMPLE_COLUMNS)
+    if fast is not None:
+        return SampleArrays.from_matrix(fast)
     # Read whole: a bad byte or a malformed row is a clear error, never a traceback.
     reader = csv_rows(read_text(path))
     try:
@@ -128,7 +242,8 @@ def read_samples(path: str | Path) -> SampleArrays:
 
 
 def write_samples(path: str | Path, samples: SampleArrays) -> None:
-    """Write samples as CSV with :data:`SAMPLE_COLUMNS`, floats round-tripping exactly."""
+    """Write samples with :data:`SAMPLE_COLUMNS`: CSV, or Parquet for a ``.parquet``
+    path; floats round-trip exactly."""
     _write_matrix(path, SAMPLE_COLUMNS, samples.to_matrix(), [])
 
 
@@ -143,8 +258,12 @@ def _write_matrix(
     extra: list[list[str]],
     progress: Callable[[int, int], None] | None = None,
 ) -> None:
+    path = Path(path)
+    if path.suffix == ".parquet" or _arrow() is not None:
+        _write_arrow(path, header, floats, extra, progress)
+        return
     n = floats.shape[0]
-    with Path(path).open("w", newline="") as fh:
+    with path.open("w", newline="") as fh:
         fh.write(",".join(header) + "\n")
         for i in range(n):
             cells = [_fmt(v) for v in floats[i].tolist()]
@@ -153,6 +272,45 @@ def _write_matrix(
             fh.write(",".join(cells) + "\n")
             if progress is not None and (i + 1) % 65536 == 0:
                 progress(i + 1, n)
+    if progress is not None:
+        progress(n, n)
+
+
+def _write_arrow(
+    path: Path,
+    header: tuple[str, ...],
+    floats: FloatArray,
+    extra: list[Any],
+    progress: Callable[[int, int], None] | None,
+) -> None:
+    """Parquet for a ``.parquet`` path, else CSV by pyarrow's writer (shortest
+    round-trip floats; the header as the careful writer writes it)."""
+    pa = _need_arrow(path)
+    n = floats.shape[0]
+    k = floats.shape[1]
+    cols: list[Any] = [floats[:, j] for j in range(k)] + list(extra)
+    table = pa.table(dict(zip(header, cols, strict=True)))
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        pq.write_table(table, path)
+    else:
+        import pyarrow.csv as pc
+
+        options = pc.WriteOptions(include_header=False, quoting_style="none")
+
+        def part(start: int) -> bytes:  # pyarrow formats without the GIL: one per core
+            buf = pa.BufferOutputStream()
+            pc.write_csv(table.slice(start, CSV_CHUNK_ROWS), buf, options)
+            return bytes(buf.getvalue())
+
+        starts = list(range(0, n, CSV_CHUNK_ROWS))
+        workers = max(1, min(os.cpu_count() or 1, 8))
+        with path.open("wb") as fh, ThreadPoolExecutor(workers) as pool:
+            fh.write((",".join(header) + "\n").encode())
+            for k in range(0, len(starts), 2 * workers):  # a few chunks in memory at once
+                for chunk in pool.map(part, starts[k : k + 2 * workers]):
+                    fh.write(chunk)
     if progress is not None:
         progress(n, n)
 
@@ -182,15 +340,39 @@ def write_estimates(
             est.rubber_wxyz,
         ]
     )
-    names = {int(s): status_text(int(s)) for s in np.unique(est.status)}
+    codes, inverse = np.unique(est.status, return_inverse=True)
+    names = np.array([status_text(int(s)) for s in codes], dtype=object)
+    if Path(path).suffix == ".parquet" or _arrow() is not None:
+        extra: list[Any] = [
+            np.asarray(est.window_count, dtype=np.int64),
+            np.asarray(est.status, dtype=np.int64),
+            names[inverse.reshape(-1)].tolist(),
+        ]
+        _write_matrix(path, ESTIMATE_COLUMNS, floats, extra, progress)
+        return
     count = [str(int(c)) for c in est.window_count.tolist()]
     status = [str(int(s)) for s in est.status.tolist()]
-    text = [names[int(s)] for s in est.status.tolist()]
+    text = [str(x) for x in names[inverse.reshape(-1)]]
     _write_matrix(path, ESTIMATE_COLUMNS, floats, [count, status, text], progress)
 
 
 def read_estimates(path: str | Path) -> dict[str, npt.NDArray]:
-    """Read an estimates CSV back into arrays, one per column (status_text as str)."""
+    """Read an estimates CSV or Parquet file back into arrays, one per column
+    (status_text as str)."""
+    if Path(path).suffix == ".parquet":
+        pa = _need_arrow(Path(path))
+        import pyarrow.parquet as pq
+
+        try:
+            table = pq.read_table(path)
+        except (pa.ArrowException, OSError) as e:
+            raise DataFormatError(f"not a Parquet file ({e})") from None
+        return {
+            c: np.asarray(table.column(c).to_pylist(), dtype=str)
+            if c == "status_text"
+            else table.column(c).to_numpy()
+            for c in table.column_names
+        }
     header, rows = csv_dicts(read_text(path))
     cols: dict[str, list[str]] = {c: [] for c in header}
     lines: list[int] = []

@@ -179,3 +179,29 @@ def test_the_report_speaks_in_words_and_shows_answers_when_there_are_some(result
     # Two subjects are too few for the mixed model: it says so instead of fitting.
     assert "skipped" in summary["variants"]["thesis"]["mixed_model"]
     assert "Mixed model: not fitted" in html
+
+
+def test_samples_as_parquet_give_the_same_analysis(tmp_path):
+    pytest.importorskip("pyarrow")
+    require_or_skip(importlib.util.find_spec("mujoco") is not None, "mujoco is not installed")
+    import numpy as np
+
+    from adaptive_autonomy.study.analysis import read_samples
+
+    cfg = StudyConfig(seed=5, subjects=1, trials=2, calibrate=False, time_limit_s=10.0)
+    a = run_experiment(cfg, tmp_path / "csv", jobs=1, figures=False)
+    b = run_experiment(cfg, tmp_path / "pq", jobs=1, figures=False, samples_format="parquet")
+    assert (tmp_path / "pq" / "samples.parquet").exists()
+    assert not (tmp_path / "pq" / "samples.csv").exists()
+    sa, sb = (
+        read_samples(tmp_path / "csv" / "samples.csv"),
+        read_samples(tmp_path / "pq" / "samples.parquet"),
+    )
+    assert sa.keys() == sb.keys()
+    for v in sa:
+        for k in ("alpha", "distracted", "t"):
+            np.testing.assert_array_equal(sa[v][k], sb[v][k])
+        assert sa[v]["key"].tolist() == sb[v]["key"].tolist()
+    assert a["variants"]["thesis"]["auc"] == b["variants"]["thesis"]["auc"]
+    with pytest.raises(Exception, match="csv or parquet"):
+        run_experiment(cfg, tmp_path / "x", samples_format="xlsx", figures=False)

@@ -109,6 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "mcap": "record",
             "zenoh": "zenoh",
             "numba": "fast",
+            "pyarrow": "io",
             "rospy": "ros1",
             "viser": "console",
             "trimesh": "console",

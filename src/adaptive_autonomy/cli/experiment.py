@@ -7,7 +7,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ..study.goals import LABELS as GOAL_LABELS
 from .common import MissingData, UsageError, positive_int, progress_bar
 
 
@@ -39,11 +38,15 @@ def run(args: argparse.Namespace) -> int:
         config = replace(config, calibrate=False)
     t0 = time.monotonic()
     summary = run_experiment(
-        config, args.out, jobs=args.jobs, progress=progress_bar, record=args.record
-    )
+        config, args.out, jobs=args.jobs, progress=progress_bar, record=args.record,
+        samples_format=args.format,
+    )  # fmt: skip
     took = time.monotonic() - t0
     print_summary(summary)
-    print(f"wrote {args.out}/: trials.csv, samples.csv, summary.json, report.html ({took:.1f} s)")
+    print(
+        f"wrote {args.out}/: trials.csv, samples.{args.format}, summary.json, report.html "
+        f"({took:.1f} s)"
+    )
     return 0
 
 
@@ -83,6 +86,8 @@ def print_summary(summary: dict) -> None:
         )
         sg = v.get("safety_goals")
         if sg:
+            from ..study.goals import LABELS as GOAL_LABELS  # (scipy: not at start-up)
+
             bits = [
                 f"{GOAL_LABELS.get(k, k)} {_f(g['value'], '.3f')} "
                 f"({'met' if g['met'] else 'NOT met'})"
@@ -123,6 +128,13 @@ def add(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("--no-calibration", action="store_true", help="skip the calibrated variant")
     ex.add_argument(
         "--record", action="store_true", help="also record every trial to a bag under OUT/bags/"
+    )
+    ex.add_argument(
+        "--format",
+        choices=("csv", "parquet"),
+        default="csv",
+        help="the per-sample table: samples.csv (default) or samples.parquet (a tenth of "
+        "the size, read faster; needs the [io] extra: pyarrow); aa analyze reads either",
     )
     ex.set_defaults(func=run)
 

@@ -1,4 +1,5 @@
-"""``aa infer``: the head-hand inference over a CSV of samples or a bag."""
+"""``aa infer``: the head-hand inference over a CSV or Parquet file of samples, or a
+bag."""
 
 from __future__ import annotations
 
@@ -49,20 +50,26 @@ def run(args: argparse.Namespace) -> int:
 def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "infer",
-        help="run the head-hand inference over a CSV of samples or a bag",
+        help="run the head-hand inference over a CSV or Parquet file of samples, or a bag",
         description=(
-            "Run the head-hand inference over a CSV of operator samples (or the head and "
-            "proxy topics of a bag) and write the per-sample estimates (inferred point, "
-            "line distance d, inferred target, sigma_n, alpha, rubber target, status) as "
-            "CSV. Input columns: t, head_x, head_y, head_z, head_qw, head_qx, head_qy, "
+            "Run the head-hand inference over a CSV or Parquet file of operator samples (or "
+            "the head and proxy topics of a bag) and write the per-sample estimates "
+            "(inferred point, line distance d, inferred target, sigma_n, alpha, rubber "
+            "target, status) as CSV, or Parquet for an -o ending in .parquet (Parquet and the "
+            "fast CSV engine need the [io] extra: pyarrow). Input columns: t, head_x, "
+            "head_y, head_z, head_qw, head_qx, head_qy, "
             "head_qz, proxy_x, ..., proxy_qz (metres, seconds, quaternions w x y z). The "
             "defaults are the thesis's method."
         ),
     )
     p.add_argument(
-        "input", type=Path, help="samples CSV, or a bag (ROS 2 folder, .mcap, ROS 1 .bag)"
+        "input",
+        type=Path,
+        help="samples CSV or .parquet, or a bag (ROS 2 folder, .mcap, ROS 1 .bag)",
     )
-    p.add_argument("-o", "--output", type=Path, required=True, help="estimates CSV to write")
+    p.add_argument(
+        "-o", "--output", type=Path, required=True, help="estimates to write (.csv or .parquet)"
+    )
     p.add_argument(
         "--engine",
         default="auto",

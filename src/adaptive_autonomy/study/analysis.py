@@ -69,7 +69,10 @@ def _is_number(cell: str) -> bool:
 
 
 def read_samples(path: Path) -> dict[str, dict[str, np.ndarray]]:
-    """samples.csv as arrays per variant: alpha, distracted, trial keys."""
+    """samples.csv (or samples.parquet) as arrays per variant: alpha, distracted, trial
+    keys, t."""
+    if path.suffix == ".parquet":
+        return _read_samples_parquet(path)
     out: dict[str, dict[str, list[Any]]] = {}
     header, reader = csv_dicts(read_text(path))
     missing = [c for c in SAMPLE_COLUMNS if c not in header]
@@ -89,6 +92,38 @@ def read_samples(path: Path) -> dict[str, dict[str, np.ndarray]]:
         v["key"].append(f"{row['subject']}-{row['trial']}")
         v["t"].append(t)
     return {k: {kk: np.asarray(vv) for kk, vv in v.items()} for k, v in out.items()}
+
+
+def _read_samples_parquet(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ModuleNotFoundError(
+            f"{path.name} needs pyarrow (pip install 'adaptive-autonomy[io]')", name="pyarrow"
+        ) from None
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as e:
+        raise DataFormatError(f"{path.name}: not a Parquet file ({e})") from None
+    missing = [c for c in SAMPLE_COLUMNS if c not in table.column_names]
+    if missing:
+        raise DataFormatError(f"{path.name} lacks columns {missing}")
+    try:
+        alpha = table.column("alpha").cast(pa.float64()).to_numpy(zero_copy_only=False)
+        t = table.column("t").cast(pa.float64()).to_numpy(zero_copy_only=False)
+        away = table.column("distracted").cast(pa.int64()).to_numpy(zero_copy_only=False)
+    except (pa.ArrowException, ValueError) as e:
+        raise DataFormatError(f"{path.name}: cannot read the samples as numbers ({e})") from None
+    variant = np.asarray(table.column("variant").to_pylist(), dtype=object)
+    subject = np.asarray(table.column("subject").to_pylist(), dtype=object)
+    trial = np.asarray(table.column("trial").to_pylist(), dtype=object)
+    keys = np.asarray([f"{s}-{k}" for s, k in zip(subject, trial, strict=True)])
+    out = {}
+    for v in dict.fromkeys(variant.tolist()):
+        m = variant == v
+        out[str(v)] = {"alpha": alpha[m], "distracted": away[m], "key": keys[m], "t": t[m]}
+    return out
 
 
 def _floats(rows: list[dict[str, str]], col: str, cond: str | None = None) -> np.ndarray:
@@ -223,6 +258,8 @@ def analyze(folder: str | Path, figures: bool = True) -> dict[str, Any]:
     folder = Path(folder)
     rows = read_trials(folder / "trials.csv")
     samples_path = folder / "samples.csv"
+    if not samples_path.exists() and (folder / "samples.parquet").exists():
+        samples_path = folder / "samples.parquet"
     samples = read_samples(samples_path) if samples_path.exists() else {}
     variants = sorted({r["variant"] for r in rows}, key=lambda v: (v != "thesis", v))
     summary: dict[str, Any] = {

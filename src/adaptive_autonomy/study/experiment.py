@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..presets import preset
 from ..trials.config import StudyConfig, dump_toml
 from ..trials.protocol import plan_trials
@@ -27,6 +28,7 @@ def run_experiment(
     progress: Progress | None = None,
     figures: bool = True,
     record: bool = False,
+    samples_format: str = "csv",
 ) -> dict[str, Any]:
     """Run the study into folder ``out`` and return the summary.
 
@@ -96,5 +98,7 @@ def run_experiment(
         if o.row["variant"] != "calibration":
             o.row["floor_path_m"] = floors.get((o.row["subject"], o.row["trial"]), "")
     write_trials(folder / "trials.csv", outcomes)
-    write_samples(folder / "samples.csv", outcomes)
+    if samples_format not in ("csv", "parquet"):
+        raise ConfigError(f"samples_format must be csv or parquet, got {samples_format!r}")
+    write_samples(folder / f"samples.{samples_format}", outcomes)
     return analyze(folder, figures=figures)

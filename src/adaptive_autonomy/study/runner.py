@@ -194,7 +194,11 @@ def write_trials(path: Path, outcomes: list[TrialOutcome]) -> None:
 
 
 def write_samples(path: Path, outcomes: list[TrialOutcome]) -> None:
-    """Write samples.csv (per delivered sample)."""
+    """Write samples.csv (per delivered sample), or samples.parquet for a ``.parquet``
+    path (the same columns; extra ``[io]``: pyarrow)."""
+    if path.suffix == ".parquet":
+        _write_samples_parquet(path, outcomes)
+        return
     with path.open("w", newline="") as fh:
         fh.write(",".join(SAMPLE_COLUMNS) + "\n")
         for o in outcomes:
@@ -202,6 +206,34 @@ def write_samples(path: Path, outcomes: list[TrialOutcome]) -> None:
             head = f"{r['variant']},{r['subject']},{r['trial']},{r['condition']}"
             for t, a, d, s, away in o.samples.tolist():
                 fh.write(f"{head},{t!r},{a!r},{d!r},{s!r},{int(away)}\n")
+
+
+def _write_samples_parquet(path: Path, outcomes: list[TrialOutcome]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    traces = [np.asarray(o.samples, dtype=np.float64).reshape(-1, 5) for o in outcomes]
+    counts = [len(tr) for tr in traces]
+    m = np.concatenate(traces) if traces else np.zeros((0, 5))
+
+    def per_row(key: str, kind: Any) -> Any:
+        return np.repeat(np.asarray([kind(o.row[key]) for o in outcomes], dtype=object), counts)
+
+    table = pa.table(
+        {
+            "variant": pa.array(per_row("variant", str).tolist(), pa.string()),
+            "subject": pa.array(per_row("subject", int).tolist(), pa.int64()),
+            "trial": pa.array(per_row("trial", int).tolist(), pa.int64()),
+            "condition": pa.array(per_row("condition", str).tolist(), pa.string()),
+            "t": m[:, 0],
+            "alpha": m[:, 1],
+            "distance": m[:, 2],
+            "sigma_n": m[:, 3],
+            "distracted": m[:, 4].astype(np.int64),
+        }
+    )
+    assert tuple(table.column_names) == SAMPLE_COLUMNS
+    pq.write_table(table, path)
 
 
 def with_scales(behaviour: Preset, d0: float, s0: float) -> Preset:
