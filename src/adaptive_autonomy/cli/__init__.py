@@ -15,7 +15,7 @@ from ..errors import (
     InputShapeError,
     InvalidPoseError,
 )
-from . import console, demo, experiment, infer, replay, ros1, sim, zenoh
+from . import console, demo, experiment, infer, replay, ros1, sim, view, zenoh
 from .common import (
     EXIT_DATA,
     EXIT_ENVIRONMENT,
@@ -28,7 +28,7 @@ from .common import (
 
 __all__ = ["UsageError", "build_parser", "exit_code", "main"]
 
-_COMMANDS = (infer, demo, sim, zenoh, replay, ros1, console, experiment)
+_COMMANDS = (infer, demo, sim, zenoh, replay, ros1, console, experiment, view)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -110,6 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "zenoh": "zenoh",
             "numba": "fast",
             "pyarrow": "io",
+            "rerun": "view",
             "rospy": "ros1",
             "viser": "console",
             "trimesh": "console",

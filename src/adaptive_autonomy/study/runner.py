@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import multiprocessing as mp
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -33,7 +33,7 @@ class TrialOutcome:
 _CELLS: dict[int, Any] = {}
 
 
-def _cell(cups: int = 1) -> Any:
+def cell_for(cups: int = 1) -> Any:
     """The worker's cell with this many cups (made once per process)."""
     if cups not in _CELLS:
         from ..sim import Cell, CellConfig
@@ -49,10 +49,14 @@ def run_trial(
     variant: str,
     behaviour: Preset,
     record_dir: str | None = None,
+    cell: Any = None,
+    listeners: Sequence[Callable[[Any, Any, Any], None]] = (),
 ) -> TrialOutcome:
     """Run one trial in the simulated cell with a behaviour (a preset's inference and
     speed rules) and measure it; with ``record_dir``, record every topic to the bag
-    ``<record_dir>/<variant>/s<subject>_t<trial>``."""
+    ``<record_dir>/<variant>/s<subject>_t<trial>``. ``cell`` (made when None) and
+    ``listeners`` (called as ``listener(sample, command, robot)`` after each pipeline
+    step) let a caller watch it (``aa view``)."""
     from ..trials.session import Session, SessionConfig
 
     cfg = SessionConfig(
@@ -77,7 +81,10 @@ def run_trial(
             Path(record_dir) / variant / f"s{spec.subject:02d}_t{spec.trial:02d}"
         )
     try:
-        result = Session(_cell(config.cups), operator, cfg, recorder).run(spec.seed, meter=meter)
+        if cell is None:
+            cell = cell_for(config.cups)
+        session = Session(cell, operator, cfg, recorder, listeners=listeners)
+        result = session.run(spec.seed, meter=meter)
     finally:
         if recorder is not None:
             recorder.close()
@@ -126,7 +133,7 @@ def run_floor(spec: TrialSpec, config: StudyConfig) -> float:
     )  # fmt: skip
     operator = OracleStop(spec.operator())
     meter = TrialMeter(config.alpha_threshold)
-    Session(_cell(config.cups), operator, cfg).run(spec.seed, meter=meter)
+    Session(cell_for(config.cups), operator, cfg).run(spec.seed, meter=meter)
     return meter.distracted_motion()[0]
 
 
