@@ -274,6 +274,27 @@ def test_the_share_tunnel_is_refused_on_the_server(cell: Cell, caplog: Any) -> N
         c.stop()
 
 
+def test_a_self_signed_certificate_names_the_machine_and_leaves_no_key_behind() -> None:
+    pytest.importorskip("cryptography")
+    import glob
+    import tempfile
+
+    from cryptography import x509
+
+    from adaptive_autonomy.console.tls import forget, self_signed
+
+    before = set(glob.glob(f"{tempfile.gettempdir()}/aa-console-tls-*"))
+    cert, key = self_signed("0.0.0.0", ["192.0.2.7", "127.0.0.1"])
+    loaded = x509.load_pem_x509_certificate(cert.read_bytes())
+    names = loaded.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    ips = {str(a) for a in names.get_values_for_type(x509.IPAddress)}
+    assert {"192.0.2.7", "127.0.0.1"} <= ips  # a headset on the network finds its host
+    forget(cert)
+    assert (
+        not key.exists() and set(glob.glob(f"{tempfile.gettempdir()}/aa-console-tls-*")) == before
+    )
+
+
 def test_tls_with_a_self_signed_certificate_and_a_secure_cookie(cell: Cell) -> None:
     import ssl
 

@@ -43,15 +43,27 @@ def make_server(
     tls, print_fp = None, None
     try:
         if cfg.tls:
-            from .tls import fingerprint, self_signed, server_context
+            from .tls import fingerprint, forget, self_signed, server_context
 
             if cfg.tls_self_signed:
-                cert, key = self_signed(cfg.host)
+                wildcard = cfg.host in ("0.0.0.0", "::", "")
+                if wildcard:
+                    from .app import machine_addresses
+
+                    addresses = machine_addresses(ipv6=cfg.host == "::")
+                else:
+                    addresses = []
+                cert, key = self_signed(cfg.host, addresses)
+                try:
+                    tls = server_context(cert, key)
+                    print_fp = fingerprint(Path(cert).read_bytes())
+                finally:
+                    forget(cert)  # the key lives in the context only
             else:
                 assert cfg.tls_cert is not None and cfg.tls_key is not None
                 cert, key = Path(cfg.tls_cert), Path(cfg.tls_key)
-            tls = server_context(cert, key)
-            print_fp = fingerprint(Path(cert).read_bytes())
+                tls = server_context(cert, key)
+                print_fp = fingerprint(Path(cert).read_bytes())
         gate = TokenGate(cfg.host, cfg.port, server.get_port(), token, tls=tls, xr_port=xr_port)
     except OSError as e:
         server.stop()

@@ -8,8 +8,10 @@ import datetime
 import hashlib
 import ipaddress
 import os
+import shutil
 import ssl
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -22,9 +24,10 @@ def fingerprint(cert_pem: bytes) -> str:
     return ":".join(digest[i : i + 2] for i in range(0, len(digest), 2))
 
 
-def self_signed(host: str) -> tuple[Path, Path]:
-    """A new self-signed certificate for ``host`` (and localhost, 127.0.0.1), valid 30
-    days, written with its key to a fresh private folder: (cert, key) paths."""
+def self_signed(host: str, addresses: Sequence[str] = ()) -> tuple[Path, Path]:
+    """A new self-signed certificate for ``host`` and ``addresses`` (and localhost,
+    127.0.0.1), valid 30 days, written with its key to a fresh private folder: (cert,
+    key) paths. Remove the folder (:func:`forget`) once the key is loaded."""
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
     from cryptography.hazmat.primitives.asymmetric import ec
@@ -33,7 +36,7 @@ def self_signed(host: str) -> tuple[Path, Path]:
     key = ec.generate_private_key(ec.SECP256R1())
     name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "adaptive-autonomy console")])
     alt: list[x509.GeneralName] = [x509.DNSName("localhost")]
-    for h in {host, "127.0.0.1"}:
+    for h in dict.fromkeys([host, *addresses, "127.0.0.1"]):
         try:
             alt.append(x509.IPAddress(ipaddress.ip_address(h)))
         except ValueError:
@@ -63,6 +66,14 @@ def self_signed(host: str) -> tuple[Path, Path]:
             )
         )
     return cert_path, key_path
+
+
+def forget(cert: Path) -> None:
+    """Remove a :func:`self_signed` certificate's private folder (key and all): the
+    server context holds them in memory."""
+    folder = Path(cert).parent
+    if folder.name.startswith("aa-console-tls-"):
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def server_context(cert: str | Path, key: str | Path) -> ssl.SSLContext:
