@@ -707,3 +707,17 @@ def test_a_wildcard_address_prints_the_machines_real_addresses(cell: Cell) -> No
     finally:
         object.__setattr__(c.config, "host", "127.0.0.1")
         c.stop()
+
+
+def test_a_new_cup_is_where_the_operator_can_see_it(cell: Cell) -> None:
+    """From the start view the arm hides about one cup in seven (seeds 0-199: 27); the
+    console draws again until the cup is in view."""
+    c = Console(ConsoleConfig(port=0, seed=5), cell=cell)
+    try:
+        for seed in (5, 7, 13, 15, 28, 41):  # each hidden by a link on its first draw
+            c.reset(seed=seed)
+            assert c.cup_in_view(), seed
+        cell.reset(5)
+        assert not c.cup_in_view()  # the check does see a hidden cup
+    finally:
+        c.stop()

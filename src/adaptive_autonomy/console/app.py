@@ -49,6 +49,8 @@ FloatArray = npt.NDArray[np.float64]
 log = logging.getLogger(__name__)
 #: The start view looks at the point this far along the proxy's ray, [m].
 START_LOOK_AHEAD_M = 0.3
+#: Draws of a new cup's place until one is in the operator's view.
+CUP_DRAWS = 20
 #: A camera is kept at least this far above the table top (no view from under it), [m].
 MIN_EYE_ABOVE_TABLE_M = 0.05
 
@@ -272,7 +274,12 @@ class Console(ClientInput, XrInput):
         """A new episode: the arm home, a new cup, the pipeline and the proxy reset."""
         with self.lock:
             self._t_offset += self.cell.t + 1.0  # stamps stay increasing across episodes
-            state = self.cell.reset(self._cup_seed if seed is None else seed)
+            first = self._cup_seed if seed is None else seed
+            state = self.cell.reset(first)
+            for k in range(1, CUP_DRAWS):  # a cup the arm hides from the operator: again
+                if self.cup_in_view():
+                    break
+                state = self.cell.reset(first + 7919 * k)
             if mode is not None:
                 self.pipeline.mode = mode
             self.pipeline.reset()
@@ -290,6 +297,19 @@ class Console(ClientInput, XrInput):
             proxy = self.input.proxy
             for view in list(self._views.values()):
                 self.post(functools.partial(view.on_reset, proxy))
+
+    def cup_in_view(self) -> bool:
+        """True when the operator's start view sees the cup's grasp point (the first geom
+        on the line from the eye to it is the cup's, not the arm's)."""
+        import mujoco
+
+        m, d = self.cell.model, self.cell.data
+        eye = np.asarray(CAMERA_START, dtype=np.float64)
+        to = self.cell.cup_pose().position - eye
+        hit = np.array([-1], dtype=np.int32)
+        groups = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)  # not the markers
+        mujoco.mj_ray(m, d, eye, to / np.linalg.norm(to), groups, 1, -1, hit)
+        return bool(hit[0] >= 0 and m.geom_bodyid[hit[0]] == m.body("cup").id)
 
     def _make_operator(self) -> Any:
         if self.experiment is not None and self.experiment.operator is not None:
