@@ -201,6 +201,39 @@ def test_lost_tracking_holds_the_arm(live: Any) -> None:
     wait_for(lambda: not console.rollout.watchdog.stale, 20, "fresh input again")
 
 
+def test_a_tracked_hand_is_the_proxy_and_a_pinch_holds_tracking(live: Any) -> None:
+    """A headset without controllers (hand tracking): the right hand's ray is the proxy,
+    a pinch held is Tracking."""
+    console, page, hs = live
+    page.evaluate("__iwer.primaryInputMode = 'hand'")
+    try:
+        with console.lock:
+            g = console.cell.robot_state().gripper
+        a = Pose(g.position + np.array([0.05, 0.0, 0.0]), g.wxyz)
+        hs._set("__iwer.hands.right", a)
+
+        def proxy_at_rest() -> tuple[np.ndarray] | None:
+            p1 = console.input.proxy.position.copy()
+            time.sleep(0.5)
+            p2 = console.input.proxy.position.copy()
+            return (p2,) if np.allclose(p1, p2, atol=1e-9) else None
+
+        (first,) = wait_for(proxy_at_rest, 20, "the hand's proxy")
+        b = Pose(a.position + np.array([0.0, 0.1, 0.05]), g.wxyz)
+        hs._set("__iwer.hands.right", b)
+        wait_for(lambda: np.linalg.norm(console.input.proxy.position - first) > 0.05, 20,
+                 "the proxy to follow the hand")  # fmt: skip
+        (second,) = wait_for(proxy_at_rest, 20, "the hand at rest")
+        np.testing.assert_allclose(second - first, b.position - a.position, atol=1e-4)
+        assert not console.input.tracking
+        page.evaluate("__iwer.hands.right.updatePinchValue(1)")
+        wait_for(lambda: console.input.tracking, 20, "a pinch to hold tracking")
+        page.evaluate("__iwer.hands.right.updatePinchValue(0)")
+        wait_for(lambda: not console.input.tracking, 20, "tracking off on release")
+    finally:
+        page.evaluate("__iwer.primaryInputMode = 'controller'")
+
+
 def test_the_console_prints_both_urls(live: Any) -> None:
     console, _, _ = live
     assert console.xr_url.endswith("/xr") and console.url.endswith("/")

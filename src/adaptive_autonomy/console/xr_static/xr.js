@@ -400,12 +400,26 @@ function onState(s) {
 const buf = new Float64Array(FRAME_VALUES);
 let seq = 0;
 let lastTrigger = false;
-// The proxy: the right hand's controller; else any tracked pointer (a left-handed
-// controller, a hand); else the first input source there is.
+// The proxy: the right hand's controller (or the right hand); else any tracked pointer (a
+// left-handed controller, a hand). Never a gaze or transient pointer: its ray is the
+// head's, not the hand's.
 function proxySource(session) {
-  const all = [...session.inputSources];
-  return all.find((s) => s.handedness === "right" && s.targetRayMode === "tracked-pointer")
-    || all.find((s) => s.targetRayMode === "tracked-pointer") || all[0] || null;
+  const all = [...session.inputSources].filter((s) => s.targetRayMode === "tracked-pointer");
+  return all.find((s) => s.handedness === "right" && !s.hand)
+    || all.find((s) => s.handedness === "right") || all[0] || null;
+}
+// Select and squeeze as events, for inputs without a gamepad (hands, some pointers).
+const held = new Map();
+function listenButtons(session) {
+  const set = (k, v) => (e) => {
+    const st = held.get(e.inputSource) || {};
+    st[k] = v;
+    held.set(e.inputSource, st);
+  };
+  session.addEventListener("selectstart", set("select", true));
+  session.addEventListener("selectend", set("select", false));
+  session.addEventListener("squeezestart", set("squeeze", true));
+  session.addEventListener("squeezeend", set("squeeze", false));
 }
 
 // Runtimes without "local-floor" get "local" (origin at the eyes): poses are lifted by
@@ -439,10 +453,18 @@ function sendFrame(time, frame) {
       if (trigger && !lastTrigger && pointed) act(pointed.userData.action);
     }
     const gp = src.gamepad;
-    if (gp) {
+    const ev = held.get(src) || {};
+    if (src.hand) { // a tracked hand: a pinch held is Tracking, a grab closes the gripper
+      const pinch = gp && gp.buttons[0] ? gp.buttons[0].value : (ev.select ? 1 : 0);
+      buf[19] = Math.max(pinch, ev.select ? 1 : 0);
+      buf[18] = ev.squeeze ? 1 : 0;
+    } else if (gp) {
       const v = (i) => (gp.buttons[i] ? gp.buttons[i].value : 0);
       buf[18] = v(0); buf[19] = v(1); buf[20] = v(4); buf[21] = v(5);
       buf[23] = gp.axes.length > 3 ? gp.axes[3] : 0;
+    } else { // a pointer without a gamepad: its select and squeeze events
+      buf[18] = ev.select ? 1 : 0;
+      buf[19] = ev.squeeze ? 1 : 0;
     }
   }
   lastTrigger = trigger;
@@ -464,8 +486,9 @@ renderer.setAnimationLoop((time, frame) => {
 // -- entering VR / AR ------------------------------------------------------------------
 async function enter(mode) {
   audioContext(); // a user gesture: the bell may play
-  const session = await navigator.xr.requestSession(mode, { optionalFeatures: ["local-floor"] });
+  const session = await navigator.xr.requestSession(mode, { optionalFeatures: ["local-floor", "hand-tracking"] });
   aa.session = session;
+  listenButtons(session);
   scene.background = mode === "immersive-ar" ? null : background;
   floorGrid.visible = mode !== "immersive-ar";
   session.addEventListener("end", () => { aa.entered = null; scene.background = background; floorGrid.visible = true; });
