@@ -183,8 +183,17 @@ def test_the_console_serves_the_page_offline_and_takes_frames() -> None:
         state = console.xr_state(xr_id)
         assert len(state["xpos"]) == 3 * len(console.xr_hello(xr_id)["bodies"])
         assert all(math.isfinite(x) for x in state["xpos"] + state["placement"])
+        # The page's round trip reaches the desktop console's read-out.
+        from adaptive_autonomy.console.views import headset_link
+
+        assert "round trip …" in headset_link(console)
+        console.on_xr_message(xr_id, {"type": "rtt", "ms": 12.4})
+        assert "headset in control, link round trip 12 ms" in headset_link(console)
+        console.on_xr_message(xr_id, {"type": "rtt", "ms": "fast"})  # ignored
+        assert console.xr_clients[xr_id].rtt_ms == 12.4
         console.xr_disconnect(xr_id)
         assert console.controller_id != xr_id and not console.input.tracking
+        assert headset_link(console) == ""
 
 
 def test_a_client_of_its_own_speaks_the_documented_wire_format() -> None:
