@@ -10,7 +10,7 @@ from .common import UsageError
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..view import view_bag, view_trial
+    from ..study.view import view_bag, view_trial
 
     source = Path(args.source)
     out = Path(args.output)

@@ -18,11 +18,10 @@ import trimesh
 
 from ..geometry import Pose, closest_scalar
 from ..inference import UserEstimate
+from ..sim.geoms import MARKER_GROUP
 
 FloatArray = npt.NDArray[np.float64]
 
-#: MuJoCo's geom group of the markers (drawn by the console itself, not as geoms).
-MARKER_GROUP = 2
 #: Colours of the console's markers (RGB, 0-255).
 COLOURS = {
     "head": (66, 135, 245),

@@ -220,41 +220,6 @@ class Placement:
         return {"yaw_rad": self.yaw, "offset_m": list(self.offset)}
 
 
-def scene_geoms(model: Any) -> list[dict[str, Any]]:
-    """The cell's drawn geoms for the page: per geom its body, type, size, local pose and
-    colour (the desktop console's :class:`~.scene.CellView` draws the same ones)."""
-    import mujoco
-
-    from .scene import MARKER_GROUP
-
-    g = mujoco.mjtGeom
-    kinds = {
-        int(g.mjGEOM_BOX): "box",
-        int(g.mjGEOM_SPHERE): "sphere",
-        int(g.mjGEOM_CYLINDER): "cylinder",
-        int(g.mjGEOM_CAPSULE): "capsule",
-    }
-    out = []
-    for gid in range(model.ngeom):
-        kind = kinds.get(int(model.geom_type[gid]))
-        if kind is None or int(model.geom_group[gid]) == MARKER_GROUP:
-            continue
-        rgba = model.geom_rgba[gid]
-        if int(model.geom_matid[gid]) >= 0:
-            rgba = model.mat_rgba[int(model.geom_matid[gid])]
-        out.append(
-            {
-                "body": int(model.geom_bodyid[gid]),
-                "type": kind,
-                "size": [float(x) for x in model.geom_size[gid]],
-                "pos": [float(x) for x in model.geom_pos[gid]],
-                "wxyz": [float(x) for x in model.geom_quat[gid]],
-                "rgba": [float(x) for x in rgba],
-            }
-        )
-    return out
-
-
 def _page(name: str) -> bytes:
     return (resources.files("adaptive_autonomy.console") / "xr_static" / name).read_bytes()
 

@@ -19,9 +19,10 @@ import numpy as np
 from ..errors import ConfigError
 from ..frames import from_threejs
 from ..geometry import Pose, closest_scalar
+from ..sim.geoms import scene_geoms
 from .config import check_pose
 from .scene import RAY_LENGTH
-from .xr import PRESSED, Placement, XrFrame, decode_frame, rejected, scene_geoms
+from .xr import PRESSED, Placement, XrFrame, decode_frame, rejected
 
 log = logging.getLogger("adaptive_autonomy.console")
 #: The thumbstick past this raises or lowers the world by RAISE_STEP_M.

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError, DataFormatError
-from .geometry import Pose
+from ..errors import ConfigError, DataFormatError
+from ..geometry import Pose
 
 #: How far the head and proxy rays are drawn, [m] (as in the console).
 RAY_M = 2.5
@@ -63,7 +63,7 @@ class _Log:
         bodies (id, entity) whose poses are then logged."""
         import mujoco
 
-        from .console.xr import scene_geoms
+        from ..sim.geoms import scene_geoms
 
         rr = self.rr
         bodies: dict[int, str] = {}
@@ -135,10 +135,10 @@ def view_trial(
         DataFormatError: when the re-run differs from the folder's row (another version
             of the code, or another config.toml).
     """
-    from .presets import preset
-    from .study.runner import cell_for, run_trial, with_scales
-    from .trials.config import load_config
-    from .trials.protocol import plan_trials
+    from ..presets import preset
+    from ..trials.config import load_config
+    from ..trials.protocol import plan_trials
+    from .runner import cell_for, run_trial, with_scales
 
     folder = Path(folder)
     config = load_config(folder / "config.toml")
@@ -189,7 +189,7 @@ def view_trial(
 
 
 def _text(v: Any) -> str:
-    from .trials.meter import cell_text
+    from ..trials.meter import cell_text
 
     return str(cell_text(v))
 
@@ -209,9 +209,9 @@ def _recorded_row(folder: Path, variant: str, subject: int, trial: int) -> dict[
 
 def view_bag(bag: str | Path, out: str | Path) -> int:
     """Write a bag's topics as a Rerun recording; returns the messages written."""
-    from .transport import topics
-    from .transport.messages import msg_to_pose
-    from .transport.record import ReadReport, read_messages
+    from ..transport import topics
+    from ..transport.messages import msg_to_pose
+    from ..transport.record import ReadReport, read_messages
 
     log = _Log(Path(out), Path(bag).name)
     poses = {topics.HEAD: "head", topics.PROXY: "proxy"}
