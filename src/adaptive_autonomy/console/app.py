@@ -225,7 +225,7 @@ class Console(ClientInput, XrInput):
         did."""
         x, y, z = (float(v) for v in client.camera.position)
         low = float(self.cell.config.scene.table_top) + MIN_EYE_ABOVE_TABLE_M
-        if z >= low:
+        if z >= low - 1e-3:  # (the lifted camera comes back a rounding below ``low``)
             return False
         self.post(lambda: setattr(client.camera, "position", (x, y, low)))
         return True
