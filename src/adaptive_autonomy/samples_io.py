@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -162,21 +162,35 @@ def _read_csv_fast(path: Path, columns: tuple[str, ...]) -> FloatArray | None:
     return _matrix(table, columns)
 
 
-def _read_parquet(path: Path, columns: tuple[str, ...]) -> FloatArray:
+def parquet_table(path: Path, columns: Sequence[str]) -> Any:
+    """The named columns of a Parquet file as an Arrow table.
+
+    Raises:
+        DataFormatError: for a file that is not Parquet or lacks a column.
+        ModuleNotFoundError: without pyarrow (extra ``[io]``).
+    """
     pa = _need_arrow(path)
     import pyarrow.parquet as pq
 
     try:
         schema = pq.read_schema(path)
     except (pa.ArrowException, OSError) as e:
-        raise DataFormatError(f"not a Parquet file ({e})") from None
+        raise DataFormatError(f"{path.name}: not a Parquet file ({e})") from None
     missing = [c for c in columns if c not in schema.names]
     if missing:
-        raise DataFormatError(f"missing columns {missing}; it needs {list(columns)}")
+        raise DataFormatError(f"{path.name}: missing columns {missing}; it needs {list(columns)}")
     try:
-        table = pq.read_table(path, columns=list(columns))
-        table = table.cast(pa.schema([(c, pa.float64()) for c in columns]))
+        return pq.read_table(path, columns=list(columns))
     except (pa.ArrowException, OSError) as e:
+        raise DataFormatError(f"{path.name}: cannot read it ({e})") from None
+
+
+def _read_parquet(path: Path, columns: tuple[str, ...]) -> FloatArray:
+    pa = _need_arrow(path)
+    table = parquet_table(path, columns)
+    try:
+        table = table.cast(pa.schema([(c, pa.float64()) for c in columns]))
+    except (pa.ArrowException, ValueError) as e:
         raise DataFormatError(f"cannot read the columns as numbers ({e})") from None
     for c in columns:
         nulls = table.column(c).null_count

@@ -33,11 +33,12 @@ import asyncio
 import hmac
 import logging
 import ssl
-import threading
 import time
 from collections import OrderedDict, deque
 from dataclasses import dataclass
 from urllib.parse import parse_qsl, urlencode, urlsplit
+
+from .loops import serve_in_thread
 
 log = logging.getLogger(__name__)
 
@@ -202,31 +203,11 @@ class TokenGate:
         self._loop = asyncio.new_event_loop()
         self._loop.set_exception_handler(self._on_loop_error)
         self._server: asyncio.base_events.Server | None = None
-        ready = threading.Event()
-        error: list[BaseException] = []
 
-        def run() -> None:
-            asyncio.set_event_loop(self._loop)
-            try:
-                self._server = self._loop.run_until_complete(
-                    asyncio.start_server(self._handle, host, port, reuse_address=True, ssl=tls)
-                )
-            except BaseException as e:  # reported to the caller below
-                error.append(e)
-                ready.set()
-                self._loop.close()
-                return
-            ready.set()
-            try:
-                self._loop.run_forever()
-            finally:
-                self._loop.close()
+        async def start() -> asyncio.base_events.Server:
+            return await asyncio.start_server(self._handle, host, port, reuse_address=True, ssl=tls)
 
-        self._thread = threading.Thread(target=run, name="aa-console-gate", daemon=True)
-        self._thread.start()
-        ready.wait()
-        if error:
-            raise error[0]
+        self._server, self._thread = serve_in_thread(self._loop, start, "aa-console-gate")
         assert self._server is not None
         self.port = int(self._server.sockets[0].getsockname()[1])
 

@@ -23,7 +23,6 @@ import json
 import logging
 import math
 import struct
-import threading
 import time
 from dataclasses import dataclass
 from http import HTTPStatus
@@ -38,6 +37,7 @@ from ..frames import THREEJS_TO_OURS, from_threejs
 from ..geometry import Pose
 from ..operators.models import HEAD_POSITION
 from ..quaternion import quat_multiply
+from .loops import serve_in_thread
 
 FloatArray = npt.NDArray[np.float64]
 log = logging.getLogger("adaptive_autonomy.console")
@@ -239,37 +239,14 @@ class XrServer:
         self.port: int = 0
         self._live: set[Any] = set()
         self._loop = asyncio.new_event_loop()
-        self._server: Any = None
-        ready = threading.Event()
-        error: list[BaseException] = []
 
-        def run() -> None:
+        async def start() -> Any:
             from websockets.asyncio.server import serve
 
-            asyncio.set_event_loop(self._loop)
+            return await serve(self._session, "127.0.0.1", 0, process_request=self._http,
+                               max_size=2**16, ping_interval=5, ping_timeout=10)  # fmt: skip
 
-            async def start() -> Any:
-                return await serve(self._session, "127.0.0.1", 0, process_request=self._http,
-                                   max_size=2**16, ping_interval=5, ping_timeout=10)  # fmt: skip
-
-            try:
-                self._server = self._loop.run_until_complete(start())
-            except BaseException as e:  # reported to the caller below
-                error.append(e)
-                ready.set()
-                return
-            ready.set()
-            try:
-                self._loop.run_forever()
-            finally:
-                self._loop.close()
-
-        self._thread = threading.Thread(target=run, name="aa-console-xr", daemon=True)
-        self._thread.start()
-        ready.wait()
-        if error:
-            raise error[0]
-        assert self._server is not None
+        self._server, self._thread = serve_in_thread(self._loop, start, "aa-console-xr")
         self.port = int(next(iter(self._server.sockets)).getsockname()[1])
 
     # -- HTTP: the page and its files --------------------------------------------------

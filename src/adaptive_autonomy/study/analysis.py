@@ -95,20 +95,11 @@ def read_samples(path: Path) -> dict[str, dict[str, np.ndarray]]:
 
 
 def _read_samples_parquet(path: Path) -> dict[str, dict[str, np.ndarray]]:
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        raise ModuleNotFoundError(
-            f"{path.name} needs pyarrow (pip install 'adaptive-autonomy[io]')", name="pyarrow"
-        ) from None
-    try:
-        table = pq.read_table(path)
-    except (pa.ArrowException, OSError) as e:
-        raise DataFormatError(f"{path.name}: not a Parquet file ({e})") from None
-    missing = [c for c in SAMPLE_COLUMNS if c not in table.column_names]
-    if missing:
-        raise DataFormatError(f"{path.name} lacks columns {missing}")
+    from ..samples_io import parquet_table
+
+    table = parquet_table(path, SAMPLE_COLUMNS)  # (pyarrow is there if this returned)
+    import pyarrow as pa
+
     try:
         alpha = table.column("alpha").cast(pa.float64()).to_numpy(zero_copy_only=False)
         t = table.column("t").cast(pa.float64()).to_numpy(zero_copy_only=False)
