@@ -177,3 +177,22 @@ def drive_to(page: Any, console: Any, goal: np.ndarray, tol: float = 0.012) -> N
         drag_axis(page, console, axis, float(local[axis]))
         time.sleep(0.3)
     raise AssertionError(f"could not drive the proxy to {goal}: at {console.input.proxy}")
+
+
+def one_trial_row(results: Path, spec: Any) -> dict[str, str]:
+    """The one row an experiment trial of subject p01 (answers 4 and 5, the colour
+    named) writes to results/trials.csv, checked as both front ends write it."""
+    import csv
+    import math
+
+    with (results / "trials.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 1
+    row = rows[0]
+    assert row["subject"] == "p01" and row["variant"] == "console" and row["operator"] == "human"
+    assert row["q1_ease"] == "4" and row["q2_quality"] == "5"
+    assert row["condition"] == spec.condition and row["success"] == "1"
+    assert row["colour_answer"] == spec.distraction.colour == row["distractor_colour"]
+    assert math.isfinite(float(row["distracted_path_m"]))
+    assert (results / "samples.csv").stat().st_size > 0
+    return row

@@ -5,7 +5,6 @@ other console runs in the process meanwhile."""
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,14 @@ viser = pytest.importorskip("viser")
 from adaptive_autonomy.console import Console, ConsoleConfig  # noqa: E402
 from adaptive_autonomy.watchdog import WatchdogConfig  # noqa: E402
 
-from .browser import SLOW_PAGE_S, controller, drive_to, open_console, wait_for  # noqa: E402
+from .browser import (  # noqa: E402
+    SLOW_PAGE_S,
+    controller,
+    drive_to,
+    one_trial_row,
+    open_console,
+    wait_for,
+)
 
 
 def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
@@ -96,14 +102,7 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
         wait_for(lambda: page.get_by_text("All 1 trials done").count() > 0, 20, "the thanks")
     finally:
         console.stop()
-    with (results / "trials.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    assert len(rows) == 1
-    row = rows[0]
-    assert row["subject"] == "p01" and row["variant"] == "console" and row["operator"] == "human"
-    assert row["q1_ease"] == "4" and row["q2_quality"] == "5"
-    assert row["condition"] == spec.condition and row["success"] == "1"
-    assert row["colour_answer"] == spec.distraction.colour == row["distractor_colour"]
+    row = one_trial_row(results, spec)
     assert 0 < float(row["completion_time_s"]) < 90
     assert math.isfinite(float(row["distracted_path_m"]))
     assert (results / "samples.csv").stat().st_size > 0

@@ -6,7 +6,6 @@ console runs in the process meanwhile."""
 
 from __future__ import annotations
 
-import csv
 import json
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from adaptive_autonomy.quaternion import look_rotation
 from adaptive_autonomy.trials.protocol import COLOUR_RGB
 from adaptive_autonomy.watchdog import WatchdogConfig
 
-from .browser import SLOW_PAGE_S, wait_for
+from .browser import SLOW_PAGE_S, one_trial_row, wait_for
 from .xr import Headset, open_xr, require_iwer
 
 EYE = np.array([-0.3, -0.7, 0.85])
@@ -118,14 +117,8 @@ def test_one_experiment_trial_in_the_headset(chromium: Any, tmp_path: Path) -> N
         wait_for(lambda: exp.state == "done", 20, "the experiment to finish")
     finally:
         console.stop()
-    with (results / "trials.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    assert len(rows) == 1
-    row = rows[0]
-    assert row["subject"] == "p01" and row["variant"] == "console" and row["operator"] == "human"
-    assert row["q1_ease"] == "4" and row["q2_quality"] == "5"
-    assert row["condition"] == "1I" and row["success"] == "1"
-    assert row["colour_answer"] == spec.distraction.colour == row["distractor_colour"]
+    row = one_trial_row(results, spec)
+    assert row["condition"] == "1I"
     assert (results / "samples.csv").stat().st_size > 0
     placements = [json.loads(x) for x in (results / "placement.jsonl").read_text().splitlines()]
     assert placements and "yaw_rad" in placements[0]
