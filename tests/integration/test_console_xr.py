@@ -9,6 +9,7 @@ import math
 import time
 import urllib.error
 import urllib.request
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ pytest.importorskip("viser")
 from adaptive_autonomy.console import Console, ConsoleConfig
 from adaptive_autonomy.console.xr import FRAME_VALUES
 from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.pipeline import Command, Sample
 from adaptive_autonomy.quaternion import look_rotation
 from adaptive_autonomy.sim.scene import FINGER_OPEN
 from adaptive_autonomy.watchdog import WatchdogConfig
@@ -133,17 +135,32 @@ def test_turning_the_head_away_drops_alpha_and_slows_the_arm(live: Any) -> None:
     hs.controller(Pose(cup - np.array([0.12, 0.0, 0.0]), tcp.wxyz))
     hs.button("squeeze", 1.0)
 
-    def focused() -> bool:
+    def focused() -> bool:  # the command's own speed: input.tracking may be a step ahead
         c = console.command
-        return c is not None and c.user.alpha > 0.8 and console.input.tracking
+        return c is not None and c.user.alpha > 0.8 and c.speed > 0.9
 
-    wait_for(focused, 30, "a high alpha while the head looks at the work")
-    speed_before = console.command.speed
+    wait_for(focused, 30, "a high alpha and full speed while the head looks at the work")
     forward = (cup - eye) / np.linalg.norm(cup - eye)
     away = np.cross(forward, [0.0, 0.0, 1.0])  # 90 degrees to the side
-    hs.head(Pose(eye, look_rotation(away)))
-    wait_for(lambda: console.command.user.alpha < 0.5, 10, "alpha to drop")
-    wait_for(lambda: console.command.speed < 0.5 * speed_before, 10, "the arm to slow")
+    steps: deque[str] = deque(maxlen=40)  # what the pipeline saw, for a failure's message
+
+    def seen(s: Sample, c: Command, _robot: Any) -> None:
+        angle = math.degrees(math.acos(np.clip(np.dot(s.head.forward(), away), -1.0, 1.0)))
+        steps.append(
+            f"t={s.t:.3f} {c.mode.value} alpha={c.user.alpha:.3f} speed={c.speed:.2f} "
+            f"tracking={s.tracking} status={c.user.status!r} dropped={c.dropped} "
+            f"head off 'away' by {angle:.0f} deg"
+        )
+
+    console.rollout.sample_listeners.append(seen)
+    try:
+        hs.head(Pose(eye, look_rotation(away)))
+        wait_for(lambda: console.command.user.alpha < 0.5, 10, "alpha to drop")
+        wait_for(lambda: console.command.speed < 0.45, 10, "the arm to slow")
+    except AssertionError as e:
+        raise AssertionError(f"{e}; the last steps:\n" + "\n".join(steps)) from None
+    finally:
+        console.rollout.sample_listeners.remove(seen)
     hs.head(Pose(eye, look_rotation(cup - eye)))
     hs.button("squeeze", 0.0)
     console.on_button(console.controller_id, "mode", "D")
