@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "adaptive-autonomy needs Python 3.10 or newer; set PYTHON=python3.x")'
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,sim,fast,io,study,record,ros1,zenoh,console,view]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,sim,fast,io,study,record,ros1,zenoh,console,view,ray]'
 	@touch $(STAMP)
 
 venv: $(STAMP)

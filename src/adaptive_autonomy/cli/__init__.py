@@ -15,7 +15,7 @@ from ..errors import (
     InputShapeError,
     InvalidPoseError,
 )
-from . import console, demo, experiment, infer, replay, ros1, sim, view, zenoh
+from . import console, demo, experiment, infer, replay, ros1, sim, sweep, view, zenoh
 from .common import (
     EXIT_DATA,
     EXIT_ENVIRONMENT,
@@ -28,7 +28,7 @@ from .common import (
 
 __all__ = ["UsageError", "build_parser", "exit_code", "main"]
 
-_COMMANDS = (infer, demo, sim, zenoh, replay, ros1, console, experiment, view)
+_COMMANDS = (infer, demo, sim, zenoh, replay, ros1, console, experiment, sweep, view)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -155,7 +155,8 @@ class StageProgress:
             elapsed = now - self._t0
             eta = elapsed / done * (total - done) if done else math.nan
             left = f", ETA {eta:.0f} s" if done < total and math.isfinite(eta) else ""
-            print(f"{stage}: {done}/{total} trials, {elapsed:.0f} s{left}",
+            rate = f", {done / elapsed:.2f} trials/s" if done and elapsed > 0 else ""
+            print(f"{stage}: {done}/{total} trials, {elapsed:.0f} s{rate}{left}",
                   file=self.stream, flush=True)  # fmt: skip
         if done == total:
             self._close()

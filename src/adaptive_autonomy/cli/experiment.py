@@ -7,7 +7,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .common import MissingData, UsageError, positive_int, progress_bar
+from .common import MissingData, UsageError, progress_bar
+from .sweep import add_executor_options, executor_from
 
 
 def run(args: argparse.Namespace) -> int:
@@ -37,10 +38,15 @@ def run(args: argparse.Namespace) -> int:
     if args.no_calibration:
         config = replace(config, calibrate=False)
     t0 = time.monotonic()
-    summary = run_experiment(
-        config, args.out, jobs=args.jobs, progress=progress_bar, record=args.record,
-        samples_format=args.format,
-    )  # fmt: skip
+    executor = executor_from(args, chunk=2) if args.ray is not None else None
+    try:
+        summary = run_experiment(
+            config, args.out, jobs=args.jobs, progress=progress_bar, record=args.record,
+            samples_format=args.format, executor=executor,
+        )  # fmt: skip
+    finally:
+        if executor is not None:
+            executor.close()
     took = time.monotonic() - t0
     print_summary(summary)
     print(
@@ -121,7 +127,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     ex.add_argument(
         "--force", action="store_true", help="overwrite the results folder if it exists"
     )
-    ex.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default 2)")
+    add_executor_options(ex)
     ex.add_argument("--seed", type=int, help="override the study's seed (default 2020)")
     ex.add_argument("--subjects", type=int, help="override the number of subjects")
     ex.add_argument("--trials", type=int, help="override the trials per subject")

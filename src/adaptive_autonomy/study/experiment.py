@@ -15,6 +15,7 @@ from ..presets import preset
 from ..trials.config import StudyConfig, dump_toml
 from ..trials.protocol import plan_trials
 from .analysis import analyze
+from .executors import Executor
 from .runner import run_floors, run_trials, with_scales, write_samples, write_trials
 from .stats import best_scales
 
@@ -29,6 +30,7 @@ def run_experiment(
     figures: bool = True,
     record: bool = False,
     samples_format: str = "csv",
+    executor: Executor | None = None,
 ) -> dict[str, Any]:
     """Run the study into folder ``out`` and return the summary.
 
@@ -39,7 +41,8 @@ def run_experiment(
     recommended preset ("recommended"), all on identical trials; (3) trials.csv,
     samples.csv, config.toml, summary.json, figures and report.html. With ``record``,
     every trial of the reported variants is also recorded to a ROS 2 MCAP bag under
-    ``out/bags/<variant>/``.
+    ``out/bags/<variant>/``. ``executor`` (:mod:`~.executors`: a Ray cluster) runs the
+    trials instead of ``jobs`` local worker processes.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -54,7 +57,7 @@ def run_experiment(
     specs = plan_trials(config)
     bags = str(folder / "bags") if record else None
     thesis = replace(preset("thesis"), inference=config.inference)
-    outcomes += run_trials(specs, config, "thesis", thesis, jobs, step("thesis"), bags)
+    outcomes += run_trials(specs, config, "thesis", thesis, jobs, step("thesis"), bags, executor)
     if config.calibrate:
         cal_specs = plan_trials(
             config,
@@ -62,7 +65,9 @@ def run_experiment(
             subjects=config.calibration_subjects,
             trials=config.calibration_trials,
         )
-        cal = run_trials(cal_specs, config, "calibration", thesis, jobs, step("calibration"))
+        cal = run_trials(
+            cal_specs, config, "calibration", thesis, jobs, step("calibration"), None, executor
+        )
         samples = np.concatenate([o.samples for o in cal])
         d0, s0, auc = best_scales(samples[:, 2], samples[:, 3], samples[:, 4])
         (folder / "calibration.json").write_text(
@@ -86,14 +91,15 @@ def run_experiment(
             jobs,
             step("calibrated"),
             bags,
+            executor,
         )
         outcomes += calibrated
     if config.recommended:
         recommended = preset("recommended")
         outcomes += run_trials(
-            specs, config, "recommended", recommended, jobs, step("recommended"), bags
+            specs, config, "recommended", recommended, jobs, step("recommended"), bags, executor
         )
-    floors = run_floors(specs, config, jobs, step("floor"))
+    floors = run_floors(specs, config, jobs, step("floor"), executor)
     for o in outcomes:
         if o.row["variant"] != "calibration":
             o.row["floor_path_m"] = floors.get((o.row["subject"], o.row["trial"]), "")

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import csv
-import multiprocessing as mp
-import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -18,6 +16,7 @@ from ..presets import Preset
 from ..trials.config import StudyConfig
 from ..trials.meter import SAMPLE_COLUMNS, TRIAL_COLUMNS, TrialMeter, cell_text, trial_row
 from ..trials.protocol import TrialSpec
+from .executors import Executor, LocalExecutor, ordered
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -150,31 +149,21 @@ def run_floors(
     config: StudyConfig,
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    executor: Executor | None = None,
 ) -> dict[tuple[int, int], float]:
     """The floor of every distracted trial, by (subject, trial)."""
     todo = [s for s in specs if s.distraction is not None]
     work = [(s, config) for s in todo]
-    values = _map(_floor, work, jobs, progress)
+    values = _map(_floor, work, jobs, progress, executor)
     return {(s.subject, s.trial): v for s, v in zip(todo, values, strict=True)}
 
 
 def _map(fn: Callable[[Any], Any], work: list[Any], jobs: int,
-         progress: Callable[[int, int], None] | None) -> list[Any]:  # fmt: skip
-    """``fn`` over ``work`` in order, in ``jobs`` worker processes."""
-    out: list[Any] = []
-    if jobs <= 1:
-        for i, job in enumerate(work):
-            out.append(fn(job))
-            if progress is not None:
-                progress(i + 1, len(work))
-        return out
-    ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    with ctx.Pool(jobs) as pool:
-        for i, res in enumerate(pool.imap(fn, work, chunksize=2)):
-            out.append(res)
-            if progress is not None:
-                progress(i + 1, len(work))
-    return out
+         progress: Callable[[int, int], None] | None,
+         executor: Executor | None = None) -> list[Any]:  # fmt: skip
+    """``fn`` over ``work`` in order: on ``executor``, else in ``jobs`` local worker
+    processes."""
+    return ordered(executor or LocalExecutor(jobs, chunk=2), fn, work, progress)
 
 
 def run_trials(
@@ -185,10 +174,12 @@ def run_trials(
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
     record_dir: str | None = None,
+    executor: Executor | None = None,
 ) -> list[TrialOutcome]:
-    """Run trials, in ``jobs`` worker processes; results in the order of ``specs``."""
+    """Run trials, on ``executor`` or in ``jobs`` local worker processes; results in the
+    order of ``specs``."""
     work = [(s, config, variant, behaviour, record_dir) for s in specs]
-    return _map(_work, work, jobs, progress)
+    return _map(_work, work, jobs, progress, executor)
 
 
 def write_trials(path: Path, outcomes: list[TrialOutcome]) -> None:

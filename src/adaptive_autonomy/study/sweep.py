@@ -1,0 +1,565 @@
+"""``aa sweep``: the study over a grid or a list of parameter points (presets, inference
+options, modes, operator kinds, link latency and faults, cups, seeds), on local worker
+processes or a Ray cluster (:mod:`~.executors`); resumable. docs/sweep.md.
+
+Each trial is a pure function of its point's study configuration, its preset and its
+place in the plan (:func:`~adaptive_autonomy.trials.protocol.plan_trials`), and is keyed
+by a hash of them: the rows are the same whatever runs them, and a trial already in the
+results folder is not run again.
+
+The results folder:
+
+- ``rows.jsonl``: every finished trial, appended as its task returns (the resumable
+  store; a half-written last line from a crash is ignored);
+- ``trials.parquet``: the rows of this spec, one per trial (every trials.csv column, the
+  point's parameters as ``p_<name>`` columns, ``point`` and ``key``), in plan order;
+- ``summary.csv``: per point and mode, each figure with a bootstrap 95 % interval;
+- ``figures/<figure>_vs_<parameter>.png``: each figure against each swept parameter;
+- ``spec.toml``: the spec that made it.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import itertools
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from enum import Enum
+from operator import itemgetter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from ..config import PRESETS, InferenceConfig
+from ..errors import ConfigError
+from ..presets import Preset, preset, preset_names
+from ..textfiles import read_text
+from ..trials.config import StudyConfig, config_from_dict
+from ..trials.meter import TRIAL_COLUMNS
+from ..trials.protocol import TrialSpec, plan_trials
+from .executors import DEFAULT_CHUNK, Executor
+
+#: Changes when what a trial computes changes, so that old rows are not taken as new.
+SWEEP_VERSION = 1
+#: Short names of parameters; any ``study.<key>``, ``latency.<key>``,
+#: ``faults.<key>`` or ``inference.<key>`` may be swept too.
+ALIASES = {
+    "seed": "study.seed",
+    "cups": "study.cups",
+    "mode": "study.modes",
+    "operator": "study.operators",
+    "subjects": "study.subjects",
+    "trials": "study.trials",
+    "latency": "latency.mean_s",
+}
+TABLES = ("study", "latency", "faults", "inference")
+#: The summary's figures, and what each is over.
+FIGURES = {
+    "success_rate": "share of trials that succeeded",
+    "completion_time_s": "completion time of successful trials without the distractor [s]",
+    "distracted_path_m": "gripper path while the operator looks away [m]",
+    "path_ratio_to_D": "distracted path over mode D's at the same point",
+    "mean_alpha": "mean alpha of the trial",
+}
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """The spec's ``[sweep]`` table.
+
+    Attributes:
+        floors: Also run each distracted trial's oracle floor (``floor_path_m``).
+        chunk: Trials per task.
+        bootstrap: Resamples for each confidence interval.
+        figures: Draw the figures.
+    """
+
+    floors: bool = True
+    chunk: int = DEFAULT_CHUNK
+    bootstrap: int = 1000
+    figures: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.floors, bool) or not isinstance(self.figures, bool):
+            raise ConfigError("[sweep] floors and figures must be true or false")
+        for name, low in (("chunk", 1), ("bootstrap", 100)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ConfigError(f"[sweep] {name} must be a whole number >= {low}, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of the sweep: its parameters as given, its study, its behaviour."""
+
+    index: int
+    params: dict[str, Any]
+    config: StudyConfig
+    preset_name: str
+    behaviour: Preset
+
+    def label(self) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.params.items()) or "the base study"
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed sweep: its points and options, and the swept parameters' names."""
+
+    points: tuple[Point, ...]
+    options: SweepOptions
+    swept: tuple[str, ...]
+    text: str = field(default="", repr=False)
+
+
+def _canonical(name: str) -> str:
+    full = ALIASES.get(name, name)
+    table, _, key = full.partition(".")
+    if full == "preset":
+        return full
+    if table not in TABLES or not key:
+        raise ConfigError(
+            f"unknown sweep parameter {name!r}; use preset, {', '.join(ALIASES)}, or "
+            f"<table>.<key> with a table of {list(TABLES)}"
+        )
+    return full
+
+
+def _apply(tables: dict[str, dict[str, Any]], name: str, value: Any) -> None:
+    full = _canonical(name)
+    if full == "preset":
+        return
+    table, _, key = full.partition(".")
+    if key in ("modes", "operators") and isinstance(value, str):
+        value = [value]
+    tables.setdefault(table, {})[key] = value
+
+
+def _point(index: int, params: dict[str, Any], base: dict[str, Any]) -> Point:
+    tables = copy.deepcopy(base)
+    for name, value in params.items():
+        _apply(tables, name, value)
+    name = params.get("preset", tables.pop("preset", "recommended"))
+    if name not in preset_names():
+        raise ConfigError(f"point {index}: unknown preset {name!r}; presets: {list(PRESETS)}")
+    study = tables.setdefault("study", {})
+    for variant in ("calibrate", "recommended"):  # the sweep's presets are its variants
+        study[variant] = False
+    inference = {**PRESETS[name], **tables.get("inference", {})}
+    tables["inference"] = inference
+    try:
+        config = config_from_dict(tables)
+    except ConfigError as e:
+        label = ", ".join(f"{k}={v!r}" for k, v in params.items())
+        raise ConfigError(f"point {index} ({label}): {e}") from None
+    behaviour = replace(preset(name), inference=InferenceConfig.from_dict(inference))
+    return Point(index, dict(params), config, name, behaviour)
+
+
+def parse_spec(text: str) -> SweepSpec:
+    """Parse a sweep spec (TOML): ``[base]`` (the study every point starts from, the
+    tables of ``aa experiment --config``, and optionally ``preset``), ``[grid]`` (each
+    parameter's values; every combination is a point), ``[[points]]`` (points listed
+    one by one; with a grid, each listed point is crossed with the grid) and
+    ``[sweep]`` (:class:`SweepOptions`).
+
+    Raises:
+        ConfigError: naming the table, parameter or point at fault.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"not valid TOML: {e}") from None
+    unknown = sorted(set(data) - {"base", "grid", "points", "sweep"})
+    if unknown:
+        raise ConfigError(f"unknown tables {unknown}; valid: base, grid, points, sweep")
+    base = data.get("base", {})
+    if not isinstance(base, dict):
+        raise ConfigError("[base] must be a table")
+    bad = sorted(set(base) - {*TABLES, "preset"})
+    if bad:
+        raise ConfigError(f"unknown [base] keys {bad}; valid: preset and the tables {TABLES}")
+    grid = data.get("grid", {})
+    if not isinstance(grid, dict):
+        raise ConfigError("[grid] must be a table of parameter = [values]")
+    for name, values in grid.items():
+        _canonical(name)
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"[grid] {name} must be a non-empty list of values, got {values!r}")
+    listed = data.get("points", [{}])
+    if not isinstance(listed, list) or not all(isinstance(p, dict) for p in listed):
+        raise ConfigError("[[points]] must be tables of parameter = value")
+    for p in listed:
+        for name in p:
+            _canonical(name)
+    try:
+        options = SweepOptions(**data.get("sweep", {}))
+    except TypeError as e:
+        raise ConfigError(f"[sweep]: {e}; valid keys: floors, chunk, bootstrap, figures") from None
+    names = list(grid)
+    combos = [dict(zip(names, vs, strict=True)) for vs in itertools.product(*grid.values())]
+    params = [{**p, **c} for p in listed for c in combos]
+    points = tuple(_point(i, p, base) for i, p in enumerate(params))
+    swept = tuple(dict.fromkeys(k for p in params for k in p))
+    return SweepSpec(points, options, swept, text)
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read a sweep spec file (:func:`parse_spec`)."""
+    return parse_spec(read_text(path))
+
+
+# -- the trials ---------------------------------------------------------------------------
+
+
+def trial_key(point: Point, spec: TrialSpec, floors: bool) -> str:
+    """The trial's key: a hash of everything its row depends on."""
+    what = {
+        "version": SWEEP_VERSION,
+        "config": point.config.to_dict(),
+        "preset": point.preset_name,
+        "inference": point.behaviour.inference.to_dict(),
+        "floors": floors,
+        "subject": spec.subject,
+        "trial": spec.trial,
+        "seed": spec.seed,
+    }
+    blob = json.dumps(what, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:20]
+
+
+Job = tuple[str, int, TrialSpec, StudyConfig, str, Preset, bool]
+
+
+def plan(spec: SweepSpec) -> list[Job]:
+    """Every trial of the sweep, in order: point by point, each point's plan."""
+    jobs: list[Job] = []
+    for point in spec.points:
+        for t in plan_trials(point.config):
+            key = trial_key(point, t, spec.options.floors)
+            jobs.append((key, point.index, t, point.config, point.preset_name, point.behaviour,
+                         spec.options.floors))  # fmt: skip
+    return jobs
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, Enum):
+        return v.value
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return None if v == "" else v
+
+
+def run_job(job: Job) -> tuple[str, dict[str, Any]]:
+    """One trial of the sweep (and its floor): its key and its row."""
+    from .runner import run_floor, run_trial
+
+    key, _point_index, t, config, name, behaviour, floors = job
+    row = run_trial(t, config, name, behaviour).row
+    if floors and t.distraction is not None:
+        row["floor_path_m"] = run_floor(t, config)
+    return key, {k: _plain(v) for k, v in row.items()}
+
+
+# -- the store ------------------------------------------------------------------------------
+
+
+def read_rows(folder: Path) -> dict[str, dict[str, Any]]:
+    """The rows already in a results folder, by key (a torn last line is skipped)."""
+    path = folder / "rows.jsonl"
+    out: dict[str, dict[str, Any]] = {}
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(entry, dict) and isinstance(entry.get("row"), dict):
+            out[str(entry.get("key"))] = entry["row"]
+    return out
+
+
+class _Store:
+    def __init__(self, folder: Path):
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / "rows.jsonl"
+        if path.exists() and path.stat().st_size:
+            with path.open("rb+") as fh:  # a torn last line: end it, so the next starts clean
+                fh.seek(-1, 2)
+                if fh.read(1) != b"\n":
+                    fh.write(b"\n")
+        self._fh = path.open("a")
+
+    def add(self, key: str, row: dict[str, Any]) -> None:
+        self._fh.write(json.dumps({"key": key, "row": row}) + "\n")
+        self._fh.flush()
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did."""
+
+    trials: int
+    ran: int
+    reused: int
+    table: Path | None = None
+    summary: list[dict[str, Any]] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    executor: Executor,
+    progress: Callable[[int, int], None] | None = None,
+) -> SweepResult:
+    """Run the trials of ``spec`` not yet in ``out`` on ``executor`` (``progress(done,
+    total)`` of those), then write the table, the summary and the figures of all of them.
+
+    A KeyboardInterrupt (or any error) leaves every finished trial in ``out``; run the
+    same sweep again to go on.
+    """
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "spec.toml").write_text(spec.text)
+    jobs = plan(spec)
+    have = read_rows(folder)
+    todo = [j for j in jobs if j[0] not in have]
+    store = _Store(folder)
+    done = 0
+    try:
+        if progress is not None:
+            progress(0, len(todo))
+        for _, (key, row) in executor.imap(run_job, todo):
+            store.add(key, row)
+            have[key] = row
+            done += 1
+            if progress is not None:
+                progress(done, len(todo))
+    finally:
+        store.close()
+    result = SweepResult(len(jobs), len(todo), len(jobs) - len(todo))
+    rows = table_rows(spec, jobs, have)
+    result.table = write_table(folder / "trials.parquet", rows)
+    result.summary = summarize(spec, rows)
+    write_summary(folder / "summary.csv", result.summary)
+    if spec.options.figures:
+        result.figures = draw_figures(spec, rows, folder / "figures")
+    return result
+
+
+def table_rows(spec: SweepSpec, jobs: Sequence[Job], rows: dict[str, dict[str, Any]]) -> list[dict]:
+    """The table's rows in plan order: each trial's row with its point's parameters."""
+    points = {p.index: p for p in spec.points}
+    out = []
+    for key, index, *_ in jobs:
+        params = {f"p_{_column(k)}": _param_value(v) for k, v in points[index].params.items()}
+        out.append({"point": index, **params, "key": key, **rows[key]})
+    return out
+
+
+def _column(name: str) -> str:
+    return name.replace(".", "_")
+
+
+def _param_value(v: Any) -> Any:
+    return ",".join(map(str, v)) if isinstance(v, list) else v
+
+
+def write_table(path: Path, rows: list[dict[str, Any]]) -> Path:
+    """The trials as Parquet (extra ``[io]``), columns in a fixed order with one type
+    each (whole numbers as floats where a column holds both)."""
+    from ..samples_io import _need_arrow
+
+    pa = _need_arrow(path)
+    import pyarrow.parquet as pq
+
+    first = [c for c in rows[0] if c not in TRIAL_COLUMNS] if rows else []
+    columns = first + list(TRIAL_COLUMNS)
+    arrays = {}
+    for c in columns:
+        values = [r.get(c) for r in rows]
+        if any(isinstance(v, float) for v in values) and all(
+            v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in values
+        ):
+            values = [None if v is None else float(v) for v in values]
+        elif any(isinstance(v, str) for v in values):
+            values = [None if v is None else str(v) for v in values]
+        arrays[c] = pa.array(values)
+    pq.write_table(pa.table(arrays), path)
+    return path
+
+
+# -- the summary ----------------------------------------------------------------------------
+
+
+def bootstrap_mean(
+    values: Sequence[float], resamples: int, rng: np.random.Generator
+) -> tuple[float, float, float]:
+    """The mean and a percentile bootstrap 95 % interval (NaN for no values)."""
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return float(x.mean()), float(lo), float(hi)
+
+
+def bootstrap_ratio(
+    num: Sequence[float], den: Sequence[float], resamples: int, rng: np.random.Generator
+) -> tuple[float, float, float]:
+    """mean(num) / mean(den) and a bootstrap 95 % interval, each resampled apart."""
+    a = np.asarray([v for v in num if v is not None and math.isfinite(v)], dtype=np.float64)
+    b = np.asarray([v for v in den if v is not None and math.isfinite(v)], dtype=np.float64)
+    if a.size == 0 or b.size == 0 or b.mean() <= 0:
+        return math.nan, math.nan, math.nan
+    ma = a[rng.integers(0, a.size, size=(resamples, a.size))].mean(axis=1)
+    mb = b[rng.integers(0, b.size, size=(resamples, b.size))].mean(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = ma / mb
+    r = r[np.isfinite(r)]
+    lo, hi = np.percentile(r, [2.5, 97.5]) if r.size else (math.nan, math.nan)
+    return float(a.mean() / b.mean()), float(lo), float(hi)
+
+
+def _figures(group: list[dict], d_paths: list[float], resamples: int,
+             rng: np.random.Generator) -> dict[str, tuple[float, float, float]]:  # fmt: skip
+    paths = [r["distracted_path_m"] for r in group if r["distractor"] == 1]
+    return {
+        "success_rate": bootstrap_mean([float(r["success"]) for r in group], resamples, rng),
+        "completion_time_s": bootstrap_mean(
+            [r["completion_time_s"] for r in group if r["success"] and not r["distractor"]],
+            resamples,
+            rng,
+        ),
+        "distracted_path_m": bootstrap_mean(paths, resamples, rng),
+        "path_ratio_to_D": bootstrap_ratio(paths, d_paths, resamples, rng),
+        "mean_alpha": bootstrap_mean([r["mean_alpha"] for r in group], resamples, rng),
+    }
+
+
+def _groups(rows: list[dict], by: Callable[[dict], Any]) -> dict[Any, list[dict]]:
+    out: dict[Any, list[dict]] = {}
+    for r in rows:
+        out.setdefault(by(r), []).append(r)
+    return out
+
+
+def summarize(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per point and mode: the trials and each figure of :data:`FIGURES` with its
+    bootstrap 95 % interval (``<figure>_lo``, ``<figure>_hi``; seeded, so the same rows
+    give the same summary)."""
+    out = []
+    by_point = _groups(rows, lambda r: r["point"])
+    for point in spec.points:
+        group = by_point.get(point.index, [])
+        d_paths = [r["distracted_path_m"] for r in group if r["mode"] == "D" and r["distractor"]]
+        for mode, trials in sorted(_groups(group, lambda r: r["mode"]).items()):
+            rng = np.random.default_rng([point.index, ord(mode)])
+            entry: dict[str, Any] = {"point": point.index}
+            entry.update({f"p_{_column(k)}": _param_value(v) for k, v in point.params.items()})
+            entry.update(mode=mode, trials=len(trials))
+            for name, (m, lo, hi) in _figures(trials, d_paths, spec.options.bootstrap, rng).items():
+                entry.update({name: m, f"{name}_lo": lo, f"{name}_hi": hi})
+            out.append(entry)
+    return out
+
+
+def write_summary(path: Path, summary: list[dict[str, Any]]) -> None:
+    """summary.csv (floats exactly; an empty cell where a figure has no trials)."""
+    columns = list(dict.fromkeys(k for s in summary for k in s))
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns)
+        w.writeheader()
+        for s in summary:
+            w.writerow({k: _cell(v) for k, v in s.items()})
+
+
+def _cell(v: Any) -> Any:
+    return "" if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def _line_key(by_preset: bool) -> Callable[[dict], tuple[str, str]]:
+    def key(r: dict) -> tuple[str, str]:
+        return (str(r["p_preset"]) if by_preset else "", str(r["mode"]))
+
+    return key
+
+
+def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> list[Path]:
+    """Each figure against each swept parameter with more than one value: one line per
+    mode (and per preset, when the preset is swept too), the trials of the other
+    parameters pooled, with bootstrap 95 % intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in spec.swept:
+        col = f"p_{_column(name)}"
+        values = list(dict.fromkeys(r[col] for r in rows))
+        if len(values) < 2:
+            continue
+        numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+        xs = sorted(values) if numeric else values
+        by_preset = "preset" in spec.swept and name != "preset"
+        line_of = _line_key(by_preset)
+        lines = _groups(rows, line_of)
+        for fig_name, what in FIGURES.items():
+            fig, ax = plt.subplots(figsize=(6.4, 4.0))
+            drawn = False
+            for (pre, mode), line_rows in sorted(lines.items()):
+                if fig_name == "path_ratio_to_D" and mode == "D":
+                    continue
+                at = _groups(line_rows, itemgetter(col))
+                d_at = _groups([r for r in rows if r["mode"] == "D" and r["distractor"]
+                                and (not by_preset or r["p_preset"] == pre)],
+                               itemgetter(col))  # fmt: skip
+                ys, los, his, pos = [], [], [], []
+                for k, x in enumerate(xs):
+                    if x not in at:
+                        continue
+                    rng = np.random.default_rng([k, ord(mode)])
+                    d_paths = [r["distracted_path_m"] for r in d_at.get(x, [])]
+                    m, lo, hi = _figures(at[x], d_paths, spec.options.bootstrap, rng)[fig_name]
+                    if math.isfinite(m):
+                        ys.append(m)
+                        los.append(m - lo)
+                        his.append(hi - m)
+                        pos.append(x if numeric else k)
+                if ys:
+                    label = f"{pre} {mode}".strip()
+                    ax.errorbar(pos, ys, yerr=[los, his], marker="o", capsize=3, label=label)
+                    drawn = True
+            ax.set_xlabel(name)
+            ax.set_ylabel(what)
+            if not numeric:
+                ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+            if drawn:
+                ax.legend(title="preset mode" if by_preset else "mode", fontsize=8)
+            ax.grid(alpha=0.3)
+            fig.tight_layout()
+            path = folder / f"{fig_name}_vs_{_column(name)}.png"
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            written.append(path)
+    return written

@@ -1,0 +1,200 @@
+"""aa sweep on local worker processes: the spec's grid and list, the keys, a resumed sweep
+equal to one run straight through (also after a torn last line), the summary's bootstrap
+intervals, and clear errors for bad specs. (The Ray executor: tests/integration/
+test_sweep_ray.py.)"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("pyarrow")
+
+import pyarrow.parquet as pq
+
+from adaptive_autonomy.cli import main
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.study.executors import LocalExecutor
+from adaptive_autonomy.study.sweep import (
+    bootstrap_mean,
+    bootstrap_ratio,
+    parse_spec,
+    plan,
+    read_rows,
+    run_sweep,
+)
+
+#: 2 presets x 2 latencies x 2 seeds, one subject of two trials each: 16 trials.
+SMALL = """
+[base.study]
+subjects = 1
+trials = 2
+modes = ["D", "I"]
+distractor_probability = 0.5
+[grid]
+preset = ["thesis", "recommended"]
+latency = [0.05, 0.3]
+seed = [11, 12]
+[sweep]
+floors = false
+chunk = 3
+bootstrap = 200
+"""
+
+
+def test_the_grid_makes_every_combination_and_each_trial_a_key() -> None:
+    spec = parse_spec(SMALL)
+    assert len(spec.points) == 8
+    assert spec.swept == ("preset", "latency", "seed")
+    assert {(p.preset_name, p.config.latency.mean_s, p.config.seed) for p in spec.points} == {
+        (a, b, c) for a in ("thesis", "recommended") for b in (0.05, 0.3) for c in (11, 12)
+    }
+    for p in spec.points:  # the preset's inference, and no study-level variants
+        assert p.behaviour.inference.confidence == ("gaze" if p.preset_name == "recommended"
+                                                    else "thesis")  # fmt: skip
+        assert not p.config.calibrate and not p.config.recommended
+    jobs = plan(spec)
+    assert len(jobs) == 16
+    assert len({j[0] for j in jobs}) == 16  # one key per trial
+    assert [j[0] for j in plan(parse_spec(SMALL))] == [j[0] for j in jobs]  # stable
+
+
+def test_listed_points_cross_the_grid_and_options_reach_the_inference() -> None:
+    spec = parse_spec(
+        """
+        [base]
+        preset = "recommended"
+        [[points]]
+        "inference.window_s" = 0.2
+        [[points]]
+        "inference.window_s" = 0.4
+        operator = "glance"
+        [grid]
+        mode = ["D", "I"]
+        """
+    )
+    assert len(spec.points) == 4
+    assert [p.behaviour.inference.window_s for p in spec.points] == [0.2, 0.2, 0.4, 0.4]
+    assert [p.config.modes for p in spec.points] == [("D",), ("I",)] * 2
+    assert spec.points[2].config.operators == ("glance",)
+    assert spec.points[0].behaviour.inference.confidence == "gaze"  # the base preset
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("[grid]\nlatncy = [0.1]", "unknown sweep parameter 'latncy'"),
+        ("[grid]\nlatency = []", "non-empty list"),
+        ("[grid]\npreset = ['fast']", "unknown preset 'fast'"),
+        ("[grid]\nsubjects = [0]", "subjects must be an int >= 1"),
+        ("[grid]\n'inference.window_z' = [0.1]", "unknown inference options ['window_z']"),
+        ("[sweeps]\nchunk = 2", "unknown tables ['sweeps']"),
+        ("[sweep]\nchunk = 0", "chunk must be a whole number >= 1"),
+        ("[sweep]\nbootstraps = 9", "valid keys: floors, chunk, bootstrap, figures"),
+        ("[grid\n", "not valid TOML"),
+    ],
+)
+def test_a_bad_spec_is_a_clear_error(text: str, words: str) -> None:
+    with pytest.raises(ConfigError) as e:
+        parse_spec(text)
+    assert words in str(e.value)
+
+
+def test_the_cli_refuses_a_bad_spec_with_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    spec = tmp_path / "bad.toml"
+    spec.write_text("[grid]\nlatency = 0.1\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
+    assert "[grid] latency must be a non-empty list" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()  # nothing ran
+
+
+def _table(folder: Path) -> list[dict]:
+    return pq.read_table(folder / "trials.parquet").to_pylist()
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
+    """The small sweep run straight through on 2 local worker processes."""
+    out = tmp_path_factory.mktemp("straight")
+    result = run_sweep(parse_spec(SMALL), out, LocalExecutor(2, chunk=3))
+    assert (result.trials, result.ran, result.reused) == (16, 16, 0)
+    return out, _table(out)
+
+
+def test_the_table_has_every_trial_with_its_point(straight: tuple[Path, list[dict]]) -> None:
+    out, rows = straight
+    assert len(rows) == 16
+    assert [r["point"] for r in rows] == sorted(r["point"] for r in rows)  # plan order
+    for r in rows:
+        assert r["p_preset"] == r["variant"]
+        assert r["p_latency"] in (0.05, 0.3) and r["p_seed"] in (11, 12)
+        assert r["mode"] in ("D", "I") and r["success"] in (0, 1)
+        assert math.isfinite(r["completion_time_s"])
+    # The thesis preset and the recommended one ran the same trials (same plan, seeds).
+    by = {(r["p_latency"], r["p_seed"], r["trial"], r["p_preset"]): r for r in rows}
+    for (lat, seed, trial, name), r in by.items():
+        other = by[(lat, seed, trial, "thesis" if name == "recommended" else "recommended")]
+        assert (r["mode"], r["distractor"], r["seed"]) == (
+            other["mode"], other["distractor"], other["seed"]
+        )  # fmt: skip
+    # Summary and figures.
+    summary = (out / "summary.csv").read_text().splitlines()
+    assert summary[0].startswith("point,p_preset,p_latency,p_seed,mode,trials,success_rate,")
+    assert len(summary) - 1 == len({(r["point"], r["mode"]) for r in rows})
+    figures = sorted(p.name for p in (out / "figures").iterdir())
+    assert "path_ratio_to_D_vs_latency.png" in figures and "success_rate_vs_preset.png" in figures
+    assert len(figures) == 3 * 5
+
+
+def test_an_interrupted_sweep_resumed_gives_the_same_table(
+    tmp_path: Path, straight: tuple[Path, list[dict]]
+) -> None:
+    spec = parse_spec(SMALL)
+    calls = []
+
+    def stop_after_five(done: int, total: int) -> None:
+        calls.append(done)
+        if done >= 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, tmp_path, LocalExecutor(1, chunk=3), stop_after_five)
+    saved = read_rows(tmp_path)
+    assert len(saved) == 5 and not (tmp_path / "trials.parquet").exists()
+    with (tmp_path / "rows.jsonl").open("a") as fh:  # a crash mid-write: a torn line
+        fh.write('{"key": "abc", "row": {"succ')
+    result = run_sweep(spec, tmp_path, LocalExecutor(2, chunk=3))
+    assert (result.ran, result.reused) == (11, 5)
+    assert _table(tmp_path) == straight[1]
+    again = run_sweep(spec, tmp_path, LocalExecutor(2, chunk=3))  # nothing left to run
+    assert (again.ran, again.reused) == (0, 16)
+    lines = (tmp_path / "rows.jsonl").read_text().splitlines()
+    assert sum(1 for line in lines if _parses(line)) == 16
+
+
+def _parses(line: str) -> bool:
+    try:
+        json.loads(line)
+    except json.JSONDecodeError:
+        return False
+    return True
+
+
+def test_the_bootstrap_interval_holds_the_mean_and_is_seeded() -> None:
+    x = np.random.default_rng(1).normal(2.0, 1.0, size=40).tolist()
+    m, lo, hi = bootstrap_mean(x, 2000, np.random.default_rng(5))
+    assert m == pytest.approx(float(np.mean(x)))
+    assert lo < m < hi
+    assert hi - lo == pytest.approx(2 * 1.96 * np.std(x) / math.sqrt(40), rel=0.2)
+    assert bootstrap_mean(x, 2000, np.random.default_rng(5)) == (m, lo, hi)
+    assert all(math.isnan(v) for v in bootstrap_mean([], 100, np.random.default_rng(0)))
+    r, rlo, rhi = bootstrap_ratio([1.0, 1.2, 0.8], [2.0, 2.2, 1.8], 500, np.random.default_rng(2))
+    assert r == pytest.approx(0.5) and rlo < 0.5 < rhi
+    assert math.isnan(bootstrap_ratio([1.0], [0.0], 100, np.random.default_rng(0))[0])
