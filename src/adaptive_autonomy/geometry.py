@@ -67,11 +67,13 @@ class Pose:
 
     def is_valid(self) -> bool:
         """True if the position is finite and the quaternion finite and non-zero."""
-        return bool(
-            np.all(np.isfinite(self.position))
-            and np.all(np.isfinite(self.wxyz))
-            and np.any(self.wxyz != 0.0)
-        )
+        x, y, z = self.position.tolist()
+        w, qx, qy, qz = self.wxyz.tolist()
+        isf = math.isfinite
+        return (
+            isf(x) and isf(y) and isf(z) and isf(w) and isf(qx) and isf(qy) and isf(qz)
+            and (w != 0.0 or qx != 0.0 or qy != 0.0 or qz != 0.0)
+        )  # fmt: skip
 
     def normalized(self) -> Pose:
         """The same pose with a unit quaternion.

@@ -86,6 +86,17 @@ def quat_normalize(q: npt.ArrayLike) -> FloatArray:
 
 def quat_multiply(q1: npt.ArrayLike, q2: npt.ArrayLike) -> FloatArray:
     """Hamilton product q1 * q2 (apply q2, then q1)."""
+    if _single(q1, 4) and _single(q2, 4):  # one pair: plain floats (the same arithmetic)
+        w1, x1, y1, z1 = np.asarray(q1, dtype=np.float64).tolist()
+        w2, x2, y2, z2 = np.asarray(q2, dtype=np.float64).tolist()
+        return np.array(
+            (
+                w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            )
+        )
     a, b = np.broadcast_arrays(_as_quat(q1), _as_quat(q2))
     w1, x1, y1, z1 = (a[..., i] for i in range(4))
     w2, x2, y2, z2 = (b[..., i] for i in range(4))
@@ -137,6 +148,8 @@ def matrix_to_quat(m: npt.ArrayLike) -> FloatArray:
     every case is well conditioned."""
     mat = np.asarray(m, dtype=np.float64)
     single = mat.ndim == 2
+    if single and mat.shape == (3, 3):
+        return _matrix_to_quat_one(*mat.ravel().tolist())
     mat = mat.reshape(-1, 3, 3)
     m00, m11, m22 = mat[:, 0, 0], mat[:, 1, 1], mat[:, 2, 2]
     cand = np.stack(
@@ -168,6 +181,52 @@ def matrix_to_quat(m: npt.ArrayLike) -> FloatArray:
     return q[0] if single else q
 
 
+def _single(v: npt.ArrayLike, n: int) -> bool:
+    """True for one vector of ``n`` numbers (a tuple, a list or a 1-d array)."""
+    if isinstance(v, np.ndarray):
+        return v.shape == (n,)
+    return isinstance(v, (tuple, list)) and len(v) == n and not isinstance(v[0], (list, tuple))
+
+
+def _matrix_to_quat_one(
+    m00: float, m01: float, m02: float, m10: float, m11: float, m12: float,
+    m20: float, m21: float, m22: float,
+) -> FloatArray:  # fmt: skip
+    """:func:`matrix_to_quat` of one matrix in plain floats (the same arithmetic)."""
+    cand = (1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22)
+    k = max(range(4), key=cand.__getitem__)  # the first largest, as argmax
+    r = 0.5 * math.sqrt(max(cand[k], 0.0))
+    s = 0.25 / r
+    d21, d02, d10 = m21 - m12, m02 - m20, m10 - m01
+    if k == 0:
+        q = (r, d21 * s, d02 * s, d10 * s)
+    elif k == 1:
+        q = (d21 * s, r, (m10 + m01) * s, (m02 + m20) * s)
+    elif k == 2:
+        q = (d02 * s, (m10 + m01) * s, r, (m21 + m12) * s)
+    else:
+        q = (d10 * s, (m02 + m20) * s, (m21 + m12) * s, r)
+    sign = -1.0 if q[0] < 0 else 1.0
+    return np.array((q[0] * sign, q[1] * sign, q[2] * sign, q[3] * sign))
+
+
+def _look_rotation_one(direction: npt.ArrayLike, up: npt.ArrayLike) -> FloatArray:
+    """:func:`look_rotation` of one direction in plain floats (the same arithmetic)."""
+    dx, dy, dz = np.asarray(direction, dtype=np.float64).tolist()
+    ux, uy, uz = np.asarray(up, dtype=np.float64).tolist()
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if n == 0 or not math.isfinite(n):
+        raise InputShapeError("look_rotation needs a finite, non-zero direction")
+    x0, x1, x2 = dx / n, dy / n, dz / n
+    y0, y1, y2 = uy * x2 - uz * x1, uz * x0 - ux * x2, ux * x1 - uy * x0
+    if math.sqrt(y0 * y0 + y1 * y1 + y2 * y2) < 1e-9:  # along `up`: any perpendicular
+        y0, y1, y2 = 1.0 * x2 - 0.0 * x1, 0.0 * x0 - 0.0 * x2, 0.0 * x1 - 1.0 * x0
+    ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    y0, y1, y2 = y0 / ny, y1 / ny, y2 / ny
+    z0, z1, z2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+    return _matrix_to_quat_one(x0, y0, z0, x1, y1, z1, x2, y2, z2)
+
+
 def look_rotation(direction: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:
     """The unit quaternion whose +x axis points along ``direction`` and whose z axis is
     as close to ``up`` as possible. Shape (3,) -> (4,), or (N, 3) -> (N, 4).
@@ -175,6 +234,8 @@ def look_rotation(direction: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0))
     Raises:
         InputShapeError: if ``direction`` is zero or not finite.
     """
+    if _single(direction, 3) and _single(up, 3):
+        return _look_rotation_one(direction, up)
     d = np.asarray(direction, dtype=np.float64)
     single = d.ndim == 1
     d = np.atleast_2d(d)

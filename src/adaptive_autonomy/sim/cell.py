@@ -222,8 +222,11 @@ class Cell:
 
     def success(self) -> bool:
         """True while the TCP is within ``success_radius`` of the cup's grasp point."""
-        r = self.data.site_xpos[self._tcp] - self.data.site_xpos[self._cup_site]
-        return bool(math.sqrt(float(r @ r)) <= self.config.success_radius)
+        xpos = self.data.site_xpos
+        ax, ay, az = xpos[self._tcp].tolist()
+        bx, by, bz = xpos[self._cup_site].tolist()
+        rx, ry, rz = ax - bx, ay - by, az - bz
+        return math.sqrt(rx * rx + ry * ry + rz * rz) <= self.config.success_radius
 
     def set_marker(self, name: str, pose: Pose | FloatArray | None) -> None:
         """Show a marker ("head", "proxy", "inferred_target", "rubber_target",

@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
+from .ik_kernel import WORK_ROWS, pack_params, tick
 from .ur10 import RANGES, VMAX
 
 FloatArray = npt.NDArray[np.float64]
@@ -36,6 +37,11 @@ class ControlStatus(enum.IntFlag):
     SPEED_LIMITED = 8
     ACCEL_LIMITED = 16
     JOINT_LIMIT = 32
+
+
+HOLDING, INVALID_TARGET = int(ControlStatus.HOLDING), int(ControlStatus.INVALID_TARGET)
+#: Every combination of the flags, made once (IntFlag's ``|`` is slow in the tick loop).
+_STATUS = [ControlStatus(v) for v in range(64)]
 
 
 @dataclass(frozen=True)
@@ -84,17 +90,12 @@ class ControllerConfig:
             raise ConfigError("workspace_lo must be below workspace_hi on every axis")
 
 
-def _rotation_error(target_wxyz: FloatArray, current_xmat: FloatArray, out: FloatArray) -> None:
-    """Write into ``out`` the rotation vector (axis * angle, world frame, angle in
-    [0, pi]) that takes the current orientation to the target one."""
-    cur = np.empty(4)
-    mujoco.mju_mat2Quat(cur, current_xmat)
-    mujoco.mju_negQuat(cur, cur)
-    err = np.empty(4)
-    mujoco.mju_mulQuat(err, target_wxyz, cur)
-    if err[0] < 0:
-        err *= -1.0
-    mujoco.mju_quat2Vel(out, err, 1.0)
+def _as_slice(index: npt.NDArray[np.int64]) -> slice | npt.NDArray[np.int64]:
+    """A slice for consecutive indices (cheaper to index with), else the indices."""
+    a = int(index[0])
+    if index.tolist() == list(range(a, a + len(index))):
+        return slice(a, a + len(index))
+    return index
 
 
 class IKController:
@@ -104,7 +105,8 @@ class IKController:
     ``speed * vmax`` (immediately: a drop in confidence slows the arm at once), limits
     their change by ``accel`` (so a rise in confidence or a jump of the target does not
     jerk the arm), integrates them into the joint references and writes those to the
-    position actuators. ``speed = 0`` leaves the references exactly where they are.
+    position actuators. ``speed = 0`` leaves the references exactly where they are. The
+    arithmetic after MuJoCo's kinematics is :func:`.ik_kernel.tick` (compiled with numba).
 
     Args:
         model: The MuJoCo model.
@@ -133,23 +135,26 @@ class IKController:
         self._accel = np.asarray(cfg.accel, dtype=np.float64)
         self._lo = np.array([r[0] for r in cfg.ranges])
         self._hi = np.array([r[1] for r in cfg.ranges])
-        self._ws_lo = np.asarray(cfg.workspace_lo)
-        self._ws_hi = np.asarray(cfg.workspace_hi)
         self._shoulder = (0.0, 0.0, 0.1273)
         self._ref = mujoco.MjData(model)
-        self._jac = np.zeros((6, 6))
-        self._err = np.zeros(6)
-        self._lam2 = np.eye(6) * (self.config.damping**2)
-        # 2 a (0.9)^2: the braking curve keeps a 10 % margin on the acceleration limit.
-        self._accel2 = 2.0 * self._accel * 0.81
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
+        self._work = np.zeros((WORK_ROWS, 6))
+        self._target = np.zeros(7)
+        limits = np.array([*cfg.workspace_lo, *cfg.workspace_hi, *self._shoulder, cfg.reach])
+        self._params = pack_params(
+            self._vmax, self._accel, self._lo, self._hi, limits, self.dofs,
+            float(cfg.damping**2), cfg.position_gain, cfg.orientation_gain / cfg.position_gain,
+        )  # fmt: skip
+        self._qsel = _as_slice(self.qadr)
+        self._asel = _as_slice(self.actuators)
         self.reset()
 
     def reset(self) -> None:
         """Take the current joint positions as the references, at rest."""
         self.q_ref = self.data.qpos[self.qadr].copy()
         self.qd_cmd = np.zeros(6)
+        self._fraction = 0.0
         self.status = ControlStatus.HOLDING
         self.data.ctrl[self.actuators] = self.q_ref
 
@@ -157,10 +162,11 @@ class IKController:
     def speed_fraction(self) -> float:
         """How fast the joints are commanded to move now, as the speed scale that would
         cap them there: the largest ``|qd| / (velocity_margin * vmax)``, in [0, 1]."""
-        return min(float(np.max(np.abs(self.qd_cmd) / self._vmax)), 1.0)
+        return min(self._fraction, 1.0)
 
     def clamp(self, position: FloatArray) -> tuple[FloatArray, bool]:
-        """The position moved into the workspace box and within reach of the shoulder."""
+        """The position moved into the workspace box and within reach of the shoulder
+        (what :meth:`step` does to its target)."""
         lo, hi = self.config.workspace_lo, self.config.workspace_hi
         p = [min(max(float(position[i]), lo[i]), hi[i]) for i in range(3)]
         sx, sy, sz = self._shoulder
@@ -187,70 +193,37 @@ class IKController:
         Returns:
             The status flags of this tick (also kept in :attr:`status`).
         """
-        status = ControlStatus.OK
+        status = 0  # the flags as an int until the end
         speed = float(speed)
         speed = min(max(speed, 0.0), 1.0) if math.isfinite(speed) else 0.0
         px, py, pz = position.tolist() if isinstance(position, np.ndarray) else map(float, position)
         w, x, y, z = wxyz.tolist() if isinstance(wxyz, np.ndarray) else map(float, wxyz)
         qn = math.sqrt(w * w + x * x + y * y + z * z)
         if not (math.isfinite(px + py + pz) and math.isfinite(qn) and qn > 0.0):
-            status |= ControlStatus.INVALID_TARGET
+            status |= INVALID_TARGET
             speed = 0.0
         if speed == 0.0:
-            self.qd_cmd = np.zeros(6)
-            self.status = status | ControlStatus.HOLDING
+            self.qd_cmd[:] = 0.0
+            self._fraction = 0.0
+            self.status = _STATUS[status | HOLDING]
             return self.status  # references untouched: the arm holds exactly
-        pos, clamped = self.clamp((px, py, pz))  # type: ignore[arg-type]
-        if clamped:
-            status |= ControlStatus.CLAMPED
         # Kinematics of the reference configuration, not of the measured one: the IK then
         # converges on its own, and the servos follow without a loop through the IK.
         m, ref, site = self.model, self._ref, self.site_id
-        ref.qpos[self.qadr] = self.q_ref
+        ref.qpos[self._qsel] = self.q_ref
         mujoco.mj_kinematics(m, ref)
         mujoco.mj_comPos(m, ref)
         mujoco.mj_jacSite(m, ref, self._jacp, self._jacr, site)
-        jac, err = self._jac, self._err
-        jac[:3] = self._jacp[:, self.dofs]
-        jac[3:] = self._jacr[:, self.dofs]
-        cfg = self.config
-        err[:3] = pos - ref.site_xpos[site]
-        _rotation_error(np.array((w / qn, x / qn, y / qn, z / qn)), ref.site_xmat[site], err[3:])
-        err[3:] *= cfg.orientation_gain / cfg.position_gain
-        # The joint step toward the target, to first order (damped least squares).
-        a = jac @ jac.T
-        a += self._lam2
-        mujoco.mju_cholFactor(a, 0.0)
-        sol = np.empty(6)
-        mujoco.mju_cholSolve(sol, a, err)
-        to_go = jac.T @ sol
-        qd = cfg.position_gain * to_go
-        abs_qd = np.abs(qd)
-        # Braking curve: no joint faster than it can stop in the distance left to it.
-        over = (abs_qd / (np.sqrt(self._accel2 * np.abs(to_go)) + 1e-12)).max()
-        # Speed cap, keeping the direction.
-        cap = self._vmax * speed
-        over_cap = (abs_qd / cap).max()
-        if over_cap > 1.0 and over_cap >= over:
-            status |= ControlStatus.SPEED_LIMITED
-        over = max(over, over_cap)
-        if over > 1.0:
-            qd /= over
-        # Acceleration limit on the change; a lower cap applies at once.
-        prev = np.minimum(np.maximum(self.qd_cmd, -cap), cap)
-        change = qd - prev
-        over = (np.abs(change) / (self._accel * dt)).max()
-        if over > 1.0:
-            change /= over
-            status |= ControlStatus.ACCEL_LIMITED
-        qd = np.minimum(np.maximum(prev + change, -cap), cap)
-        q_new = self.q_ref + qd * dt
-        limited = np.minimum(np.maximum(q_new, self._lo), self._hi)
-        if (limited != q_new).any():
-            status |= ControlStatus.JOINT_LIMIT
-            qd = (limited - self.q_ref) / dt
-        self.q_ref = limited
-        self.qd_cmd = qd
-        self.data.ctrl[self.actuators] = limited
-        self.status = status
-        return status
+        self._target[:] = (px, py, pz, w / qn, x / qn, y / qn, z / qn)
+        # The rest (the workspace clamp, the task error, damped least squares, the
+        # braking curve, the speed cap, the acceleration limit, the joint ranges) is
+        # plain arithmetic over six joints: it updates q_ref and qd_cmd in place.
+        work = self._work
+        status |= tick(
+            self._target, self._params, ref.site_xpos[site], ref.site_xmat[site], self._jacp,
+            self._jacr, self.q_ref, self.qd_cmd, work, speed, dt,
+        )  # fmt: skip
+        self._fraction = float(work[13, 0])
+        self.data.ctrl[self._asel] = self.q_ref
+        self.status = _STATUS[status]
+        return self.status

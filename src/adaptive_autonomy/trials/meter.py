@@ -166,7 +166,7 @@ class TrialMeter:
     def on_tick(self, t: float, tcp: Any, distracted: bool) -> None:
         """One control tick ending at time ``t`` [s] with the gripper at ``tcp`` [m]:
         the path and peak speed while distracted count the steps into distracted ticks."""
-        here = [float(v) for v in tcp]
+        here = tcp.tolist() if isinstance(tcp, np.ndarray) else [float(v) for v in tcp]
         if distracted and self._prev is not None:
             step = math.dist(here, self._prev)
             self._path += step
