@@ -21,16 +21,24 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_inference import machine, write_block
 
-#: Runs ``aa`` in this process and prints its peak resident memory [bytes] last.
-RUN = (
-    "import resource, sys; from adaptive_autonomy.cli import main; rc = main(sys.argv[1:]); "
-    "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, file=sys.stderr); "
-    "sys.exit(rc)"
+#: The process's own peak resident memory [bytes]: VmHWM, which starts afresh at exec
+#: (ru_maxrss does not: a child of a big parent reports at least the parent's size).
+PEAK = (
+    "def _peak():\n"
+    "    for line in open('/proc/self/status'):\n"
+    "        if line.startswith('VmHWM:'):\n"
+    "            return int(line.split()[1]) * 1024\n"
 )
-IMPORT_ONLY = (
-    "import resource, sys; import adaptive_autonomy.cli, adaptive_autonomy.batch, "
-    "adaptive_autonomy.samples_io, pyarrow.csv, pyarrow.parquet; "
-    "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, file=sys.stderr)"
+#: Runs ``aa`` in this process and prints its peak resident memory [bytes] last.
+RUN = PEAK + (
+    "import sys\nfrom adaptive_autonomy.cli import main\nrc = main(sys.argv[1:])\n"
+    "print(_peak(), file=sys.stderr)\nsys.exit(rc)\n"
+)
+IMPORT_ONLY = PEAK + (
+    "import sys\nimport adaptive_autonomy.cli, adaptive_autonomy.batch, "
+    "adaptive_autonomy.samples_io, adaptive_autonomy.infer_io, adaptive_autonomy.batch_chunks, "
+    "pyarrow.csv, pyarrow.parquet\n"
+    "print(_peak(), file=sys.stderr)\n"
 )
 
 
@@ -89,6 +97,14 @@ def main(argv: list[str] | None = None) -> int:
         common = ["infer"]  # the default engine: compiled when numba is there
         run([*common, str(pq), "-o", str(folder / "warm.parquet")])  # numba's cache, warm
         old_env = dict(os.environ, AA_IO="python")
+        # The fixed cost of each command (imports, compiled kernels, pools): the same
+        # command on a 1,000-row file; what a run needs above it grows with the data.
+        (folder / "small").mkdir()
+        s_csv, s_pq, _ = make_samples(1000, folder / "small")
+        fixed = ["infer", "--engine", "compiled"]
+        _, f_old = run([*common, str(s_csv), "-o", str(folder / "s_old.csv")], old_env)
+        _, f_csv = run([*fixed, str(s_csv), "-o", str(folder / "s_new.csv")])
+        _, f_pq = run([*fixed, str(s_pq), "-o", str(folder / "s.parquet")])
         t_old, m_old = run([*common, str(csv), "-o", str(folder / "e_old.csv")], old_env)
         # Before this work: also the attention pass in Python (the compiled engine
         # compiled only the thesis's part).
@@ -112,13 +128,19 @@ def main(argv: list[str] | None = None) -> int:
         ("aa infer Parquet -> Parquet", f"{t_pq:.2f} s", "", ""),
         ("Parquet read (read_samples), best of 3", f"{rate / 1e6:.1f} M rows/s", "≥ 2 M rows/s",
          "met" if rate >= 2e6 else "NOT met"),
-        ("peak memory above the imports, careful CSV",
-         f"{(m_old - base_rss) / 1e6:.0f} MB", "", ""),
-        ("peak memory above the imports, pyarrow CSV / the arrays",
-         f"{(m_new - base_rss) / 1e6:.0f} MB = {(m_new - base_rss) / array_bytes:.1f}x", "", ""),
-        ("peak memory above the imports, Parquet / the arrays",
-         f"{(m_pq - base_rss) / 1e6:.0f} MB = {(m_pq - base_rss) / array_bytes:.1f}x", "≤ 2x",
-         "met" if (m_pq - base_rss) <= 2 * array_bytes else "NOT met"),
+        ("peak memory of the imports alone", f"{base_rss / 1e6:.0f} MB", "", ""),
+        ("peak memory, whole process: careful CSV / pyarrow CSV / Parquet",
+         f"{m_old / 1e6:.0f} / {m_new / 1e6:.0f} / {m_pq / 1e6:.0f} MB", "", ""),
+        ("the same commands on a 1,000-row file (their fixed cost)",
+         f"{f_old / 1e6:.0f} / {f_csv / 1e6:.0f} / {f_pq / 1e6:.0f} MB", "", ""),
+        ("peak memory above the fixed cost, careful CSV", f"{(m_old - f_old) / 1e6:.0f} MB", "",
+         ""),
+        ("peak memory above the fixed cost, CSV -> CSV / the arrays",
+         f"{(m_new - f_csv) / 1e6:.0f} MB = {(m_new - f_csv) / array_bytes:.1f}x", "≤ 2x",
+         "met" if (m_new - f_csv) <= 2 * array_bytes else "NOT met"),
+        ("peak memory above the fixed cost, Parquet -> Parquet / the arrays",
+         f"{(m_pq - f_pq) / 1e6:.0f} MB = {(m_pq - f_pq) / array_bytes:.1f}x", "≤ 2x",
+         "met" if (m_pq - f_pq) <= 2 * array_bytes else "NOT met"),
     ]  # fmt: skip
     for r in rows:
         print(" | ".join(r))

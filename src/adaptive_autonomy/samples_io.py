@@ -141,6 +141,12 @@ def _header_ok(path: Path, columns: tuple[str, ...]) -> bool:
 def _read_csv_fast(path: Path, columns: tuple[str, ...]) -> FloatArray | None:
     """The columns of a CSV by pyarrow's engine, or None (no pyarrow, or a file it does
     not take whole: the careful reader then reads it and names the problem)."""
+    table = _csv_table_fast(path, columns)
+    return None if table is None else _matrix(table, columns)
+
+
+def _csv_table_fast(path: Path, columns: tuple[str, ...]) -> Any:
+    """:func:`_read_csv_fast`'s Arrow table (float64 columns), or None."""
     pa = _arrow()
     if pa is None or not path.is_file() or not _header_ok(path, columns):
         return None
@@ -159,7 +165,7 @@ def _read_csv_fast(path: Path, columns: tuple[str, ...]) -> FloatArray | None:
         return None
     if table.num_rows == 0:
         return None
-    return _matrix(table, columns)
+    return table
 
 
 def parquet_table(path: Path, columns: Sequence[str]) -> Any:
@@ -186,6 +192,12 @@ def parquet_table(path: Path, columns: Sequence[str]) -> Any:
 
 
 def _read_parquet(path: Path, columns: tuple[str, ...]) -> FloatArray:
+    return _matrix(_parquet_checked(path, columns), columns)
+
+
+def _parquet_checked(path: Path, columns: tuple[str, ...]) -> Any:
+    """The named columns of a Parquet file as float64, with no empty value and one row
+    at least (else a DataFormatError that says what is wrong)."""
     pa = _need_arrow(path)
     table = parquet_table(path, columns)
     try:
@@ -199,7 +211,26 @@ def _read_parquet(path: Path, columns: tuple[str, ...]) -> FloatArray:
             raise DataFormatError(f"{nulls} empty values in column {c!r}, the first in row {first}")
     if table.num_rows == 0:
         raise DataFormatError("no rows")
-    return _matrix(table, columns)
+    return table
+
+
+def samples_table(path: str | Path) -> Any:
+    """The samples of a CSV or Parquet file as an Arrow table of float64 columns
+    (:data:`SAMPLE_COLUMNS`), read by pyarrow; None when pyarrow is not there or the
+    careful reader must read the file (:func:`read_samples` then names the problem).
+
+    Raises:
+        DataFormatError: for a Parquet file that is not one, or lacks a column.
+        FileNotFoundError: if the file does not exist.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such file: {path}")
+    if _arrow() is None:
+        return None
+    if path.suffix == ".parquet":
+        return _parquet_checked(path, SAMPLE_COLUMNS)
+    return _csv_table_fast(path, SAMPLE_COLUMNS)
 
 
 def read_samples(path: str | Path) -> SampleArrays:

@@ -13,13 +13,19 @@ from .common import add_inference_options, inference_config
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..batch import infer_batch
-    from ..samples_io import read_samples, write_estimates
     from ..status import REJECTED
 
     cfg = inference_config(args)
     source = Path(args.input)
+    progress = None
+    if sys.stderr.isatty():
+
+        def progress(done: int, total: int) -> None:
+            if total > 200_000:
+                print(f"\rinferred {done}/{total} rows", end="", file=sys.stderr, flush=True)
+
     if source.is_dir() or source.suffix in (".mcap", ".bag", ".db3"):
+        from ..samples_io import write_estimates
         from ..transport.record import ReadReport
         from ..transport.replay import infer_bag
 
@@ -27,23 +33,17 @@ def run(args: argparse.Namespace) -> int:
         _, est = infer_bag(source, cfg, engine=args.engine, report=bag)
         if bag.recovered:
             print(f"aa infer: warning: {bag.text()}", file=sys.stderr)
+        write_estimates(args.output, est, progress)
+        n, rejected = len(est), int(np.count_nonzero(est.status & REJECTED))
+        mean_alpha = float(est.alpha.mean()) if n else 0.0
     else:
-        s = read_samples(source)
-        est = infer_batch(
-            s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config=cfg, engine=args.engine
-        )
-    progress = None
-    if sys.stderr.isatty() and len(est) > 200_000:
+        from ..infer_io import infer_file
 
-        def progress(done: int, total: int) -> None:
-            print(f"\rwriting {done}/{total} rows", end="", file=sys.stderr, flush=True)
-
-    write_estimates(args.output, est, progress)
-    if progress is not None:
+        done = infer_file(source, args.output, cfg, engine=args.engine, progress=progress)
+        n, rejected, mean_alpha = done.samples, done.rejected, done.mean_alpha
+    if progress is not None and n > 200_000:
         print(file=sys.stderr)
-    rejected = int(np.count_nonzero(est.status & REJECTED))
-    mean_alpha = float(est.alpha.mean()) if len(est) else 0.0
-    print(f"{len(est)} samples -> {args.output}: {rejected} rejected, mean alpha {mean_alpha:.3f}")
+    print(f"{n} samples -> {args.output}: {rejected} rejected, mean alpha {mean_alpha:.3f}")
     return 0
 
 

@@ -1,0 +1,420 @@
+"""The compiled engine of :func:`~adaptive_autonomy.batch.infer_batch`, chunk by chunk:
+the same kernels' statements with their state (the window's ring and block sums, the
+last accepted sample, the attention filter's scalars and lead windows) carried from one
+chunk to the next, so that a long recording is inferred in bounded memory and the
+numbers are those of one call over the whole of it, bit for bit (tested in
+tests/test_batch_chunks.py). Extra ``[fast]`` (numba).
+
+The stamps are judged over the whole ``t`` column first (:func:`~.stamps.stamp_mask`:
+cheap, one column): that gives the accepted stamps, the resyncs (where a new stream
+starts, with fresh state, as infer_batch splits there) and the largest window.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from .batch import BatchEstimate
+from .batch_compiled import _JIT, _forward, _largest_window, _unit, finish_kernel, lines_kernel
+from .config import WINDOW_BLOCK, InferenceConfig
+from .stamps import stamp_mask
+from .status import REJECTED
+
+FloatArray = npt.NDArray[np.float64]
+_BAD_TIME = 32
+# The window's integer state: the current block, the samples in it, the ring's first and
+# next entry (as counters), the last accepted sample (a global index, -1: none yet).
+_CUR, _COUNT, _FIRST, _K, _PREV = 0, 1, 2, 3, 4
+# The last accepted sample's values (the carry of rejected samples): t, point, target,
+# rubber, quat, dist, sigma, count.
+_LAST_N = 1 + 3 + 3 + 3 + 4 + 3
+
+
+@numba.njit(**_JIT)
+def window_chunk(ts, good, base, window_s, max_samples, flags, point, target, sigma, count,
+                 last, ring_t, ring_block, ring_ex, totals, gs, g_cur, inc, ist):  # fmt: skip
+    """``window_kernel`` over one chunk (rows ``base ..``), its state in the arrays
+    after ``last``; ``last[i]`` is a global index."""
+    n = ts.shape[0]
+    block = WINDOW_BLOCK
+    mask = ring_t.shape[0] - 1
+    cur_block, block_count, first, k, prev = (
+        ist[_CUR],
+        ist[_COUNT],
+        ist[_FIRST],
+        ist[_K],
+        ist[_PREV],
+    )
+    rejected = False
+    for i in range(n):
+        t = ts[i]
+        if not good[i]:
+            flags[i] |= _BAD_TIME
+        if flags[i]:
+            last[i] = prev
+            rejected = True
+            continue
+        mx, my, mz = point[i, 0], point[i, 1], point[i, 2]
+        if block_count == block:
+            for j in range(6):
+                totals[cur_block, j] = inc[j]
+                gs[cur_block, j] = g_cur[j]
+            for j in range(6):
+                g_cur[j] = g_cur[j] + inc[j]
+            cur_block += 1
+            block_count = 0
+        slot = k & mask
+        if block_count == 0:
+            for j in range(6):
+                ring_ex[slot, j] = 0.0
+            inc[0], inc[1], inc[2] = mx, my, mz
+            inc[3], inc[4], inc[5] = mx * mx, my * my, mz * mz
+        else:
+            for j in range(6):
+                ring_ex[slot, j] = inc[j]
+            inc[0] = inc[0] + mx
+            inc[1] = inc[1] + my
+            inc[2] = inc[2] + mz
+            inc[3] = inc[3] + mx * mx
+            inc[4] = inc[4] + my * my
+            inc[5] = inc[5] + mz * mz
+        block_count += 1
+        lo = t - window_s
+        while first < k and ring_t[first & mask] <= lo:
+            first += 1
+        ring_t[slot] = t
+        ring_block[slot] = cur_block
+        k += 1
+        if max_samples > 0:
+            while k - first > max_samples:
+                first += 1
+        cnt = k - first
+        fs = first & mask
+        b_s = ring_block[fs]
+        if b_s == cur_block:
+            s0_ = inc[0] - ring_ex[fs, 0]
+            s1_ = inc[1] - ring_ex[fs, 1]
+            s2_ = inc[2] - ring_ex[fs, 2]
+            s3_ = inc[3] - ring_ex[fs, 3]
+            s4_ = inc[4] - ring_ex[fs, 4]
+            s5_ = inc[5] - ring_ex[fs, 5]
+        else:
+            g1 = gs[b_s + 1] if b_s + 1 < cur_block else g_cur
+            tot, ex = totals[b_s], ring_ex[fs]
+            s0_ = ((tot[0] - ex[0]) + (g_cur[0] - g1[0])) + inc[0]
+            s1_ = ((tot[1] - ex[1]) + (g_cur[1] - g1[1])) + inc[1]
+            s2_ = ((tot[2] - ex[2]) + (g_cur[2] - g1[2])) + inc[2]
+            s3_ = ((tot[3] - ex[3]) + (g_cur[3] - g1[3])) + inc[3]
+            s4_ = ((tot[4] - ex[4]) + (g_cur[4] - g1[4])) + inc[4]
+            s5_ = ((tot[5] - ex[5]) + (g_cur[5] - g1[5])) + inc[5]
+        cx = s0_ / cnt
+        cy = s1_ / cnt
+        cz = s2_ / cnt
+        vx = s3_ / cnt - cx * cx
+        vy = s4_ / cnt - cy * cy
+        vz = s5_ / cnt - cz * cz
+        sigma[i] = (
+            (math.sqrt(vx) if vx > 0.0 else 0.0)
+            + (math.sqrt(vy) if vy > 0.0 else 0.0)
+            + (math.sqrt(vz) if vz > 0.0 else 0.0)
+        ) / 3.0
+        target[i, 0], target[i, 1], target[i, 2] = cx, cy, cz
+        count[i] = cnt
+        prev = base + i
+    ist[_CUR], ist[_COUNT], ist[_FIRST], ist[_K], ist[_PREV] = (
+        cur_block,
+        block_count,
+        first,
+        k,
+        prev,
+    )
+    return rejected
+
+
+@numba.njit(**_JIT)
+def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma, alpha, geo,
+                count, out_t, lastv, has_last):  # fmt: skip
+    """``carry_kernel`` over one chunk: a rejected sample whose last accepted sample is
+    in an earlier chunk takes its values from ``lastv`` (``has_last[0]``: there is one)."""
+    for i in range(ts.shape[0]):
+        if not flags[i]:
+            continue
+        j = last[i]
+        t = ts[i]
+        alpha[i] = 0.0
+        geo[i] = flags[i]
+        if j < 0 or (j < base and not has_last[0]):
+            out_t[i] = t if math.isfinite(t) else 0.0
+            for q in range(3):
+                point[i, q] = 0.0
+                target[i, q] = 0.0
+                rubber[i, q] = 0.0
+            quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3] = 1.0, 0.0, 0.0, 0.0
+            dist[i] = 0.0
+            sigma[i] = 0.0
+            count[i] = 0
+        elif j >= base:
+            jl = j - base
+            out_t[i] = t if math.isfinite(t) else ts[jl]
+            for q in range(3):
+                point[i, q] = point[jl, q]
+                target[i, q] = target[jl, q]
+                rubber[i, q] = rubber[jl, q]
+            for q in range(4):
+                quat[i, q] = quat[jl, q]
+            dist[i] = dist[jl]
+            sigma[i] = sigma[jl]
+            count[i] = count[jl]
+        else:
+            out_t[i] = t if math.isfinite(t) else lastv[0]
+            for q in range(3):
+                point[i, q] = lastv[1 + q]
+                target[i, q] = lastv[4 + q]
+                rubber[i, q] = lastv[7 + q]
+            for q in range(4):
+                quat[i, q] = lastv[10 + q]
+            dist[i] = lastv[14]
+            sigma[i] = lastv[15]
+            count[i] = np.int64(lastv[16])
+
+
+@numba.njit(**_JIT)
+def attention_chunk(
+    thesis, gaze, cone, softness, lead_s, release_s, hold_s, trust_alpha, still_mps, low,
+    ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc, rec, kept, pr,
+    heads,
+):  # fmt: skip
+    """``attention_kernel`` over one chunk. ``sc``: its scalars (prev_t, state,
+    high_since, has_trusted, trusted xyz, has_last, last rubber xyz); ``rec`` (t,
+    theta), ``kept`` (t, g xyz) and ``pr`` (t, p xyz): its lead windows, the entries
+    carried in first, then room for this chunk's; ``heads``: (head, tail) of each."""
+    n = ts.shape[0]
+    rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
+    prev_t, state, high_since = sc[0], sc[1], sc[2]
+    has_trusted = sc[3] != 0.0
+    trx, try_, trz = sc[4], sc[5], sc[6]
+    has_last = sc[7] != 0.0
+    lx, ly, lz = sc[8], sc[9], sc[10]
+    for i in range(n):
+        if not accepted[i]:
+            if has_last:
+                out_rubber[i, 0], out_rubber[i, 1], out_rubber[i, 2] = lx, ly, lz
+            continue
+        _, w, x, y, z = _unit(hq[i, 0], hq[i, 1], hq[i, 2], hq[i, 3])
+        vx, vy, vz = _forward(w, x, y, z, ax, ay, az)
+        hx, hy, hz = hp[i, 0], hp[i, 1], hp[i, 2]
+        px, py, pz = pp[i, 0], pp[i, 1], pp[i, 2]
+        ux, uy, uz = px - hx, py - hy, pz - hz
+        cx = vy * uz - vz * uy
+        cy = vz * ux - vx * uz
+        cz = vx * uy - vy * ux
+        theta = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vx * ux + vy * uy + vz * uz)
+        t = ts[i]
+        dt = t - prev_t
+        raw = al[i] if thesis else 1.0
+        if gaze:
+            while rh < rt and rec[rh, 0] < t - lead_s:
+                rh += 1
+            grown = theta - rec[rh, 1] if rh < rt else 0.0
+            rec[rt, 0], rec[rt, 1] = t, theta
+            rt += 1
+            xx = ((theta + grown if grown > 0.0 else theta) - cone) / softness
+            raw *= 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
+        prev_t = t
+        alpha = raw
+        if release_s > 0.0:
+            prev = state
+            if raw < low:
+                high_since = np.inf
+            elif high_since == np.inf or high_since == -np.inf:
+                high_since = t
+            if prev == prev and raw > prev:
+                if t - high_since < hold_s:
+                    alpha = prev
+                else:
+                    alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / release_s))
+        state = alpha
+        gx, gy, gz = tg[i, 0], tg[i, 1], tg[i, 2]
+        if still_mps > 0.0:
+            pr[pt, 0], pr[pt, 1], pr[pt, 2], pr[pt, 3] = t, px, py, pz
+            pt += 1
+            while pr[ph, 0] < t - lead_s:
+                ph += 1
+            t0 = pr[ph, 0]
+            if t <= t0:
+                wgt = 1.0
+            else:
+                dx, dy, dz = px - pr[ph, 1], py - pr[ph, 2], pz - pr[ph, 3]
+                speed = math.sqrt(dx * dx + dy * dy + dz * dz) / (t - t0)
+                wgt = min(1.0, speed / still_mps)
+            if alpha >= trust_alpha:
+                gx, gy, gz = px + wgt * (gx - px), py + wgt * (gy - py), pz + wgt * (gz - pz)
+        if trust_alpha > 0.0:
+            if alpha >= trust_alpha or not has_trusted:
+                kept[kt, 0], kept[kt, 1], kept[kt, 2], kept[kt, 3] = t, gx, gy, gz
+                kt += 1
+                while kept[kh, 0] < t - lead_s:
+                    kh += 1
+                trx, try_, trz = kept[kh, 1], kept[kh, 2], kept[kh, 3]
+                has_trusted = True
+            gx, gy, gz = trx, try_, trz
+        rx, ry, rz = gx - px, gy - py, gz - pz
+        d_i = math.sqrt(rx * rx + ry * ry + rz * rz)
+        k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
+        lx, ly, lz = px + k * rx, py + k * ry, pz + k * rz
+        out_alpha[i] = alpha
+        out_rubber[i, 0], out_rubber[i, 1], out_rubber[i, 2] = lx, ly, lz
+        has_last = True
+    sc[0], sc[1], sc[2] = prev_t, state, high_since
+    sc[3] = 1.0 if has_trusted else 0.0
+    sc[4], sc[5], sc[6] = trx, try_, trz
+    sc[7] = 1.0 if has_last else 0.0
+    sc[8], sc[9], sc[10] = lx, ly, lz
+    heads[0], heads[1], heads[2], heads[3], heads[4], heads[5] = rh, rt, kh, kt, ph, pt
+
+
+class _Stream:
+    """The state of one time base (a stream between resyncs)."""
+
+    def __init__(self, cfg: InferenceConfig, ts: FloatArray, good: npt.NDArray[np.bool_]):
+        most = int(_largest_window(ts, good, cfg.window_s))
+        if cfg.max_samples is not None:
+            most = min(most, cfg.max_samples)
+        cap = 1
+        while cap <= most:
+            cap *= 2
+        self.ring_t = np.empty(cap)
+        self.ring_block = np.empty(cap, dtype=np.int64)
+        self.ring_ex = np.empty((cap, 6))
+        nblocks = ts.shape[0] // WINDOW_BLOCK + 2
+        self.totals, self.gs = np.zeros((nblocks, 6)), np.zeros((nblocks, 6))
+        self.g_cur, self.inc = np.zeros(6), np.zeros(6)
+        self.ist = np.array([0, 0, 0, 0, -1], dtype=np.int64)
+        self.lastv = np.zeros(_LAST_N)
+        self.has_last = np.zeros(1, dtype=np.bool_)
+        self.sc = np.array([-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0], dtype=np.float64)
+        self.rec, self.kept, self.pr = np.empty((0, 2)), np.empty((0, 4)), np.empty((0, 4))
+        self.lead = np.zeros(6, dtype=np.int64)
+
+
+def infer_chunks(
+    config: InferenceConfig,
+    t: npt.ArrayLike,
+    chunks: Iterator[tuple[FloatArray, FloatArray, FloatArray, FloatArray]],
+) -> Iterator[BatchEstimate]:
+    """:func:`~adaptive_autonomy.batch.infer_batch` (compiled) over a recording given
+    as its whole ``t`` column and its other columns chunk by chunk, in order:
+    ``(head_pos, head_wxyz, proxy_pos, proxy_wxyz)`` of consecutive rows. Yields each
+    chunk's estimates; together they are infer_batch's, bit for bit."""
+    cfg = config
+    ts_all = np.ascontiguousarray(t, dtype=np.float64)
+    n_all = ts_all.shape[0]
+    good_all, resyncs = stamp_mask(ts_all, cfg.max_jump_s, cfg.resync_samples)
+    cuts = [0, *resyncs.tolist(), n_all]
+    params = cfg.attention
+    axis = np.asarray(cfg.axis, dtype=np.float64)
+    max_samples = cfg.max_samples if cfg.max_samples is not None else -1
+    part = 0  # the stream [cuts[part], cuts[part + 1]) the next row belongs to
+    stream = _Stream(cfg, ts_all[cuts[0] : cuts[1]], good_all[cuts[0] : cuts[1]])
+    base = 0  # the next row's global index
+    for hp, hq, pp, pq in chunks:
+        m = hp.shape[0]
+        pieces = []
+        a = 0
+        while a < m:
+            while base + a >= cuts[part + 1] and part + 2 < len(cuts):
+                part += 1
+                lo, hi = cuts[part], cuts[part + 1]
+                stream = _Stream(cfg, ts_all[lo:hi], good_all[lo:hi])
+            b = min(m, cuts[part + 1] - base)
+            if b <= a:  # past the end of the t column
+                raise ValueError("the chunks hold more rows than the t column")
+            g0 = base + a - cuts[part]  # the row's index within its stream
+            pieces.append(
+                _piece(cfg, stream, params, axis, max_samples, ts_all[base + a : base + b],
+                       good_all[base + a : base + b], g0, hp[a:b], hq[a:b], pp[a:b], pq[a:b])
+            )  # fmt: skip
+            a = b
+        base += m
+        if len(pieces) == 1:
+            yield pieces[0]
+        else:
+            yield BatchEstimate(*(np.concatenate([getattr(e, f) for e in pieces]) for f in _FIELDS))
+    if base != n_all:
+        raise ValueError(f"the chunks hold {base} rows, the t column {n_all}")
+
+
+_FIELDS = tuple(BatchEstimate.__dataclass_fields__)
+
+
+def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good, base, hp, hq,
+           pp, pq) -> BatchEstimate:  # fmt: skip
+    """One run of rows within one stream."""
+    n = ts.shape[0]
+    c = np.ascontiguousarray
+    hp, hq, pp, pq = (
+        c(hp, dtype=np.float64),
+        c(hq, dtype=np.float64),
+        c(pp, dtype=np.float64),
+        c(pq, dtype=np.float64),
+    )
+    ts = c(ts)
+    point, target, rubber = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    quat = np.empty((n, 4))
+    dist, sigma, alpha = np.empty(n), np.empty(n), np.empty(n)
+    flags = np.empty(n, dtype=np.uint8)
+    geo = np.empty(n, dtype=np.uint8)
+    count = np.empty(n, dtype=np.int64)
+    last = np.empty(n, dtype=np.int64)
+    lines_kernel(hp, hq, pp, pq, cfg.rays, axis, cfg.parallel_tol, cfg.max_abs_position, flags,
+                 point, quat, dist, geo)  # fmt: skip
+    rejected = window_chunk(
+        ts, c(good), base, cfg.window_s, max_samples, flags, point, target, sigma, count, last,
+        s.ring_t, s.ring_block, s.ring_ex, s.totals, s.gs, s.g_cur, s.inc, s.ist,
+    )  # fmt: skip
+    finish_kernel(pp, cfg.distance_scale, cfg.sigma_scale, flags, target, dist, sigma, alpha,
+                  rubber)  # fmt: skip
+    out_t = ts.copy()
+    if rejected:
+        carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma, alpha, geo,
+                    count, out_t, s.lastv, s.has_last)  # fmt: skip
+    est = BatchEstimate(out_t, point, dist, target, sigma, alpha, rubber, quat, geo, count)
+    # The last accepted row of this piece, for the next piece's rejected rows. (Before the
+    # attention pass: the thesis's rubber target is what the carry copies, as in
+    # infer_compiled, whose carry runs before it too.)
+    ok = np.flatnonzero(flags == 0)
+    if ok.size:
+        j = int(ok[-1])
+        s.lastv[:] = (out_t[j], *point[j], *target[j], *rubber[j], *quat[j], dist[j], sigma[j],
+                      count[j])  # fmt: skip
+        s.has_last[0] = True
+    if params.plain:
+        return est
+    accepted = (geo & REJECTED) == 0
+    # The lead windows: the entries carried in, then room for this piece's.
+    r0, r1, k0, k1, p0, p1 = s.lead.tolist()
+    rec = np.empty((r1 - r0 + n + 1, 2))
+    rec[: r1 - r0] = s.rec[r0:r1]
+    kept = np.empty((k1 - k0 + n + 1, 4))
+    kept[: k1 - k0] = s.kept[k0:k1]
+    pr = np.empty((p1 - p0 + n + 1, 4))
+    pr[: p1 - p0] = s.pr[p0:p1]
+    heads = np.array([0, r1 - r0, 0, k1 - k0, 0, p1 - p0], dtype=np.int64)
+    out_alpha, out_rubber = alpha.copy(), rubber.copy()
+    from .attention import LOW
+
+    attention_chunk(
+        params.thesis, params.gaze, params.cone, params.softness, params.lead_s,
+        params.release_s, params.hold_s, params.trust_alpha, params.still_mps, LOW,
+        float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
+        accepted, out_alpha, out_rubber, s.sc, rec, kept, pr, heads,
+    )  # fmt: skip
+    s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
+    est.alpha[:] = out_alpha
+    est.rubber[:] = out_rubber
+    return est

@@ -1,0 +1,284 @@
+"""``aa infer`` over a samples file: read by pyarrow, inferred chunk by chunk by the
+compiled engine (:mod:`~.batch_chunks`, the numbers of one call over the whole file),
+each chunk's estimates formatted on another core while the next is inferred, and
+written in order. Memory stays near the input table's size, whatever the file's length;
+without pyarrow or numba, or for a file pyarrow does not take whole, the whole-array
+path (:func:`~.samples_io.read_samples`, :func:`~.batch.infer_batch`,
+:func:`~.samples_io.write_estimates`) does the same job.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import deque
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .batch import AUTO_COMPILED_MIN, BatchEstimate, compiled_available, infer_batch
+from .config import InferenceConfig
+from .samples_io import (
+    ESTIMATE_COLUMNS,
+    SAMPLE_COLUMNS,
+    SampleArrays,
+    read_samples,
+    samples_table,
+    status_text,
+    write_estimates,
+)
+from .status import REJECTED
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Rows per chunk: small enough that a chunk's estimates and its text are a few tens of
+#: megabytes, large enough that each kernel call is worth making.
+CHUNK_ROWS = 65536
+
+
+@dataclass(frozen=True)
+class InferSummary:
+    """What :func:`infer_file` did: the samples, how many were rejected, mean alpha, and
+    whether it went chunk by chunk."""
+
+    samples: int
+    rejected: int
+    mean_alpha: float
+    chunked: bool
+
+
+def infer_file(
+    source: str | Path,
+    output: str | Path,
+    config: InferenceConfig,
+    engine: str = "auto",
+    progress: Callable[[int, int], None] | None = None,
+) -> InferSummary:
+    """Infer every sample of a CSV or Parquet file and write the estimates (CSV, or
+    Parquet for a ``.parquet`` output).
+
+    Raises:
+        DataFormatError: naming the line and column of a bad input file.
+        FileNotFoundError: if the input does not exist.
+        ConfigError: for an unknown engine, or "compiled" without numba.
+    """
+    source, output = Path(source), Path(output)
+    table = None
+    if engine in ("auto", "compiled") and compiled_available():
+        if source.suffix == ".parquet" and source.exists():
+            streamed = _parquet_source(source)  # read a row group at a time
+            if streamed is not None and (
+                engine == "compiled" or streamed[0].shape[0] >= AUTO_COMPILED_MIN
+            ):
+                return _chunked(*streamed, output, config, progress)
+        table = samples_table(source)
+    if table is not None and (engine == "compiled" or table.num_rows >= AUTO_COMPILED_MIN):
+        t = table.column("t").to_numpy()
+        batches = table.to_batches()
+        del table  # the batches hold the data now, and go as they are read
+        return _chunked(t, _popping(batches), output, config, progress)
+    if table is not None:  # a short file and engine "auto": numpy, as infer_batch chooses
+        from .samples_io import _matrix
+
+        s = SampleArrays.from_matrix(_matrix(table, SAMPLE_COLUMNS))
+    else:
+        s = read_samples(source)
+    est = infer_batch(
+        s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config=config, engine=engine
+    )
+    write_estimates(output, est, progress)
+    rejected = int(np.count_nonzero(est.status & REJECTED))
+    return InferSummary(len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False)
+
+
+def _chunks(
+    batches: Iterator[Any],
+) -> Iterator[tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
+    """(head_pos, head_wxyz, proxy_pos, proxy_wxyz) of consecutive rows, CHUNK_ROWS at a
+    time across record batches (a CSV's are small); each batch is let go once read."""
+    groups = [SAMPLE_COLUMNS[1:4], SAMPLE_COLUMNS[4:8], SAMPLE_COLUMNS[8:11], SAMPLE_COLUMNS[11:15]]
+    spans: list[tuple[Any, int, int]] = []  # (batch, first row, end row) of the next chunk
+    rows = 0
+    for batch in batches:
+        a = 0
+        while a < batch.num_rows:
+            b = min(batch.num_rows, a + CHUNK_ROWS - rows)
+            spans.append((batch, a, b))
+            rows += b - a
+            a = b
+            if rows == CHUNK_ROWS:
+                yield _fill(spans, rows, groups)
+                spans, rows = [], 0
+        del batch
+    if spans:
+        yield _fill(spans, rows, groups)
+
+
+def _popping(items: list[Any]) -> Iterator[Any]:
+    """The items in order, each let go of by the list as it is taken."""
+    while items:
+        yield items.pop(0)
+
+
+def _fill(
+    spans: list[tuple[Any, int, int]], rows: int, groups: list[tuple[str, ...]]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    out = [np.empty((rows, len(g))) for g in groups]
+    at = 0
+    for batch, a, b in spans:
+        for arr, names in zip(out, groups, strict=True):
+            for j, c in enumerate(names):
+                arr[at : at + b - a, j] = batch.column(c).to_numpy()[a:b]
+        at += b - a
+    return out[0], out[1], out[2], out[3]
+
+
+def _chunked(
+    t: FloatArray,
+    batches: Iterator[Any],
+    output: Path,
+    config: InferenceConfig,
+    progress: Callable[[int, int], None] | None,
+) -> InferSummary:
+    """The inference chunk by chunk, given the whole ``t`` column and the other columns
+    as record batches."""
+    from .batch_chunks import infer_chunks
+
+    n = t.shape[0]
+    writer = _EstimatesWriter(output)
+    rejected, alpha_sum, done = 0, 0.0, 0
+    try:
+        for est in infer_chunks(config, t, _chunks(batches)):
+            rejected += int(np.count_nonzero(est.status & REJECTED))
+            alpha_sum += float(est.alpha.sum())
+            writer.add(est)
+            done += len(est)
+            if progress is not None:
+                progress(done, n)
+    finally:
+        writer.close()
+    return InferSummary(n, rejected, alpha_sum / n if n else 0.0, True)
+
+
+def _parquet_source(path: Path) -> tuple[FloatArray, Iterator[Any]] | None:
+    """A Parquet file's ``t`` column, and its other sample columns as record batches
+    read one at a time; None when the file's columns are not plain numbers (the whole
+    reader then says what is wrong)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        pf = pq.ParquetFile(path)
+    except (pa.ArrowException, OSError):
+        return None
+    names = pf.schema_arrow.names
+    if any(c not in names for c in SAMPLE_COLUMNS) or pf.metadata.num_rows == 0:
+        return None
+    if any(not pa.types.is_floating(pf.schema_arrow.field(c).type) for c in SAMPLE_COLUMNS):
+        return None
+    t = pf.read(columns=["t"]).column("t")
+    if t.null_count:
+        return None
+    rest = list(SAMPLE_COLUMNS[1:])
+
+    def batches() -> Iterator[Any]:
+        for b in pf.iter_batches(batch_size=CHUNK_ROWS, columns=rest):
+            if any(col.null_count for col in b.columns):
+                from .errors import DataFormatError
+
+                raise DataFormatError(f"{path.name}: empty values in the sample columns")
+            yield b.cast(pa.schema([(c, pa.float64()) for c in rest]))
+
+    return t.cast(pa.float64()).to_numpy(), batches()
+
+
+class _EstimatesWriter:
+    """Writes chunks of estimates in order: CSV (each chunk formatted by pyarrow on a
+    worker thread, a few at once, while the next chunk is inferred) or Parquet (a row
+    group per chunk). The same columns and text as :func:`~.samples_io.write_estimates`."""
+
+    def __init__(self, path: Path):
+        import pyarrow as pa
+
+        self.pa, self.path = pa, path
+        self.parquet = path.suffix == ".parquet"
+        self._writer: Any = None
+        self._pool: ThreadPoolExecutor | None = None
+        # One thread writes the chunks to the file in order, so that neither the
+        # inference nor the formatting waits on the disk.
+        self._disk = ThreadPoolExecutor(1)
+        self._written: deque[Future[None]] = deque()
+        if self.parquet:
+            return
+        self._fh = path.open("wb")
+        self._fh.write((",".join(ESTIMATE_COLUMNS) + "\n").encode())
+        self._pool = ThreadPoolExecutor(max(1, min(os.cpu_count() or 1, 4)))
+
+    def _table(self, est: BatchEstimate) -> Any:
+        pa = self.pa
+        c = np.ascontiguousarray
+        floats = [
+            est.t, *est.point.T, est.distance, *est.target.T, est.sigma_n, est.alpha,
+            *est.rubber.T, *est.rubber_wxyz.T,
+        ]  # fmt: skip
+        codes, inverse = np.unique(est.status, return_inverse=True)
+        names = pa.array([status_text(int(s)) for s in codes])
+        import pyarrow.compute as pc
+
+        arrays = [pa.array(c(v, dtype=np.float64)) for v in floats]
+        arrays += [
+            pa.array(np.asarray(est.window_count, dtype=np.int64)),
+            pa.array(np.asarray(est.status, dtype=np.int64)),
+            pc.take(names, pa.array(inverse.reshape(-1))),
+        ]
+        return pa.table(dict(zip(ESTIMATE_COLUMNS, arrays, strict=True)))
+
+    def add(self, est: BatchEstimate) -> None:
+        table = self._table(est)
+        if self.parquet:  # a row group per chunk, written by the disk thread
+            self._written.append(self._disk.submit(self._write_group, table))
+        else:
+            assert self._pool is not None
+            text = self._pool.submit(_csv_bytes, table)
+            self._written.append(self._disk.submit(self._write, text))
+        while len(self._written) > 2:  # a few chunks' text in memory at once
+            self._written.popleft().result()
+
+    def _write(self, text: Future[Any]) -> None:
+        self._fh.write(text.result())
+
+    def _write_group(self, table: Any) -> None:
+        if self._writer is None:
+            import pyarrow.parquet as pq
+
+            # Dictionary encoding only where it pays: the status names (a float column's
+            # dictionary is built and dropped again in every row group, at a cost).
+            self._writer = pq.ParquetWriter(self.path, table.schema, use_dictionary=["status_text"])
+        self._writer.write_table(table)
+
+    def close(self) -> None:
+        try:
+            while self._written:
+                self._written.popleft().result()
+        finally:
+            self._disk.shutdown(wait=True)
+            if self.parquet:
+                if self._writer is not None:
+                    self._writer.close()
+            else:
+                self._fh.close()
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+
+
+def _csv_bytes(table: Any) -> Any:
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    buf = pa.BufferOutputStream()
+    pcsv.write_csv(table, buf, pcsv.WriteOptions(include_header=False, quoting_style="none"))
+    return buf.getvalue()  # an Arrow buffer: written as it is, not copied
