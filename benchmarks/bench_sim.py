@@ -56,6 +56,26 @@ def bench_session(cell: Cell, seconds: float) -> float:
     return result.ticks / (time.perf_counter() - t0)
 
 
+def bench_session_physics(cell: Cell, seconds: float) -> float:
+    """mj_step's own time inside a session [s per step]: the arm moving, the fingers and
+    the cup in contact, which the bare loop (the arm at rest) does not pay."""
+    real = mujoco.mj_step
+    spent = [0.0, 0]
+
+    def timed(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        t0 = time.perf_counter()
+        real(m, d)
+        spent[0] += time.perf_counter() - t0
+        spent[1] += 1
+
+    mujoco.mj_step = timed
+    try:
+        bench_session(cell, seconds)
+    finally:
+        mujoco.mj_step = real
+    return spent[0] / max(spent[1], 1)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ik-steps", type=int, default=20_000)
@@ -73,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         lat += bench_ik(cell, args.ik_steps // args.rounds)
         bare.append(bench_bare(cell, int(args.seconds / DT)))
         full.append(bench_session(cell, args.seconds))
+    physics = bench_session_physics(cell, args.seconds)
     ik_med = float(np.percentile(lat, 50)) / 1000
     ik_p99 = float(np.percentile(lat, 99)) / 1000
     bare_rate, rate = statistics.median(bare), statistics.median(full)
@@ -82,8 +103,19 @@ def main(argv: list[str] | None = None) -> int:
         ("IK step, p99", f"{ik_p99:.1f} µs", "", ""),
         ("Bare mj_step", f"{bare_rate:,.0f} steps/s", "", ""),
         ("Session ticks (operator + pipeline + IK + physics)", f"{rate:,.0f} ticks/s", "", ""),
-        ("Session vs bare mj_step", f"{rate / bare_rate:.2f}x", "", ""),
-        ("Real-time factor at 500 Hz", f"{rtf:.1f}x", "≥ 20x", "met" if rtf >= 20 else "NOT met"),
+        (
+            "mj_step inside the session (the arm moving, contacts)",
+            f"{physics * 1e6:.1f} µs",
+            "",
+            "",
+        ),
+        (
+            "Session vs bare mj_step",
+            f"{rate / bare_rate:.2f}x",
+            "≥ 0.3x",
+            "met" if rate / bare_rate >= 0.3 else "NOT met",
+        ),
+        ("Real-time factor at 500 Hz", f"{rtf:.1f}x", "≥ 60x", "met" if rtf >= 60 else "NOT met"),
     ]
     width = max(len(r[0]) for r in rows)
     for name, value, goal, verdict in rows:

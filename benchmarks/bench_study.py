@@ -15,8 +15,11 @@ from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from adaptive_autonomy.presets import preset
 from adaptive_autonomy.study import StudyConfig
 from adaptive_autonomy.study.experiment import run_experiment
+from adaptive_autonomy.study.runner import run_trials
+from adaptive_autonomy.trials.protocol import plan_trials
 from bench_inference import machine, write_block
 
 
@@ -26,6 +29,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args(argv)
     cfg = StudyConfig()
+    n = cfg.subjects * cfg.trials
+    # The study's 120 trials once (the thesis preset: the variant every study runs), in
+    # worker processes: the figure sweeps are made of.
+    specs = plan_trials(cfg)
+    t0 = time.perf_counter()
+    run_trials(specs, cfg, "thesis", preset("thesis"), jobs=args.jobs)
+    once = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         run_experiment(
@@ -35,13 +45,14 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         run_experiment(cfg, Path(tmp) / "b", jobs=args.jobs, figures=True)
         full = time.perf_counter() - t0
-    n = cfg.subjects * cfg.trials
     rows = [
-        (f"Default study, {n} trials, --jobs {args.jobs}", f"{study:.1f} s", "≤ 120 s",
-         "met" if study <= 120 else "NOT met"),
-        ("Per trial (wall, over the workers)", f"{study / n * 1000:.0f} ms", "", ""),
+        (f"The study's {n} trials, one variant (thesis), --jobs {args.jobs}", f"{once:.1f} s",
+         "≤ 15 s", "met" if once <= 15 else "NOT met"),
+        ("Per trial (wall, over the workers)", f"{once / n * 1000:.0f} ms", "", ""),
+        (f"aa experiment --no-calibration: {n} trials x 2 variants (thesis, recommended) + "
+         "the floors", f"{study:.1f} s", "≤ 120 s", "met" if study <= 120 else "NOT met"),
         (f"aa experiment: calibration ({cfg.calibration_subjects * cfg.calibration_trials} trials)"
-         f" + 2 variants x {n} + report", f"{full:.1f} s", "", ""),
+         f" + 3 variants x {n} + the floors + report", f"{full:.1f} s", "", ""),
     ]  # fmt: skip
     for name, value, goal, verdict in rows:
         print(f"{name:<70}  {value:>8}  {goal:>8}  {verdict}")

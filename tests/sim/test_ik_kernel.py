@@ -82,3 +82,62 @@ def test_single_vector_fast_paths_equal_the_array_forms() -> None:
     many = matrix_to_quat(mats)
     for m, want in zip(mats, many, strict=True):
         assert matrix_to_quat(m).tolist() == want.tolist()
+
+
+def _reference_step(c, position, wxyz, speed, dt):  # the numpy form the kernel replaced
+    cfg = c.config
+    p, _ = c.clamp(np.asarray(position, dtype=np.float64))
+    q = np.asarray(wxyz, dtype=np.float64) / np.linalg.norm(wxyz)
+    ref, site = c._ref, c.site_id
+    ref.qpos[c.qadr] = c.q_ref
+    mujoco.mj_kinematics(c.model, ref)
+    mujoco.mj_comPos(c.model, ref)
+    jacp, jacr = np.zeros((3, c.model.nv)), np.zeros((3, c.model.nv))
+    mujoco.mj_jacSite(c.model, ref, jacp, jacr, site)
+    jac = np.vstack([jacp[:, c.dofs], jacr[:, c.dofs]])
+    err = np.zeros(6)
+    err[:3] = p - ref.site_xpos[site]
+    cur, e = np.empty(4), np.empty(4)
+    mujoco.mju_mat2Quat(cur, ref.site_xmat[site])
+    mujoco.mju_negQuat(cur, cur)
+    mujoco.mju_mulQuat(e, q, cur)
+    if e[0] < 0:
+        e *= -1.0
+    mujoco.mju_quat2Vel(err[3:], e, 1.0)
+    err[3:] *= cfg.orientation_gain / cfg.position_gain
+    to_go = jac.T @ np.linalg.solve(jac @ jac.T + np.eye(6) * cfg.damping**2, err)
+    qd = cfg.position_gain * to_go
+    accel = np.asarray(cfg.accel)
+    over = (np.abs(qd) / (np.sqrt(2 * accel * 0.81 * np.abs(to_go)) + 1e-12)).max()
+    cap = c._vmax * speed
+    over = max(over, (np.abs(qd) / cap).max())
+    if over > 1.0:
+        qd /= over
+    prev = np.clip(c.qd_cmd, -cap, cap)
+    change = qd - prev
+    over = (np.abs(change) / (accel * dt)).max()
+    if over > 1.0:
+        change /= over
+    qd = np.clip(prev + change, -cap, cap)
+    return np.clip(c.q_ref + qd * dt, c._lo, c._hi)
+
+
+def test_the_compiled_tick_is_the_documented_algorithm() -> None:
+    from adaptive_autonomy.sim import DT, Cell
+
+    cell = Cell()
+    c = cell.controller
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(40):
+        cell.reset(int(rng.integers(1000)))
+        c.reset()
+        target = np.array([0.6, 0.0, 0.35]) + rng.uniform(-0.7, 0.7, 3)
+        quat, speed = rng.normal(size=4), float(rng.uniform(0.1, 1.0))
+        for _ in range(60):
+            want = _reference_step(c, target, quat, speed, DT)
+            c.step(target, quat, speed, DT)
+            worst = max(worst, float(np.abs(c.q_ref - want).max()))
+            mujoco.mj_step(cell.model, cell.data)
+    cell.close()
+    assert worst < 1e-12, worst
