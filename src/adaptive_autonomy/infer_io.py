@@ -37,7 +37,7 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Rows per chunk: small enough that a chunk's estimates and its text are a few tens of
 #: megabytes, large enough that each kernel call is worth making.
-CHUNK_ROWS = 65536
+CHUNK_ROWS = 32768
 
 
 @dataclass(frozen=True)

@@ -198,3 +198,20 @@ def test_the_bootstrap_interval_holds_the_mean_and_is_seeded() -> None:
     r, rlo, rhi = bootstrap_ratio([1.0, 1.2, 0.8], [2.0, 2.2, 1.8], 500, np.random.default_rng(2))
     assert r == pytest.approx(0.5) and rlo < 0.5 < rhi
     assert math.isnan(bootstrap_ratio([1.0], [0.0], 100, np.random.default_rng(0))[0])
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def test_executors_give_results_in_order_whatever_finishes_first() -> None:
+    from adaptive_autonomy.study.executors import make_executor, ordered
+
+    jobs = list(range(23))
+    for executor in (LocalExecutor(1, chunk=4), LocalExecutor(2, chunk=3)):
+        done: list[int] = []
+        progress = lambda d, n, seen=done: seen.append(d)  # noqa: E731
+        assert ordered(executor, _square, jobs, progress) == [x * x for x in jobs]
+        assert done == list(range(1, 24))
+    with pytest.raises(ConfigError, match="chunk must be >= 1"):
+        make_executor(2, None, chunk=0)

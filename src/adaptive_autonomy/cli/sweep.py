@@ -32,7 +32,8 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="run the trials on a Ray cluster instead (extra [ray]): auto (the cluster "
         "this machine joined with `ray start`), local (a cluster of this machine alone, "
-        "--jobs workers, on loopback) or the head's host:port",
+        "--jobs workers; Ray's servers listen on every interface: docs/sweep.md) or the "
+        "head's host:port",
     )
 
 

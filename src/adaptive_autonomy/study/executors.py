@@ -78,8 +78,9 @@ class ClusterUnavailable(AdaptiveAutonomyError):
 
 class RayExecutor:
     """Tasks on a Ray cluster: ``address`` "auto" (the cluster this machine belongs to,
-    started with ``ray start``), "local" (a cluster of this machine alone, on loopback,
-    with ``cpus`` workers, stopped at :meth:`close`) or a head's ``host:port``. A task
+    started with ``ray start``), "local" (a cluster of this machine alone, its node address
+    127.0.0.1, with ``cpus`` workers, stopped at :meth:`close`; Ray's servers still listen
+    on every interface) or a head's ``host:port``. A task
     whose worker dies is run again (up to :data:`RAY_RETRIES` times), so a lost machine
     costs time, not trials.
 
