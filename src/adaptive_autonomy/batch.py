@@ -329,20 +329,17 @@ def _infer_stream(
 ) -> BatchEstimate:
     """One time base of :func:`infer_batch`: ``good`` says which stamps are accepted."""
     if compiled:
-        from .batch_compiled import infer_compiled
+        from .batch_chunks import infer_stream
 
-        est = infer_compiled(cfg, ts, hp, hq, pp, pq, good)
-    else:
-        est = _infer_numpy(cfg, ts, hp, hq, pp, pq, good)
+        return infer_stream(cfg, ts, hp, hq, pp, pq, good)
+    est = _infer_numpy(cfg, ts, hp, hq, pp, pq, good)
     params = cfg.attention
     if params.plain:
         return est
     accepted = (est.status & REJECTED) == 0
-    if compiled:
-        from .batch_compiled import filter_compiled as attention_pass
-    else:
-        from .attention import filter_batch as attention_pass
-    alpha, rubber = attention_pass(
+    from .attention import filter_batch
+
+    alpha, rubber = filter_batch(
         params, cfg.axis, ts, hp, hq, pp, est.target, est.alpha, est.rubber, accepted
     )
     return replace(est, alpha=alpha, rubber=rubber)

@@ -1,13 +1,16 @@
-"""The compiled engine of :func:`~adaptive_autonomy.batch.infer_batch`, chunk by chunk:
-the same kernels' statements with their state (the window's ring and block sums, the
-last accepted sample, the attention filter's scalars and lead windows) carried from one
-chunk to the next, so that a long recording is inferred in bounded memory and the
-numbers are those of one call over the whole of it, bit for bit (tested in
-tests/test_batch_chunks.py). Extra ``[fast]`` (numba).
+"""The compiled engine's stateful part (extra ``[fast]``: numba): the window, the carry
+of rejected samples and the attention pass, with their state (the window's ring and
+block sums, the last accepted sample, the attention filter's scalars and lead windows)
+held in arrays that one call leaves for the next. :func:`infer_stream` runs them over a
+whole stream (:func:`~adaptive_autonomy.batch.infer_batch`'s compiled engine);
+:func:`infer_chunks` runs them chunk by chunk, so that a long recording is inferred in
+bounded memory with the numbers of one call over the whole of it, bit for bit (tested in
+tests/test_batch_chunks.py).
 
-The stamps are judged over the whole ``t`` column first (:func:`~.stamps.stamp_mask`:
-cheap, one column): that gives the accepted stamps, the resyncs (where a new stream
-starts, with fresh state, as infer_batch splits there) and the largest window.
+For chunks, the stamps are judged over the whole ``t`` column first
+(:func:`~.stamps.stamp_mask`: cheap, one column): that gives the accepted stamps, the
+resyncs (where a new stream starts, with fresh state, as infer_batch splits there) and
+the largest window.
 """
 
 from __future__ import annotations
@@ -38,8 +41,11 @@ _LAST_N = 1 + 3 + 3 + 3 + 4 + 3
 @numba.njit(**_JIT)
 def window_chunk(ts, good, base, window_s, max_samples, flags, point, target, sigma, count,
                  last, ring_t, ring_block, ring_ex, totals, gs, g_cur, inc, ist):  # fmt: skip
-    """``window_kernel`` over one chunk (rows ``base ..``), its state in the arrays
-    after ``last``; ``last[i]`` is a global index."""
+    """The window over one chunk (rows ``base ..`` of its stream), in sample order: time
+    flags (``good``: the accepted stamps), block-local prefix sums, inferred target and
+    sigma_n; for a rejected sample i, ``last[i]`` is the stream index of the last
+    accepted sample before it (-1 before the first). Its state is in the arrays after
+    ``last``. Returns whether any was rejected."""
     n = ts.shape[0]
     block = WINDOW_BLOCK
     mask = ring_t.shape[0] - 1
@@ -139,8 +145,10 @@ def window_chunk(ts, good, base, window_s, max_samples, flags, point, target, si
 @numba.njit(**_JIT)
 def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma, alpha, geo,
                 count, out_t, lastv, has_last):  # fmt: skip
-    """``carry_kernel`` over one chunk: a rejected sample whose last accepted sample is
-    in an earlier chunk takes its values from ``lastv`` (``has_last[0]``: there is one)."""
+    """Rejected samples: the last accepted sample's values (zeros and the identity
+    orientation before the first), alpha 0, the rejection flags as status. One whose last
+    accepted sample is in an earlier chunk takes its values from ``lastv``
+    (``has_last[0]``: there is one)."""
     for i in range(ts.shape[0]):
         if not flags[i]:
             continue
@@ -189,7 +197,8 @@ def attention_chunk(
     ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc, rec, kept, pr,
     heads,
 ):  # fmt: skip
-    """``attention_kernel`` over one chunk. ``sc``: its scalars (prev_t, state,
+    """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
+    steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
     high_since, has_trusted, trusted xyz, has_last, last rubber xyz); ``rec`` (t,
     theta), ``kept`` (t, g xyz) and ``pr`` (t, p xyz): its lead windows, the entries
     carried in first, then room for this chunk's; ``heads``: (head, tail) of each."""
@@ -352,6 +361,23 @@ def infer_chunks(
 _FIELDS = tuple(BatchEstimate.__dataclass_fields__)
 
 
+def infer_stream(
+    cfg: InferenceConfig,
+    ts: FloatArray,
+    hp: FloatArray,
+    hq: FloatArray,
+    pp: FloatArray,
+    pq: FloatArray,
+    good: npt.NDArray[np.bool_],
+) -> BatchEstimate:
+    """One time base of :func:`~adaptive_autonomy.batch.infer_batch`, compiled, whole
+    (``good``: the accepted stamps)."""
+    max_samples = cfg.max_samples if cfg.max_samples is not None else -1
+    axis = np.asarray(cfg.axis, dtype=np.float64)
+    return _piece(cfg, _Stream(cfg, ts, good), cfg.attention, axis, max_samples, ts, good, 0,
+                  hp, hq, pp, pq)  # fmt: skip
+
+
 def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good, base, hp, hq,
            pp, pq) -> BatchEstimate:  # fmt: skip
     """One run of rows within one stream."""
@@ -385,8 +411,8 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
                     count, out_t, s.lastv, s.has_last)  # fmt: skip
     est = BatchEstimate(out_t, point, dist, target, sigma, alpha, rubber, quat, geo, count)
     # The last accepted row of this piece, for the next piece's rejected rows. (Before the
-    # attention pass: the thesis's rubber target is what the carry copies, as in
-    # infer_compiled, whose carry runs before it too.)
+    # attention pass: the thesis's rubber target is what the carry copies; the attention
+    # pass then gives rejected rows its own last rubber target.)
     ok = np.flatnonzero(flags == 0)
     if ok.size:
         j = int(ok[-1])
