@@ -214,6 +214,25 @@ def pattern_table(r2020: Results, r2021: Results) -> str:
     return "\n".join(lines)
 
 
+def sweep_latency_table(folder: Path) -> str:
+    """The sweep over latency (its summary.csv): the distracted path over D's, with its
+    bootstrap 95 % interval, per mean latency, preset and mode."""
+    with (folder / "summary.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    cols = [(p, m) for p in ("thesis", "recommended") for m in ("I", "S")]
+    head = "| mean latency | " + " | ".join(f"{p} {m}" for p, m in cols) + " |"
+    lines = [head, "| --- |" + " --- |" * len(cols)]
+    for lat in sorted({float(r["p_latency_mean_s"]) for r in rows}):
+        cells = []
+        for p, m in cols:
+            r = next(r for r in rows if r["p_preset"] == p and r["mode"] == m
+                     and float(r["p_latency_mean_s"]) == lat)  # fmt: skip
+            lo, mid, hi = (float(r[f"path_ratio_to_D{s}"]) for s in ("_lo", "", "_hi"))
+            cells.append(f"{mid:.2f} [{lo:.2f}, {hi:.2f}]")
+        lines.append(f"| {lat * 1000:.0f} ms | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def tables(results: Path = RESULTS) -> dict[str, str]:
     """Every table of docs/study.md by name, rendered from ``results``."""
     r20 = Results(results / "seed-2020")
@@ -228,6 +247,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
         "pattern": lambda: pattern_table(r20, r21),
         "shared": lambda: shared_table(r20),
         "three-cups": lambda: cups_table(cups),
+        "sweep-latency": lambda: sweep_latency_table(results / "sweep-latency"),
     }
     return {k: f() for k, f in renders.items()}
 
