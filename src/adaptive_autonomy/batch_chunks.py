@@ -431,16 +431,15 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
     pr = np.empty((p1 - p0 + n + 1, 4))
     pr[: p1 - p0] = s.pr[p0:p1]
     heads = np.array([0, r1 - r0, 0, k1 - k0, 0, p1 - p0], dtype=np.int64)
-    out_alpha, out_rubber = alpha.copy(), rubber.copy()
     from .attention import LOW
 
+    # In place: the pass reads a row's thesis alpha before it writes that row, and never
+    # reads the rubber targets it writes.
     attention_chunk(
         params.thesis, params.gaze, params.cone, params.softness, params.lead_s,
         params.release_s, params.hold_s, params.trust_alpha, params.still_mps, LOW,
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
-        accepted, out_alpha, out_rubber, s.sc, rec, kept, pr, heads,
+        accepted, alpha, rubber, s.sc, rec, kept, pr, heads,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
-    est.alpha[:] = out_alpha
-    est.rubber[:] = out_rubber
     return est
