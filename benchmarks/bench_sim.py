@@ -1,6 +1,7 @@
-"""Benchmarks of the simulated work cell: the IK step, and control ticks per second with
-the pipeline, the IK and the physics, against bare ``mj_step`` measured in the same run.
-Writes the figures to docs/performance.md (``--no-write`` to only print them).
+"""Benchmarks of the simulated work cell: the IK step, a session's simulated seconds per
+wall second (the pipeline, the IK and the physics) against bare ``mj_step``'s measured in
+the same run, and whole study trials on one core. Writes the figures to
+docs/performance.md (``--no-write`` to only print them).
 
     make bench                  # or: .venv/bin/python benchmarks/bench_sim.py
 """
@@ -18,7 +19,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from adaptive_autonomy.operators.scripted import ScriptedReach
+from adaptive_autonomy.presets import preset
 from adaptive_autonomy.sim import DT, Cell
+from adaptive_autonomy.study import StudyConfig
+from adaptive_autonomy.study.runner import run_trials
+from adaptive_autonomy.trials.protocol import plan_trials
 from adaptive_autonomy.trials.session import Session, SessionConfig
 from bench_inference import machine, write_block
 
@@ -41,6 +46,7 @@ def bench_ik(cell: Cell, n: int) -> list[int]:
 
 
 def bench_bare(cell: Cell, n: int) -> float:
+    """Bare mj_step, one physics step per call [steps/s]."""
     cell.reset(0)
     t0 = time.perf_counter()
     for _ in range(n):
@@ -49,24 +55,25 @@ def bench_bare(cell: Cell, n: int) -> float:
 
 
 def bench_session(cell: Cell, seconds: float) -> float:
+    """Session.run of the scripted reach in mode I [simulated s per wall s]."""
     cfg = SessionConfig(mode="I", seconds=seconds, stop_on_success=False)
     session = Session(cell, ScriptedReach(), cfg)
     t0 = time.perf_counter()
     result = session.run(seed=0)
-    return result.ticks / (time.perf_counter() - t0)
+    return result.ticks * cell.dt / (time.perf_counter() - t0)
 
 
 def bench_session_physics(cell: Cell, seconds: float) -> float:
-    """mj_step's own time inside a session [s per step]: the arm moving, the fingers and
-    the cup in contact, which the bare loop (the arm at rest) does not pay."""
+    """mj_step's own time inside a session [s per physics step]: the arm moving, the
+    fingers and the cup in contact, which the bare loop (the arm at rest) does not pay."""
     real = mujoco.mj_step
     spent = [0.0, 0]
 
-    def timed(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    def timed(m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
         t0 = time.perf_counter()
-        real(m, d)
+        real(m, d, nstep)
         spent[0] += time.perf_counter() - t0
-        spent[1] += 1
+        spent[1] += nstep
 
     mujoco.mj_step = timed
     try:
@@ -76,11 +83,25 @@ def bench_session_physics(cell: Cell, seconds: float) -> float:
     return spent[0] / max(spent[1], 1)
 
 
+def bench_trials(n: int) -> float:
+    """The default study's first ``n`` trials with the recommended preset, in this
+    process [simulated s per wall s]: study operators, the pipeline with the autonomy,
+    the meter, each trial to its success or time-out."""
+    cfg = StudyConfig()
+    specs = plan_trials(cfg)[:n]
+    run_trials(specs[:1], cfg, "recommended", preset("recommended"))  # warm: the cell, numba
+    t0 = time.perf_counter()
+    out = run_trials(specs, cfg, "recommended", preset("recommended"))
+    wall = time.perf_counter() - t0
+    return sum(float(o.row["completion_time_s"]) for o in out) / wall
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ik-steps", type=int, default=20_000)
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per session")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--trials", type=int, default=40, help="study trials to time")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args(argv)
 
@@ -94,15 +115,23 @@ def main(argv: list[str] | None = None) -> int:
         bare.append(bench_bare(cell, int(args.seconds / DT)))
         full.append(bench_session(cell, args.seconds))
     physics = bench_session_physics(cell, args.seconds)
+    trials = bench_trials(args.trials)
     ik_med = float(np.percentile(lat, 50)) / 1000
     ik_p99 = float(np.percentile(lat, 99)) / 1000
-    bare_rate, rate = statistics.median(bare), statistics.median(full)
-    rtf = rate * DT
+    bare_rate = statistics.median(bare)
+    bare_rtf, rtf = bare_rate * DT, statistics.median(full)
+    ratio = rtf / bare_rtf
+    hz = round(1 / cell.dt)
     rows = [
         ("IK step, median", f"{ik_med:.1f} µs", "", ""),
         ("IK step, p99", f"{ik_p99:.1f} µs", "", ""),
-        ("Bare mj_step", f"{bare_rate:,.0f} steps/s", "", ""),
-        ("Session ticks (operator + pipeline + IK + physics)", f"{rate:,.0f} ticks/s", "", ""),
+        ("Bare mj_step (2 ms)", f"{bare_rate:,.0f} steps/s = {bare_rtf:.0f}x real time", "", ""),
+        (
+            f"Session (operator + pipeline + IK at {hz} Hz + physics at 500 Hz)",
+            f"{rtf:.1f}x real time = {rtf / cell.dt:,.0f} control ticks/s",
+            "",
+            "",
+        ),
         (
             "mj_step inside the session (the arm moving, contacts)",
             f"{physics * 1e6:.1f} µs",
@@ -110,22 +139,29 @@ def main(argv: list[str] | None = None) -> int:
             "",
         ),
         (
-            "Session vs bare mj_step",
-            f"{rate / bare_rate:.2f}x",
+            "Session vs bare mj_step (simulated time per wall time)",
+            f"{ratio:.2f}x",
             "≥ 0.3x",
-            "met" if rate / bare_rate >= 0.3 else "NOT met",
+            "met" if ratio >= 0.3 else "NOT met",
         ),
-        ("Real-time factor at 500 Hz", f"{rtf:.1f}x", "≥ 60x", "met" if rtf >= 60 else "NOT met"),
+        ("Session, real-time factor", f"{rtf:.1f}x", "≥ 60x", "met" if rtf >= 60 else "NOT met"),
+        (
+            f"Whole study trials ({args.trials}, recommended preset), real-time factor",
+            f"{trials:.1f}x",
+            "≥ 60x",
+            "met" if trials >= 60 else "NOT met",
+        ),
     ]
     width = max(len(r[0]) for r in rows)
     for name, value, goal, verdict in rows:
-        print(f"{name:<{width}}  {value:>18}  {goal:>6}  {verdict}")
+        print(f"{name:<{width}}  {value:>36}  {goal:>6}  {verdict}")
     if not args.no_write:
         note = (
             f"Measured on {machine()}, MuJoCo {mujoco.__version__}, by "
             f"`python benchmarks/bench_sim.py` ({args.ik_steps:,} IK steps; {args.rounds} "
             f"rounds of {args.seconds:g} simulated seconds of the scripted reach in mode I "
-            "and of bare mj_step, interleaved; one core)."
+            f"and of bare mj_step, interleaved; then {args.trials} trials of the default "
+            "study; one core)."
         )
         write_block("bench_sim", note, rows)
     cell.close()

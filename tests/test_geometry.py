@@ -32,6 +32,19 @@ def test_pose_is_frozen_and_converts_xyzw():
         p.position = np.zeros(3)  # type: ignore[misc]
 
 
+def test_own_freezes_the_arrays_it_takes_and_norm3_is_the_length():
+    from adaptive_autonomy.geometry import norm3
+
+    position, wxyz = np.array([1.0, 2.0, 3.0]), np.array([1.0, 0.0, 0.0, 0.0])
+    p = Pose._own(position, wxyz)
+    assert p.position is position and p.wxyz is wxyz
+    with pytest.raises(ValueError):
+        position[0] = 5.0
+    rng = np.random.default_rng(3)
+    for v in rng.normal(size=(50, 3)) * 10.0 ** rng.integers(-6, 6, (50, 1)):
+        assert norm3(v) == pytest.approx(float(np.linalg.norm(v)), rel=1e-15)
+
+
 def test_pose_shape_errors_name_the_field():
     with pytest.raises(InputShapeError, match="position"):
         Pose([1, 2])

@@ -79,3 +79,12 @@ def test_same_rotation_treats_q_and_minus_q_alike():
     q = quat_normalize([0.3, -0.2, 0.5, 0.1])
     assert same_rotation(q, -q)
     assert not same_rotation(q, quat_normalize([0.3, 0.2, 0.5, 0.1]))
+
+
+def test_axis_angle_of_one_rotation_equals_the_array_form():
+    rng = np.random.default_rng(5)
+    axes, angles = rng.normal(size=(100, 3)), rng.uniform(-4, 4, 100)
+    batch = quat_from_axis_angle(axes, angles)
+    for axis, angle, want in zip(axes, angles, batch, strict=True):
+        np.testing.assert_allclose(quat_from_axis_angle(axis, float(angle)), want, atol=1e-15)
+        assert quat_from_axis_angle(tuple(axis), float(angle)).shape == (4,)

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from .autonomy import AutonomyEstimate
 from .errors import ConfigError
-from .geometry import Pose
+from .geometry import Pose, norm3
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -87,7 +87,7 @@ def helpfulness(
     0 when either vector is zero."""
     y = np.asarray(autonomy_target, dtype=np.float64) - gripper
     e = np.asarray(true_goal, dtype=np.float64) - gripper
-    ny, ne = float(np.linalg.norm(y)), float(np.linalg.norm(e))
+    ny, ne = norm3(y), norm3(e)
     if ny < 1e-12 or ne < 1e-12:
         return 0.0
     return float(alpha) * float(y @ e) / (ny * ne)
@@ -99,7 +99,7 @@ def friendliness(user_target: FloatArray, final_target: FloatArray, gripper: Flo
     disagreement)."""
     x = np.asarray(user_target, dtype=np.float64) - gripper
     m = np.asarray(final_target, dtype=np.float64) - gripper
-    nx, nm = float(np.linalg.norm(x)), float(np.linalg.norm(m))
+    nx, nm = norm3(x), norm3(m)
     if nx < 1e-12 or nm < 1e-12:
         return 1.0
     return float(x @ m) / (nx * nm)

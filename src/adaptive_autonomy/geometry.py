@@ -24,6 +24,13 @@ FloatArray = npt.NDArray[np.float64]
 PARALLEL_TOL = 1e-12
 
 
+def norm3(v: FloatArray) -> float:
+    """The length of one 3-vector, in plain floats: a sixth of ``np.linalg.norm``'s time
+    for one vector, which per sample adds up."""
+    x, y, z = v.tolist()
+    return math.sqrt(x * x + y * y + z * z)
+
+
 def _frozen_array(values: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
     arr = np.array(values, dtype=np.float64)
     if arr.shape != shape:
@@ -49,6 +56,17 @@ class Pose:
     def __init__(self, position: npt.ArrayLike, wxyz: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0)):
         object.__setattr__(self, "position", _frozen_array(position, (3,), "position"))
         object.__setattr__(self, "wxyz", _frozen_array(wxyz, (4,), "wxyz"))
+
+    @classmethod
+    def _own(cls, position: FloatArray, wxyz: FloatArray) -> Pose:
+        """A pose that takes over two new float64 arrays of shapes (3,) and (4,) that no
+        one else holds (made by the caller for it): frozen, not copied."""
+        pose = object.__new__(cls)
+        position.flags.writeable = False
+        wxyz.flags.writeable = False
+        object.__setattr__(pose, "position", position)
+        object.__setattr__(pose, "wxyz", wxyz)
+        return pose
 
     @classmethod
     def identity(cls) -> Pose:

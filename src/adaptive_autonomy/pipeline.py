@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import numpy as np
-
 from .arbitration import SharedStep
 from .config import InferenceConfig
 from .geometry import Pose
@@ -224,7 +222,8 @@ def _sane(pose: object) -> bool:
         pose = pose.gripper
     if not isinstance(pose, Pose) or not pose.is_valid():
         return False
-    return bool(np.all(np.abs(pose.position) <= MAX_ABS_POSITION))
+    x, y, z = pose.position.tolist()
+    return abs(x) <= MAX_ABS_POSITION and abs(y) <= MAX_ABS_POSITION and abs(z) <= MAX_ABS_POSITION
 
 
 def _checked(robot: RobotState | None) -> RobotState | None:

@@ -113,6 +113,12 @@ def quat_multiply(q1: npt.ArrayLike, q2: npt.ArrayLike) -> FloatArray:
 
 def quat_from_axis_angle(axis: npt.ArrayLike, angle: npt.ArrayLike) -> FloatArray:
     """Rotation by ``angle`` [rad] about ``axis`` (shape (3,) or (N, 3), need not be unit)."""
+    if _single(axis, 3) and isinstance(angle, (float, int)):  # one rotation, in floats
+        x, y, z = np.asarray(axis, dtype=np.float64).tolist()
+        n = math.sqrt(x * x + y * y + z * z)
+        half = 0.5 * float(angle)
+        s = math.sin(half)
+        return np.array((math.cos(half), s * (x / n), s * (y / n), s * (z / n)))
     ax = np.asarray(axis, dtype=np.float64)
     ang = np.asarray(angle, dtype=np.float64)
     ax = ax / np.linalg.norm(ax, axis=-1, keepdims=True)

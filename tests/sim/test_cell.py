@@ -7,14 +7,14 @@ from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.inference import HeadHandInference
 from adaptive_autonomy.pipeline import Command, Mode
-from adaptive_autonomy.sim import DT, CellConfig
+from adaptive_autonomy.sim import CellConfig
 from adaptive_autonomy.sim.render import decode_png, encode_png, write_png
 
 FORWARD = np.array([1.0, 0.0, 0.0, 0.0])  # TCP +x along world +x, fingers open along y
 
 
 def _go(cell, target, speed=1.0, closed=False, seconds=4.0, tol=0.003):
-    for _ in range(int(seconds / DT)):
+    for _ in range(int(seconds / cell.dt)):
         cell.step_toward(target, FORWARD, speed, closed)
         if np.linalg.norm(cell.tcp_position() - target) < tol:
             break
@@ -57,7 +57,7 @@ def test_closing_on_the_cup_and_lifting_raises_it(cell):
     cup = cell.place_cup(np.array([0.7, 0.0, 0.06])).cup.position.copy()
     _go(cell, cup + np.array([-0.15, 0.0, 0.0]))  # in front of it, open
     _go(cell, cup, speed=0.3)  # slide the open fingers around it
-    for _ in range(int(0.6 / DT)):  # close
+    for _ in range(int(0.6 / cell.dt)):  # close
         cell.step_toward(cup, FORWARD, 1.0, True)
     state = cell.state()
     assert state.grasped

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from adaptive_autonomy.errors import ConfigError
-from adaptive_autonomy.sim import DT, ControllerConfig, ControlStatus
+from adaptive_autonomy.sim import ControllerConfig, ControlStatus
 from adaptive_autonomy.sim.ur10 import HOME, VMAX, forward_kinematics
 
 VMAX_A = np.array(VMAX)
@@ -35,21 +35,21 @@ def _reachable_targets(n, seed):
 def _run_to(cell, target, quat, speed, seconds, check_speed=True):
     """Step toward a target; returns the time it took to get within 5 mm, or None."""
     cap = speed * VMAX_A
-    for i in range(int(seconds / DT)):
+    for i in range(int(seconds / cell.dt)):
         cell.step_toward(target, quat, speed, False)
         qd = cell.data.qvel[cell.controller.dofs]
         if check_speed:
             assert np.all(np.abs(cell.controller.qd_cmd) <= cap + 1e-12)  # commanded
             assert np.all(np.abs(qd) <= cap)  # and measured, at every step
         if np.linalg.norm(cell.tcp_position() - target) < 0.005:
-            return (i + 1) * DT
+            return (i + 1) * cell.dt
     return None
 
 
 def test_alpha_zero_holds_exactly_still(cell):
     q0 = cell.data.qpos[cell.controller.qadr].copy()
     far = np.array([0.9, 0.6, 0.9])
-    for _ in range(int(2.0 / DT)):
+    for _ in range(int(2.0 / cell.dt)):
         status = cell.step_toward(far, np.array([1.0, 0, 0, 0]), 0.0, False)
         assert status & ControlStatus.HOLDING
     motion = np.max(np.abs(cell.data.qpos[cell.controller.qadr] - q0))
@@ -82,7 +82,7 @@ def test_a_step_in_alpha_is_acceleration_limited(cell):
         speed = 0.0 if i < 20 else 1.0
         cell.step_toward(target, np.array([1.0, 0, 0, 0]), speed, False)
         qd = cell.controller.qd_cmd
-        assert np.all(np.abs(qd - prev) <= accel * DT + 1e-12)
+        assert np.all(np.abs(qd - prev) <= accel * cell.dt + 1e-12)
         prev = qd.copy()
     # And a drop in alpha slows the arm at once.
     cell.step_toward(target, np.array([1.0, 0, 0, 0]), 0.1, False)

@@ -26,7 +26,7 @@ def test_same_seed_same_trajectory_bit_for_bit(cell):
     b = Session(cell, ScriptedReach(), cfg).run(seed=7)
     c = Session(cell, ScriptedReach(), cfg).run(seed=8)
     assert a.trace is not None and b.trace is not None and c.trace is not None
-    assert a.trace.ticks.q.shape == (1500, 6)
+    assert a.trace.ticks.q.shape == (round(3.0 / cell.dt), 6)
     for key in ("q", "tcp", "speed"):
         np.testing.assert_array_equal(getattr(a.trace.ticks, key), getattr(b.trace.ticks, key))
     np.testing.assert_array_equal(a.trace.samples.alpha, b.trace.samples.alpha)
@@ -43,8 +43,10 @@ def test_latency_delays_the_first_motion(cell):
         moving = np.flatnonzero(r.trace.ticks.speed > 0)
         return r.trace.ticks.t[moving[0]]
 
-    assert first_motion(LatencyModel(0.0, 0.0)) < 0.01
-    assert first_motion(LatencyModel(0.3, 0.0)) == pytest.approx(0.3, abs=0.005)
+    # A sample acts from the first control tick that starts after it arrives; ticks
+    # report the time they end.
+    assert first_motion(LatencyModel(0.0, 0.0)) <= 2 * cell.dt + 1e-9
+    assert 0.3 < first_motion(LatencyModel(0.3, 0.0)) <= 0.3 + 2 * cell.dt + 1e-9
 
 
 def test_mode_i_holds_while_the_operator_looks_away(cell):
@@ -167,3 +169,33 @@ def test_a_distracted_s_trial_stops_then_resumes_and_succeeds(cell):
     teleop = TrialMeter(0.5, op.distraction.bell_s)
     Session(cell, DistractedOperator(), SessionConfig(mode="D", seconds=20.0)).run(4, meter=teleop)
     assert path < 0.5 * teleop.distracted_motion()[0]  # the same trial in D moves far more
+
+
+def test_control_ticks_of_four_physics_steps_reach_as_ticks_of_one_do():
+    """The controller at 125 Hz (the default) against 500 Hz, the physics at 500 Hz in
+    both: the same reaches, to within a few control ticks and a few millimetres."""
+    from adaptive_autonomy.sim import Cell, CellConfig
+
+    fine, coarse = Cell(CellConfig(substeps=1)), Cell()
+    assert fine.dt == pytest.approx(0.002) and coarse.dt == pytest.approx(0.008)
+    assert coarse.physics_dt == fine.physics_dt == pytest.approx(0.002)
+    try:
+        for mode in ("D", "I", "S"):
+            cfg = SessionConfig(mode=mode, seconds=8.0)
+            a = Session(fine, ScriptedReach(), cfg).run(seed=3)
+            b = Session(coarse, ScriptedReach(), cfg).run(seed=3)
+            assert a.success and b.success
+            assert b.time_s == pytest.approx(a.time_s, abs=4 * coarse.dt)
+            assert b.path_length_m == pytest.approx(a.path_length_m, rel=0.02)
+            assert b.ticks * coarse.dt == pytest.approx(a.ticks * fine.dt, abs=4 * coarse.dt)
+    finally:
+        fine.close()
+        coarse.close()
+
+
+@pytest.mark.parametrize("substeps", [0, -1, 2.5, 51])
+def test_substeps_out_of_range_are_refused(substeps):
+    from adaptive_autonomy.sim import CellConfig
+
+    with pytest.raises(ConfigError, match="substeps"):
+        CellConfig(substeps=substeps)

@@ -106,9 +106,11 @@ class Console(ClientInput, XrInput):
         self.config = config if config is not None else ConsoleConfig()
         cfg = self.config
         if cell is None:
-            from ..sim import Cell
+            from ..sim import Cell, CellConfig
 
-            cell = Cell()
+            # The controller at 500 Hz, not the study's 125 Hz: in real time each tick
+            # is a chance for a headset frame to reach the pipeline (docs/sim.md).
+            cell = Cell(CellConfig(substeps=1))
         self.cell = cell
         # In experiment mode the S trials run both predictors too, as the simulated
         # study's do, for the paired comparison in trials.csv.
@@ -338,7 +340,7 @@ class Console(ClientInput, XrInput):
         self.rollout.sample_listeners.append(lambda s, c, r: fn(s, c))
 
     def on_tick(self, fn: Callable[[float, FloatArray], None]) -> None:
-        """Call ``fn(episode_time, tcp_position)`` after every 2 ms tick."""
+        """Call ``fn(episode_time, tcp_position)`` after every control tick (2 ms)."""
         self.rollout.tick_listeners.append(fn)
 
     # -- the loop ---------------------------------------------------------------------

@@ -52,7 +52,8 @@ class SimNode(_Node):
         from ..sim.scene import SceneConfig
 
         super().start()
-        self.cell = Cell(CellConfig(scene=SceneConfig(cups=self.options.cups)))
+        # The controller at 500 Hz in real time, as the console's (docs/sim.md).
+        self.cell = Cell(CellConfig(scene=SceneConfig(cups=self.options.cups), substeps=1))
         self.cell.reset(self.options.seed)
         self.target: Pose | None = None
         self.speed = 0.0

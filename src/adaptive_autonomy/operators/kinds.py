@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from ..geometry import Pose
+from ..geometry import Pose, norm3
 from ..pipeline import RobotState, Sample
 from .models import DistractedOperator, Distraction
 
@@ -79,7 +79,7 @@ class ClosedLoopOperator(_Kind):
             return s
         cup = robot.cups[0].position
         lag = cup - robot.gripper.position
-        gap = float(np.linalg.norm(lag))
+        gap = norm3(lag)
         self._closed = self._closed or gap < self.close_radius_m
         proxy = s.proxy
         if t >= self.reach_done_s() and not self._closed and gap > 1e-9:

@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
-from ..geometry import Pose
+from ..geometry import Pose, norm3
 from ..pipeline import RobotState, Sample
 from ..quaternion import look_rotation, quat_from_axis_angle, quat_multiply
 from .scripted import min_jerk
@@ -142,16 +142,16 @@ class FocusedOperator:
         if t < p["next_look"]:
             return
         seen = robot.gripper.position.copy()
-        moved = math.inf if p["seen"] is None else float(np.linalg.norm(seen - p["seen"]))
+        moved = math.inf if p["seen"] is None else norm3(seen - p["seen"])
         p["seen"] = seen
         error = robot.cups[0].position - seen
-        if moved > ON_TARGET_M / 2 or float(np.linalg.norm(error)) <= ON_TARGET_M:
+        if moved > ON_TARGET_M / 2 or norm3(error) <= ON_TARGET_M:
             p["on_target"] = p["on_target"] or moved <= ON_TARGET_M / 2
             p["next_look"] = t + s.correction_gap_s  # still moving, or on the cup: wait
             return
         now = self._endpoint(t)
         cup = robot.cups[0].position
-        pushed = p.get("cup_seen") is not None and float(np.linalg.norm(cup - p["cup_seen"])) > 0.01
+        pushed = p.get("cup_seen") is not None and norm3(cup - p["cup_seen"]) > 0.01
         p["cup_seen"] = cup.copy()
         if pushed:  # the gripper pushes the cup: back off above it, then come down again
             error = error + np.array([0.0, 0.0, BACK_OFF_M])
@@ -205,7 +205,7 @@ class FocusedOperator:
         i = self._index(t)
         base = look_rotation(self._head_direction(gaze - p["head"]))
         wobble = p["gaze_noise"][i] * self.subject.head_noise_rad
-        angle = float(np.linalg.norm(wobble))
+        angle = norm3(wobble)
         q = quat_multiply(quat_from_axis_angle(wobble, angle), base) if angle > 0 else base
         return Pose(p["head"], q)
 
@@ -219,8 +219,8 @@ class FocusedOperator:
         p = self._plan
         assert p is not None
         body = p["start"] - p["head"]
-        b = body / np.linalg.norm(body)
-        g = look / np.linalg.norm(look)
+        b = body / norm3(body)
+        g = look / norm3(look)
         angle = math.acos(min(1.0, max(-1.0, float(b @ g))))
         if angle < 1e-9:
             return g
@@ -235,7 +235,7 @@ class FocusedOperator:
         assert p is not None
         i = self._index(t)
         wobble = p["aim_noise"][i] * self.subject.aim_noise_rad
-        angle = float(np.linalg.norm(wobble))
+        angle = norm3(wobble)
         aim = p["aim"]
         q = quat_multiply(quat_from_axis_angle(wobble, angle), aim) if angle > 0 else aim
         return Pose(position + p["hand_noise"][i] + self._endpoint(t), q)
@@ -247,7 +247,7 @@ class FocusedOperator:
         assert p is not None
         if robot.cups and robot.cups[0].is_valid():
             cup = robot.cups[0].position
-            if float(np.linalg.norm(cup - p["goal"])) > 1e-4:
+            if norm3(cup - p["goal"]) > 1e-4:
                 p["goal"] = cup.copy()
                 route = p["goal"] - p["start"]
                 if np.linalg.norm(route) > 1e-6:
@@ -328,7 +328,7 @@ class DistractedOperator(FocusedOperator):
         drift_until = min(t, back)
         held = start + self.progress(self._clock(drift_until)) * route
         toward = np.asarray(self.distraction.position) - held
-        toward /= max(float(np.linalg.norm(toward)), 1e-9)
+        toward /= max(norm3(toward), 1e-9)
         drifted = held + toward * self.drift_speed() * (drift_until - away)
         drifted = drifted + p["wander"][self._index(drift_until)] - p["wander"][self._index(away)]
         if t < back:

@@ -33,6 +33,10 @@ class CellConfig:
         cup_angle_range: Its bearing from the base's +x axis, [rad].
         cup_separation: With several cups (``scene.cups``), the least distance between
             their centres, [m].
+        substeps: Physics steps per control tick. The physics runs at the model's 2 ms;
+            the controller (the IK and the servo references) every ``substeps`` of them:
+            4 is 125 Hz, the servo rate of UR's CB-series controllers (the e-Series runs
+            500 Hz: 1). docs/sim.md shows the study's figures with 1 and 4.
     """
 
     scene: SceneConfig = field(default_factory=SceneConfig)
@@ -41,8 +45,11 @@ class CellConfig:
     cup_radius_range: tuple[float, float] = (0.55, 0.9)
     cup_angle_range: tuple[float, float] = (-0.7, 0.7)
     cup_separation: float = 0.2
+    substeps: int = 4
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 50):
+            raise ConfigError(f"substeps must be an integer in 1..50, got {self.substeps!r}")
         if not (math.isfinite(self.success_radius) and self.success_radius > 0):
             raise ConfigError(f"success_radius must be > 0, got {self.success_radius!r}")
 
@@ -81,12 +88,13 @@ class CellState:
 
 
 class Cell:
-    """A UR10 with a gripper, a table and a cup, stepped at 2 ms.
+    """A UR10 with a gripper, a table and a cup: physics at 2 ms, control ticks of
+    ``CellConfig.substeps`` physics steps (8 ms by default).
 
     Example:
         >>> cell = Cell()
         >>> state = cell.reset(seed=0)   # home pose, a random cup
-        >>> for _ in range(500):         # 1 s toward a pose above the cup, full speed
+        >>> for _ in range(125):         # 1 s toward a pose above the cup, full speed
         ...     _ = cell.step_toward(state.cup.position + (0, 0, 0.2), (1, 0, 0, 0), 1.0, False)
         >>> cell.state().t
         1.0
@@ -97,8 +105,11 @@ class Cell:
         self.model = mujoco.MjModel.from_xml_string(cell_mjcf(self.config.scene))
         self.data = mujoco.MjData(self.model)
         m = self.model
-        #: The physics and control period, from the model, [s].
-        self.dt = float(m.opt.timestep)
+        #: The physics period, from the model, [s].
+        self.physics_dt = float(m.opt.timestep)
+        self._substeps = self.config.substeps
+        #: The control period: ``substeps`` physics steps, [s].
+        self.dt = self.physics_dt * self._substeps
         self._tcp = m.site("tcp").id
         self._cup_site = m.site("cup_grasp").id
         self._cup_body = m.body("cup").id
@@ -186,7 +197,7 @@ class Cell:
     # -- stepping -----------------------------------------------------------------------
 
     def step(self, command: Command) -> ControlStatus:
-        """Apply a pipeline command for one 2 ms tick (controller, then physics).
+        """Apply a pipeline command for one control tick (controller, then physics).
 
         Returns the controller's status; :meth:`state` gives the full state (it costs
         more than a tick, so call it when needed).
@@ -198,11 +209,12 @@ class Cell:
     def step_toward(
         self, position: FloatArray, wxyz: FloatArray, speed: float, gripper_closed: bool
     ) -> ControlStatus:
-        """One 2 ms tick toward a target pose at a speed scale in [0, 1]."""
+        """One control tick (:attr:`dt`) toward a target pose at a speed scale in
+        [0, 1]: the controller once, then ``substeps`` physics steps."""
         status = self.controller.step(position, wxyz, speed, self.dt)
         self._gripper_closed = bool(gripper_closed)
         self.data.ctrl[self._fingers] = 0.0 if gripper_closed else FINGER_OPEN
-        mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step(self.model, self.data, self._substeps)
         return status
 
     def follow(
@@ -262,7 +274,7 @@ class Cell:
         """The TCP pose."""
         q = np.empty(4)
         mujoco.mju_mat2Quat(q, self.data.site_xmat[self._tcp])
-        return Pose(self.data.site_xpos[self._tcp].copy(), q)
+        return Pose._own(self.data.site_xpos[self._tcp].copy(), q)
 
     def cup_pose(self) -> Pose:
         """The cup's grasp point and orientation."""
@@ -275,7 +287,8 @@ class Cell:
         """Every cup's grasp point and orientation; the first is the operator's goal."""
         d = self.data
         return tuple(
-            Pose(d.site_xpos[site].copy(), d.xquat[body].copy()) for site, body, _ in self._cups
+            Pose._own(d.site_xpos[site].copy(), d.xquat[body].copy())
+            for site, body, _ in self._cups
         )
 
     def robot_state(self) -> RobotState:

@@ -28,8 +28,8 @@ TORQUE_LIMITS = (330, 330, 150, 56, 56, 56)
 #: Named cameras for rendering.
 CAMERAS = ("front", "side", "top")
 
-#: The physics and control period the cell is built with [s] (500 Hz); read it back
-#: from the model (``Cell.dt``).
+#: The physics period the cell is built with [s] (500 Hz); read it back from the model
+#: (``Cell.physics_dt``; the control period is ``Cell.dt``).
 DT = 0.002
 
 

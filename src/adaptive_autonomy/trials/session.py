@@ -149,8 +149,10 @@ class Session:
     """Runs one operator episode in the cell.
 
     The operator makes a sample every ``1 / sample_rate_hz`` seconds from what it sees;
-    each sample reaches the pipeline after the link's delay (in order); the latest
-    command drives the controller at 500 Hz. Everything random draws from one seed.
+    each sample reaches the pipeline after the link's delay (in order), at the first
+    control tick that starts after it arrives; the latest command drives the controller
+    every tick (``cell.dt``: 125 Hz by default, the physics at 500 Hz). Everything
+    random draws from one seed.
 
     Args:
         cell: The work cell.
@@ -220,17 +222,21 @@ class Session:
         command = rollout.command
         assert command is not None  # the hold command _rollout starts with
         made: list[Sample] = []
+        shown: Sample | None = None  # the last sample delivered: the markers show it
         next_send = next_delivery = delivered = done = 0
         alpha_sum = path = peak = 0.0
         success_t: float | None = None
         prev = cell.tcp_position().copy()
         rec = _TickTracer(ticks, dt) if cfg.trace else None
+        every_second = max(1, round(1.0 / dt))
         for tick in range(ticks):
             now = tick * dt
-            if progress is not None and tick % 500 == 0:
+            if progress is not None and tick % every_second == 0:
                 progress(now, cfg.seconds)
+            robot = None  # this tick's robot state, made once when needed
             if next_send < n_samples and sends[next_send] <= now + 1e-12:
-                views.append((float(seen_at[next_send]), cell.robot_state()))
+                robot = cell.robot_state()
+                views.append((float(seen_at[next_send]), robot))
                 while views and views[0][0] <= now + 1e-12:
                     view = views.popleft()[1]
                 while next_send < n_samples and sends[next_send] <= now + 1e-12:
@@ -240,7 +246,8 @@ class Session:
                     if self.recorder is not None:
                         record_inputs(self.recorder, sample)
             if next_delivery < len(plan) and plan[next_delivery][0] <= now + 1e-12:
-                robot = cell.robot_state()
+                if robot is None:
+                    robot = cell.robot_state()
                 while next_delivery < len(plan) and plan[next_delivery][0] <= now + 1e-12:
                     arrived, index = plan[next_delivery]
                     next_delivery += 1
@@ -248,7 +255,7 @@ class Session:
                     command = rollout.deliver(sample, robot, received=arrived)
                     alpha_sum += command.user.alpha
                     delivered += 1
-                self._show(sample, command)
+                shown = sample
             t_end = (tick + 1) * dt
             tcp = rollout.tick(t_end, now=now)
             dx, dy, dz = (tcp - prev).tolist()
@@ -263,6 +270,8 @@ class Session:
                 success_t = t_end
                 if cfg.stop_on_success:
                     break
+        if shown is not None:  # the markers (no collisions: they do not touch the physics)
+            self._show(shown, command)
         trace = None
         if rec is not None and meter is not None:
             trace = Trace(rec.trace(done), meter.trace())
@@ -299,7 +308,8 @@ class Session:
         return rollout
 
     def _show(self, sample: Sample, command: Command) -> None:
-        """Move the scene's markers to the latest sample and estimate."""
+        """Move the scene's markers to the latest sample and estimate (at the end of an
+        episode, for a render of it: they are mocap bodies without collisions)."""
         cell = self.cell
         cell.set_marker("head", sample.head)
         cell.set_marker("proxy", sample.proxy)
