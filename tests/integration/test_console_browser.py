@@ -90,13 +90,21 @@ def test_moving_the_camera_changes_the_head_the_pipeline_receives(live: Any) -> 
         30,
         "the head pose to follow the camera",
     )
-    time.sleep(0.5)  # let the orbit settle
-    with console.lock:
-        head = console.sample.head  # type: ignore[union-attr]
-        expected = from_opencv_camera(client.camera.position, client.camera.wxyz)
+
+    seen: list[Any] = []
+
+    def caught_up() -> bool:  # the orbit's damping moves the camera on for a while
+        with console.lock:
+            head = console.sample.head  # type: ignore[union-attr]
+            expected = from_opencv_camera(client.camera.position, client.camera.wxyz)
+            look = client.camera.look_at - client.camera.position
+        seen[:] = [head, expected, look]
+        return bool(np.allclose(head.position, expected.position, rtol=0.0, atol=1e-9))
+
+    wait_for(caught_up, 30, "the pipeline's head to be the camera's latest pose")
+    head, expected, look = seen
     np.testing.assert_allclose(head.position, expected.position, atol=1e-9)
     # The head's forward axis (+x) is where the camera looks.
-    look = client.camera.look_at - client.camera.position
     cos = float(head.forward() @ look / np.linalg.norm(look))
     assert cos > 0.999
 
