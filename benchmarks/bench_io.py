@@ -1,6 +1,7 @@
-"""Benchmark of ``aa infer`` end to end on a large samples file: pyarrow's CSV engine
-against the careful pure-Python reader and writer (``AA_IO=python``, the reader of
-before) in the same run, Parquet in and out, and each run's peak memory. Each run is its
+"""Benchmark of ``aa infer`` end to end on a large samples file: the fast CSV engine
+(pyarrow reads, polars writes; also with pyarrow's writer, ``AA_CSV=pyarrow``) against
+the careful pure-Python reader and writer (``AA_IO=python``, the reader of before) in
+the same run, Parquet in and out, and each run's peak memory. Each run is its
 own process (``aa infer``), timed from outside. Writes docs/performance.md.
 
     .venv/bin/python benchmarks/bench_io.py [--rows 2000000] [--no-write]
@@ -111,6 +112,9 @@ def main(argv: list[str] | None = None) -> int:
         t_before, _ = run(["infer", "--engine", "numpy", str(csv), "-o",
                            str(folder / "e_before.csv")], old_env)  # fmt: skip
         t_new, m_new = run([*common, str(csv), "-o", str(folder / "e_new.csv")])
+        # The CSV written by pyarrow's writer instead of polars' (the engine of before).
+        t_pa, _ = run([*common, str(csv), "-o", str(folder / "e_pa.csv")],
+                      dict(os.environ, AA_CSV="pyarrow"))  # fmt: skip
         t_pq, m_pq = run([*common, str(pq), "-o", str(folder / "e.parquet")])
         rate = parquet_read_rate(pq, a.rows)
     mb = f"CSV {size / 1e6:.0f} MB, arrays {array_bytes / 1e6:.0f} MB"
@@ -120,8 +124,10 @@ def main(argv: list[str] | None = None) -> int:
          f"{t_old:.2f} s ({a.rows / t_old / 1e3:.0f}k rows/s)", "", ""),
         ("before: careful IO and the attention pass in Python (AA_IO=python, --engine numpy)",
          f"{t_before:.2f} s ({a.rows / t_before / 1e3:.0f}k rows/s)", "", ""),
-        ("aa infer CSV -> CSV, pyarrow's engine",
+        ("aa infer CSV -> CSV, pyarrow's reader, polars' writer (the default)",
          f"{t_new:.2f} s ({a.rows / t_new / 1e3:.0f}k rows/s)", "", ""),
+        ("aa infer CSV -> CSV, pyarrow's writer (AA_CSV=pyarrow)",
+         f"{t_pa:.2f} s ({a.rows / t_pa / 1e3:.0f}k rows/s)", "", ""),
         ("CSV end to end, speed-up over the baseline", f"{t_old / t_new:.1f}x", "≥ 10x",
          "met" if t_old / t_new >= 10 else "NOT met"),
         ("CSV end to end, speed-up over before", f"{t_before / t_new:.1f}x", "", ""),
@@ -129,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         ("Parquet read (read_samples), best of 3", f"{rate / 1e6:.1f} M rows/s", "≥ 2 M rows/s",
          "met" if rate >= 2e6 else "NOT met"),
         ("peak memory of the imports alone", f"{base_rss / 1e6:.0f} MB", "", ""),
-        ("peak memory, whole process: careful CSV / pyarrow CSV / Parquet",
+        ("peak memory, whole process: careful CSV / fast CSV / Parquet",
          f"{m_old / 1e6:.0f} / {m_new / 1e6:.0f} / {m_pq / 1e6:.0f} MB", "", ""),
         ("the same commands on a 1,000-row file (their fixed cost)",
          f"{f_old / 1e6:.0f} / {f_csv / 1e6:.0f} / {f_pq / 1e6:.0f} MB", "", ""),

@@ -160,3 +160,30 @@ def test_bad_parquet_files_are_one_clear_error(tmp_path):
     pq.write_table(pa.table(cols), tmp_path / "s.parquet")
     with pytest.raises(DataFormatError, match="as numbers"):
         read_samples(tmp_path / "s.parquet")
+
+
+@pytest.mark.parametrize("writer", ["polars", "pyarrow"])
+def test_either_csv_writer_reads_back_the_same_floats_in_either_reader(
+    tmp_path, monkeypatch, writer
+):
+    """polars and pyarrow spell values differently (0.0 / 0, NaN / nan, 1e-06 /
+    0.000001); both readers read what either wrote as the floats written, bit for bit."""
+    pytest.importorskip("pyarrow")
+    if writer == "polars":
+        pytest.importorskip("polars")
+    else:
+        monkeypatch.setenv("AA_CSV", "pyarrow")
+    from adaptive_autonomy.samples_io import SampleArrays
+
+    m = _samples().to_matrix()
+    m[:8, 3] = [0.0, -0.0, 1e-6, -1e-300, 1.5e20, 123456789.0, 2.0**-1074, 7.0]
+    path = tmp_path / "s.csv"
+    write_samples(path, SampleArrays.from_matrix(np.ascontiguousarray(m)))
+    rows = [line.split(",") for line in path.read_text().splitlines()[1:]]
+    assert rows[3][5] == ("NaN" if writer == "polars" else "nan")
+    assert rows[0][3] == ("0.0" if writer == "polars" else "0")
+    got = read_samples(path).to_matrix()
+    np.testing.assert_array_equal(got, m)
+    assert np.signbit(got[1, 3])  # -0.0 stays negative
+    monkeypatch.setenv("AA_IO", "python")  # the careful reader
+    np.testing.assert_array_equal(read_samples(path).to_matrix(), m)

@@ -15,7 +15,6 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import numpy.typing as npt
-from scipy.special import erf
 
 from .config import WINDOW_BLOCK, InferenceConfig
 from .errors import ConfigError, InputShapeError
@@ -226,6 +225,8 @@ class _Window:
         sigma /= 3.0
         self.sigma[lo:hi] = sigma
         self.target[:, lo:hi] = centre
+        from scipy.special import erf  # here: importing scipy.special costs ~0.3 s
+
         with np.errstate(divide="ignore", invalid="ignore"):
             # erf(d0 / 0) = erf(inf) = 1: the thesis's convention needs no special case.
             alpha = erf(cfg.distance_scale / self.lines.dist[lo:hi])

@@ -26,6 +26,7 @@ from .samples_io import (
     ESTIMATE_COLUMNS,
     SAMPLE_COLUMNS,
     SampleArrays,
+    csv_body,
     read_samples,
     samples_table,
     status_text,
@@ -197,8 +198,9 @@ def _parquet_source(path: Path) -> tuple[FloatArray, Iterator[Any]] | None:
 
 
 class _EstimatesWriter:
-    """Writes chunks of estimates in order: CSV (each chunk formatted by pyarrow on a
-    worker thread, a few at once, while the next chunk is inferred) or Parquet (a row
+    """Writes chunks of estimates in order: CSV (each chunk formatted by
+    :func:`~.samples_io.csv_body` on a worker thread, a few at once, while the next chunk
+    is inferred) or Parquet (a row
     group per chunk). The same columns and text as :func:`~.samples_io.write_estimates`."""
 
     def __init__(self, path: Path):
@@ -243,7 +245,7 @@ class _EstimatesWriter:
             self._written.append(self._disk.submit(self._write_group, table))
         else:
             assert self._pool is not None
-            text = self._pool.submit(_csv_bytes, table)
+            text = self._pool.submit(csv_body, table)
             self._written.append(self._disk.submit(self._write, text))
         while len(self._written) > 2:  # a few chunks' text in memory at once
             self._written.popleft().result()
@@ -273,12 +275,3 @@ class _EstimatesWriter:
                 self._fh.close()
             if self._pool is not None:
                 self._pool.shutdown(wait=True)
-
-
-def _csv_bytes(table: Any) -> Any:
-    import pyarrow as pa
-    import pyarrow.csv as pcsv
-
-    buf = pa.BufferOutputStream()
-    pcsv.write_csv(table, buf, pcsv.WriteOptions(include_header=False, quoting_style="none"))
-    return buf.getvalue()  # an Arrow buffer: written as it is, not copied

@@ -107,6 +107,39 @@ def _arrow() -> Any:
     return pyarrow
 
 
+def _polars() -> Any:
+    """polars, or None when it is not installed (extra ``[io]``)."""
+    try:
+        import polars
+    except ImportError:
+        return None
+    return polars
+
+
+def csv_body(table: Any) -> Any:
+    """An Arrow table as CSV text without its header, as bytes or an Arrow buffer.
+
+    Floats are shortest round-trip text. polars formats them in about half pyarrow's
+    time (docs/performance.md, "Reading and writing samples"), so it does when it is
+    installed (``AA_CSV=pyarrow`` asks for pyarrow's writer). Both release the GIL: a
+    few tables can be formatted at once on threads. The two differ only in how a value
+    is spelled (polars ``0.0``, ``NaN``, ``1e-6``; pyarrow ``0``, ``nan``,
+    ``0.000001``); every CSV reader reads both as the same floats (tested)."""
+    pl = _polars() if os.environ.get("AA_CSV") != "pyarrow" else None
+    if pl is not None:
+        import io
+
+        buf = io.BytesIO()
+        pl.from_arrow(table).write_csv(buf, include_header=False, quote_style="never")
+        return buf.getbuffer()
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    out = pa.BufferOutputStream()
+    pcsv.write_csv(table, out, pcsv.WriteOptions(include_header=False, quoting_style="none"))
+    return out.getvalue()  # an Arrow buffer: written as it is, not copied
+
+
 def _need_arrow(path: Path) -> Any:
     pa = _arrow()
     if pa is None:
@@ -340,14 +373,9 @@ def _write_arrow(
 
         pq.write_table(table, path)
     else:
-        import pyarrow.csv as pc
 
-        options = pc.WriteOptions(include_header=False, quoting_style="none")
-
-        def part(start: int) -> bytes:  # pyarrow formats without the GIL: one per core
-            buf = pa.BufferOutputStream()
-            pc.write_csv(table.slice(start, CSV_CHUNK_ROWS), buf, options)
-            return bytes(buf.getvalue())
+        def part(start: int) -> Any:  # formatted without the GIL: one per core
+            return csv_body(table.slice(start, CSV_CHUNK_ROWS))
 
         starts = list(range(0, n, CSV_CHUNK_ROWS))
         workers = max(1, min(os.cpu_count() or 1, 8))
