@@ -205,3 +205,25 @@ def test_samples_as_parquet_give_the_same_analysis(tmp_path):
     assert a["variants"]["thesis"]["auc"] == b["variants"]["thesis"]["auc"]
     with pytest.raises(Exception, match="csv or parquet"):
         run_experiment(cfg, tmp_path / "x", samples_format="xlsx", figures=False)
+
+
+def test_the_study_runs_at_the_sample_rate_it_is_given():
+    """A headset of another rate: the operators sample at it, the link carries it, the
+    pipeline's filters (in seconds) work on it; a rate out of range is refused."""
+    require_or_skip(importlib.util.find_spec("mujoco") is not None, "MuJoCo is not installed")
+    from adaptive_autonomy.errors import ConfigError
+    from adaptive_autonomy.presets import preset
+    from adaptive_autonomy.study.runner import run_trial
+    from adaptive_autonomy.trials.protocol import plan_trials
+
+    rates = {}
+    for hz in (60.0, 120.0):
+        cfg = StudyConfig(subjects=1, trials=2, sample_rate_hz=hz, modes=("I",))
+        out = run_trial(plan_trials(cfg)[0], cfg, "recommended", preset("recommended"))
+        t = out.samples[:, 0]
+        rates[hz] = (len(t) - 1) / (t[-1] - t[0])
+        assert out.row["success"] in (0, 1) and 0.0 <= out.row["mean_alpha"] <= 1.0
+    assert rates[60.0] == pytest.approx(60.0, rel=0.05)
+    assert rates[120.0] == pytest.approx(120.0, rel=0.05)
+    with pytest.raises(ConfigError, match="sample_rate_hz"):
+        StudyConfig(sample_rate_hz=0.0)

@@ -233,6 +233,20 @@ def sweep_latency_table(folder: Path) -> str:
     return "\n".join(lines)
 
 
+def rates_table(results: Path) -> str:
+    """The recommended preset's goals at three headset sample rates: 60 and 120 Hz
+    (``rate-60``, ``rate-120``) beside the default 90 Hz (``seed-2020``), on the same
+    trials."""
+    runs = {"60 Hz": "rate-60", "90 Hz": "seed-2020", "120 Hz": "rate-120"}
+    merged = {
+        "variants": {
+            name: Results(results / folder).summary["variants"]["recommended"]
+            for name, folder in runs.items()
+        }
+    }
+    return goals_markdown(merged).rstrip("\n")
+
+
 def tables(results: Path = RESULTS) -> dict[str, str]:
     """Every table of docs/study.md by name, rendered from ``results``."""
     r20 = Results(results / "seed-2020")
@@ -248,6 +262,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
         "shared": lambda: shared_table(r20),
         "three-cups": lambda: cups_table(cups),
         "sweep-latency": lambda: sweep_latency_table(results / "sweep-latency"),
+        "sample-rates": lambda: rates_table(results),
     }
     return {k: f() for k, f in renders.items()}
 

@@ -61,6 +61,7 @@ def run_trial(
     cfg = SessionConfig(
         mode=Mode.parse(spec.mode),
         seconds=config.time_limit_s,
+        sample_rate_hz=config.sample_rate_hz,
         latency=config.latency,
         faults=config.faults,
         inference=behaviour.inference,
@@ -128,7 +129,8 @@ def run_floor(spec: TrialSpec, config: StudyConfig) -> float:
 
     cfg = SessionConfig.from_preset(
         "thesis", mode=Mode.TELEOPERATION, seconds=config.time_limit_s,
-        latency=config.latency, faults=config.faults, stop_on_success=True,
+        sample_rate_hz=config.sample_rate_hz, latency=config.latency, faults=config.faults,
+        stop_on_success=True,
     )  # fmt: skip
     operator = OracleStop(spec.operator())
     meter = TrialMeter(config.alpha_threshold)

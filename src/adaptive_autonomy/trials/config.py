@@ -35,6 +35,8 @@ class StudyConfig:
         time_limit_s: A trial ends at success or after this long, [s].
         alpha_threshold: The bell-to-detection time is until alpha first drops below this.
         bell_range_s: The bell rings at a uniform time in this range, [s].
+        sample_rate_hz: The operators' (headset's) sample rate, [Hz]: 90 by default; the
+            method's filters are in seconds, so any rate of a real rig can be studied.
         latency: The operator link.
         faults: Faults the link injects (TOML table ``[faults]``: loss, duplicate,
             reorder, burst, burst_s, cut_s); none by default.
@@ -60,6 +62,7 @@ class StudyConfig:
     time_limit_s: float = 20.0
     alpha_threshold: float = 0.5
     bell_range_s: tuple[float, float] = (0.6, 2.2)
+    sample_rate_hz: float = 90.0
     latency: LatencyModel = field(default_factory=LatencyModel)
     faults: LinkFaults = field(default_factory=LinkFaults)
     inference: InferenceConfig = field(default_factory=InferenceConfig)
@@ -93,6 +96,8 @@ class StudyConfig:
             raise ConfigError(f"time_limit_s must be > 0, got {self.time_limit_s!r}")
         if not (0.0 < self.alpha_threshold < 1.0):
             raise ConfigError("alpha_threshold must be in (0, 1)")
+        if not (math.isfinite(self.sample_rate_hz) and 1.0 <= self.sample_rate_hz <= 1000.0):
+            raise ConfigError(f"sample_rate_hz must be in [1, 1000], got {self.sample_rate_hz!r}")
         lo, hi = self.bell_range_s
         if not (0 <= lo <= hi < self.time_limit_s):
             raise ConfigError("bell_range_s must be 0 <= lo <= hi < time_limit_s")
