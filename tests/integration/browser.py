@@ -22,6 +22,10 @@ VIEWPORT = {"width": 1200, "height": 800}
 #: every 0.4 s or so (measured: median 415 ms, at most 560 ms). A page on a GPU keeps the
 #: default 0.2 s.
 SLOW_PAGE_S = 1.5
+#: Playwright's wait for one action (a click, a fill), [ms]. Its 30 s default is too
+#: short here when both cores are busy: a click was seen to be done and then to wait
+#: over 30 s for the page's busy main thread to finish the frame.
+ACTION_TIMEOUT_MS = 90_000
 
 
 def require_browser() -> None:
@@ -61,6 +65,7 @@ def wait_for(cond: Callable[[], Any], timeout: float = 30.0, what: str = "condit
 def open_console(b: Any, url: str, requests: list[str] | None = None) -> Any:
     """A page on the console, loaded and connected (the canvas is there)."""
     page = b.new_page(viewport=VIEWPORT)
+    page.set_default_timeout(ACTION_TIMEOUT_MS)
     if requests is not None:
         page.on("request", lambda r: requests.append(r.url))
         page.on("websocket", lambda w: requests.append(w.url))
@@ -140,22 +145,45 @@ def show_gizmo(console: Any, axis_dir: np.ndarray) -> Any:
     return client
 
 
-def drag_axis(page: Any, console: Any, axis: int, metres: float) -> None:
-    """Drag the proxy gizmo along one of its arrows by about ``metres``."""
+def drag_axis(page: Any, console: Any, axis: int, metres: float, tries: int = 3) -> None:
+    """Drag the proxy gizmo along one of its arrows by about ``metres``.
+
+    A drag on a page that has not yet drawn a frame from the new camera grabs nothing
+    (the gizmo's hit test uses the last frame's matrices; SwiftShader's frames take up
+    to half a second, more when both cores are busy). So each try hovers and waits
+    between the mouse's steps, then checks that the proxy moved; a try that grabbed
+    nothing is made again from a fresh view, at most ``tries`` times."""
     from adaptive_autonomy.console.views import GIZMO_SCALE
 
-    proxy = console.input.proxy
-    assert proxy is not None
-    direction = axes_of(proxy.wxyz)[:, axis]
-    client = show_gizmo(console, direction)
-    grab = proxy.position + 0.75 * GIZMO_SCALE * direction
-    to = grab + metres * direction
-    box = canvas_box(page)
-    a, b = project(client.camera, grab, box), project(client.camera, to, box)
-    page.mouse.move(*a)
-    page.mouse.down()
-    page.mouse.move(*b, steps=12)
-    page.mouse.up()
+    for _ in range(tries):
+        proxy = console.input.proxy
+        assert proxy is not None
+        before = proxy.position.copy()
+        direction = axes_of(proxy.wxyz)[:, axis]
+        client = show_gizmo(console, direction)
+        grab = before + 0.75 * GIZMO_SCALE * direction
+        to = grab + metres * direction
+        box = canvas_box(page)
+        a, b = project(client.camera, grab, box), project(client.camera, to, box)
+        page.mouse.move(*a)
+        time.sleep(0.3)  # the hover reaches the gizmo in a frame
+        page.mouse.down()
+        time.sleep(0.2)
+        for k in range(1, 13):
+            page.mouse.move(a[0] + (b[0] - a[0]) * k / 12, a[1] + (b[1] - a[1]) * k / 12)
+            time.sleep(0.03)
+        page.mouse.up()
+
+        def moved(before: np.ndarray = before) -> bool:
+            now = console.input.proxy.position
+            return bool(np.linalg.norm(now - before) > 0.3 * abs(metres))
+
+        try:
+            wait_for(moved, 5.0, "the proxy to move")
+            return
+        except AssertionError:
+            continue
+    raise AssertionError(f"{tries} drags of the gizmo's axis {axis} did not move the proxy")
 
 
 def axes_of(wxyz: np.ndarray) -> np.ndarray:

@@ -266,6 +266,11 @@ def test_the_view_starts_aligned_resets_and_stays_above_the_table(chromium: Any)
             assert console.command.user.alpha > 0.9, console.command.user  # type: ignore[union-attr]
             wait_for(lambda: page.get_by_text("preset recommended").count() > 0, 20, "preset")
             assert page.get_by_text("arrows", exact=False).count() > 0  # the hints
+            # The controls sit above the read-out, whose height changes as it runs.
+            reset = page.get_by_role("button", name="Reset view").bounding_box()
+            readout = page.get_by_text("preset recommended").first.bounding_box()
+            assert reset is not None and readout is not None
+            assert reset["y"] + reset["height"] <= readout["y"], (reset, readout)
             client = controller(console)
             start = np.asarray(console.start_view[0])
             # Orbit under the table: the console lifts the camera back above it.

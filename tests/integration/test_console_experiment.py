@@ -27,6 +27,12 @@ from .browser import (  # noqa: E402
     wait_for,
 )
 
+#: The trial's time limit, [s]. A person needs well under a minute; the test's drags of
+#: the gizmo (each one a camera move reported back, then a drag, on frames of up to half a
+#: second) took up to 90 s when both cores were busy, so the arm was still on its way in
+#: when a 90 s limit ran out.
+TIME_LIMIT_S = 300.0
+
 
 def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
     from adaptive_autonomy.cli import main
@@ -37,7 +43,7 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
     cfg = ConsoleConfig(
         port=0, experiment=True, trials=1, practice=0, seed=17, modes=("D", "I", "S"),
         results=str(results),
-        time_limit_s=90.0,
+        time_limit_s=TIME_LIMIT_S,
         watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S),
     )  # fmt: skip
     console = Console(cfg).start()
@@ -82,7 +88,7 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
         drive_to(page, console, cup - np.array([0.15, 0.0, 0.0]), tol=0.03)  # behind it
         drive_to(page, console, cup)  # then in along the gripper's approach (+x)
         client.camera.look_at = tuple(cup)
-        wait_for(lambda: exp.state == "questions", 60, "the trial to end")
+        wait_for(lambda: exp.state == "questions", 120, "the trial to end")
         with console.lock:
             plot = console._plot[-1] if console._plot else None
             why = (
@@ -103,7 +109,7 @@ def test_one_experiment_trial_end_to_end(chromium: Any, tmp_path: Path) -> None:
     finally:
         console.stop()
     row = one_trial_row(results, spec)
-    assert 0 < float(row["completion_time_s"]) < 90
+    assert 0 < float(row["completion_time_s"]) < TIME_LIMIT_S
     assert math.isfinite(float(row["distracted_path_m"]))
     assert (results / "samples.csv").stat().st_size > 0
     assert main(["analyze", str(results), "--no-figures"]) == 0

@@ -14,7 +14,7 @@ import numpy as np
 from adaptive_autonomy.geometry import Pose
 
 from ..conftest import require_or_skip
-from .browser import VIEWPORT, wait_for
+from .browser import ACTION_TIMEOUT_MS, VIEWPORT, wait_for
 
 ROOT = Path(__file__).parents[2]
 IWER = ROOT / "node_modules" / "iwer" / "build" / "iwer.min.js"
@@ -35,6 +35,7 @@ def open_xr(context: Any, url: str, enter: bool = True) -> Any:
     """A page on ``/xr`` with the emulator, connected and (``enter``) in immersive VR."""
     page = context.new_page()  # a Browser's or a BrowserContext's
     page.set_viewport_size(VIEWPORT)
+    page.set_default_timeout(ACTION_TIMEOUT_MS)
     page.add_init_script(require_iwer())
     page.goto(url)
     page.wait_for_function("window.__aaXr && window.__aaXr.connected", timeout=90_000)

@@ -18,6 +18,12 @@ HINTS = (
     "*Look*: left-drag orbits, right-drag pans: look away from the cup and alpha falls, "
     "and in mode I the arm slows. *Tracking*: the arm follows the hand only while it is on."
 )
+#: GUI order of the read-out, the plot and the hints: after every control. The
+#: read-out's height changes as it runs (a hold's reason, a stale input, mode S's
+#: autonomy line wrap it onto more lines), and controls placed below it would jump while
+#: a person reaches for them. (viser's default orders count up from one, for all
+#: elements ever added.)
+BELOW_CONTROLS = 1e12
 
 
 def headset_link(console: Any) -> str:
@@ -62,7 +68,7 @@ class ClientView:
         self._frame = 0
         gui = client.gui
         self.status = gui.add_markdown("")
-        self.readout = gui.add_markdown("")
+        self.readout = gui.add_markdown("", order=BELOW_CONTROLS)
         self._handles += [self.status, self.readout]
         self.plot: Any = None
         if console.experiment is None:
@@ -96,6 +102,7 @@ class ClientView:
             legend=uplot.Legend(show=True, live=True),
             title="confidence (last 10 s)",
             aspect=1.4,
+            order=BELOW_CONTROLS + 1,
         )
 
     def take_control(self) -> None:
@@ -139,7 +146,7 @@ class ClientView:
                 "Mode", options=LIVE_MODES, initial_value=console.pipeline.mode.value
             )
             self.reset = gui.add_button("New cup (reset)")
-            self.hints = gui.add_markdown(HINTS)
+            self.hints = gui.add_markdown(HINTS, order=BELOW_CONTROLS + 2)
             self._handles += [self.mode, self.reset, self.hints]
 
             @self.mode.on_update
