@@ -149,6 +149,22 @@ class IKController:
         self._qsel = _as_slice(self.qadr)
         self._asel = _as_slice(self.actuators)
         self.reset()
+        self._warm()
+
+    def _warm(self) -> None:
+        """Run the compiled kernel once on copies (no state changes): its first call
+        compiles it, or loads it from numba's cache, which took 0.6 s here. That belongs
+        to building the cell, not to the first moving tick of a real-time loop (a node
+        that holds its lock meanwhile starves its inputs, and its watchdog stops the
+        arm)."""
+        ref, site = self._ref, self.site_id
+        mujoco.mj_kinematics(self.model, ref)
+        target = np.array([*ref.site_xpos[site].tolist(), 1.0, 0.0, 0.0, 0.0])
+        tick(
+            target, self._params, ref.site_xpos[site], ref.site_xmat[site], self._jacp.copy(),
+            self._jacr.copy(), self.q_ref.copy(), self.qd_cmd.copy(), self._work.copy(), 0.5,
+            0.008,
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Take the current joint positions as the references, at rest."""
