@@ -309,3 +309,93 @@ def test_a_cup_goal_is_grasped_horizontally_from_the_base():
     np.testing.assert_allclose(g.grasp.forward(), [0.0, 1.0, 0.0], atol=1e-12)
     g0 = cup_goal("cup1", Pose((0.0, 0.0, 0.1)))  # right above the base: any direction
     assert g0.grasp.is_valid()
+
+
+# -- the plain-float paths are the array forms, bit for bit --------------------------
+
+
+def _numpy_memory(goals: np.ndarray, path: list[np.ndarray], cfg: AutonomyConfig) -> list:
+    """The memory-based update as it was written with arrays (the reference)."""
+    from adaptive_autonomy.autonomy import _normalise_clipped
+
+    n = len(goals)
+    logb = np.full(n, -math.log(n))
+    x = path[0]
+    v = cost_to_go(np.linalg.norm(goals - x, axis=1), cfg)
+    out = []
+    for y in path[1:]:
+        w = cost_to_go(np.linalg.norm(goals - y, axis=1), cfg)
+        step = float(np.linalg.norm(y - x))
+        logb = logb - cfg.rationality * (step + w - v)
+        p = _normalise_clipped(logb, cfg.max_probability)
+        logb = np.log(p)
+        x, v = y.copy(), w
+        out.append(p)
+    return out
+
+
+@pytest.mark.parametrize("cost", ["linear", "huber"])
+@pytest.mark.parametrize("n", [1, 2, 3, 5])
+def test_the_float_predictors_give_the_array_forms_numbers_exactly(cost: str, n: int) -> None:
+    from adaptive_autonomy.autonomy import _normalise_clipped
+
+    rng = np.random.default_rng(n)
+    cfg = AutonomyConfig(cost=cost, rationality=30.0, max_probability=0.9)
+    points = rng.uniform(-1, 1, size=(n, 3))
+    goals = _goals(*map(tuple, points))
+    path = [rng.uniform(-1, 1, 3) * 0.3 + 0.01 * k for k in range(60)]
+    memory = MemoryPredictor(cfg)
+    memory.reset(goals, path[0])
+    amnesic = AmnesicPredictor(cfg)
+    amnesic.reset(goals, path[0])
+    clipped = 0
+    for x, want in zip(path[1:], _numpy_memory(points, path, cfg), strict=True):
+        got = memory.update(x)
+        assert got.tolist() == want.tolist()  # equal floats, not close ones
+        clipped += int(np.max(got) == cfg.max_probability)
+        d = np.linalg.norm(points - x, axis=1)
+        want_a = _normalise_clipped(-d / cfg.amnesic_scale, cfg.max_probability)
+        assert amnesic.update(x).tolist() == want_a.tolist()
+    assert n == 1 or clipped > 0  # the clipping branch ran
+
+
+def test_the_float_fusion_gives_the_array_forms_numbers_exactly() -> None:
+    from adaptive_autonomy.autonomy import _normalise_clipped
+
+    rng = np.random.default_rng(3)
+    cfg = AutonomyConfig(predictor="amnesic", fusion_sigma=0.2)
+    points = rng.uniform(-1, 1, size=(4, 3))
+    inf = AutonomyInference(cfg)
+    inf.reset(_goals(*map(tuple, points)), np.zeros(3))
+    for _ in range(50):
+        x, grip, nom = rng.uniform(-1, 1, (3, 3))
+        ua = float(rng.uniform(0.05, 1.0))
+        est = inf.update(0.0, x, grip, nominal=nom, user_alpha=ua)
+        assert est is not None
+        p = _normalise_clipped(
+            -np.linalg.norm(points - x, axis=1) / cfg.amnesic_scale, cfg.max_probability
+        )
+        logl = -ua * np.sum((points - nom) ** 2, axis=1) / (2.0 * cfg.fusion_sigma**2)
+        p = _normalise_clipped(np.log(p) + logl, cfg.max_probability)
+        assert est.probabilities.tolist() == p.tolist()
+        k = int(np.argmax(p))
+        assert est.goal == k
+        d_au = float(np.linalg.norm(grip - points[k]))
+        assert est.conf_au == 1.0 - math.exp(-0.5 * (d_au / cfg.autonomy_distance) ** 2)
+    # A position that is not three finite numbers gives no estimate, never an error.
+    assert inf.update(0.0, (np.nan, 0.0, 0.0), np.zeros(3)) is None
+    assert inf.update(0.0, (0.0, 0.0), np.zeros(3)) is None
+
+
+def test_comparing_the_predictors_computes_the_driving_one_once() -> None:
+    stage = AutonomyStage(AutonomyConfig(predictor="memory"), compare=True)
+    assert stage.others["memory"] is None and stage.others["amnesic"] is not None
+    cups = (Pose((0.5, 0.3, 0.1)), Pose((0.5, -0.3, 0.1)))
+    alone = AutonomyStage(AutonomyConfig(predictor="amnesic"))
+    for k in range(20):
+        proxy = (0.2 + 0.01 * k, 0.012 * k, 0.3, 1.0, 0.0, 0.0, 0.0)
+        est = stage.step(0.01 * k, proxy, (0.5, 0.3, 0.1), 0.5, (0.2, 0.0, 0.3), cups)
+        other = alone.step(0.01 * k, proxy, (0.5, 0.3, 0.1), 0.5, (0.2, 0.0, 0.3), cups)
+        assert est is not None and other is not None
+        assert list(stage.compared) == ["memory", "amnesic"]
+        assert stage.compared == {"memory": est.goal, "amnesic": other.goal}

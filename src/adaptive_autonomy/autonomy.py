@@ -11,6 +11,7 @@ and where it comes from.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -145,6 +146,62 @@ def _normalise_clipped(logp: FloatArray, cap: float) -> FloatArray:
     return p
 
 
+def _normalise_clipped_floats(logp: list[float], cap: float) -> list[float]:
+    """:func:`_normalise_clipped` for a few goals in plain floats (per sample, numpy's
+    call overhead outweighs its arithmetic): the same operations in the same order, so
+    the same numbers bit for bit (tested)."""
+    n = len(logp)
+    if n == 1:
+        return [1.0]
+    top = max(logp)
+    p = [math.exp(v - top) for v in logp]
+    p = _divided(p)
+    floor = (1.0 - cap) / (n - 1) * 1e-3  # bounded away from 0
+    p = _divided([v if v > floor else floor for v in p])
+    k = _argmax(p)
+    if p[k] > cap:
+        scale = (1.0 - cap) / (1.0 - p[k])
+        p = [v * scale for v in p]
+        p[k] = cap
+    return p
+
+
+def _divided(p: list[float]) -> list[float]:
+    """``p / p.sum()``, summed left to right as numpy sums a few values (not by
+    ``sum()``, which compensates from Python 3.12 on)."""
+    total = 0.0
+    for v in p:
+        total += v
+    return [v / total for v in p]
+
+
+def _argmax(p: list[float]) -> int:
+    """The index of the largest value, the first of equals (``np.argmax``)."""
+    k, best = 0, p[0]
+    for i in range(1, len(p)):
+        if p[i] > best:
+            k, best = i, p[i]
+    return k
+
+
+def _distances(goals: list[tuple[float, float, float]], x: Sequence[float]) -> list[float]:
+    """``np.linalg.norm(goals - x, axis=1)``, in the same order of operations."""
+    px, py, pz = x
+    out = []
+    for gx, gy, gz in goals:
+        dx, dy, dz = gx - px, gy - py, gz - pz
+        out.append(math.sqrt(dx * dx + dy * dy + dz * dz))
+    return out
+
+
+def _costs(distance: list[float], config: AutonomyConfig) -> list[float]:
+    """:func:`cost_to_go` in plain floats."""
+    if config.cost == "linear":
+        return distance
+    delta = config.huber_delta
+    return [d * d / (2 * delta) if d <= delta else d - delta / 2 for d in distance]
+
+
 class GoalPredictor(Protocol):
     """Predicts which goal the operator is going for, sample by sample."""
 
@@ -160,6 +217,10 @@ class GoalPredictor(Protocol):
         """The operator's new position [m] -> the probability of each goal, shape (n,)."""
         ...
 
+    def update_floats(self, position: Sequence[float]) -> list[float]:
+        """:meth:`update` in plain floats: three floats in, one probability a goal out."""
+        ...
+
 
 @dataclass
 class AmnesicPredictor:
@@ -168,14 +229,18 @@ class AmnesicPredictor:
     config: AutonomyConfig = field(default_factory=AutonomyConfig)
 
     def reset(self, goals: list[Goal], start: FloatArray) -> None:
-        self._g = np.array([g.position for g in goals], dtype=np.float64).reshape(-1, 3)
+        self.move_goals(goals)
 
     def move_goals(self, goals: list[Goal]) -> None:
-        self._g = np.array([g.position for g in goals], dtype=np.float64).reshape(-1, 3)
+        self._g = [_xyz(g.position) for g in goals]
 
     def update(self, position: FloatArray) -> FloatArray:
-        d = np.linalg.norm(self._g - position, axis=1)
-        return _normalise_clipped(-d / self.config.amnesic_scale, self.config.max_probability)
+        return np.array(self.update_floats(_xyz(position)))
+
+    def update_floats(self, position: Sequence[float]) -> list[float]:
+        scale = self.config.amnesic_scale
+        logits = [-d / scale for d in _distances(self._g, position)]
+        return _normalise_clipped_floats(logits, self.config.max_probability)
 
 
 @dataclass
@@ -190,28 +255,54 @@ class MemoryPredictor:
     config: AutonomyConfig = field(default_factory=AutonomyConfig)
 
     def reset(self, goals: list[Goal], start: FloatArray) -> None:
-        self._g = np.array([g.position for g in goals], dtype=np.float64).reshape(-1, 3)
+        self._g = [_xyz(g.position) for g in goals]
         n = len(self._g)
-        self._logb = np.full(n, -math.log(n)) if n else np.zeros(0)  # uniform prior P(g)
-        self._x = np.asarray(start, dtype=np.float64).copy()
-        self._v = cost_to_go(np.linalg.norm(self._g - self._x, axis=1), self.config)
+        self._logb = [-math.log(n)] * n  # uniform prior P(g)
+        self._x = _xyz(start)
+        self._v = _costs(_distances(self._g, self._x), self.config)
 
     def move_goals(self, goals: list[Goal]) -> None:
         """The goals moved (a cup pushed): their costs-to-go from here start anew, so that
         the move itself is no evidence for or against a goal."""
-        self._g = np.array([g.position for g in goals], dtype=np.float64).reshape(-1, 3)
-        self._v = cost_to_go(np.linalg.norm(self._g - self._x, axis=1), self.config)
+        self._g = [_xyz(g.position) for g in goals]
+        self._v = _costs(_distances(self._g, self._x), self.config)
 
     def update(self, position: FloatArray) -> FloatArray:
+        return np.array(self.update_floats(_xyz(position)))
+
+    def update_floats(self, position: Sequence[float]) -> list[float]:
         cfg = self.config
-        x = np.asarray(position, dtype=np.float64)
-        v = cost_to_go(np.linalg.norm(self._g - x, axis=1), cfg)
-        step = float(np.linalg.norm(x - self._x))  # c(x, x'): the same for every goal
-        self._logb = self._logb - cfg.rationality * (step + v - self._v)
-        p = _normalise_clipped(self._logb, cfg.max_probability)
-        self._logb = np.log(p)
-        self._x, self._v = x.copy(), v
+        x = _xyz(position)
+        v = _costs(_distances(self._g, x), cfg)
+        (ax, ay, az), (bx, by, bz) = x, self._x
+        dx, dy, dz = ax - bx, ay - by, az - bz
+        step = math.sqrt(dx * dx + dy * dy + dz * dz)  # c(x, x'): the same for every goal
+        beta = cfg.rationality
+        logb = [
+            b - beta * (step + vi - v0) for b, vi, v0 in zip(self._logb, v, self._v, strict=True)
+        ]
+        p = _normalise_clipped_floats(logb, cfg.max_probability)
+        self._logb = [math.log(pi) for pi in p]
+        self._x, self._v = x, v
         return p
+
+
+def _xyz(v: Sequence[float] | FloatArray) -> tuple[float, float, float]:
+    """Three floats of a position."""
+    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
+    return float(x), float(y), float(z)
+
+
+def _floats3(v: npt.ArrayLike) -> tuple[float, float, float] | None:
+    """Three finite floats of a position, or None (not finite, or not three)."""
+    arr = v.tolist() if isinstance(v, np.ndarray) else v
+    try:
+        x, y, z = (float(c) for c in arr)  # type: ignore[union-attr, arg-type]
+    except (TypeError, ValueError):
+        return None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        return None
+    return x, y, z
 
 
 def make_predictor(config: AutonomyConfig) -> GoalPredictor:
@@ -288,35 +379,43 @@ class AutonomyInference:
         """
         if not self.goals:
             return None
-        x = np.asarray(operator, dtype=np.float64)
-        grip = np.asarray(gripper, dtype=np.float64)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(grip))):
+        # In plain floats: a few goals a sample, where numpy's call overhead outweighs its
+        # arithmetic (the same operations in the same order: the same numbers).
+        x = _floats3(operator)
+        grip = _floats3(gripper)
+        if x is None or grip is None:
             return None
         cfg = self.config
-        p = self.predictor.update(x)
-        nom = None if nominal is None else np.asarray(nominal, dtype=np.float64)
+        p = self.predictor.update_floats(x)
+        nom = None if nominal is None else _floats3(nominal)
         ua = float(user_alpha) if math.isfinite(user_alpha) else 0.0
-        if nom is not None and not np.all(np.isfinite(nom)):
-            nom = None
         if cfg.fuse_head_hand and nom is not None and ua > 0.0 and len(p) > 1:
-            g = np.array([goal.position for goal in self.goals])
-            d2 = np.sum((g - nom) ** 2, axis=1)
-            logl = -ua * d2 / (2.0 * cfg.fusion_sigma**2)
-            p = _normalise_clipped(np.log(p) + logl, cfg.max_probability)
-        k = int(np.argmax(p))
+            nx, ny, nz = nom
+            spread = 2.0 * cfg.fusion_sigma**2
+            logp = []
+            for pi, goal in zip(p, self.goals, strict=True):
+                gx, gy, gz = goal.position.tolist()
+                dx, dy, dz = gx - nx, gy - ny, gz - nz
+                d2 = dx * dx + dy * dy + dz * dz
+                logp.append(math.log(pi) + -ua * d2 / spread)
+            p = _normalise_clipped_floats(logp, cfg.max_probability)
+        k = _argmax(p)
         goal = self.goals[k]
         n = len(p)
         concentration = 1.0 if n == 1 else float((p[k] - 1.0 / n) / (cfg.max_probability - 1.0 / n))
         concentration = min(max(concentration, 0.0), 1.0)
-        ref = nom if nom is not None else x
-        d_in = float(np.linalg.norm(ref - goal.position))
+        gx, gy, gz = goal.position.tolist()
+        rx, ry, rz = nom if nom is not None else x
+        dx, dy, dz = rx - gx, ry - gy, rz - gz
+        d_in = math.sqrt(dx * dx + dy * dy + dz * dz)
         near = math.exp(-0.5 * (d_in / cfg.intent_distance) ** 2)
         conf_in = concentration * near
-        d_au = float(np.linalg.norm(grip - goal.position))
+        dx, dy, dz = grip[0] - gx, grip[1] - gy, grip[2] - gz
+        d_au = math.sqrt(dx * dx + dy * dy + dz * dz)
         conf_au = 1.0 - math.exp(-0.5 * (d_au / cfg.autonomy_distance) ** 2)
         est = AutonomyEstimate(
             t=float(t),
-            probabilities=p,
+            probabilities=np.array(p),
             goal=k,
             target=goal.grasp,
             conf_in=conf_in,

@@ -8,6 +8,7 @@ returns the matching shape. ROS and three.js order (x, y, z, w) is converted onl
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -84,19 +85,37 @@ def quat_normalize(q: npt.ArrayLike) -> FloatArray:
         return arr / quat_norm(arr)[..., None]
 
 
+Quat = tuple[float, float, float, float]
+"""One quaternion ``(w, x, y, z)`` in plain floats."""
+
+
+def quat_multiply_floats(q1: Sequence[float], q2: Sequence[float]) -> Quat:
+    """:func:`quat_multiply` of one pair in plain floats (the same arithmetic)."""
+    w1, x1, y1, z1 = q1
+    w2, x2, y2, z2 = q2
+    return (
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    )
+
+
+def quat_from_axis_angle_floats(x: float, y: float, z: float, angle: float) -> Quat:
+    """:func:`quat_from_axis_angle` of one rotation in plain floats (the same
+    arithmetic)."""
+    n = math.sqrt(x * x + y * y + z * z)
+    half = 0.5 * angle
+    s = math.sin(half)
+    return (math.cos(half), s * (x / n), s * (y / n), s * (z / n))
+
+
 def quat_multiply(q1: npt.ArrayLike, q2: npt.ArrayLike) -> FloatArray:
     """Hamilton product q1 * q2 (apply q2, then q1)."""
     if _single(q1, 4) and _single(q2, 4):  # one pair: plain floats (the same arithmetic)
-        w1, x1, y1, z1 = np.asarray(q1, dtype=np.float64).tolist()
-        w2, x2, y2, z2 = np.asarray(q2, dtype=np.float64).tolist()
-        return np.array(
-            (
-                w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-            )
-        )
+        a = np.asarray(q1, dtype=np.float64).tolist()
+        b = np.asarray(q2, dtype=np.float64).tolist()
+        return np.array(quat_multiply_floats(a, b))
     a, b = np.broadcast_arrays(_as_quat(q1), _as_quat(q2))
     w1, x1, y1, z1 = (a[..., i] for i in range(4))
     w2, x2, y2, z2 = (b[..., i] for i in range(4))
@@ -115,10 +134,7 @@ def quat_from_axis_angle(axis: npt.ArrayLike, angle: npt.ArrayLike) -> FloatArra
     """Rotation by ``angle`` [rad] about ``axis`` (shape (3,) or (N, 3), need not be unit)."""
     if _single(axis, 3) and isinstance(angle, (float, int)):  # one rotation, in floats
         x, y, z = np.asarray(axis, dtype=np.float64).tolist()
-        n = math.sqrt(x * x + y * y + z * z)
-        half = 0.5 * float(angle)
-        s = math.sin(half)
-        return np.array((math.cos(half), s * (x / n), s * (y / n), s * (z / n)))
+        return np.array(quat_from_axis_angle_floats(x, y, z, float(angle)))
     ax = np.asarray(axis, dtype=np.float64)
     ang = np.asarray(angle, dtype=np.float64)
     ax = ax / np.linalg.norm(ax, axis=-1, keepdims=True)
@@ -199,6 +215,13 @@ def _matrix_to_quat_one(
     m20: float, m21: float, m22: float,
 ) -> FloatArray:  # fmt: skip
     """:func:`matrix_to_quat` of one matrix in plain floats (the same arithmetic)."""
+    return np.array(_matrix_to_quat_floats(m00, m01, m02, m10, m11, m12, m20, m21, m22))
+
+
+def _matrix_to_quat_floats(
+    m00: float, m01: float, m02: float, m10: float, m11: float, m12: float,
+    m20: float, m21: float, m22: float,
+) -> Quat:  # fmt: skip
     cand = (1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22)
     k = max(range(4), key=cand.__getitem__)  # the first largest, as argmax
     r = 0.5 * math.sqrt(max(cand[k], 0.0))
@@ -213,13 +236,23 @@ def _matrix_to_quat_one(
     else:
         q = (d10 * s, (m02 + m20) * s, (m21 + m12) * s, r)
     sign = -1.0 if q[0] < 0 else 1.0
-    return np.array((q[0] * sign, q[1] * sign, q[2] * sign, q[3] * sign))
+    return (q[0] * sign, q[1] * sign, q[2] * sign, q[3] * sign)
 
 
 def _look_rotation_one(direction: npt.ArrayLike, up: npt.ArrayLike) -> FloatArray:
     """:func:`look_rotation` of one direction in plain floats (the same arithmetic)."""
     dx, dy, dz = np.asarray(direction, dtype=np.float64).tolist()
-    ux, uy, uz = np.asarray(up, dtype=np.float64).tolist()
+    return np.array(look_rotation_floats(dx, dy, dz, *np.asarray(up, dtype=np.float64).tolist()))
+
+
+def look_rotation_floats(
+    dx: float, dy: float, dz: float, ux: float = 0.0, uy: float = 0.0, uz: float = 1.0
+) -> Quat:
+    """:func:`look_rotation` of one direction in plain floats.
+
+    Raises:
+        InputShapeError: if the direction is zero or not finite.
+    """
     n = math.sqrt(dx * dx + dy * dy + dz * dz)
     if n == 0 or not math.isfinite(n):
         raise InputShapeError("look_rotation needs a finite, non-zero direction")
@@ -230,7 +263,7 @@ def _look_rotation_one(direction: npt.ArrayLike, up: npt.ArrayLike) -> FloatArra
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     y0, y1, y2 = y0 / ny, y1 / ny, y2 / ny
     z0, z1, z2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
-    return _matrix_to_quat_one(x0, y0, z0, x1, y1, z1, x2, y2, z2)
+    return _matrix_to_quat_floats(x0, y0, z0, x1, y1, z1, x2, y2, z2)
 
 
 def look_rotation(direction: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:

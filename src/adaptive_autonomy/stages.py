@@ -15,7 +15,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
-import numpy as np
 import numpy.typing as npt
 
 from .arbitration import SpeedPolicy, blend
@@ -93,8 +92,15 @@ class AutonomyStage:
     def __init__(self, config: AutonomyConfig | None = None, compare: bool = False):
         self.config = config if config is not None else AutonomyConfig()
         self.inference = AutonomyInference(self.config)
-        self.others = (
-            {n: AutonomyInference(replace(self.config, predictor=n)) for n in ("memory", "amnesic")}
+        #: The predictors compared, in the order :attr:`compared` lists them; None
+        #: stands for the one that drives (its pick is the estimate's, not computed twice).
+        self.others: dict[str, AutonomyInference | None] = (
+            {
+                n: None
+                if n == self.config.predictor
+                else AutonomyInference(replace(self.config, predictor=n))
+                for n in ("memory", "amnesic")
+            }
             if compare
             else {}
         )
@@ -113,14 +119,19 @@ class AutonomyStage:
 
     def _follow(self, cups: Sequence[Pose]) -> None:
         """Goals follow their cups (a cup the arm pushed is still the goal)."""
-        goals = goals_of(cups)
         now = self.inference.goals
-        if len(goals) != len(now):
+        valid = [c for c in cups if c.is_valid()]
+        if len(valid) != len(now):
             return  # another scene: the episode's goals stand until a reset
-        if all(np.array_equal(a.position, b.position) for a, b in zip(goals, now, strict=True)):
-            return
-        for inf in (self.inference, *self.others.values()):
+        if all(c.position.tolist() == g.position.tolist() for c, g in zip(valid, now, strict=True)):
+            return  # (the common case, without building the goals anew)
+        goals = goals_of(cups)
+        for inf in self._inferences():
             inf.move_goals(goals)
+
+    def _inferences(self) -> list[AutonomyInference]:
+        """The one that drives and the others compared."""
+        return [self.inference, *(i for i in self.others.values() if i is not None)]
 
     def step(
         self,
@@ -146,7 +157,7 @@ class AutonomyStage:
             if gripper is None or not cups:
                 return None
             goals = goals_of(cups)
-            for inf in (self.inference, *self.others.values()):
+            for inf in self._inferences():
                 inf.reset(goals, proxy[:3])
             self._started = True
         elif cups:
@@ -156,11 +167,18 @@ class AutonomyStage:
         ua = float(user_alpha) if math.isfinite(user_alpha) else 0.0
         nominal = inferred if ua > 0.0 else None
         args = (t, proxy[:3], gripper)
-        for name, inf in self.others.items():
-            other = inf.update(*args, nominal=nominal, user_alpha=ua)
-            if other is not None:
-                self.compared[name] = other.goal
+        picks: dict[str, int | None] = {}
+        for name, other_inf in self.others.items():
+            other = None
+            if other_inf is not None:
+                other = other_inf.update(*args, nominal=nominal, user_alpha=ua)
+            picks[name] = None if other is None else other.goal
         est = self.inference.update(*args, nominal=nominal, user_alpha=ua)
+        for name, pick in picks.items():
+            if name == self.config.predictor:
+                pick = None if est is None else est.goal
+            if pick is not None:
+                self.compared[name] = pick
         if est is None:
             return None
         if self.inference.goals[est.goal].any_approach:

@@ -37,7 +37,8 @@ class Status(enum.IntFlag):
     @property
     def rejected(self) -> bool:
         """True if this status means the sample was not used."""
-        return bool(int(self) & Status.rejected_mask())
+        return bool(int(self) & _REJECTED)  # (an int: enum arithmetic is slow per sample)
 
 
 REJECTED = Status.rejected_mask()
+_REJECTED = int(REJECTED)

@@ -84,3 +84,41 @@ def test_unknown_operator():
         make_operator("sleepy")
     with pytest.raises(ConfigError):
         SubjectParams(reach_s=0)
+
+
+def _array_head(op, t, gaze):
+    """The head pose as the array form computes it (the reference for the float path)."""
+    import math
+
+    from adaptive_autonomy.operators.models import EYE_RANGE_DEG
+    from adaptive_autonomy.quaternion import look_rotation, quat_from_axis_angle, quat_multiply
+
+    p, gain = op._plan, op.subject.head_gain
+    look = gaze - p["head"]
+    if gain < 1.0:
+        body = p["start"] - p["head"]
+        b, g = body / np.linalg.norm(body), look / np.linalg.norm(look)
+        angle = math.acos(min(1.0, max(-1.0, float(b @ g))))
+        if angle < 1e-9:
+            look = g
+        else:
+            eyes = min((1.0 - gain) * angle, math.radians(EYE_RANGE_DEG))
+            w = (angle - eyes) / angle
+            look = (math.sin((1 - w) * angle) * b + math.sin(w * angle) * g) / math.sin(angle)
+    base = look_rotation(look)
+    wobble = p["gaze_noise"][op._index(t)] * op.subject.head_noise_rad
+    angle = float(np.linalg.norm(wobble))
+    q = quat_multiply(quat_from_axis_angle(wobble, angle), base) if angle > 0 else base
+    return np.concatenate([p["head"], q])
+
+
+@pytest.mark.parametrize("gain", [1.0, 0.6])
+def test_the_head_in_floats_is_the_array_forms_head_exactly(gain):
+    op = make_operator("distracted", subject=SubjectParams(head_gain=gain, head_noise_rad=0.02))
+    op.reset(ROBOT, np.random.default_rng(4))
+    rng = np.random.default_rng(5)
+    for t in np.linspace(0.0, 10.0, 200):
+        gaze = np.array([0.75, 0.2, 0.06]) + rng.normal(0, 0.5, 3)
+        head = op._head(float(t), gaze)
+        want = _array_head(op, float(t), gaze)
+        assert [*head.position.tolist(), *head.wxyz.tolist()] == want.tolist()

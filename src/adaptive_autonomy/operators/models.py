@@ -9,6 +9,7 @@ sphere, reads its colour and turns back, while its hand drifts.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +18,13 @@ import numpy.typing as npt
 from ..errors import ConfigError
 from ..geometry import Pose, norm3
 from ..pipeline import RobotState, Sample
-from ..quaternion import look_rotation, quat_from_axis_angle, quat_multiply
+from ..quaternion import (
+    Quat,
+    look_rotation,
+    look_rotation_floats,
+    quat_from_axis_angle_floats,
+    quat_multiply_floats,
+)
 from .scripted import min_jerk
 from .subject import SubjectParams
 
@@ -52,6 +59,21 @@ class Distraction:
     bell_s: float
     position: tuple[float, float, float]
     colour: str = "red"
+
+
+def _length(v: tuple[float, float, float] | list[float]) -> float:
+    x, y, z = v
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def _wobbled(q: Sequence[float], noise: FloatArray, scale: float) -> Quat:
+    """``q`` turned by a small rotation: the axis-angle vector ``noise * scale``."""
+    wx, wy, wz = (noise * scale).tolist()
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle > 0:
+        return quat_multiply_floats(quat_from_axis_angle_floats(wx, wy, wz, angle), q)
+    w, x, y, z = q
+    return w, x, y, z
 
 
 def _smooth_noise(rng: np.random.Generator, n: int, sd: float, width: int) -> FloatArray:
@@ -199,17 +221,21 @@ class FocusedOperator:
         ahead = next((a for a in GAZE_ANCHORS if a > progress + 0.05), 1.0)
         return p["start"] + ahead * (p["goal"] - p["start"])
 
+    # The head and the proxy are made per sample in plain floats: for one 3-vector
+    # numpy's call overhead outweighs its arithmetic. The same operations in the same
+    # order as the array forms, so the same numbers.
+
     def _head(self, t: float, gaze: FloatArray) -> Pose:
         p = self._plan
         assert p is not None
         i = self._index(t)
-        base = look_rotation(self._head_direction(gaze - p["head"]))
-        wobble = p["gaze_noise"][i] * self.subject.head_noise_rad
-        angle = norm3(wobble)
-        q = quat_multiply(quat_from_axis_angle(wobble, angle), base) if angle > 0 else base
-        return Pose(p["head"], q)
+        hx, hy, hz = head = p["head"].tolist()
+        gx, gy, gz = gaze.tolist()
+        base = look_rotation_floats(*self._head_direction((gx - hx, gy - hy, gz - hz)))
+        q = _wobbled(base, p["gaze_noise"][i], self.subject.head_noise_rad)
+        return Pose._own(np.array(head), np.array(q))
 
-    def _head_direction(self, look: FloatArray) -> FloatArray:
+    def _head_direction(self, look: tuple[float, float, float]) -> tuple[float, float, float]:
         """Where the head points when the eyes look along ``look``: turned from the
         direction the body faces (toward the arm's start) by ``head_gain`` of the gaze
         shift, the eyes in the head never more than ``EYE_RANGE_DEG`` off."""
@@ -218,27 +244,25 @@ class FocusedOperator:
             return look
         p = self._plan
         assert p is not None
-        body = p["start"] - p["head"]
-        b = body / norm3(body)
-        g = look / norm3(look)
-        angle = math.acos(min(1.0, max(-1.0, float(b @ g))))
+        body = (p["start"] - p["head"]).tolist()
+        nb, ng = _length(body), _length(look)
+        b0, b1, b2 = body[0] / nb, body[1] / nb, body[2] / nb
+        g0, g1, g2 = look[0] / ng, look[1] / ng, look[2] / ng
+        angle = math.acos(min(1.0, max(-1.0, b0 * g0 + b1 * g1 + b2 * g2)))
         if angle < 1e-9:
-            return g
+            return g0, g1, g2
         eyes = min((1.0 - gain) * angle, math.radians(EYE_RANGE_DEG))
         w = (angle - eyes) / angle  # slerp from the body's direction to the gaze
         sin = math.sin(angle)
-        out: FloatArray = (math.sin((1 - w) * angle) * b + math.sin(w * angle) * g) / sin
-        return out
+        sb, sg = math.sin((1 - w) * angle), math.sin(w * angle)
+        return (sb * b0 + sg * g0) / sin, (sb * b1 + sg * g1) / sin, (sb * b2 + sg * g2) / sin
 
     def _proxy(self, t: float, position: FloatArray) -> Pose:
         p = self._plan
         assert p is not None
         i = self._index(t)
-        wobble = p["aim_noise"][i] * self.subject.aim_noise_rad
-        angle = norm3(wobble)
-        aim = p["aim"]
-        q = quat_multiply(quat_from_axis_angle(wobble, angle), aim) if angle > 0 else aim
-        return Pose(position + p["hand_noise"][i] + self._endpoint(t), q)
+        q = _wobbled(p["aim"].tolist(), p["aim_noise"][i], self.subject.aim_noise_rad)
+        return Pose._own(position + p["hand_noise"][i] + self._endpoint(t), np.array(q))
 
     def _see(self, robot: RobotState) -> None:
         """Keep the goal on the cup where it is now: a person watches the cup (and aims
