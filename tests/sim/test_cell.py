@@ -146,3 +146,26 @@ def test_several_cups_stand_apart_and_the_first_is_the_single_cup_case():
     )
     with pytest.raises(ConfigError, match="cups"):
         SceneConfig(cups=4)
+
+
+def test_the_robot_state_is_read_fresh_after_steps_and_resets(cell):
+    """The poses come through views made once: they must show the data as it is now."""
+    import mujoco
+
+    def fresh():
+        d = cell.data
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, d.site_xmat[mujoco.mj_name2id(cell.model, 6, "tcp")])
+        return d.site_xpos[mujoco.mj_name2id(cell.model, 6, "tcp")].tolist() + q.tolist()
+
+    for seed in (1, 2):
+        state = cell.reset(seed)
+        robot = cell.robot_state()
+        assert robot.cups[0].position.tolist() == state.cup.position.tolist()
+        above = state.cup.position + np.array([0.0, 0.0, 0.2])
+        for _ in range(30):
+            cell.step_toward(above, (1, 0, 0, 0), 1.0, False)
+        now = cell.robot_state()
+        assert [*now.gripper.position.tolist(), *now.gripper.wxyz.tolist()] == fresh()
+        assert np.linalg.norm(now.gripper.position - robot.gripper.position) > 0.01  # it moved
+        assert not now.gripper.position.flags.writeable  # a copy, frozen, not the view

@@ -11,7 +11,7 @@ import numpy.typing as npt
 from ..errors import ConfigError
 from ..geometry import Pose
 from ..pipeline import RobotState, Sample
-from ..quaternion import look_rotation, quat_from_axis_angle, quat_multiply
+from ..quaternion import look_rotation, quat_from_axis_angle_floats, quat_multiply_floats
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -80,9 +80,11 @@ class ScriptedReach:
         if st is None or st.aim is None or st.gaze is None:
             raise ConfigError("call reset() before sample()")
         s = min_jerk(t / self.reach_s)
-        proxy = Pose(st.start + s * (st.goal - st.start), st.aim)
-        axis = st.rng.normal(size=3)
-        noise = quat_from_axis_angle(axis, st.rng.normal(scale=self.head_noise_rad))
-        head = Pose(self.head, quat_multiply(noise, st.gaze))
+        proxy = Pose._own(st.start + s * (st.goal - st.start), st.aim.copy())
+        ax, ay, az = st.rng.normal(size=3).tolist()
+        angle = float(st.rng.normal(scale=self.head_noise_rad))
+        noise = quat_from_axis_angle_floats(ax, ay, az, angle)
+        q = quat_multiply_floats(noise, st.gaze.tolist())
+        head = Pose(self.head, q)
         closed = t >= self.reach_s + self.close_after_s
         return Sample(t, head, proxy, tracking=True, gripper_closed=closed)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -111,6 +112,7 @@ class Cell:
         #: The control period: ``substeps`` physics steps, [s].
         self.dt = self.physics_dt * self._substeps
         self._tcp = m.site("tcp").id
+        self._views: tuple[Any, Any, list[tuple[Any, Any]]] | None = None
         self._cup_site = m.site("cup_grasp").id
         self._cup_body = m.body("cup").id
         self._cup_qadr = m.joint("cup").qposadr[0]
@@ -272,9 +274,20 @@ class Cell:
 
     def tcp_pose(self) -> Pose:
         """The TCP pose."""
+        views = self._views
+        if views is None:
+            views = self._views = self._make_views()
         q = np.empty(4)
-        mujoco.mju_mat2Quat(q, self.data.site_xmat[self._tcp])
-        return Pose._own(self.data.site_xpos[self._tcp].copy(), q)
+        mujoco.mju_mat2Quat(q, views[1])
+        return Pose._own(views[0].copy(), q)
+
+    def _make_views(self) -> tuple[Any, Any, list[tuple[Any, Any]]]:
+        """Views into the data of the TCP's position and frame and each cup's grasp
+        point and orientation: made once (each ``data.site_xpos`` makes a new array
+        object), read per sample. The data's buffers live as long as the cell."""
+        d = self.data
+        cups = [(d.site_xpos[site], d.xquat[body]) for site, body, _ in self._cups]
+        return d.site_xpos[self._tcp], d.site_xmat[self._tcp], cups
 
     def cup_pose(self) -> Pose:
         """The cup's grasp point and orientation."""
@@ -285,11 +298,10 @@ class Cell:
 
     def cup_poses(self) -> tuple[Pose, ...]:
         """Every cup's grasp point and orientation; the first is the operator's goal."""
-        d = self.data
-        return tuple(
-            Pose._own(d.site_xpos[site].copy(), d.xquat[body].copy())
-            for site, body, _ in self._cups
-        )
+        views = self._views
+        if views is None:
+            views = self._views = self._make_views()
+        return tuple(Pose._own(pos.copy(), quat.copy()) for pos, quat in views[2])
 
     def robot_state(self) -> RobotState:
         """What the pipeline and the operator see: the gripper and the cups (cheaper than

@@ -209,6 +209,7 @@ class Session:
         n_samples = math.floor(cfg.seconds / period) + 1
         # Sample times as a message header holds them, so that a recording replays exactly.
         sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
+        send_at = sends.tolist()  # (compared every tick: floats, not numpy scalars)
         arrivals = cfg.latency.arrivals(sends, link_rng)
         # What the link delivers, in arrival order: (arrival, sample index); the faults
         # lose, repeat and reorder samples (none by default: each sample once, in order).
@@ -226,7 +227,7 @@ class Session:
         next_send = next_delivery = delivered = done = 0
         alpha_sum = path = peak = 0.0
         success_t: float | None = None
-        prev = cell.tcp_position().copy()
+        px, py, pz = cell.tcp_position().tolist()
         rec = _TickTracer(ticks, dt) if cfg.trace else None
         every_second = max(1, round(1.0 / dt))
         for tick in range(ticks):
@@ -234,13 +235,13 @@ class Session:
             if progress is not None and tick % every_second == 0:
                 progress(now, cfg.seconds)
             robot = None  # this tick's robot state, made once when needed
-            if next_send < n_samples and sends[next_send] <= now + 1e-12:
+            if next_send < n_samples and send_at[next_send] <= now + 1e-12:
                 robot = cell.robot_state()
                 views.append((float(seen_at[next_send]), robot))
                 while views and views[0][0] <= now + 1e-12:
                     view = views.popleft()[1]
-                while next_send < n_samples and sends[next_send] <= now + 1e-12:
-                    sample = self.operator.sample(float(sends[next_send]), view)
+                while next_send < n_samples and send_at[next_send] <= now + 1e-12:
+                    sample = self.operator.sample(send_at[next_send], view)
                     made.append(sample)
                     next_send += 1
                     if self.recorder is not None:
@@ -258,11 +259,12 @@ class Session:
                 shown = sample
             t_end = (tick + 1) * dt
             tcp = rollout.tick(t_end, now=now)
-            dx, dy, dz = (tcp - prev).tolist()
+            tx, ty, tz = tcp.tolist()
+            dx, dy, dz = tx - px, ty - py, tz - pz
             step = math.sqrt(dx * dx + dy * dy + dz * dz)
             path += step
             peak = max(peak, step / dt)
-            prev[:] = tcp
+            px, py, pz = tx, ty, tz
             if rec is not None:
                 rec.add(tick, cell.data.qpos[cell.controller.qadr], tcp, rollout.applied_speed)
             done = tick + 1
