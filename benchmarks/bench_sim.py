@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         (
             "Session vs bare mj_step (simulated time per wall time)",
-            f"{ratio:.2f}x",
+            f"{ratio:.3f}x",
             "≥ 0.3x",
             "met" if ratio >= 0.3 else "NOT met",
         ),
