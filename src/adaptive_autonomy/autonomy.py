@@ -129,7 +129,8 @@ def cost_to_go(distance: FloatArray, config: AutonomyConfig) -> FloatArray:
 
 def _normalise_clipped(logp: FloatArray, cap: float) -> FloatArray:
     """Probabilities from log-probabilities, the top one clipped at ``cap`` and the rest
-    rescaled to fill ``1 - cap`` (none reaches 0)."""
+    rescaled to fill ``1 - cap`` (none reaches 0). The array form: the predictors run
+    :func:`_normalise_clipped_floats`, which is tested to give its numbers exactly."""
     p = np.exp(logp - logp.max())
     p /= p.sum()
     n = p.size
