@@ -40,6 +40,17 @@ def test_the_goals_are_ratios_to_teleoperation_bounded_by_the_floor():
     assert g["goals"]["focused_time_S_over_D"]["met"]
 
 
+def test_a_d_path_of_zero_gives_undefined_ratios_not_a_crash():
+    # A kind whose distracted D trial held still (seed 11's first kinds run crashed here).
+    rows = [_row("1D", "0.0", "0.0"), _row("1I", "0.1", "0.0"), _row("1S", "0.0", "0.0"),
+            _row("0D", t="0.0"), _row("0I", t="3.3")]  # fmt: skip
+    g = goals(rows, None)
+    assert math.isnan(g["floor_over_D"])
+    for name in ("path_I_over_D", "path_S_over_D", "focused_time_I_over_D"):
+        assert math.isnan(g["goals"][name]["value"]) and not g["goals"][name]["met"]
+    assert "-" in kinds_markdown({"variants": {"v": {"safety_goals_by_kind": {"k": g}}}}, "v")
+
+
 def test_a_trial_where_alpha_never_falls_counts_against_the_median():
     rows = [_row("1I", "0.1", start="1.0"), {**_row("1D", "0.1", start="1.0"), "trial": "b"}]
     t = np.array([0.9, 1.0, 1.1, 1.2] * 2)

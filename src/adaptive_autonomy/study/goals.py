@@ -27,6 +27,12 @@ def _mean(rows: list[dict[str, str]], col: str, cond: str | None = None) -> floa
     return float(np.mean(vals)) if vals else math.nan
 
 
+def _ratio(num: float, den: float) -> float:
+    """num / den, NaN where the ratio is undefined (den 0 or NaN: no D path to compare
+    with, e.g. a kind whose distracted D trials all held still)."""
+    return num / den if den > 0 else math.nan
+
+
 def _goal(value: float, goal: float, at_most: bool, text: str) -> dict[str, Any]:
     met = bool(value <= goal) if at_most else bool(value >= goal)
     if not (math.isfinite(value) and math.isfinite(goal)):
@@ -70,23 +76,23 @@ def goals(rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None) -> 
     """The goals of one variant's trials (and samples)."""
     d = _mean(rows, "distracted_path_m", "1D")
     floor = _mean([r for r in rows if r["distractor"] == "1"], "floor_path_m")
-    f = floor / d if d > 0 else math.nan
+    f = _ratio(floor, d)
     out: dict[str, Any] = {"floor_path_m": floor, "floor_over_D": f}
     g: dict[str, Any] = {}
     g["path_I_over_D"] = _goal(
-        _mean(rows, "distracted_path_m", "1I") / d, max(0.35, 1.5 * f), True,
+        _ratio(_mean(rows, "distracted_path_m", "1I"), d), max(0.35, 1.5 * f), True,
         "≤ max(0.35, 1.5 × floor / D)",
     )  # fmt: skip
     g["path_S_over_D"] = _goal(
-        _mean(rows, "distracted_path_m", "1S") / d, max(0.25, 1.3 * f), True,
+        _ratio(_mean(rows, "distracted_path_m", "1S"), d), max(0.25, 1.3 * f), True,
         "≤ max(0.25, 1.3 × floor / D)",
     )  # fmt: skip
     t0 = _mean(rows, "completion_time_s", "0D")
     g["focused_time_I_over_D"] = _goal(
-        _mean(rows, "completion_time_s", "0I") / t0, 1.05, True, "≤ 1.05"
+        _ratio(_mean(rows, "completion_time_s", "0I"), t0), 1.05, True, "≤ 1.05"
     )
     g["focused_time_S_over_D"] = _goal(
-        _mean(rows, "completion_time_s", "0S") / t0, 1.00, True, "≤ 1.00"
+        _ratio(_mean(rows, "completion_time_s", "0S"), t0), 1.00, True, "≤ 1.00"
     )
     s_d = _mean(rows, "success", "1D")
     for mode in ("I", "S"):
