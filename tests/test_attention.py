@@ -4,6 +4,7 @@ presets, and the streaming and batch forms agreeing."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -25,14 +26,14 @@ def _min_jerk(s: float) -> float:
 
 
 def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
-          back_at: float | None = None, seed: int = 0):  # fmt: skip
-    """A focused reach toward the cup (the head on the cup, with 0.6 deg of noise); with
-    ``turn_at``, the head yaws 90 deg away in ``turn_s`` (min-jerk) and, with
-    ``back_at``, turns back the same way."""
+          back_at: float | None = None, seed: int = 0, reach_s: float = 3.0):  # fmt: skip
+    """A focused reach toward the cup in ``reach_s`` (the head on the cup, with 0.6 deg of
+    noise); with ``turn_at``, the head yaws 90 deg away in ``turn_s`` (min-jerk) and,
+    with ``back_at``, turns back the same way."""
     rng = np.random.default_rng(seed)
     n = round(seconds * RATE)
     t = np.arange(n) / RATE
-    hand = START + (CUP - START) * np.array([_min_jerk(x / 3.0) for x in t])[:, None]
+    hand = START + (CUP - START) * np.array([_min_jerk(x / reach_s) for x in t])[:, None]
     aim = look_rotation(CUP - START)
     proxy_q = np.tile(aim, (n, 1))
     look = look_rotation(CUP - HEAD)
@@ -61,12 +62,16 @@ def test_a_steady_focused_reach_keeps_alpha_at_or_above_0_9():
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_a_90_degree_head_turn_in_0_3_s_drops_alpha_below_0_5_within_0_12_s(seed):
-    """docs/method.md states it: within 0.12 s of the turn's start (at 90 Hz)."""
+def test_a_90_degree_head_turn_in_0_3_s_drops_alpha_below_0_5_within_0_1_s(seed):
+    """docs/method.md states it: within 0.1 s of the turn's start (at 90 Hz), a sample
+    sooner than with the growth added once (``gaze_lead_gain`` 1)."""
     t, *rest = reach(4.0, turn_at=1.5, seed=seed)
     alpha = np.array([e.alpha for e in stream(RECOMMENDED, t, *rest)])
     first = t[np.flatnonzero((t >= 1.5) & (alpha < 0.5))[0]]
-    assert first - 1.5 <= 0.12
+    assert first - 1.5 <= 0.1 + 1e-9
+    once = replace(RECOMMENDED, gaze_lead_gain=1.0)
+    alpha_once = np.array([e.alpha for e in stream(once, t, *rest)])
+    assert t[np.flatnonzero((t >= 1.5) & (alpha_once < 0.5))[0]] > first
     assert alpha[t < 1.5].min() >= 0.9  # no alarm before it
     thesis = np.array([e.alpha for e in stream(InferenceConfig(), t, *rest)])
     assert thesis[(t > 1.5) & (t < 2.0)].min() > 0.9  # the thesis's 1 m scales never fall
@@ -117,16 +122,22 @@ def test_the_rubber_target_does_not_follow_a_turned_away_head():
 def test_a_hand_at_rest_puts_the_arm_on_the_proxy_and_a_moving_one_is_pulled():
     """still_mps: the head ray misses the cup by 5 deg; once the hand rests at the cup
     the rubber target is the proxy, while it moves fast the pull is the thesis's."""
-    t, hp, hq, pp, pq = reach(4.5)
+    t, hp, hq, pp, pq = reach(2.5, reach_s=1.2)  # a 0.46 m reach, 0.72 m/s at its peak
     off = quat_from_axis_angle((0.0, 0.0, 1.0), math.radians(5.0))
     hq = np.array([quat_multiply(off, q) for q in hq])
     est = stream(RECOMMENDED, t, hp, hq, pp, pq)
     full = stream(InferenceConfig(**{**RECOMMENDED.to_dict(), "still_mps": 0.0}), t, hp, hq, pp, pq)
-    rest = [i for i in range(len(t)) if t[i] > 3.3]  # the reach ended at 3 s
+    rest = [i for i in range(len(t)) if t[i] > 1.5]  # the reach ended at 1.2 s
     for i in rest:
         np.testing.assert_allclose(est[i].rubber.position, pp[i], atol=1e-12)
     assert min(np.linalg.norm(full[i].rubber.position - pp[i]) for i in rest) > 0.01
-    fast = [i for i in range(len(t)) if 0.8 < t[i] < 2.2]  # the hand at > 0.1 m/s
+    lead = round(RECOMMENDED.gaze_lead_s * RATE)  # the speed over the lead, as the filter
+    speed = [np.linalg.norm(pp[i] - pp[max(i - lead, 0)]) / (t[i] - t[max(i - lead, 0)])
+             if i else 0.0 for i in range(len(t))]  # fmt: skip
+    # Fast now and a lead ago (the rubber target heads for the target of a lead ago).
+    quick = [v > RECOMMENDED.still_mps * 1.01 for v in speed]
+    fast = [i for i in range(lead + 1, len(t)) if all(quick[i - lead - 1 : i + 1])]
+    assert len(fast) > 20  # the middle of the reach
     for i in fast:
         np.testing.assert_allclose(est[i].rubber.position, full[i].rubber.position, atol=1e-12)
 
@@ -167,6 +178,7 @@ def test_bad_attention_options_are_clear_errors():
     with pytest.raises(ConfigError, match="presets"):
         InferenceConfig.preset("best")
     for bad in ({"release_s": -1.0}, {"hold_s": math.nan}, {"trust_alpha": 1.5},
-                {"gaze_cone_deg": 0.0}):  # fmt: skip
+                {"gaze_cone_deg": 0.0}, {"gaze_lead_gain": -1.0},
+                {"gaze_lead_gain": math.inf}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)

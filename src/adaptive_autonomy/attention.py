@@ -58,6 +58,7 @@ class AttentionParams:
     hold_s: float
     trust_alpha: float
     still_mps: float = 0.0
+    lead_gain: float = 1.0
 
     @property
     def plain(self) -> bool:
@@ -141,7 +142,8 @@ class AttentionFilter:
                 recent.popleft()
             grown = theta - recent[0][1] if recent else 0.0
             recent.append((t, theta))
-            raw *= gaze_score(theta + grown if grown > 0.0 else theta, p.cone, p.softness)
+            ahead = theta + p.lead_gain * grown if grown > 0.0 else theta
+            raw *= gaze_score(ahead, p.cone, p.softness)
         self._t, self._last_raw = t, raw
         alpha = raw
         if p.release_s > 0.0:

@@ -193,9 +193,9 @@ def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma,
 
 @numba.njit(**_JIT)
 def attention_chunk(
-    thesis, gaze, cone, softness, lead_s, release_s, hold_s, trust_alpha, still_mps, low,
-    ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc, rec, kept, pr,
-    heads,
+    thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
+    still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
+    rec, kept, pr, heads,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
@@ -232,7 +232,7 @@ def attention_chunk(
             grown = theta - rec[rh, 1] if rh < rt else 0.0
             rec[rt, 0], rec[rt, 1] = t, theta
             rt += 1
-            xx = ((theta + grown if grown > 0.0 else theta) - cone) / softness
+            xx = ((theta + lead_gain * grown if grown > 0.0 else theta) - cone) / softness
             raw *= 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
         prev_t = t
         alpha = raw
@@ -437,7 +437,8 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
     # reads the rubber targets it writes.
     attention_chunk(
         params.thesis, params.gaze, params.cone, params.softness, params.lead_s,
-        params.release_s, params.hold_s, params.trust_alpha, params.still_mps, LOW,
+        params.lead_gain, params.release_s, params.hold_s, params.trust_alpha,
+        params.still_mps, LOW,
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
         accepted, alpha, rubber, s.sc, rec, kept, pr, heads,
     )  # fmt: skip

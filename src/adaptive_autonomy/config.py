@@ -27,10 +27,11 @@ PRESETS: dict[str, dict[str, Any]] = {
         "gaze_cone_deg": 40.0,
         "gaze_softness_deg": 6.0,
         "gaze_lead_s": 0.1,
+        "gaze_lead_gain": 2.0,
         "release_s": 0.25,
         "hold_s": 0.15,
         "trust_alpha": 0.5,
-        "still_mps": 0.1,
+        "still_mps": 0.3,
     },
 }
 
@@ -62,8 +63,11 @@ class InferenceConfig:
         gaze_cone_deg: Half-angle of the cone around the head-to-proxy direction within
             which the head counts as on the work, [deg].
         gaze_softness_deg: Width of the score's logistic edge, [deg].
-        gaze_lead_s: What the gaze angle grew over this last stretch is added once more
-            before it is scored (a turn away is caught early), [s].
+        gaze_lead_s: What the gaze angle grew over this last stretch is added (times
+            ``gaze_lead_gain``) before it is scored (a turn away is caught early), [s].
+        gaze_lead_gain: How many times the growth over ``gaze_lead_s`` is added: the
+            angle is scored ``gaze_lead_gain * gaze_lead_s`` ahead at the head's mean
+            speed over ``gaze_lead_s``. 1: once.
         release_s: Attack and release: alpha drops at once and rises with this time
             constant, [s]. 0 (thesis): alpha is the score itself.
         hold_s: With ``release_s``: alpha rises only after the score has stayed at or
@@ -94,6 +98,7 @@ class InferenceConfig:
     gaze_cone_deg: float = 40.0
     gaze_softness_deg: float = 6.0
     gaze_lead_s: float = 0.1
+    gaze_lead_gain: float = 1.0
     release_s: float = 0.0
     hold_s: float = 0.0
     trust_alpha: float = 0.0
@@ -122,7 +127,7 @@ class InferenceConfig:
             raise ConfigError(f"resync_samples must be an int >= 1, got {self.resync_samples!r}")
         if self.confidence not in CONFIDENCES:
             raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
-        for name in ("gaze_lead_s", "release_s", "hold_s", "still_mps"):
+        for name in ("gaze_lead_s", "gaze_lead_gain", "release_s", "hold_s", "still_mps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{name} must be a number, got {value!r}")
@@ -157,6 +162,7 @@ class InferenceConfig:
             hold_s=float(self.hold_s),
             trust_alpha=float(self.trust_alpha),
             still_mps=float(self.still_mps),
+            lead_gain=float(self.gaze_lead_gain),
         )
 
     @classmethod

@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from adaptive_autonomy.presets import preset
 from adaptive_autonomy.study import StudyConfig
+from adaptive_autonomy.study.analysis import read_trials
 from adaptive_autonomy.study.experiment import run_experiment
 from adaptive_autonomy.study.runner import TRIAL_COLUMNS
 
@@ -100,6 +102,17 @@ def test_same_config_same_results(results, tmp_path):
         tmp_path / "b" / "trials.csv"
     ).read_text()
     assert a == b
+
+
+def test_the_recommended_variant_can_run_another_preset(tmp_path):
+    # benchmarks/tune_preset.py tries other values this way: given the thesis preset, the
+    # "recommended" variant's trials are the thesis variant's, field for field.
+    cfg = StudyConfig(seed=11, subjects=1, trials=2, calibrate=False, time_limit_s=14.0)
+    run_experiment(cfg, tmp_path, jobs=1, figures=False, recommended=preset("thesis"))
+    rows = read_trials(tmp_path / "trials.csv")
+    by = {v: [{**r, "variant": ""} for r in rows if r["variant"] == v]
+          for v in ("thesis", "recommended")}  # fmt: skip
+    assert len(by["thesis"]) == 2 and by["thesis"] == by["recommended"]
 
 
 def test_analyze_uses_rank_tests_for_likert_answers(tmp_path):

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..presets import preset
+from ..presets import Preset, preset
 from ..trials.config import StudyConfig, dump_toml
 from ..trials.protocol import plan_trials
 from .analysis import analyze
@@ -31,6 +31,7 @@ def run_experiment(
     record: bool = False,
     samples_format: str = "csv",
     executor: Executor | None = None,
+    recommended: Preset | None = None,
 ) -> dict[str, Any]:
     """Run the study into folder ``out`` and return the summary.
 
@@ -42,7 +43,9 @@ def run_experiment(
     samples.csv, config.toml, summary.json, figures and report.html. With ``record``,
     every trial of the reported variants is also recorded to a ROS 2 MCAP bag under
     ``out/bags/<variant>/``. ``executor`` (:mod:`~.executors`: a Ray cluster) runs the
-    trials instead of ``jobs`` local worker processes.
+    trials instead of ``jobs`` local worker processes. ``recommended`` replaces the
+    recommended preset of the "recommended" variant (to try other values of its
+    options: ``benchmarks/tune_preset.py``).
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -95,7 +98,8 @@ def run_experiment(
         )
         outcomes += calibrated
     if config.recommended:
-        recommended = preset("recommended")
+        if recommended is None:
+            recommended = preset("recommended")
         outcomes += run_trials(
             specs, config, "recommended", recommended, jobs, step("recommended"), bags, executor
         )

@@ -1,0 +1,128 @@
+"""Try other values of a preset's options on a tuning seed (never a reported one): how
+the recommended preset's values were chosen (docs/method.md, "Presets").
+
+Two measurements:
+
+- the default: the study (``aa experiment`` without the calibrated variant) on
+  ``--seed``, with the preset and the ``--set`` options as its "recommended" variant;
+  prints the safety goals, overall and per operator kind;
+- ``--paired-focus``: every focused trial of the study's plan run once in I and once in
+  D (same subject, seed and link), per kind. The study compares I's focused trials with
+  D's, which are other trials, so its ratio carries the spread between trials; this one
+  does not.
+
+    .venv/bin/python benchmarks/tune_preset.py --seed 11
+    .venv/bin/python benchmarks/tune_preset.py --seed 11 --set gaze_lead_gain=1
+    .venv/bin/python benchmarks/tune_preset.py --seed 7 --paired-focus --set still_mps=0.1
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+from collections import defaultdict
+from dataclasses import replace
+from typing import Any
+
+from adaptive_autonomy.config import InferenceConfig
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.presets import Preset, preset
+from adaptive_autonomy.study.experiment import run_experiment
+from adaptive_autonomy.study.goals import LABELS
+from adaptive_autonomy.study.runner import run_trial
+from adaptive_autonomy.trials.config import StudyConfig, load_config
+from adaptive_autonomy.trials.protocol import plan_trials
+
+
+def _value(text: str) -> object:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
+
+
+def _cell(goal: dict[str, Any]) -> str:
+    v = goal["value"]
+    text = "-" if v is None or not math.isfinite(v) else f"{v:.3f}"
+    return text if goal["met"] else f"**{text}**"
+
+
+def goals_table(summary: dict[str, Any]) -> str:
+    """The recommended variant's goals, a row per kind and one for all (bold: not met)."""
+    v = summary["variants"]["recommended"]
+    rows = [("all", v["safety_goals"]), *v["safety_goals_by_kind"].items()]
+    keys = list(v["safety_goals"]["goals"])
+    lines = ["| kind | met | " + " | ".join(LABELS[k] for k in keys) + " |"]
+    lines.append("| --- | --- |" + " --- |" * len(keys))
+    for kind, g in rows:
+        cells = " | ".join(_cell(g["goals"][k]) for k in keys)
+        lines.append(f"| {kind} | {g['met']} of {g['of']} | {cells} |")
+    return "\n".join(lines)
+
+
+def paired_focus(config: StudyConfig, behaviour: Preset) -> str:
+    """Focused completion time of I over D on the same trials, per kind."""
+    times: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    specs = [s for s in plan_trials(config) if not s.distractor]
+    for n, spec in enumerate(specs, start=1):
+        rows = [run_trial(replace(spec, mode=m), config, "paired", behaviour).row for m in "ID"]
+        t = [float(r["completion_time_s"]) for r in rows]
+        times[spec.kind].append((t[0], t[1]))
+        print(f"\r{n}/{len(specs)} focused trials", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    lines = ["| kind | trials | focused time, I / D (same trials) |", "| --- | --- | --- |"]
+    every = [x for v in times.values() for x in v]
+    for kind, pairs in [*sorted(times.items()), ("all", every)]:
+        ratio = sum(i for i, _ in pairs) / sum(d for _, d in pairs)
+        lines.append(f"| {kind} | {len(pairs)} | {ratio:.3f} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
+    ap.add_argument("--seed", type=int, default=11, help="the plan's seed (default 11)")
+    ap.add_argument("--preset", default="recommended", help="the preset (default recommended)")
+    ap.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                    help="an InferenceConfig option over the preset's (repeatable)")  # fmt: skip
+    ap.add_argument("--paired-focus", action="store_true",
+                    help="the focused trials in I and in D instead of the study")  # fmt: skip
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    args = ap.parse_args(argv)
+    if args.seed in (2020, 2021):
+        ap.error("2020 and 2021 are the reported seeds: tune on others")
+    over = {}
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set wants OPTION=VALUE, got {item!r}")
+        over[name] = _value(value)
+    try:
+        behaviour = preset(args.preset)
+        inference = InferenceConfig(**{**behaviour.inference.to_dict(), **over})
+    except (TypeError, ConfigError) as exc:
+        ap.error(str(exc))
+    behaviour = replace(behaviour, inference=inference)
+    config = replace(load_config(None), seed=args.seed, calibrate=False)
+    extra = f" with {', '.join(args.set)}" if args.set else ""
+    print(f"seed {args.seed}, {args.preset}{extra}")
+    if args.paired_focus:
+        print(paired_focus(config, behaviour))
+        return 0
+    with tempfile.TemporaryDirectory() as out:
+        summary = run_experiment(
+            config, out, jobs=args.jobs, figures=False, recommended=behaviour,
+            progress=lambda name, done, total: print(
+                f"\r{name}: {done}/{total}", end="", file=sys.stderr, flush=True
+            ),
+        )  # fmt: skip
+    print(file=sys.stderr)
+    print(goals_table(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
