@@ -1,7 +1,13 @@
 """Benchmarks of the simulated work cell: the IK step, a session's simulated seconds per
-wall second (the pipeline, the IK and the physics) against bare ``mj_step``'s measured in
-the same run, and whole study trials on one core. Writes the figures to
+second of CPU time (the pipeline, the IK and the physics) against bare ``mj_step``'s
+measured in the same round, and whole study trials on one core. Writes the figures to
 docs/performance.md (``--no-write`` to only print them).
+
+The rates are of this process's CPU time (``time.process_time``), not the wall clock:
+on a shared machine the wall clock also counts the time another tenant held the core,
+which moved the session's ratio to bare mj_step between 0.28x and 0.43x from one run to
+the next. Each round times bare mj_step and the session back to back; the figures are
+the median over the rounds, the ratio the median of each round's own ratio.
 
     make bench                  # or: .venv/bin/python benchmarks/bench_sim.py
 """
@@ -48,19 +54,19 @@ def bench_ik(cell: Cell, n: int) -> list[int]:
 def bench_bare(cell: Cell, n: int) -> float:
     """Bare mj_step, one physics step per call [steps/s]."""
     cell.reset(0)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(n):
         mujoco.mj_step(cell.model, cell.data)
-    return n / (time.perf_counter() - t0)
+    return n / (time.process_time() - t0)
 
 
 def bench_session(cell: Cell, seconds: float) -> float:
-    """Session.run of the scripted reach in mode I [simulated s per wall s]."""
+    """Session.run of the scripted reach in mode I [simulated s per CPU s]."""
     cfg = SessionConfig(mode="I", seconds=seconds, stop_on_success=False)
     session = Session(cell, ScriptedReach(), cfg)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     result = session.run(seed=0)
-    return result.ticks * cell.dt / (time.perf_counter() - t0)
+    return result.ticks * cell.dt / (time.process_time() - t0)
 
 
 def bench_session_physics(cell: Cell, seconds: float) -> float:
@@ -85,22 +91,22 @@ def bench_session_physics(cell: Cell, seconds: float) -> float:
 
 def bench_trials(n: int) -> float:
     """The default study's first ``n`` trials with the recommended preset, in this
-    process [simulated s per wall s]: study operators, the pipeline with the autonomy,
+    process [simulated s per CPU s]: study operators, the pipeline with the autonomy,
     the meter, each trial to its success or time-out."""
     cfg = StudyConfig()
     specs = plan_trials(cfg)[:n]
     run_trials(specs[:1], cfg, "recommended", preset("recommended"))  # warm: the cell, numba
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     out = run_trials(specs, cfg, "recommended", preset("recommended"))
-    wall = time.perf_counter() - t0
-    return sum(float(o.row["completion_time_s"]) for o in out) / wall
+    cpu = time.process_time() - t0
+    return sum(float(o.row["completion_time_s"]) for o in out) / cpu
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ik-steps", type=int, default=20_000)
-    ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per session")
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per session")
+    ap.add_argument("--rounds", type=int, default=9)
     ap.add_argument("--trials", type=int, default=40, help="study trials to time")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args(argv)
@@ -120,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     ik_p99 = float(np.percentile(lat, 99)) / 1000
     bare_rate = statistics.median(bare)
     bare_rtf, rtf = bare_rate * DT, statistics.median(full)
-    ratio = rtf / bare_rtf
+    ratio = statistics.median(f / (b * DT) for f, b in zip(full, bare, strict=True))
     hz = round(1 / cell.dt)
     rows = [
         ("IK step, median", f"{ik_med:.1f} µs", "", ""),
@@ -139,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             "",
         ),
         (
-            "Session vs bare mj_step (simulated time per wall time)",
+            "Session vs bare mj_step (simulated time per CPU time, per round)",
             f"{ratio:.3f}x",
             "≥ 0.3x",
             "met" if ratio >= 0.3 else "NOT met",
@@ -161,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
             f"`python benchmarks/bench_sim.py` ({args.ik_steps:,} IK steps; {args.rounds} "
             f"rounds of {args.seconds:g} simulated seconds of the scripted reach in mode I "
             f"and of bare mj_step, interleaved; then {args.trials} trials of the default "
-            "study; one core)."
+            "study; one core; rates of CPU time, medians over the rounds)."
         )
         write_block("bench_sim", note, rows)
     cell.close()

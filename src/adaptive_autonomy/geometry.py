@@ -35,7 +35,7 @@ def _frozen_array(values: npt.ArrayLike, shape: tuple[int, ...], name: str) -> F
     arr = np.array(values, dtype=np.float64)
     if arr.shape != shape:
         raise InputShapeError(f"{name} must have shape {shape}, got {arr.shape}")
-    arr.flags.writeable = False
+    arr.setflags(write=False)  # read-only (half the time of flags.writeable = False)
     return arr
 
 
@@ -62,8 +62,8 @@ class Pose:
         """A pose that takes over two new float64 arrays of shapes (3,) and (4,) that no
         one else holds (made by the caller for it): frozen, not copied."""
         pose = object.__new__(cls)
-        position.flags.writeable = False
-        wxyz.flags.writeable = False
+        position.setflags(write=False)
+        wxyz.setflags(write=False)
         object.__setattr__(pose, "position", position)
         object.__setattr__(pose, "wxyz", wxyz)
         return pose

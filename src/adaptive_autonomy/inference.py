@@ -75,7 +75,7 @@ class UserEstimate:
         a = self._array
         if a is None:
             a = np.array(self.floats)
-            a.flags.writeable = False
+            a.setflags(write=False)  # (half the time of flags.writeable = False)
             object.__setattr__(self, "_array", a)
         return a
 

@@ -7,6 +7,7 @@ from the samples, so a replay gives the same numbers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from .arbitration import SharedStep
@@ -220,10 +221,18 @@ def _sane(pose: object) -> bool:
     """True for a Pose (or a RobotState's gripper) that is valid and in the cell."""
     if isinstance(pose, RobotState):
         pose = pose.gripper
-    if not isinstance(pose, Pose) or not pose.is_valid():
+    if not isinstance(pose, Pose):
         return False
+    # Pose.is_valid, and the bound, in one pass over the floats.
     x, y, z = pose.position.tolist()
-    return abs(x) <= MAX_ABS_POSITION and abs(y) <= MAX_ABS_POSITION and abs(z) <= MAX_ABS_POSITION
+    w, qx, qy, qz = pose.wxyz.tolist()
+    isf = math.isfinite
+    return (
+        isf(x) and isf(y) and isf(z) and isf(w) and isf(qx) and isf(qy) and isf(qz)
+        and (w != 0.0 or qx != 0.0 or qy != 0.0 or qz != 0.0)
+        and abs(x) <= MAX_ABS_POSITION and abs(y) <= MAX_ABS_POSITION
+        and abs(z) <= MAX_ABS_POSITION
+    )  # fmt: skip
 
 
 def _checked(robot: RobotState | None) -> RobotState | None:
@@ -235,6 +244,7 @@ def _checked(robot: RobotState | None) -> RobotState | None:
     cups = robot.cups
     if not _sane(robot.gripper):
         return None
-    if all(_sane(c) for c in cups):
-        return robot
-    return RobotState(robot.t, robot.gripper, tuple(c for c in cups if _sane(c)))
+    for c in cups:
+        if not _sane(c):
+            return RobotState(robot.t, robot.gripper, tuple(c for c in cups if _sane(c)))
+    return robot

@@ -15,6 +15,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+import numpy as np
 import numpy.typing as npt
 
 from .arbitration import SpeedPolicy, blend
@@ -207,10 +208,13 @@ class Decision:
 
 def clean_pose(pose: Pose | None) -> Pose | None:
     """The pose with a unit quaternion, or None if it is not valid."""
-    if pose is None or not all(math.isfinite(v) for v in pose.position.tolist()):
+    if pose is None:
+        return None
+    x, y, z = pose.position.tolist()
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         return None
     q = unit_quaternion(*pose.wxyz.tolist())
-    return None if q is None else Pose(pose.position, q)
+    return None if q is None else Pose._own(pose.position.copy(), np.array(q))
 
 
 class ArbitrationStage:
