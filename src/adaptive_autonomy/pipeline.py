@@ -7,7 +7,6 @@ from the samples, so a replay gives the same numbers.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 from .arbitration import SharedStep
@@ -221,18 +220,10 @@ def _sane(pose: object) -> bool:
     """True for a Pose (or a RobotState's gripper) that is valid and in the cell."""
     if isinstance(pose, RobotState):
         pose = pose.gripper
-    if not isinstance(pose, Pose):
+    if not isinstance(pose, Pose) or not pose.is_valid():
         return False
-    # Pose.is_valid, and the bound, in one pass over the floats.
     x, y, z = pose.position.tolist()
-    w, qx, qy, qz = pose.wxyz.tolist()
-    isf = math.isfinite
-    return (
-        isf(x) and isf(y) and isf(z) and isf(w) and isf(qx) and isf(qy) and isf(qz)
-        and (w != 0.0 or qx != 0.0 or qy != 0.0 or qz != 0.0)
-        and abs(x) <= MAX_ABS_POSITION and abs(y) <= MAX_ABS_POSITION
-        and abs(z) <= MAX_ABS_POSITION
-    )  # fmt: skip
+    return abs(x) <= MAX_ABS_POSITION and abs(y) <= MAX_ABS_POSITION and abs(z) <= MAX_ABS_POSITION
 
 
 def _checked(robot: RobotState | None) -> RobotState | None:
