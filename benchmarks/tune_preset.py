@@ -4,7 +4,7 @@ the recommended preset's values were chosen (docs/method.md, "Presets").
 Two measurements:
 
 - the default: the study (``aa experiment`` without the calibrated variant) on
-  ``--seed``, with the preset and the ``--set`` options as its "recommended" variant;
+  ``--seed``, with the preset and the ``--param`` options as its "recommended" variant;
   prints the safety goals, overall and per operator kind;
 - ``--paired-focus``: every focused trial of the study's plan run once in I and once in
   D (same subject, seed and link), per kind. The study compares I's focused trials with
@@ -12,56 +12,27 @@ Two measurements:
   does not.
 
     .venv/bin/python benchmarks/tune_preset.py --seed 11
-    .venv/bin/python benchmarks/tune_preset.py --seed 11 --set gaze_lead_gain=1
-    .venv/bin/python benchmarks/tune_preset.py --seed 7 --paired-focus --set still_mps=0.1
+    .venv/bin/python benchmarks/tune_preset.py --seed 11 --param gaze_lead_gain=1
+    .venv/bin/python benchmarks/tune_preset.py --seed 7 --paired-focus --param still_mps=0.1
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 from collections import defaultdict
 from dataclasses import replace
-from typing import Any
 
+from adaptive_autonomy.cli.common import UsageError, parse_params
 from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.presets import Preset, preset
 from adaptive_autonomy.study.experiment import run_experiment
-from adaptive_autonomy.study.goals import LABELS
+from adaptive_autonomy.study.goals import goals_markdown, kinds_markdown
 from adaptive_autonomy.study.runner import run_trial
 from adaptive_autonomy.trials.config import StudyConfig, load_config
 from adaptive_autonomy.trials.protocol import plan_trials
-
-
-def _value(text: str) -> object:
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
-
-
-def _cell(goal: dict[str, Any]) -> str:
-    v = goal["value"]
-    text = "-" if v is None or not math.isfinite(v) else f"{v:.3f}"
-    return text if goal["met"] else f"**{text}**"
-
-
-def goals_table(summary: dict[str, Any]) -> str:
-    """The recommended variant's goals, a row per kind and one for all (bold: not met)."""
-    v = summary["variants"]["recommended"]
-    rows = [("all", v["safety_goals"]), *v["safety_goals_by_kind"].items()]
-    keys = list(v["safety_goals"]["goals"])
-    lines = ["| kind | met | " + " | ".join(LABELS[k] for k in keys) + " |"]
-    lines.append("| --- | --- |" + " --- |" * len(keys))
-    for kind, g in rows:
-        cells = " | ".join(_cell(g["goals"][k]) for k in keys)
-        lines.append(f"| {kind} | {g['met']} of {g['of']} | {cells} |")
-    return "\n".join(lines)
 
 
 def paired_focus(config: StudyConfig, behaviour: Preset) -> str:
@@ -86,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=11, help="the plan's seed (default 11)")
     ap.add_argument("--preset", default="recommended", help="the preset (default recommended)")
-    ap.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+    ap.add_argument("--param", action="append", default=[], metavar="OPTION=VALUE",
                     help="an InferenceConfig option over the preset's (repeatable)")  # fmt: skip
     ap.add_argument("--paired-focus", action="store_true",
                     help="the focused trials in I and in D instead of the study")  # fmt: skip
@@ -94,20 +65,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.seed in (2020, 2021):
         ap.error("2020 and 2021 are the reported seeds: tune on others")
-    over = {}
-    for item in args.set:
-        name, sep, value = item.partition("=")
-        if not sep:
-            ap.error(f"--set wants OPTION=VALUE, got {item!r}")
-        over[name] = _value(value)
     try:
+        over = parse_params(args.param)
         behaviour = preset(args.preset)
         inference = InferenceConfig(**{**behaviour.inference.to_dict(), **over})
-    except (TypeError, ConfigError) as exc:
+    except (TypeError, ConfigError, UsageError) as exc:
         ap.error(str(exc))
     behaviour = replace(behaviour, inference=inference)
     config = replace(load_config(None), seed=args.seed, calibrate=False)
-    extra = f" with {', '.join(args.set)}" if args.set else ""
+    extra = f" with {', '.join(args.param)}" if args.param else ""
     print(f"seed {args.seed}, {args.preset}{extra}")
     if args.paired_focus:
         print(paired_focus(config, behaviour))
@@ -120,7 +86,9 @@ def main(argv: list[str] | None = None) -> int:
             ),
         )  # fmt: skip
     print(file=sys.stderr)
-    print(goals_table(summary))
+    # The tables of docs/study.md: the goals of both variants, then the recommended per kind.
+    print(goals_markdown(summary))
+    print(kinds_markdown(summary, "recommended"))
     return 0
 
 
