@@ -169,3 +169,29 @@ def test_the_robot_state_is_read_fresh_after_steps_and_resets(cell):
         assert [*now.gripper.position.tolist(), *now.gripper.wxyz.tolist()] == fresh()
         assert np.linalg.norm(now.gripper.position - robot.gripper.position) > 0.01  # it moved
         assert not now.gripper.position.flags.writeable  # a copy, frozen, not the view
+
+
+def test_the_table_collides_as_a_plane_or_as_its_box():
+    """By default the table's top is a plane (cheaper contacts; a cup past the edge stays
+    at the table's height); with table="box" a cup placed past the edge falls."""
+    from adaptive_autonomy.sim import Cell
+    from adaptive_autonomy.sim.scene import SceneConfig
+
+    heights = {}
+    for table in ("plane", "box"):
+        cell = Cell(CellConfig(scene=SceneConfig(table=table)))
+        assert cell.config.scene.table == table
+        st = cell.reset(0)
+        on_table = st.cup.position.copy()
+        for _ in range(50):  # on the table both stand still
+            cell.step_toward(cell.tcp_position().copy(), cell.tcp_pose().wxyz, 0.0, False)
+        np.testing.assert_allclose(cell.state().cup.position, on_table, atol=1e-3)
+        cell.place_cup(np.array([1.5, 0.0, on_table[2]]))  # past the edge (x <= 1.3)
+        for _ in range(60):
+            cell.step_toward(cell.tcp_position().copy(), cell.tcp_pose().wxyz, 0.0, False)
+        heights[table] = float(cell.state().cup.position[2])
+        cell.close()
+    assert heights["plane"] == pytest.approx(on_table[2], abs=1e-3)
+    assert heights["box"] < on_table[2] - 0.3  # it fell
+    with pytest.raises(ConfigError, match="table"):
+        SceneConfig(table="glass")

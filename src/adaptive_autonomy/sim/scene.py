@@ -1,5 +1,7 @@
 """The work cell as MJCF, generated in code: the UR10 on a table, a two-finger gripper,
-a cup, visual-only markers and cameras. Nothing is downloaded."""
+a cup, visual-only markers and cameras. Nothing is downloaded.
+
+What collides: the cups, the finger pads and the table (``SceneConfig.table``)."""
 
 from __future__ import annotations
 
@@ -28,6 +30,8 @@ TORQUE_LIMITS = (330, 330, 150, 56, 56, 56)
 #: Named cameras for rendering.
 CAMERAS = ("front", "side", "top")
 
+#: What of the table can collide (``SceneConfig.table``).
+TABLES = ("plane", "box")
 #: The physics period the cell is built with [s] (500 Hz); read it back from the model
 #: (``Cell.physics_dt``; the control period is ``Cell.dt``).
 DT = 0.002
@@ -44,6 +48,13 @@ class SceneConfig:
         table_top: Height of the table top; the robot base stands on it, [m].
         cups: How many cups stand on the table (1-3). The first is the one the operator
             reaches for; the others make the goal ambiguous for the autonomy side.
+        table: What of the table collides. "plane" (the default): a plane at its top
+            (the box is only drawn) and no floor. A cylinder on a plane is one of
+            MuJoCo's analytic pairs, where on a box it takes the general convex test, so
+            a physics step costs about four fifths as much (docs/sim.md, "The faster
+            simulator"); the plane is unbounded, so a cup pushed past the table's edge
+            stays at its height instead of falling. "box": the box and the floor, as
+            drawn.
     """
 
     cup_radius: float = 0.04
@@ -51,12 +62,15 @@ class SceneConfig:
     cup_mass: float = 0.2
     table_top: float = 0.0
     cups: int = 1
+    table: str = "plane"
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.cups, int) and 1 <= self.cups <= len(CUP_NAMES)):
-            from ..errors import ConfigError
+        from ..errors import ConfigError
 
+        if not (isinstance(self.cups, int) and 1 <= self.cups <= len(CUP_NAMES)):
             raise ConfigError(f"cups must be 1 to {len(CUP_NAMES)}, got {self.cups!r}")
+        if self.table not in TABLES:
+            raise ConfigError(f"table must be one of {list(TABLES)}, got {self.table!r}")
 
 
 def _gripper() -> str:
@@ -129,6 +143,14 @@ def cell_mjcf(config: SceneConfig | None = None) -> str:
     )
     home = " ".join(repr(q) for q in HOME)
     top = c.table_top
+    plane = c.table == "plane"
+    drawn = ' contype="0" conaffinity="0"' if plane else ""
+    table_top = (
+        f'<geom name="table_top" type="plane" size="0.8 0.8 0.1" pos="0.5 0 {top}" '
+        'rgba="0 0 0 0" group="3" friction="0.8 0.02 0.002"/>'
+        if plane
+        else ""
+    )
     cups_home = " ".join(
         f"{x} {y} {top + c.cup_half_height} 1 0 0 0" for x, y in _CUP_HOME[: c.cups]
     )
@@ -158,8 +180,9 @@ def cell_mjcf(config: SceneConfig | None = None) -> str:
   <worldbody>
     <light name="key" pos="0.5 -1.5 2.5" dir="-0.2 0.6 -1" diffuse="0.8 0.8 0.8"/>
     <light name="fill" pos="-1 1 2" dir="0.5 -0.3 -1" diffuse="0.4 0.4 0.4"/>
-    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 {top - 0.75}" material="floor"/>
-    <geom name="table" type="box" size="0.8 0.8 0.025" pos="0.5 0 {top - 0.025}" rgba="0.55 0.42 0.3 1" friction="0.8 0.02 0.002"/>
+    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 {top - 0.75}" material="floor"{drawn}/>
+    <geom name="table" type="box" size="0.8 0.8 0.025" pos="0.5 0 {top - 0.025}" rgba="0.55 0.42 0.3 1" friction="0.8 0.02 0.002"{drawn}/>
+    {table_top}
     <geom name="base" type="cylinder" size="0.08 0.04" pos="0 0 {top + 0.04}" contype="0" conaffinity="0" rgba="0.3 0.3 0.32 1"/>
     <camera name="front" pos="1.9 -1.3 1.2" xyaxes="0.56 0.83 0 -0.35 0.24 0.9"/>
     <camera name="side" pos="0.5 -2.2 0.7" xyaxes="1 0 0 0 0.25 1"/>
