@@ -40,6 +40,24 @@ def test_the_goals_are_ratios_to_teleoperation_bounded_by_the_floor():
     assert g["goals"]["focused_time_S_over_D"]["met"]
 
 
+def test_each_mode_is_also_set_against_its_own_trials_floor():
+    # The I trials here are harder than the D trials (their oracle travels more): against
+    # the pooled floor I misses its goal, against its own trials' floor it is at 1.2 floors.
+    rows = [
+        _row("1D", "0.4", "0.05"), _row("1I", "0.3", "0.25"), _row("1S", "0.05", "0.1"),
+        _row("0D"), _row("0I"), _row("0S"),
+    ]  # fmt: skip
+    g = goals(rows, None)
+    assert g["over_own_floor"]["I"] == pytest.approx(1.2)
+    assert g["over_own_floor"]["S"] == pytest.approx(0.5)
+    assert not g["goals"]["path_I_over_D"]["met"]  # I / D 0.75 > 1.5 x pooled floor / D 0.5
+    text = goals_markdown({"variants": {"x": {"safety_goals": g}}})
+    assert (
+        "| (diagnostic) path while distracted over the oracle's on the same trials, "
+        "I / S | | 1.200 / 0.500 |" in text
+    )
+
+
 def test_a_d_path_of_zero_gives_undefined_ratios_not_a_crash():
     # A kind whose distracted D trial held still (seed 11's first kinds run crashed here).
     rows = [_row("1D", "0.0", "0.0"), _row("1I", "0.1", "0.0"), _row("1S", "0.0", "0.0"),

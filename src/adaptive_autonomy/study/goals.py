@@ -78,6 +78,12 @@ def goals(rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None) -> 
     floor = _mean([r for r in rows if r["distractor"] == "1"], "floor_path_m")
     f = _ratio(floor, d)
     out: dict[str, Any] = {"floor_path_m": floor, "floor_over_D": f}
+    # The goals hold each mode to the floor of all distracted trials; the modes' trials
+    # differ, so beside it: each mode's path over its own trials' oracle (paired).
+    out["over_own_floor"] = {
+        m: _ratio(_mean(rows, "distracted_path_m", f"1{m}"), _mean(rows, "floor_path_m", f"1{m}"))
+        for m in ("I", "S")
+    }
     g: dict[str, Any] = {}
     g["path_I_over_D"] = _goal(
         _ratio(_mean(rows, "distracted_path_m", "1I"), d), max(0.35, 1.5 * f), True,
@@ -179,6 +185,15 @@ def goals_markdown(summary: dict[str, Any]) -> str:
         lines.append(
             f"| (diagnostic) share of the AUC's loss in the first {within:g} s of each look "
             "away / AUC without those samples | | " + " | ".join(cells) + " |"
+        )
+    if all("over_own_floor" in sg[v] for v in variants):
+        cells = [
+            f"{_num(sg[v]['over_own_floor']['I'])} / {_num(sg[v]['over_own_floor']['S'])}"
+            for v in variants
+        ]
+        lines.append(
+            "| (diagnostic) path while distracted over the oracle's on the same trials, "
+            "I / S | | " + " | ".join(cells) + " |"
         )
     met = " | ".join(f"{sg[v]['met']} of {sg[v]['of']}" for v in variants)
     lines.append(f"| goals met | | {met} |")
