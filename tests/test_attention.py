@@ -142,6 +142,32 @@ def test_a_hand_at_rest_puts_the_arm_on_the_proxy_and_a_moving_one_is_pulled():
         np.testing.assert_allclose(est[i].rubber.position, full[i].rubber.position, atol=1e-12)
 
 
+def test_a_head_on_the_goal_before_the_hand_gets_there_is_on_the_work_with_the_ray():
+    """gaze_ray: an operator whose eyes and head go to the cup first (Land and Hayhoe),
+    in 0.2 s, while the hand, pointing at the cup, starts 0.15 s later and arrives in
+    1.2 s. Seen from a head 0.5 m from the work the cup and the hand's start lie ~38 deg
+    apart: measured at the proxy alone the quick shift sets alpha off (the lead scores it
+    further on still); with the ray the head looks where the hand points."""
+    head = np.array([0.65, -0.3, 0.5])
+    n = round(2.0 * RATE)
+    t = np.arange(n) / RATE
+    look = [START + (CUP - START) * _min_jerk(x / 0.2) for x in t]
+    hand = np.array([START + (CUP - START) * _min_jerk((x - 0.15) / 1.2) for x in t])
+    hq = np.array([look_rotation(g - head) for g in look])
+    pq = np.tile(look_rotation(CUP - START), (n, 1))
+    hp = np.tile(head, (n, 1))
+    a, b = CUP - head, START - head
+    assert math.degrees(math.acos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))) > 35.0
+    ray = np.array([e.alpha for e in stream(RECOMMENDED, t, hp, hq, hand, pq)])
+    assert RECOMMENDED.gaze_ray and ray.min() >= 0.9, ray.min()
+    at_hand = replace(RECOMMENDED, gaze_ray=False)
+    assert min(e.alpha for e in stream(at_hand, t, hp, hq, hand, pq)) < 0.5
+    # A turn away is still caught: the ray points at the cup, not where the head turns.
+    t2, *rest = reach(4.0, turn_at=1.5)
+    alpha = np.array([e.alpha for e in stream(RECOMMENDED, t2, *rest)])
+    assert t2[np.flatnonzero((t2 >= 1.5) & (alpha < 0.5))[0]] - 1.5 <= 0.1 + 1e-9
+
+
 @pytest.mark.parametrize("preset", ["thesis", "recommended"])
 def test_streaming_and_batch_agree_for_every_preset(preset):
     rng = np.random.default_rng(5)
@@ -179,6 +205,6 @@ def test_bad_attention_options_are_clear_errors():
         InferenceConfig.preset("best")
     for bad in ({"release_s": -1.0}, {"hold_s": math.nan}, {"trust_alpha": 1.5},
                 {"gaze_cone_deg": 0.0}, {"gaze_lead_gain": -1.0},
-                {"gaze_lead_gain": math.inf}):  # fmt: skip
+                {"gaze_lead_gain": math.inf}, {"gaze_ray": 1}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)

@@ -8,10 +8,13 @@ Three parts, each a named option:
   the head's forward ray and the direction from the head to the interaction proxy. A
   person working looks where the hand works (Land and Hayhoe: the eyes lead the hand to
   its target, a few tens of degrees at most); a person who turns to a distractor looks
-  away from the hand. The score is a logistic of theta around ``gaze_cone_deg``, with a
-  lead: what theta grew over the last ``gaze_lead_s`` is added once more (a head turning
-  away is caught before it has turned far; a quick shift of a few degrees between points
-  of the work adds only those few degrees).
+  away from the hand. With ``gaze_ray``, theta is the smaller of that angle and the
+  angle to the proxy ray's point nearest the head's ray: looking where the hand points
+  (the goal, which the eyes reach before the hand) counts as on the work too. The score
+  is a logistic of theta around ``gaze_cone_deg``, with a lead: what theta grew over the
+  last ``gaze_lead_s`` is added ``gaze_lead_gain`` times (a head turning away is caught
+  before it has turned far; a quick shift of a few degrees between points of the work
+  adds only those few degrees).
 - **Attack and release** (``release_s > 0``): the confidence drops at once to a lower
   score, and rises toward a higher one only after the score has stayed up for
   ``hold_s``, with time constant ``release_s`` (hysteresis: a glance back does not
@@ -59,6 +62,7 @@ class AttentionParams:
     trust_alpha: float
     still_mps: float = 0.0
     lead_gain: float = 1.0
+    ray: bool = False
 
     @property
     def plain(self) -> bool:
@@ -205,6 +209,9 @@ def filter_batch(
     alpha: Any,
     rubber: Any,
     accepted: Any,
+    proxy_wxyz: Any = None,
+    rays: bool = False,
+    parallel_tol: float = 1e-12,
 ) -> tuple[Any, Any]:
     """The attention pass of :func:`~adaptive_autonomy.batch.infer_batch`: (alpha,
     rubber) after it. The very scalar steps of the streaming form, sample by sample
@@ -215,9 +222,16 @@ def filter_batch(
         t, head_pos, head_wxyz, proxy_pos: The input, shapes (N,), (N, 3), (N, 4), (N, 3).
         target, alpha, rubber: The thesis's estimates, shapes (N, 3), (N,), (N, 3).
         accepted: Which samples were accepted, shape (N,).
+        proxy_wxyz, rays, parallel_tol: The proxy's quaternions, shape (N, 4), and the
+            lines' options, for ``params.ray`` (the angle to the proxy ray's closest
+            point, found as the streaming form finds it).
     """
-    from .geometry import forward_scalar
+    from .geometry import closest_scalar, forward_scalar
     from .quaternion import unit_quaternion
+
+    if params.ray and proxy_wxyz is None:
+        raise ValueError("the ray's gaze angle needs proxy_wxyz")
+    pq = proxy_wxyz.tolist() if params.ray else None
 
     out_alpha = alpha.copy()
     out_rubber = rubber.copy()
@@ -235,6 +249,12 @@ def filter_batch(
         vh = forward_scalar(q[0], q[1], q[2], q[3], axis)
         (hx, hy, hz), (px, py, pz) = hp[i], pp[i]
         theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
+        if pq is not None:
+            qp = unit_quaternion(*pq[i])
+            assert qp is not None  # an accepted sample has a valid proxy
+            vp = forward_scalar(qp[0], qp[1], qp[2], qp[3], axis)
+            pb = closest_scalar((hx, hy, hz), vh, (px, py, pz), vp, rays, parallel_tol)[3]
+            theta = min(theta, gaze_angle(hx, hy, hz, vh, pb[0], pb[1], pb[2]))
         a, _, (gx, gy, gz) = f.step(
             ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz)
         )

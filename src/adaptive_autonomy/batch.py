@@ -341,8 +341,9 @@ def _infer_stream(
     from .attention import filter_batch
 
     alpha, rubber = filter_batch(
-        params, cfg.axis, ts, hp, hq, pp, est.target, est.alpha, est.rubber, accepted
-    )
+        params, cfg.axis, ts, hp, hq, pp, est.target, est.alpha, est.rubber, accepted,
+        pq, cfg.rays, cfg.parallel_tol,
+    )  # fmt: skip
     return replace(est, alpha=alpha, rubber=rubber)
 
 

@@ -195,13 +195,15 @@ def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma,
 def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
-    rec, kept, pr, heads,
+    rec, kept, pr, heads, ray, quat, along,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
     high_since, has_trusted, trusted xyz, has_last, last rubber xyz); ``rec`` (t,
     theta), ``kept`` (t, g xyz) and ``pr`` (t, p xyz): its lead windows, the entries
-    carried in first, then room for this chunk's; ``heads``: (head, tail) of each."""
+    carried in first, then room for this chunk's; ``heads``: (head, tail) of each.
+    ``ray``: the gaze angle is also taken to the proxy ray's closest point, from the unit
+    proxy quaternions ``quat`` and ``along`` (``lines_kernel``'s)."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
     prev_t, state, high_since = sc[0], sc[1], sc[2]
@@ -223,6 +225,15 @@ def attention_chunk(
         cy = vz * ux - vx * uz
         cz = vx * uy - vy * ux
         theta = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vx * ux + vy * uy + vz * uz)
+        if ray:
+            bx, by, bz = _forward(quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3], ax, ay, az)
+            u = along[i]
+            ux, uy, uz = px + u * bx - hx, py + u * by - hy, pz + u * bz - hz
+            cx = vy * uz - vz * uy
+            cy = vz * ux - vx * uz
+            cz = vx * uy - vy * ux
+            th = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vx * ux + vy * uy + vz * uz)
+            theta = min(theta, th)
         t = ts[i]
         dt = t - prev_t
         raw = al[i] if thesis else 1.0
@@ -397,8 +408,9 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
     geo = np.empty(n, dtype=np.uint8)
     count = np.empty(n, dtype=np.int64)
     last = np.empty(n, dtype=np.int64)
+    along = np.empty(n)
     lines_kernel(hp, hq, pp, pq, cfg.rays, axis, cfg.parallel_tol, cfg.max_abs_position, flags,
-                 point, quat, dist, geo)  # fmt: skip
+                 point, quat, dist, geo, along)  # fmt: skip
     rejected = window_chunk(
         ts, c(good), base, cfg.window_s, max_samples, flags, point, target, sigma, count, last,
         s.ring_t, s.ring_block, s.ring_ex, s.totals, s.gs, s.g_cur, s.inc, s.ist,
@@ -440,7 +452,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         params.lead_gain, params.release_s, params.hold_s, params.trust_alpha,
         params.still_mps, LOW,
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
-        accepted, alpha, rubber, s.sc, rec, kept, pr, heads,
+        accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray, quat, along,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
     return est

@@ -60,9 +60,10 @@ def _forward(w, x, y, z, ax, ay, az):
 
 
 @numba.njit(parallel=True, **_JIT)
-def lines_kernel(hp, hq, pp, pq, rays, axis, tol, lim, flags, point, quat, dist, geo):
+def lines_kernel(hp, hq, pp, pq, rays, axis, tol, lim, flags, point, quat, dist, geo, along):
     """Per sample: validity (flags), inferred point, unit proxy quaternion, line distance
-    and geometry flags, as ``closest_scalar``."""
+    and geometry flags, as ``closest_scalar``; ``along``: how far along the proxy's
+    forward the closest point lies (its u)."""
     ax, ay, az = axis[0], axis[1], axis[2]
     for i in numba.prange(hp.shape[0]):
         hx, hy, hz = hp[i, 0], hp[i, 1], hp[i, 2]
@@ -128,6 +129,7 @@ def lines_kernel(hp, hq, pp, pq, rays, axis, tol, lim, flags, point, quat, dist,
         dz = pbz - paz
         dist[i] = math.sqrt(dx * dx + dy * dy + dz * dz)
         geo[i] = g
+        along[i] = uu
         point[i, 0] = 0.5 * (pax + pbx)
         point[i, 1] = 0.5 * (pay + pby)
         point[i, 2] = 0.5 * (paz + pbz)

@@ -144,6 +144,7 @@ class HeadHandInference:
         self._axis = self.config.axis
         params = self.config.attention
         self._attention = None if params.plain else AttentionFilter(params)
+        self._ray = params.ray
         self.reset()
 
     def reset(self) -> None:
@@ -302,6 +303,8 @@ class HeadHandInference:
         gx, gy, gz = cx, cy, cz  # where the rubber target heads
         if self._attention is not None:
             theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
+            if self._ray:
+                theta = min(theta, gaze_angle(hx, hy, hz, vh, pb[0], pb[1], pb[2]))
             alpha, _, (gx, gy, gz) = self._attention.step(
                 t, theta, alpha, (cx, cy, cz), (px, py, pz)
             )
