@@ -59,7 +59,7 @@ def add(sub: argparse._SubParsersAction) -> None:
             "fast CSV engine need the [io] extra: pyarrow). Input columns: t, head_x, "
             "head_y, head_z, head_qw, head_qx, head_qy, "
             "head_qz, proxy_x, ..., proxy_qz (metres, seconds, quaternions w x y z). The "
-            "defaults are the thesis's method."
+            "default is the recommended preset; --preset thesis is the thesis's method."
         ),
     )
     p.add_argument(
