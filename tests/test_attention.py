@@ -143,7 +143,7 @@ def test_a_hand_at_rest_puts_the_arm_on_the_proxy_and_a_moving_one_is_pulled():
 
 
 def test_a_head_on_the_goal_before_the_hand_gets_there_is_on_the_work_with_the_ray():
-    """gaze_ray: an operator whose eyes and head go to the cup first (Land and Hayhoe),
+    """gaze_ray_m: an operator whose eyes and head go to the cup first (Land and Hayhoe),
     in 0.2 s, while the hand, pointing at the cup, starts 0.15 s later and arrives in
     1.2 s. Seen from a head 0.5 m from the work the cup and the hand's start lie ~38 deg
     apart: measured at the proxy alone the quick shift sets alpha off (the lead scores it
@@ -159,13 +159,35 @@ def test_a_head_on_the_goal_before_the_hand_gets_there_is_on_the_work_with_the_r
     a, b = CUP - head, START - head
     assert math.degrees(math.acos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))) > 35.0
     ray = np.array([e.alpha for e in stream(RECOMMENDED, t, hp, hq, hand, pq)])
-    assert RECOMMENDED.gaze_ray and ray.min() >= 0.9, ray.min()
-    at_hand = replace(RECOMMENDED, gaze_ray=False)
+    assert RECOMMENDED.gaze_ray_m > 0 and ray.min() >= 0.9, ray.min()
+    at_hand = replace(RECOMMENDED, gaze_ray_m=0.0)
     assert min(e.alpha for e in stream(at_hand, t, hp, hq, hand, pq)) < 0.5
     # A turn away is still caught: the ray points at the cup, not where the head turns.
     t2, *rest = reach(4.0, turn_at=1.5)
     alpha = np.array([e.alpha for e in stream(RECOMMENDED, t2, *rest)])
     assert t2[np.flatnonzero((t2 >= 1.5) & (alpha < 0.5))[0]] - 1.5 <= 0.1 + 1e-9
+
+
+def test_the_ray_counts_only_within_gaze_ray_m_of_the_hand():
+    """The hand points past the operator's side; the head turns to a point 3 m out along
+    that ray. Within 1 m the ray would be on the work, but that point is 55 deg from the
+    ray's point 1 m out and 135 deg from the hand: caught. Without the cap the head would
+    look where the hand points, and count as on the work."""
+    n = round(3.0 * RATE)
+    t = np.arange(n) / RATE
+    aim = np.array([0.0, -1.0, 0.0])
+    hand = np.array([0.5, 0.0, 0.6])
+    head = np.array([0.0, -0.8, 0.6])
+    pp, hp = np.tile(hand, (n, 1)), np.tile(head, (n, 1))
+    pq = np.tile(look_rotation(aim), (n, 1))
+    far = hand + 3.0 * aim
+    look = [hand + (far - hand) * _min_jerk((x - 1.0) / 0.3) for x in t]
+    hq = np.array([look_rotation(g - head) for g in look])
+    late = t > 1.6
+    capped = np.array([e.alpha for e in stream(RECOMMENDED, t, hp, hq, pp, pq)])
+    assert RECOMMENDED.gaze_ray_m == 1.0 and capped[late].max() < 0.5
+    uncapped = replace(RECOMMENDED, gaze_ray_m=100.0)
+    assert min(e.alpha for e in stream(uncapped, t, hp, hq, pp, pq)) >= 0.9
 
 
 @pytest.mark.parametrize("preset", ["thesis", "recommended"])
@@ -205,6 +227,7 @@ def test_bad_attention_options_are_clear_errors():
         InferenceConfig.preset("best")
     for bad in ({"release_s": -1.0}, {"hold_s": math.nan}, {"trust_alpha": 1.5},
                 {"gaze_cone_deg": 0.0}, {"gaze_lead_gain": -1.0},
-                {"gaze_lead_gain": math.inf}, {"gaze_ray": 1}):  # fmt: skip
+                {"gaze_lead_gain": math.inf}, {"gaze_ray_m": -1.0},
+                {"gaze_ray_m": math.nan}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)

@@ -8,9 +8,10 @@ Three parts, each a named option:
   the head's forward ray and the direction from the head to the interaction proxy. A
   person working looks where the hand works (Land and Hayhoe: the eyes lead the hand to
   its target, a few tens of degrees at most); a person who turns to a distractor looks
-  away from the hand. With ``gaze_ray``, theta is the smaller of that angle and the
-  angle to the proxy ray's point nearest the head's ray: looking where the hand points
-  (the goal, which the eyes reach before the hand) counts as on the work too. The score
+  away from the hand. With ``gaze_ray_m``, theta is the smaller of that angle and the
+  angle to the point of the proxy's ray (within ``gaze_ray_m`` of the proxy) nearest the
+  head's ray: looking where the hand points (the goal, which the eyes reach before the
+  hand) counts as on the work too. The score
   is a logistic of theta around ``gaze_cone_deg``, with a lead: what theta grew over the
   last ``gaze_lead_s`` is added ``gaze_lead_gain`` times (a head turning away is caught
   before it has turned far; a quick shift of a few degrees between points of the work
@@ -62,7 +63,7 @@ class AttentionParams:
     trust_alpha: float
     still_mps: float = 0.0
     lead_gain: float = 1.0
-    ray: bool = False
+    ray_m: float = 0.0
 
     @property
     def plain(self) -> bool:
@@ -223,15 +224,16 @@ def filter_batch(
         target, alpha, rubber: The thesis's estimates, shapes (N, 3), (N,), (N, 3).
         accepted: Which samples were accepted, shape (N,).
         proxy_wxyz, rays, parallel_tol: The proxy's quaternions, shape (N, 4), and the
-            lines' options, for ``params.ray`` (the angle to the proxy ray's closest
+            lines' options, for ``params.ray_m`` (the angle to the proxy ray's closest
             point, found as the streaming form finds it).
     """
     from .geometry import closest_scalar, forward_scalar
     from .quaternion import unit_quaternion
 
-    if params.ray and proxy_wxyz is None:
+    ray_m = params.ray_m
+    if ray_m > 0.0 and proxy_wxyz is None:
         raise ValueError("the ray's gaze angle needs proxy_wxyz")
-    pq = proxy_wxyz.tolist() if params.ray else None
+    pq = proxy_wxyz.tolist() if ray_m > 0.0 else None
 
     out_alpha = alpha.copy()
     out_rubber = rubber.copy()
@@ -253,8 +255,10 @@ def filter_batch(
             qp = unit_quaternion(*pq[i])
             assert qp is not None  # an accepted sample has a valid proxy
             vp = forward_scalar(qp[0], qp[1], qp[2], qp[3], axis)
-            pb = closest_scalar((hx, hy, hz), vh, (px, py, pz), vp, rays, parallel_tol)[3]
-            theta = min(theta, gaze_angle(hx, hy, hz, vh, pb[0], pb[1], pb[2]))
+            u = closest_scalar((hx, hy, hz), vh, (px, py, pz), vp, rays, parallel_tol)[1]
+            u = min(max(u, -ray_m), ray_m)
+            qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
+            theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
         a, _, (gx, gy, gz) = f.step(
             ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz)
         )

@@ -195,15 +195,16 @@ def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma,
 def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
-    rec, kept, pr, heads, ray, quat, along,
+    rec, kept, pr, heads, ray_m, quat, along,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
     high_since, has_trusted, trusted xyz, has_last, last rubber xyz); ``rec`` (t,
     theta), ``kept`` (t, g xyz) and ``pr`` (t, p xyz): its lead windows, the entries
     carried in first, then room for this chunk's; ``heads``: (head, tail) of each.
-    ``ray``: the gaze angle is also taken to the proxy ray's closest point, from the unit
-    proxy quaternions ``quat`` and ``along`` (``lines_kernel``'s)."""
+    ``ray_m`` > 0: the gaze angle is also taken to the proxy ray's closest point within
+    ``ray_m`` of the proxy, from the unit proxy quaternions ``quat`` and ``along``
+    (``lines_kernel``'s)."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
     prev_t, state, high_since = sc[0], sc[1], sc[2]
@@ -225,10 +226,10 @@ def attention_chunk(
         cy = vz * ux - vx * uz
         cz = vx * uy - vy * ux
         theta = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vx * ux + vy * uy + vz * uz)
-        if ray:
+        if ray_m > 0.0:
             bx, by, bz = _forward(quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3], ax, ay, az)
-            u = along[i]
-            ux, uy, uz = px + u * bx - hx, py + u * by - hy, pz + u * bz - hz
+            u = min(max(along[i], -ray_m), ray_m)
+            ux, uy, uz = (px + u * bx) - hx, (py + u * by) - hy, (pz + u * bz) - hz
             cx = vy * uz - vz * uy
             cy = vz * ux - vx * uz
             cz = vx * uy - vy * ux
@@ -452,7 +453,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         params.lead_gain, params.release_s, params.hold_s, params.trust_alpha,
         params.still_mps, LOW,
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
-        accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray, quat, along,
+        accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray_m, quat, along,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
     return est

@@ -28,7 +28,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "gaze_softness_deg": 6.0,
         "gaze_lead_s": 0.1,
         "gaze_lead_gain": 2.0,
-        "gaze_ray": True,
+        "gaze_ray_m": 1.0,
         "release_s": 0.25,
         "hold_s": 0.15,
         "trust_alpha": 0.5,
@@ -69,10 +69,11 @@ class InferenceConfig:
         gaze_lead_gain: How many times the growth over ``gaze_lead_s`` is added: the
             angle is scored ``gaze_lead_gain * gaze_lead_s`` ahead at the head's mean
             speed over ``gaze_lead_s``. 1: once.
-        gaze_ray: The gaze angle is the smaller of the angles to the proxy and to the
-            point of the proxy's forward ray nearest the head's ray: the head counts as
-            on the work when it looks at the hand or where the hand points (the thesis's
-            premise: both rays meet at the target). False: at the proxy only.
+        gaze_ray_m: When > 0, the gaze angle is the smaller of the angles to the proxy
+            and to the point of the proxy's forward ray, within this distance of the
+            proxy, nearest the head's ray: the head counts as on the work when it looks
+            at the hand or where the hand points, up to this far (the thesis's premise:
+            both rays meet at the target), [m]. 0: at the proxy only.
         release_s: Attack and release: alpha drops at once and rises with this time
             constant, [s]. 0 (thesis): alpha is the score itself.
         hold_s: With ``release_s``: alpha rises only after the score has stayed at or
@@ -104,7 +105,7 @@ class InferenceConfig:
     gaze_softness_deg: float = 6.0
     gaze_lead_s: float = 0.1
     gaze_lead_gain: float = 1.0
-    gaze_ray: bool = False
+    gaze_ray_m: float = 0.0
     release_s: float = 0.0
     hold_s: float = 0.0
     trust_alpha: float = 0.0
@@ -133,7 +134,9 @@ class InferenceConfig:
             raise ConfigError(f"resync_samples must be an int >= 1, got {self.resync_samples!r}")
         if self.confidence not in CONFIDENCES:
             raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
-        for name in ("gaze_lead_s", "gaze_lead_gain", "release_s", "hold_s", "still_mps"):
+        for name in (
+            "gaze_lead_s", "gaze_lead_gain", "gaze_ray_m", "release_s", "hold_s", "still_mps",
+        ):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(f"{name} must be a number, got {value!r}")
@@ -147,9 +150,8 @@ class InferenceConfig:
             or self.max_samples < 1
         ):
             raise ConfigError(f"max_samples must be None or an int >= 1, got {self.max_samples!r}")
-        for name in ("rays", "gaze_ray"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if not isinstance(self.rays, bool):
+            raise ConfigError(f"rays must be True or False, got {self.rays!r}")
         if not (0.0 <= self.parallel_tol < 1.0):
             raise ConfigError(f"parallel_tol must be in [0, 1), got {self.parallel_tol!r}")
         axis = parse_axis(self.forward_axis)
@@ -170,7 +172,7 @@ class InferenceConfig:
             trust_alpha=float(self.trust_alpha),
             still_mps=float(self.still_mps),
             lead_gain=float(self.gaze_lead_gain),
-            ray=self.gaze_ray,
+            ray_m=float(self.gaze_ray_m),
         )
 
     @classmethod

@@ -144,7 +144,7 @@ class HeadHandInference:
         self._axis = self.config.axis
         params = self.config.attention
         self._attention = None if params.plain else AttentionFilter(params)
-        self._ray = params.ray
+        self._ray_m = params.ray_m
         self.reset()
 
     def reset(self) -> None:
@@ -239,7 +239,7 @@ class HeadHandInference:
         axis = self._axis
         vh = forward_scalar(hq[0], hq[1], hq[2], hq[3], axis)
         vp = forward_scalar(pq[0], pq[1], pq[2], pq[3], axis)
-        _, _, pa, pb, dist, flags = closest_scalar(
+        _, u_p, pa, pb, dist, flags = closest_scalar(
             (hx, hy, hz), vh, (px, py, pz), vp, cfg.rays, cfg.parallel_tol
         )
         mx = 0.5 * (pa[0] + pb[0])
@@ -303,8 +303,10 @@ class HeadHandInference:
         gx, gy, gz = cx, cy, cz  # where the rubber target heads
         if self._attention is not None:
             theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
-            if self._ray:
-                theta = min(theta, gaze_angle(hx, hy, hz, vh, pb[0], pb[1], pb[2]))
+            if self._ray_m > 0.0:
+                u = min(max(u_p, -self._ray_m), self._ray_m)
+                qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
+                theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
             alpha, _, (gx, gy, gz) = self._attention.step(
                 t, theta, alpha, (cx, cy, cz), (px, py, pz)
             )
