@@ -11,11 +11,10 @@ Three parts, each a named option:
   away from the hand. With ``gaze_ray_m``, theta is the smaller of that angle and the
   angle to the point of the proxy's ray (within ``gaze_ray_m`` of the proxy) nearest the
   head's ray: looking where the hand points (the goal, which the eyes reach before the
-  hand) counts as on the work too. The score
-  is a logistic of theta around ``gaze_cone_deg``, with a lead: what theta grew over the
-  last ``gaze_lead_s`` is added ``gaze_lead_gain`` times (a head turning away is caught
-  before it has turned far; a quick shift of a few degrees between points of the work
-  adds only those few degrees).
+  hand) counts as on the work too. The score is a logistic of theta around
+  ``gaze_cone_deg``, with a lead: what theta grew over the last ``gaze_lead_s`` is added
+  ``gaze_lead_gain`` times (a head turning away is caught before it has turned far; a
+  quick shift of a few degrees between points of the work adds only those few degrees).
 - **Attack and release** (``release_s > 0``): the confidence drops at once to a lower
   score, and rises toward a higher one only after the score has stayed up for
   ``hold_s``, with time constant ``release_s`` (hysteresis: a glance back does not
@@ -43,6 +42,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
+
+from .geometry import PARALLEL_TOL
 
 #: The confidence below which an operator counts as not attending (the filter's hold,
 #: the study's detection threshold).
@@ -212,7 +213,7 @@ def filter_batch(
     accepted: Any,
     proxy_wxyz: Any = None,
     rays: bool = False,
-    parallel_tol: float = 1e-12,
+    parallel_tol: float = PARALLEL_TOL,
 ) -> tuple[Any, Any]:
     """The attention pass of :func:`~adaptive_autonomy.batch.infer_batch`: (alpha,
     rubber) after it. The very scalar steps of the streaming form, sample by sample
