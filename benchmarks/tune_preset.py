@@ -14,6 +14,7 @@ Two measurements:
     .venv/bin/python benchmarks/tune_preset.py --seed 11
     .venv/bin/python benchmarks/tune_preset.py --seed 11 --param gaze_lead_gain=1
     .venv/bin/python benchmarks/tune_preset.py --seed 7 --paired-focus --param still_mps=0.1
+    .venv/bin/python benchmarks/tune_preset.py --config examples/goal-first.toml --seed 7
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ def paired_focus(config: StudyConfig, behaviour: Preset) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=11, help="the plan's seed (default 11)")
+    ap.add_argument("--config", help="a study TOML (default: the default study)")
     ap.add_argument("--preset", default="recommended", help="the preset (default recommended)")
     ap.add_argument("--param", action="append", default=[], metavar="OPTION=VALUE",
                     help="an InferenceConfig option over the preset's (repeatable)")  # fmt: skip
@@ -72,7 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     except (TypeError, ConfigError, UsageError) as exc:
         ap.error(str(exc))
     behaviour = replace(behaviour, inference=inference)
-    config = replace(load_config(None), seed=args.seed, calibrate=False)
+    try:
+        config = replace(load_config(args.config), seed=args.seed, calibrate=False)
+    except (ConfigError, OSError) as exc:
+        ap.error(str(exc))
     extra = f" with {', '.join(args.param)}" if args.param else ""
     print(f"seed {args.seed}, {args.preset}{extra}")
     if args.paired_focus:

@@ -74,3 +74,26 @@ def test_the_closed_loop_operator_closes_only_at_the_cup(cell):
     gap = np.linalg.norm(seen[closing][1].gripper.position - seen[closing][1].cups[0].position)
     assert gap < op.close_radius_m and math.isfinite(gap)  # what it saw, through the link
     assert all(s.gripper_closed for s, _ in seen[closing:])  # and it stays closed
+
+
+def test_the_goal_first_operator_looks_at_the_cup_from_early_in_the_reach(cell):
+    """Its head is on the hand's start until look_s, then on the cup in one gaze shift,
+    and stays there while the hand is still on the way; not in the default mix."""
+    from adaptive_autonomy.operators.kinds import GoalFirstOperator
+    from adaptive_autonomy.trials.config import StudyConfig
+
+    op = GoalFirstOperator(subject=SubjectParams(head_gain=1.0), look_s=0.3)
+    samples, _ = _run(cell, op)
+    cup, start = cell.state().cup.position, samples[0].proxy.position
+
+    def off(s, point):  # the angle between the head's ray and the point, [deg]
+        ray, to = s.head.forward(), point - s.head.position
+        return math.degrees(math.acos(np.clip(ray @ to / np.linalg.norm(to), -1.0, 1.0)))
+
+    early = [s for s in samples if s.t < 0.3]
+    later = [s for s in samples if 0.35 < s.t < 1.0]
+    assert max(off(s, start) for s in early) < 3.0
+    assert max(off(s, cup) for s in later) < 3.0
+    hand_gap = [np.linalg.norm(s.proxy.position - cup) for s in later]
+    assert min(hand_gap) > 0.05  # the hand is still on its way
+    assert "goal_first" not in StudyConfig().operators

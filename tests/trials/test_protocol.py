@@ -82,3 +82,14 @@ def test_the_example_config_is_the_default():
 
     path = Path(__file__).resolve().parents[2] / "examples" / "study.toml"
     assert load_config(path) == StudyConfig()
+
+
+def test_the_goal_first_example_is_the_default_study_with_only_that_kind():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "goal-first.toml"
+    cfg = load_config(path)
+    assert cfg.operators == ("goal_first",)
+    assert cfg == replace(StudyConfig(), operators=("goal_first",))
+    kinds = {spec.kind for spec in plan_trials(cfg)}
+    assert kinds == {"goal_first"}

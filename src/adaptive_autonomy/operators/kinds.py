@@ -9,6 +9,8 @@ from a mix (``StudyConfig.operators``) and reports its figures per kind.
 - ``moving_away``: looks away while the hand keeps moving, fast (the dangerous case).
 - ``work_gaze``: while working looks at the robot's gripper as much as at the cup (an
   alarm would be false: the operator is on the work).
+- ``goal_first``: looks at the cup from early in the reach on, in one gaze shift (an
+  alarm would be false); not in the study's default mix.
 """
 
 from __future__ import annotations
@@ -155,12 +157,43 @@ class WorkGazeOperator(_Kind):
                       s.gripper_closed)  # fmt: skip
 
 
+@dataclass
+class GoalFirstOperator(_Kind):
+    """Looks at the hand as the reach starts, then, ``look_s`` into it, at the cup, the
+    reach's goal, in one gaze shift, and keeps looking there (Land and Hayhoe, 2001: the
+    eyes go to the target and stay on it until the hand arrives), where the standard
+    operator's eyes lead the hand a third of the route at a time. Seen from the head the
+    shift is the angle between the hand's start and the cup (4-30 deg in this cell). An
+    operator on the work, for whom an alarm would be false.
+
+    Not in the study's default mix (``trials.config.DEFAULT_OPERATORS``: the population
+    there is fitted to the thesis's subjects); name it in ``operators = [...]``
+    (examples/goal-first.toml).
+
+    Attributes:
+        look_s: When the eyes go to the cup, from the start of the reach, [s].
+    """
+
+    look_s: float = 0.2
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        interval = self.distraction_interval()
+        if interval is not None and interval[0] <= t < interval[1] + self.subject.turn_s:
+            return s  # the distraction as the distracted operator has it
+        p = self._plan
+        assert p is not None
+        gaze = p["start"] if t < self.look_s else p["goal"]
+        return Sample(s.t, self._head(t, gaze), s.proxy, s.tracking, s.gripper_closed)
+
+
 #: The kinds by name (the registry's entries beyond "focused" and "distracted").
 KINDS: dict[str, type] = {
     "closed_loop": ClosedLoopOperator,
     "glance": GlanceOperator,
     "moving_away": MovingAwayOperator,
     "work_gaze": WorkGazeOperator,
+    "goal_first": GoalFirstOperator,
 }
 
 
@@ -174,4 +207,6 @@ def draw_kind_params(kind: str, rng: np.random.Generator) -> dict[str, float]:
         return {"switch_s": float(rng.uniform(0.4, 1.0))}
     if kind == "closed_loop":
         return {"close_radius_m": float(rng.uniform(0.02, 0.03))}
+    if kind == "goal_first":
+        return {"look_s": float(rng.uniform(0.1, 0.4))}
     return {}

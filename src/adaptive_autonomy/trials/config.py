@@ -15,6 +15,10 @@ from ..operators.latency import LatencyModel, LinkFaults
 from ..pipeline import Mode
 from ..textfiles import read_text
 
+#: The study's default mix of operator kinds: every kind but ``goal_first``, which came
+#: after the population was fitted to the thesis's subjects (docs/study.md).
+DEFAULT_OPERATORS = ("standard", "closed_loop", "glance", "moving_away", "work_gaze")
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
@@ -51,7 +55,8 @@ class StudyConfig:
             trials.
         operators: The subjects' kinds, given to the subjects in turn (in an order the
             seed shuffles): "standard" (focused, distracted when the bell rings) and the
-            kinds of ``operators.kinds``; name a kind twice to weight it.
+            kinds of ``operators.kinds``; name a kind twice to weight it. By default
+            ``DEFAULT_OPERATORS``: all but ``goal_first``.
     """
 
     seed: int = 2020
@@ -72,7 +77,7 @@ class StudyConfig:
     calibration_trials: int = 8
     cups: int = 1
     recommended: bool = True
-    operators: tuple[str, ...] = OPERATOR_KINDS
+    operators: tuple[str, ...] = DEFAULT_OPERATORS
 
     def __post_init__(self) -> None:
         if isinstance(self.cups, bool) or not isinstance(self.cups, int) or not 1 <= self.cups <= 3:
