@@ -43,6 +43,17 @@ class _Kind(DistractedOperator):
         self._plan["away"] = self._plan["back"] = math.inf
         self._plan["wander"] = np.zeros_like(self._plan["hand_noise"])
 
+    def _looking_at(self, s: Sample, point: FloatArray | None) -> Sample:
+        """``s`` with the head on ``point`` (None: as it is), but while the operator
+        looks away (and turns back): then the distraction as the distracted operator
+        has it."""
+        interval = self.distraction_interval()
+        if point is None or (
+            interval is not None and interval[0] <= s.t < interval[1] + self.subject.turn_s
+        ):
+            return s
+        return Sample(s.t, self._head(s.t, point), s.proxy, s.tracking, s.gripper_closed)
+
     def sample(self, t: float, robot: RobotState) -> Sample:
         if self.distraction is None:
             self.distraction = Distraction(math.inf, (0.0, 0.0, 0.0))
@@ -148,13 +159,8 @@ class WorkGazeOperator(_Kind):
 
     def sample(self, t: float, robot: RobotState) -> Sample:
         s = super().sample(t, robot)
-        interval = self.distraction_interval()
-        if interval is not None and interval[0] <= t < interval[1] + self.subject.turn_s:
-            return s  # the distraction as the distracted operator has it
-        if int(t / self.switch_s) % 2 == 0:
-            return s
-        return Sample(s.t, self._head(t, robot.gripper.position), s.proxy, s.tracking,
-                      s.gripper_closed)  # fmt: skip
+        on_gripper = int(t / self.switch_s) % 2 == 1
+        return self._looking_at(s, robot.gripper.position if on_gripper else None)
 
 
 @dataclass
@@ -178,13 +184,9 @@ class GoalFirstOperator(_Kind):
 
     def sample(self, t: float, robot: RobotState) -> Sample:
         s = super().sample(t, robot)
-        interval = self.distraction_interval()
-        if interval is not None and interval[0] <= t < interval[1] + self.subject.turn_s:
-            return s  # the distraction as the distracted operator has it
         p = self._plan
         assert p is not None
-        gaze = p["start"] if t < self.look_s else p["goal"]
-        return Sample(s.t, self._head(t, gaze), s.proxy, s.tracking, s.gripper_closed)
+        return self._looking_at(s, p["start"] if t < self.look_s else p["goal"])
 
 
 #: The kinds by name (the registry's entries beyond "focused" and "distracted").
