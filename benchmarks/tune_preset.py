@@ -15,6 +15,7 @@ Two measurements:
     .venv/bin/python benchmarks/tune_preset.py --seed 11 --param gaze_lead_gain=1
     .venv/bin/python benchmarks/tune_preset.py --seed 7 --paired-focus --param still_mps=0.1
     .venv/bin/python benchmarks/tune_preset.py --config examples/goal-first.toml --seed 7
+    .venv/bin/python benchmarks/tune_preset.py --seed 7 --i-speed 0.4,0.7
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import tempfile
 from collections import defaultdict
 from dataclasses import replace
 
+from adaptive_autonomy.arbitration import SpeedPolicy
 from adaptive_autonomy.cli.common import UsageError, parse_params
 from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
@@ -54,6 +56,15 @@ def paired_focus(config: StudyConfig, behaviour: Preset) -> str:
     return "\n".join(lines)
 
 
+def speed_policy(text: str) -> SpeedPolicy:
+    """A speed policy from "LOW,HIGH" (argparse type)."""
+    try:
+        low, high = (float(v) for v in text.split(","))
+        return SpeedPolicy(low, high)
+    except (ValueError, ConfigError) as exc:
+        raise argparse.ArgumentTypeError(f"want LOW,HIGH, 0 <= LOW < HIGH <= 1: {exc}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=11, help="the plan's seed (default 11)")
@@ -61,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--preset", default="recommended", help="the preset (default recommended)")
     ap.add_argument("--param", action="append", default=[], metavar="OPTION=VALUE",
                     help="an InferenceConfig option over the preset's (repeatable)")  # fmt: skip
+    ap.add_argument("--i-speed", type=speed_policy, metavar="LOW,HIGH",
+                    help="mode I's speed rule: 0 at alpha <= LOW, 1 at >= HIGH")  # fmt: skip
+    ap.add_argument("--s-speed", type=speed_policy, metavar="LOW,HIGH",
+                    help="mode S's speed policy over the preset's")  # fmt: skip
     ap.add_argument("--paired-focus", action="store_true",
                     help="the focused trials in I and in D instead of the study")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
@@ -74,11 +89,18 @@ def main(argv: list[str] | None = None) -> int:
     except (TypeError, ConfigError, UsageError) as exc:
         ap.error(str(exc))
     behaviour = replace(behaviour, inference=inference)
+    if args.i_speed is not None:
+        behaviour = replace(behaviour, inference_speed=args.i_speed)
+    if args.s_speed is not None:
+        behaviour = replace(behaviour, shared_speed=args.s_speed)
     try:
         config = replace(load_config(args.config), seed=args.seed, calibrate=False)
     except (ConfigError, OSError) as exc:
         ap.error(str(exc))
-    extra = f" with {', '.join(args.param)}" if args.param else ""
+    changes = [*args.param]
+    changes += [f"I speed {args.i_speed.low}-{args.i_speed.high}"] if args.i_speed else []
+    changes += [f"S speed {args.s_speed.low}-{args.s_speed.high}"] if args.s_speed else []
+    extra = f" with {', '.join(changes)}" if changes else ""
     print(f"seed {args.seed}, {args.preset}{extra}")
     if args.paired_focus:
         print(paired_focus(config, behaviour))

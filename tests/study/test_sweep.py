@@ -85,6 +85,26 @@ def test_listed_points_cross_the_grid_and_options_reach_the_inference() -> None:
     assert spec.points[0].behaviour.inference.confidence == "gaze"  # the base preset
 
 
+def test_a_population_range_is_a_parameter_like_any_other() -> None:
+    spec = parse_spec(
+        """
+        [base.study]
+        subjects = 2
+        trials = 2
+        [grid]
+        "population.head_noise_rad" = [[0.005, 0.017], 0.03]
+        """
+    )
+    assert [p.config.population["head_noise_rad"] for p in spec.points] == [
+        (0.005, 0.017), (0.03, 0.03)
+    ]  # fmt: skip
+    assert spec.points[0].config.population["reach_s"] == (2.5, 6.0)  # the rest as it was
+    keys = [j[0] for j in plan(spec)]
+    assert len(set(keys)) == len(keys) == 8  # the range is in each trial's key
+    noisy = [j[2].params.head_noise_rad for j in plan(spec) if j[1] == 1]
+    assert noisy == [0.03] * 4
+
+
 @pytest.mark.parametrize(
     ("text", "words"),
     [
@@ -97,6 +117,8 @@ def test_listed_points_cross_the_grid_and_options_reach_the_inference() -> None:
         ("[sweep]\nchunk = 0", "chunk must be a whole number >= 1"),
         ("[sweep]\nbootstraps = 9", "valid keys: floors, chunk, bootstrap, figures"),
         ("[grid\n", "not valid TOML"),
+        ("[grid]\n'population.head_noise' = [0.01]", "unknown [population] parameters"),
+        ("[grid]\n'population.reaction_s' = [[0.6, 0.2]]", "finite low <= high"),
     ],
 )
 def test_a_bad_spec_is_a_clear_error(text: str, words: str) -> None:

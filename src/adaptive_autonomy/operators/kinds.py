@@ -199,16 +199,25 @@ KINDS: dict[str, type] = {
 }
 
 
-def draw_kind_params(kind: str, rng: np.random.Generator) -> dict[str, float]:
-    """A subject's parameters of its kind (uniform ranges around typical values)."""
-    if kind == "glance":
-        return {"glance_s": float(rng.uniform(0.2, 0.5))}
-    if kind == "moving_away":
-        return {"moving_mps": float(rng.uniform(0.1, 0.25))}
-    if kind == "work_gaze":
-        return {"switch_s": float(rng.uniform(0.4, 1.0))}
-    if kind == "closed_loop":
-        return {"close_radius_m": float(rng.uniform(0.02, 0.03))}
-    if kind == "goal_first":
-        return {"look_s": float(rng.uniform(0.1, 0.4))}
-    return {}
+#: Each kind's own parameters and the uniform ranges a subject's are drawn from (the
+#: study's ``[population]`` table may set others: :mod:`.population`).
+KIND_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    "glance": {"glance_s": (0.2, 0.5)},
+    "moving_away": {"moving_mps": (0.1, 0.25)},
+    "work_gaze": {"switch_s": (0.4, 1.0)},
+    "closed_loop": {"close_radius_m": (0.02, 0.03)},
+    "goal_first": {"look_s": (0.1, 0.4)},
+}
+
+
+def draw_kind_params(
+    kind: str,
+    rng: np.random.Generator,
+    ranges: dict[str, tuple[float, float]] | None = None,
+) -> dict[str, float]:
+    """A subject's parameters of its kind, each uniform in its range: ``ranges`` (by
+    parameter name) over :data:`KIND_RANGES`. One draw per parameter whatever the
+    ranges, so other ranges leave the rest of the plan's draws as they are."""
+    own = KIND_RANGES.get(kind, {})
+    ranges = ranges or {}
+    return {k: float(rng.uniform(*ranges.get(k, lo_hi))) for k, lo_hi in own.items()}

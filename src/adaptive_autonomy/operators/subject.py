@@ -103,6 +103,13 @@ def on_trial(params: SubjectParams, trial: int) -> SubjectParams:
     return replace(params, reach_s=params.reach_s * trial**-params.practice)
 
 
-def draw_subject(rng: np.random.Generator) -> SubjectParams:
-    """A subject from the simulated population (:data:`POPULATION`), in its order."""
-    return SubjectParams(**{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in POPULATION.items()})
+def draw_subject(
+    rng: np.random.Generator, ranges: dict[str, tuple[float, float]] | None = None
+) -> SubjectParams:
+    """A subject from the simulated population, each parameter uniform in its range:
+    ``ranges`` (by parameter name) over :data:`POPULATION`, drawn in POPULATION's order
+    (one draw each whatever the ranges)."""
+    ranges = ranges or {}
+    return SubjectParams(
+        **{k: float(rng.uniform(*ranges.get(k, lo_hi))) for k, lo_hi in POPULATION.items()}
+    )

@@ -53,7 +53,8 @@ from .executors import DEFAULT_CHUNK, Executor
 #: Changes when what a trial computes changes, so that old rows are not taken as new.
 SWEEP_VERSION = 1
 #: Short names of parameters; any ``study.<key>``, ``latency.<key>``,
-#: ``faults.<key>`` or ``inference.<key>`` may be swept too.
+#: ``faults.<key>``, ``inference.<key>`` or ``population.<name>`` (a range [low, high]
+#: or a number) may be swept too.
 ALIASES = {
     "seed": "study.seed",
     "cups": "study.cups",
@@ -63,7 +64,7 @@ ALIASES = {
     "trials": "study.trials",
     "latency": "latency.mean_s",
 }
-TABLES = ("study", "latency", "faults", "inference")
+TABLES = ("study", "latency", "faults", "inference", "population")
 #: The summary's figures, and what each is over.
 FIGURES = {
     "success_rate": "share of trials that succeeded",

@@ -12,6 +12,7 @@ from ..config import InferenceConfig
 from ..errors import ConfigError, DataFormatError
 from ..operators import OPERATOR_KINDS
 from ..operators.latency import LatencyModel, LinkFaults
+from ..operators.population import population
 from ..pipeline import Mode
 from ..textfiles import read_text
 
@@ -57,6 +58,10 @@ class StudyConfig:
             seed shuffles): "standard" (focused, distracted when the bell rings) and the
             kinds of ``operators.kinds``; name a kind twice to weight it. By default
             ``DEFAULT_OPERATORS``: all but ``goal_first``.
+        population: The range each subject parameter and each kind's own is drawn
+            from, by name (TOML table ``[population]``: ``name = [low, high]``, or a
+            number for every subject alike); the names it leaves out keep the defaults
+            (``operators.population.DEFAULT_RANGES``). Always holds every name.
     """
 
     seed: int = 2020
@@ -78,8 +83,10 @@ class StudyConfig:
     cups: int = 1
     recommended: bool = True
     operators: tuple[str, ...] = DEFAULT_OPERATORS
+    population: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "population", population(self.population))
         if isinstance(self.cups, bool) or not isinstance(self.cups, int) or not 1 <= self.cups <= 3:
             raise ConfigError(f"cups must be 1, 2 or 3, got {self.cups!r}")
         for name in ("subjects", "trials", "calibration_subjects", "calibration_trials"):
@@ -118,6 +125,7 @@ class StudyConfig:
         out["modes"] = list(self.modes)
         out["operators"] = list(self.operators)
         out["bell_range_s"] = list(self.bell_range_s)
+        out["population"] = {k: list(v) for k, v in self.population.items()}
         return out
 
 
@@ -156,17 +164,18 @@ def _typed(table: str, values: Any, defaults: Any, skip: tuple[str, ...] = ()) -
 
 
 def config_from_dict(values: dict[str, Any]) -> StudyConfig:
-    """Build from the TOML tables: [study], [latency], [faults], [inference].
+    """Build from the TOML tables: [study], [latency], [faults], [inference],
+    [population].
 
     Raises:
         ConfigError: naming unknown tables or keys, or a value of the wrong kind.
     """
-    tables = ("faults", "inference", "latency", "study")
+    tables = ("faults", "inference", "latency", "population", "study")
     unknown_tables = sorted(set(values) - set(tables))
     if unknown_tables:
         raise ConfigError(f"unknown tables {unknown_tables}; valid: {list(tables)}")
     study = _typed("study", values.get("study", {}), _DEFAULTS)
-    known = {f.name for f in fields(StudyConfig)} - {"latency", "faults", "inference"}
+    known = {f.name for f in fields(StudyConfig)} - {"latency", "faults", "inference", "population"}
     bad = sorted(set(study) - known)
     if bad:
         raise ConfigError(f"unknown [study] keys {bad}; valid: {sorted(known)}")
@@ -186,12 +195,16 @@ def config_from_dict(values: dict[str, Any]) -> StudyConfig:
     inference = values.get("inference", {})
     if not isinstance(inference, dict):
         raise ConfigError(f"[inference] must be a table of keys, got {inference!r}")
+    ranges = values.get("population", {})
+    if not isinstance(ranges, dict):
+        raise ConfigError(f"[population] must be a table of name = [low, high], got {ranges!r}")
     try:
         return StudyConfig(
             **study,
             latency=LatencyModel(**lat),
             faults=LinkFaults(**faults),
             inference=InferenceConfig.from_dict(inference),
+            population=ranges,
         )
     except TypeError as exc:  # a value of a kind no check above names
         raise ConfigError(f"bad value in the study configuration: {exc}") from None
@@ -239,7 +252,7 @@ def dump_toml(config: StudyConfig) -> str:
     d = config.to_dict()
     lines = ["[study]"]
     for k, v in d.items():
-        if k in ("latency", "faults", "inference"):
+        if k in ("latency", "faults", "inference", "population"):
             continue
         lines.append(f"{k} = {value(v)}")
     lines += ["", "[latency]"] + [f"{k} = {value(v)}" for k, v in d["latency"].items()]
@@ -249,4 +262,5 @@ def dump_toml(config: StudyConfig) -> str:
     for k, v in d["inference"].items():
         if v is not None:
             lines.append(f"{k} = {value(v)}")
+    lines += ["", "[population]"] + [f"{k} = {value(v)}" for k, v in d["population"].items()]
     return "\n".join(lines) + "\n"

@@ -120,9 +120,9 @@ def plan_trials(
     order = [config.operators[int(i)] for i in kinds_rng.permutation(len(config.operators))]
     for s, child in enumerate(root.spawn(n_subjects), start=1):
         rng = np.random.default_rng(child)
-        params = draw_subject(rng)
+        params = draw_subject(rng, config.population)
         kind = order[(s - 1) % len(order)]
-        kind_params = tuple(sorted(draw_kind_params(kind, kinds_rng).items()))
+        kind_params = tuple(sorted(draw_kind_params(kind, kinds_rng, config.population).items()))
         for k in range(1, n_trials + 1):
             distractor = bool(rng.random() < config.distractor_probability)
             mode = Mode.parse(config.modes[int(rng.integers(len(config.modes)))])
