@@ -38,8 +38,8 @@ from adaptive_autonomy.trials.config import StudyConfig, load_config
 from adaptive_autonomy.trials.protocol import plan_trials
 
 
-def paired_focus(config: StudyConfig, behaviour: Preset) -> str:
-    """Focused completion time of I over D on the same trials, per kind."""
+def paired_times(config: StudyConfig, behaviour: Preset) -> dict[str, list[tuple[float, float]]]:
+    """Every focused trial's completion time in I and in D (same trial), per kind."""
     times: dict[str, list[tuple[float, float]]] = defaultdict(list)
     specs = [s for s in plan_trials(config) if not s.distractor]
     for n, spec in enumerate(specs, start=1):
@@ -48,11 +48,25 @@ def paired_focus(config: StudyConfig, behaviour: Preset) -> str:
         times[spec.kind].append((t[0], t[1]))
         print(f"\r{n}/{len(specs)} focused trials", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
+    return times
+
+
+def _ratio(pairs: list[tuple[float, float]]) -> float:
+    return sum(i for i, _ in pairs) / sum(d for _, d in pairs)
+
+
+def paired_focus_ratio(config: StudyConfig, behaviour: Preset) -> float:
+    """Focused completion time of I over D on the same trials, all kinds."""
+    return _ratio([x for v in paired_times(config, behaviour).values() for x in v])
+
+
+def paired_focus(config: StudyConfig, behaviour: Preset) -> str:
+    """Focused completion time of I over D on the same trials, per kind."""
+    times = paired_times(config, behaviour)
     lines = ["| kind | trials | focused time, I / D (same trials) |", "| --- | --- | --- |"]
     every = [x for v in times.values() for x in v]
     for kind, pairs in [*sorted(times.items()), ("all", every)]:
-        ratio = sum(i for i, _ in pairs) / sum(d for _, d in pairs)
-        lines.append(f"| {kind} | {len(pairs)} | {ratio:.3f} |")
+        lines.append(f"| {kind} | {len(pairs)} | {_ratio(pairs):.3f} |")
     return "\n".join(lines)
 
 

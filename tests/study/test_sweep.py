@@ -106,6 +106,15 @@ def test_a_population_range_is_a_parameter_like_any_other() -> None:
 
 
 @pytest.mark.parametrize(
+    "path", sorted((Path(__file__).resolve().parents[2] / "examples").glob("sweep-*.toml"))
+)
+def test_the_example_specs_parse(path: Path) -> None:
+    spec = parse_spec(path.read_text())
+    assert len(spec.points) >= 2 and spec.swept
+    assert len({j[0] for j in plan(spec)}) == len(plan(spec))
+
+
+@pytest.mark.parametrize(
     ("text", "words"),
     [
         ("[grid]\nlatncy = [0.1]", "unknown sweep parameter 'latncy'"),
