@@ -27,6 +27,7 @@ from adaptive_autonomy.study.sweep import (
     plan,
     read_rows,
     run_sweep,
+    tick_label,
 )
 
 #: 2 presets x 2 latencies x 2 seeds, one subject of two trials each: 16 trials.
@@ -103,6 +104,13 @@ def test_a_population_range_is_a_parameter_like_any_other() -> None:
     assert len(set(keys)) == len(keys) == 8  # the range is in each trial's key
     noisy = [j[2].params.head_noise_rad for j in plan(spec) if j[1] == 1]
     assert noisy == [0.03] * 4
+
+
+def test_a_range_is_labelled_short_on_the_figures() -> None:
+    assert tick_label("0.005235987755982988,0.017453292519943295") == "0.00524-0.0175"
+    assert tick_label("glance") == "glance"
+    assert tick_label("D,I") == "D,I"
+    assert tick_label("0.3") == "0.3"
 
 
 @pytest.mark.parametrize(

@@ -497,6 +497,19 @@ def _cell(v: Any) -> Any:
     return "" if isinstance(v, float) and not math.isfinite(v) else v
 
 
+def tick_label(value: Any) -> str:
+    """A parameter's value as an axis label: a list of numbers (a range, as the table
+    holds it: "0.005235987755982988,0.017453292519943295") to three figures each,
+    "0.00524-0.0175"; anything else as it is."""
+    text = str(value)
+    parts = text.split(",")
+    try:
+        numbers = [float(p) for p in parts]
+    except ValueError:
+        return text
+    return "-".join(f"{v:.3g}" for v in numbers) if len(parts) > 1 else text
+
+
 def _line_key(by_preset: bool) -> Callable[[dict], tuple[str, str]]:
     def key(r: dict) -> tuple[str, str]:
         return (str(r["p_preset"]) if by_preset else "", str(r["mode"]))
@@ -554,7 +567,7 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
             ax.set_xlabel(name)
             ax.set_ylabel(what)
             if not numeric:
-                ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+                ax.set_xticks(range(len(xs)), [tick_label(x) for x in xs])
             if drawn:
                 ax.legend(title="preset mode" if by_preset else "mode", fontsize=8)
             ax.grid(alpha=0.3)
