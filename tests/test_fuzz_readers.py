@@ -25,7 +25,10 @@ CSV = (
     b"0.0,0,0,1.5,1,0,0,0,0.4,-0.5,1.0,0.92388,0,0,0.38268\n"
     b"0.011,0,0,1.5,1,0,0,0,0.41,-0.5,1.0,0.92388,0,0,0.38268\n"
 )
-TOML = b"[study]\nseed = 3\nsubjects = 2\nbell_range_s = [0.6, 2.0]\n[latency]\nmean_s = 0.1\n"
+TOML = (
+    b"[study]\nseed = 3\nsubjects = 2\nbell_range_s = [0.6, 2.0]\n[latency]\nmean_s = 0.1\n"
+    b"[population]\nreaction_s = [0.3, 0.5]\nglance_s = 0.3\n"
+)
 
 
 def _bag_bytes(tmp: Path) -> bytes:

@@ -80,6 +80,7 @@ def seeds(target: str, folder: Path) -> list[bytes]:
         return [
             b"[study]\nseed = 3\nsubjects = 2\nbell_range_s = [0.6, 2.0]\n"
             b"[latency]\nmean_s = 0.1\n[faults]\nloss = 0.1\n[inference]\nwindow_s = 0.3\n"
+            b"[population]\nreaction_s = [0.3, 0.5]\nglance_s = 0.3\n"
         ]
     from ..geometry import Pose
     from ..transport import topics
