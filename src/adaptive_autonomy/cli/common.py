@@ -173,3 +173,38 @@ def progress_bar(stage: str, done: int, total: int) -> None:
 
 
 _PROGRESS = StageProgress()
+
+
+def add_import_option(p: argparse.ArgumentParser) -> None:
+    """``--import MODULE``: a module of the user's to import first."""
+    p.add_argument(
+        "--import", dest="imports", action="append", default=[], metavar="MODULE",
+        help="import this Python module (or .py file) first, repeatable: where operator "
+        "kinds of your own are registered with operators.register_kind (docs/study.md)",
+    )  # fmt: skip
+
+
+def import_modules(names: list[str]) -> None:
+    """Import each module by name (the current folder on the path) or ``.py`` file (its
+    folder on the path).
+
+    Raises:
+        UsageError: naming the module and what went wrong importing it.
+    """
+    import importlib
+    import os
+    from pathlib import Path
+
+    for name in names:
+        folder, module = os.getcwd(), name
+        if name.endswith(".py"):
+            path = Path(name).resolve()
+            if not path.is_file():
+                raise UsageError(f"--import {name}: no such file")
+            folder, module = str(path.parent), path.stem
+        if folder not in sys.path:
+            sys.path.insert(0, folder)
+        try:
+            importlib.import_module(module)
+        except Exception as exc:  # the user's code: any error is theirs, said in one line
+            raise UsageError(f"--import {name}: {type(exc).__name__}: {exc}") from None

@@ -7,7 +7,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .common import MissingData, UsageError, progress_bar
+from .common import MissingData, UsageError, add_import_option, import_modules, progress_bar
 from .sweep import add_executor_options, executor_from
 
 
@@ -20,6 +20,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(
             f"{out} exists and is not empty: choose another --out, or --force to overwrite it"
         )
+    import_modules(args.imports)
     config = load_config(args.config)
     if args.config is not None and config == StudyConfig():
         print(
@@ -123,6 +124,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         ),
     )
     ex.add_argument("--config", help="study TOML (default: the built-in thesis study)")
+    add_import_option(ex)
     ex.add_argument("--out", default="results", help="results folder (default results/)")
     ex.add_argument(
         "--force", action="store_true", help="overwrite the results folder if it exists"

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .common import MissingTool, positive_int, progress_bar
+from .common import MissingTool, add_import_option, import_modules, positive_int, progress_bar
 
 
 def executor_from(args: argparse.Namespace, chunk: int) -> Any:
@@ -40,6 +40,7 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..study.sweep import FIGURES, load_spec, plan, read_rows, run_sweep
 
+    import_modules(args.imports)
     spec = load_spec(args.spec)
     chunk = args.chunk or spec.options.chunk
     jobs = plan(spec)
@@ -112,6 +113,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("spec", type=Path, help="the sweep's TOML file (see examples/sweep-*.toml)")
     p.add_argument("--out", required=True, type=Path, help="results folder (resumed if it exists)")
     add_executor_options(p)
+    add_import_option(p)
     p.add_argument(
         "--chunk", type=positive_int, help="trials per task (default: the spec's, else 4)"
     )

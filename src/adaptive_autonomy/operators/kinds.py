@@ -199,6 +199,9 @@ KINDS: dict[str, type] = {
 }
 
 
+#: The kinds that come with the package (``operators.register_kind`` adds others).
+BUILTIN_KINDS = tuple(KINDS)
+
 #: Each kind's own parameters and the uniform ranges a subject's are drawn from (the
 #: study's ``[population]`` table may set others: :mod:`.population`).
 KIND_RANGES: dict[str, dict[str, tuple[float, float]]] = {

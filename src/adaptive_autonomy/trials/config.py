@@ -10,7 +10,7 @@ from typing import Any
 
 from ..config import InferenceConfig
 from ..errors import ConfigError, DataFormatError
-from ..operators import OPERATOR_KINDS
+from ..operators import operator_kinds
 from ..operators.latency import LatencyModel, LinkFaults
 from ..operators.population import population
 from ..pipeline import Mode
@@ -95,9 +95,10 @@ class StudyConfig:
                 raise ConfigError(f"{name} must be an int >= 1, got {v!r}")
         if not self.operators:
             raise ConfigError("operators must name at least one kind")
-        bad = [k for k in self.operators if k not in OPERATOR_KINDS]
+        kinds = operator_kinds()
+        bad = [k for k in self.operators if k not in kinds]
         if bad:
-            raise ConfigError(f"unknown operator kinds {bad}; kinds: {list(OPERATOR_KINDS)}")
+            raise ConfigError(f"unknown operator kinds {bad}; kinds: {list(kinds)}")
         object.__setattr__(self, "operators", tuple(self.operators))
         if not self.modes:
             raise ConfigError("modes must name at least one mode")

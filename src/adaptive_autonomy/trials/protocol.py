@@ -4,7 +4,7 @@ the operator model, a random cup per trial."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -55,6 +55,10 @@ class TrialSpec:
         kind: The subject's kind of operator ("standard" or one of
             ``operators.KINDS``).
         kind_params: The subject's parameters of its kind.
+        kind_cls: The kind's class, carried with the spec (by reference, or by value
+            for a class of a ``__main__`` script) so that a worker that never ran
+            ``operators.register_kind`` (a Ray worker) builds it too; None looks the
+            kind up by name.
     """
 
     subject: int
@@ -66,6 +70,7 @@ class TrialSpec:
     distraction: Distraction | None
     kind: str = "standard"
     kind_params: tuple[tuple[str, float], ...] = ()
+    kind_cls: type | None = field(default=None, repr=False, compare=False)
 
     @property
     def condition(self) -> str:
@@ -76,7 +81,7 @@ class TrialSpec:
         """The operator model for this trial. It gets the subject and, when there is one,
         the distraction: never the mode (the condition is hidden from it)."""
         if self.kind != "standard":
-            cls = KINDS[self.kind]
+            cls = self.kind_cls or KINDS[self.kind]
             op: Operator = cls(
                 subject=self.params, distraction=self.distraction, **dict(self.kind_params)
             )
@@ -133,7 +138,7 @@ def plan_trials(
             distraction = Distraction(bell, place, colour) if distractor else None
             spec = TrialSpec(
                 s, k, distractor, mode, trial_seed, on_trial(params, k), distraction, kind,
-                kind_params,
+                kind_params, KINDS.get(kind),
             )  # fmt: skip
             out.append(spec)
     return out

@@ -1,0 +1,181 @@
+"""An operator kind of one's own (``operators.register_kind``): written here against the
+Operator protocol alone, it runs in the study like a built-in kind (its own parameters
+drawn per subject, settable in [population], its rows and per-kind figures), in worker
+processes too; bad registrations are clear errors."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy import operators
+from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.operators import kinds, population, register_kind
+from adaptive_autonomy.pipeline import RobotState, Sample
+from adaptive_autonomy.quaternion import look_rotation
+from adaptive_autonomy.trials.config import StudyConfig
+from adaptive_autonomy.trials.protocol import plan_trials
+
+HEAD = np.array([-0.3, -0.7, 0.85])
+SRC = str(Path(__file__).resolve().parents[2] / "src")
+
+
+@dataclass
+class Straight:
+    """A plain operator: the hand goes straight to the cup in ``reach_s`` and closes;
+    the head looks at the hand, or at the distractor for a second after the bell.
+    ``straight_s``: the reach's duration, [s]."""
+
+    subject: object
+    distraction: object = None
+    straight_s: float = 2.0
+
+    def reset(self, robot: RobotState, rng: np.random.Generator) -> None:
+        self._start = robot.gripper.position.copy()
+        self._cup = robot.cups[0].position.copy()
+
+    def distraction_interval(self) -> tuple[float, float] | None:
+        if self.distraction is None:
+            return None
+        bell = self.distraction.bell_s
+        return (bell + 0.3, bell + 1.3)
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = min(t / self.straight_s, 1.0)
+        hand = self._start + s * (self._cup - self._start)
+        away = self.distraction_interval()
+        look = hand
+        if away is not None and away[0] <= t < away[1]:
+            look = np.asarray(self.distraction.position)
+        head = Pose(HEAD, look_rotation(look - HEAD))
+        proxy = Pose(hand, look_rotation(self._cup - self._start + 1e-9))
+        return Sample(t, head, proxy, True, s >= 1.0)
+
+
+@pytest.fixture
+def straight():
+    """Register the kind for one test, and take it away after."""
+    saved = (dict(operators.KINDS), dict(operators.OPERATORS), dict(kinds.KIND_RANGES),
+             dict(population.DEFAULT_RANGES))  # fmt: skip
+    register_kind("straight", Straight, {"straight_s": (1.5, 2.5)})
+    yield
+    for live, old in zip(
+        (operators.KINDS, operators.OPERATORS, kinds.KIND_RANGES, population.DEFAULT_RANGES),
+        saved,
+        strict=True,
+    ):
+        live.clear()
+        live.update(old)
+
+
+def test_a_registered_kind_is_drawn_and_its_range_is_settable(straight) -> None:
+    cfg = StudyConfig(subjects=2, trials=3, operators=("straight",), calibrate=False)
+    specs = plan_trials(cfg)
+    assert {s.kind for s in specs} == {"straight"}
+    assert all(1.5 <= dict(s.kind_params)["straight_s"] <= 2.5 for s in specs)
+    fixed = StudyConfig(subjects=2, trials=3, operators=("straight",), calibrate=False,
+                        population={"straight_s": 1.8})  # fmt: skip
+    assert {dict(s.kind_params)["straight_s"] for s in plan_trials(fixed)} == {1.8}
+    op = specs[0].operator()
+    assert isinstance(op, Straight)
+    assert op.straight_s == dict(specs[0].kind_params)["straight_s"]
+
+
+def test_a_registered_kind_runs_in_the_study_on_two_workers(straight, tmp_path) -> None:
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.study.experiment import run_experiment
+
+    cfg = StudyConfig(subjects=2, trials=4, operators=("straight", "glance"),
+                      calibrate=False, seed=5)  # fmt: skip
+    summary = run_experiment(cfg, tmp_path, jobs=2, figures=False)
+    rows = (tmp_path / "trials.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    kind_col = header.index("operator_kind")
+    kinds_seen = {r.split(",")[kind_col] for r in rows[1:]}
+    assert kinds_seen == {"straight", "glance"}
+    per_kind = summary["variants"]["recommended"]["safety_goals_by_kind"]
+    assert "straight" in per_kind
+    ok = header.index("success")
+    assert any(r.split(",")[ok] in ("1", "True") for r in rows[1:] if "straight" in r)
+
+
+@pytest.mark.parametrize(
+    ("name", "cls", "ranges", "words"),
+    [
+        ("glance", Straight, None, "exists already"),
+        ("standard", Straight, None, "needs a name"),
+        ("two words", Straight, None, "needs a name"),
+        ("statue", object, None, "lacks the Operator methods"),
+        ("statue", Straight, {"reaction_s": (0.1, 0.2)}, "names taken already"),
+        ("statue", Straight, {"straight_s": (0.1, 0.2)}, "names taken already"),
+        ("statue", Straight, {"speed": (2.0, 1.0)}, "finite low <= high"),
+    ],
+)
+def test_a_bad_registration_is_a_clear_error(straight, name, cls, ranges, words) -> None:
+    with pytest.raises(ConfigError) as e:
+        register_kind(name, cls, ranges)
+    assert words in str(e.value)
+
+
+def test_registering_again_needs_replace(straight) -> None:
+    with pytest.raises(ConfigError, match="exists already"):
+        register_kind("straight", Straight)
+    register_kind("straight", Straight, {"straight_s": (3.0, 3.0)}, replace=True)
+    cfg = StudyConfig(subjects=1, trials=1, operators=("straight",), calibrate=False)
+    assert dict(plan_trials(cfg)[0].kind_params)["straight_s"] == 3.0
+    assert math.isclose(population.DEFAULT_RANGES["reach_s"][0], 2.5)  # the subject's own
+
+
+PEEK = '''
+from dataclasses import dataclass
+
+from adaptive_autonomy.operators import register_kind
+from adaptive_autonomy.operators.kinds import GlanceOperator
+
+
+@dataclass
+class Peek(GlanceOperator):
+    """A glance, as a kind of its own with a parameter of its own."""
+
+    peek_s: float = 0.25
+
+
+register_kind("peek", Peek, {"peek_s": (0.2, 0.3)})
+'''
+
+
+def _aa(*args: str, cwd) -> subprocess.CompletedProcess[str]:  # type: ignore[no-untyped-def]
+    return subprocess.run(
+        [sys.executable, "-m", "adaptive_autonomy", *args], capture_output=True, text=True,
+        timeout=300, cwd=cwd, env={**os.environ, "PYTHONPATH": SRC},
+    )  # fmt: skip
+
+
+def test_aa_experiment_imports_a_module_that_registers_a_kind(tmp_path) -> None:
+    pytest.importorskip("mujoco")
+    (tmp_path / "peek_ops.py").write_text(PEEK)
+    (tmp_path / "study.toml").write_text(
+        '[study]\nsubjects = 1\ntrials = 3\noperators = ["peek"]\ncalibrate = false\n'
+        "[population]\npeek_s = 0.22\n"
+    )
+    done = _aa("experiment", "--import", "peek_ops", "--config", "study.toml", "--out", "out",
+               "--jobs", "2", cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = (tmp_path / "out" / "trials.csv").read_text().splitlines()
+    col = rows[0].split(",").index("operator_kind")
+    assert {r.split(",")[col] for r in rows[1:]} == {"peek"}
+    assert "peek_s = [0.22, 0.22]" in (tmp_path / "out" / "config.toml").read_text()
+    # Without the import the kind is unknown: one clear line, exit 2.
+    bad = _aa("experiment", "--config", "study.toml", "--out", "out2", cwd=tmp_path)
+    assert bad.returncode == 2 and "unknown" in bad.stderr and "peek" in bad.stderr
+    missing = _aa("sweep", "spec.toml", "--out", "o", "--import", "nowhere_ops", cwd=tmp_path)
+    assert missing.returncode == 2
+    assert "--import nowhere_ops: ModuleNotFoundError" in missing.stderr
