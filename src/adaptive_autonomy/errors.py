@@ -32,3 +32,8 @@ class DataFormatError(AdaptiveAutonomyError, ValueError):
         super().__init__(prefix + message)
         self.line = line
         self.column = column
+
+
+class TrialError(AdaptiveAutonomyError):
+    """A simulated trial could not run: its operator model (or the session around it)
+    raised. The message names the trial, its kind and where it raised."""

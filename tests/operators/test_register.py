@@ -179,3 +179,27 @@ def test_aa_experiment_imports_a_module_that_registers_a_kind(tmp_path) -> None:
     missing = _aa("sweep", "spec.toml", "--out", "o", "--import", "nowhere_ops", cwd=tmp_path)
     assert missing.returncode == 2
     assert "--import nowhere_ops: ModuleNotFoundError" in missing.stderr
+
+
+@dataclass
+class Broken(Straight):
+    """Raises once the reach is under way: a bug in an operator of one's own."""
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        if t > 0.3:
+            raise ValueError("my operator broke")
+        return super().sample(t, robot)
+
+
+def test_an_operator_that_raises_is_named_with_its_trial(straight, tmp_path) -> None:
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.errors import TrialError
+    from adaptive_autonomy.study.experiment import run_experiment
+
+    register_kind("broken", Broken)
+    cfg = StudyConfig(subjects=1, trials=2, operators=("broken",), calibrate=False)
+    with pytest.raises(TrialError) as e:
+        run_experiment(cfg, tmp_path, jobs=2, figures=False)
+    text = str(e.value)
+    assert "operator kind 'broken'" in text and "subject 1, trial" in text
+    assert "ValueError: my operator broke at test_register.py:" in text

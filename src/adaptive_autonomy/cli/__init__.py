@@ -14,6 +14,7 @@ from ..errors import (
     DataFormatError,
     InputShapeError,
     InvalidPoseError,
+    TrialError,
 )
 from . import console, demo, experiment, infer, replay, ros1, sim, sweep, view, zenoh
 from .common import (
@@ -56,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: What each kind of error exits with (the first match counts).
 _CODES: tuple[tuple[tuple[type[BaseException], ...], int], ...] = (
-    ((UsageError, ConfigError), EXIT_USAGE),
+    ((UsageError, ConfigError, TrialError), EXIT_USAGE),
     ((MissingTool,), EXIT_ENVIRONMENT),
     (
         (

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
-from collections.abc import Callable, Iterable, Sequence
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -11,6 +13,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..errors import AdaptiveAutonomyError, TrialError
 from ..modes import Mode
 from ..presets import Preset
 from ..trials.config import StudyConfig
@@ -30,6 +33,26 @@ class TrialOutcome:
 
 
 _CELLS: dict[int, Any] = {}
+
+
+@contextlib.contextmanager
+def trial_errors(spec: TrialSpec, what: str = "") -> Iterator[None]:
+    """Turn an exception that a trial's operator model (or the session) raises into a
+    :class:`~adaptive_autonomy.errors.TrialError` that names the trial, its kind and the
+    line that raised: an operator of one's own may have bugs, and a worker's traceback
+    says neither which trial nor which kind. This package's own errors pass as they are."""
+    try:
+        yield
+    except AdaptiveAutonomyError:
+        raise
+    except Exception as exc:
+        frames = traceback.extract_tb(exc.__traceback__)
+        at = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+        of = f" ({what})" if what else ""
+        raise TrialError(
+            f"subject {spec.subject}, trial {spec.trial}{of}, operator kind {spec.kind!r}, "
+            f"mode {spec.mode}: {type(exc).__name__}: {exc}{at}"
+        ) from None
 
 
 def cell_for(cups: int = 1) -> Any:
@@ -84,7 +107,8 @@ def run_trial(
         if cell is None:
             cell = cell_for(config.cups)
         session = Session(cell, operator, cfg, recorder, listeners=listeners)
-        result = session.run(spec.seed, meter=meter)
+        with trial_errors(spec):
+            result = session.run(spec.seed, meter=meter)
     finally:
         if recorder is not None:
             recorder.close()
@@ -134,7 +158,8 @@ def run_floor(spec: TrialSpec, config: StudyConfig) -> float:
     )  # fmt: skip
     operator = OracleStop(spec.operator())
     meter = TrialMeter(config.alpha_threshold)
-    Session(cell_for(config.cups), operator, cfg).run(spec.seed, meter=meter)
+    with trial_errors(spec, "its floor"):
+        Session(cell_for(config.cups), operator, cfg).run(spec.seed, meter=meter)
     return meter.distracted_motion()[0]
 
 
