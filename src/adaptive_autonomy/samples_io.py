@@ -468,3 +468,47 @@ def read_estimates(path: str | Path) -> dict[str, npt.NDArray]:
                 raise DataFormatError(msg, line=line, column=k) from None
         out[k] = np.array(values, dtype=np.int64 if kind is int else np.float64)
     return out
+
+
+_TRUE = {"1", "1.0", "true", "yes"}
+_FALSE = {"0", "0.0", "false", "no"}
+
+
+def read_label(path: str | Path, column: str) -> npt.NDArray[np.bool_]:
+    """One 0/1 column of a samples CSV or Parquet file (a label such as "distracted":
+    1, true or yes; 0, false or no), one value per row.
+
+    Raises:
+        DataFormatError: naming the column, or the line of a value that is not 0 or 1.
+        FileNotFoundError: if the file does not exist.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such file: {path}")
+    if path.suffix == ".parquet":
+        pa = _need_arrow(path)
+        import pyarrow.parquet as pq
+
+        try:
+            names = pq.read_schema(path).names
+        except (pa.ArrowException, OSError) as e:
+            raise DataFormatError(f"not a Parquet file ({e})") from None
+        if column not in names:
+            raise DataFormatError(f"no column {column!r} for the label; columns: {names}")
+        cells = [
+            str(v).lower() for v in pq.read_table(path, columns=[column]).column(0).to_pylist()
+        ]
+        lines = range(1, len(cells) + 1)
+    else:
+        header, rows = csv_dicts(read_text(path))
+        if column not in header:
+            raise DataFormatError(f"no column {column!r} for the label; columns: {header}")
+        got = [(line, row[column].strip().lower()) for line, row in rows]
+        lines, cells = [g[0] for g in got], [g[1] for g in got]  # type: ignore[assignment]
+    out = np.zeros(len(cells), dtype=bool)
+    for i, (line, cell) in enumerate(zip(lines, cells, strict=True)):
+        if cell in _TRUE:
+            out[i] = True
+        elif cell not in _FALSE:
+            raise DataFormatError(f"label {cell!r} is not 0 or 1", line=line, column=column)
+    return out

@@ -6,17 +6,27 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .common import add_inference_options, inference_config
+if TYPE_CHECKING:
+    import numpy as np
+
+from .common import UsageError, add_inference_options, inference_config
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from ..status import REJECTED
 
     cfg = inference_config(args)
     source = Path(args.input)
+    is_bag = source.is_dir() or source.suffix in (".mcap", ".bag", ".db3")
+    if args.label is not None and is_bag:
+        raise UsageError("--label needs a CSV or Parquet input (a bag has no label column)")
+    away = None
+    if args.label is not None:  # read first: a bad label fails before any output
+        from ..samples_io import read_label
+
+        away = read_label(source, args.label)
     progress = None
     if sys.stderr.isatty():
 
@@ -24,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
             if total > 200_000:
                 print(f"\rinferred {done}/{total} rows", end="", file=sys.stderr, flush=True)
 
-    if source.is_dir() or source.suffix in (".mcap", ".bag", ".db3"):
+    if is_bag:
         from ..samples_io import write_estimates
         from ..transport.record import ReadReport
         from ..transport.replay import infer_bag
@@ -44,7 +54,33 @@ def run(args: argparse.Namespace) -> int:
     if progress is not None and n > 200_000:
         print(file=sys.stderr)
     print(f"{n} samples -> {args.output}: {rejected} rejected, mean alpha {mean_alpha:.3f}")
+    if away is not None:
+        print(score_label(away, args.output, args.label))
     return 0
+
+
+def score_label(away: np.ndarray, output: Path, column: str) -> str:
+    """The detection figures of the estimates in ``output`` against ``away`` (the 0/1
+    column ``column`` of the input), as one line."""
+    from ..attention import LOW
+    from ..errors import DataFormatError
+    from ..samples_io import read_estimates
+    from ..study.stats import detection
+
+    est = read_estimates(output)
+    if away.size != est["alpha"].size:
+        raise DataFormatError(
+            f"the label has {away.size} rows and the estimates {est['alpha'].size}"
+        )
+    d = detection(est["t"], est["alpha"], away, LOW)
+    never = sum(1 for x in d.drop_s if x == float("inf"))
+    drop = f"median {d.median_drop_s:.3f} s" if d.looks and never * 2 < d.looks else "never"
+    return (
+        f"detection against {column!r}: {d.away} of {d.samples} samples away, looks away: "
+        f"{d.looks}; AUC {d.auc:.3f}; focused samples with alpha < {LOW}: "
+        f"{100 * d.false_alarms:.1f} %; alpha < {LOW} after a look away starts: {drop} "
+        f"(never in {never} of {d.looks})"
+    )
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -77,5 +113,11 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="batch engine: numpy, compiled (needs the [fast] extra: numba), or auto "
         "(compiled for long files when numba is installed; the default)",
     )
+    p.add_argument(
+        "--label", metavar="COLUMN",
+        help="a 0/1 column of the input saying when the operator looks away: also print "
+        "the detection AUC, the focused samples with alpha < 0.5 and the median time from "
+        "the start of each look away to alpha < 0.5 (the study's goals, for a recording)",
+    )  # fmt: skip
     add_inference_options(p)
     p.set_defaults(func=run)

@@ -317,3 +317,59 @@ def mixed_model(rows: Sequence[Mapping[str, str]], metric: str) -> dict[str, Any
         "converged": bool(fit.converged)
         and not any("converge" in str(w.message).lower() for w in caught),
     }
+
+
+@dataclass(frozen=True)
+class Detection:
+    """How well alpha tells labelled looks away from focused work, sample by sample.
+
+    Attributes:
+        samples: Samples scored.
+        away: Samples labelled as looking away.
+        looks: Looks away (runs of labelled samples).
+        auc: The detection AUC (:func:`detection_auc`); NaN without both labels.
+        false_alarms: The share of focused samples with alpha below the threshold.
+        drop_s: Per look away, from its first sample to the first with alpha below the
+            threshold before the next look begins, [s]; inf where alpha never falls.
+    """
+
+    samples: int
+    away: int
+    looks: int
+    auc: float
+    false_alarms: float
+    drop_s: tuple[float, ...]
+
+    @property
+    def median_drop_s(self) -> float:
+        """The median of :attr:`drop_s` (a look never caught counts as the longest);
+        NaN without a look away."""
+        return float(np.median(self.drop_s)) if self.drop_s else math.nan
+
+
+def detection(
+    t: npt.ArrayLike, alpha: npt.ArrayLike, away: npt.ArrayLike, threshold: float = 0.5
+) -> Detection:
+    """Score alpha against a label of when the operator looks away (the study's goals'
+    AUC, false alarms and drop, for any labelled recording).
+
+    Args:
+        t: The samples' times, [s], shape (N,), in order.
+        alpha: Alpha per sample, shape (N,) (a rejected sample's 0 counts as low).
+        away: True where the operator looks away, shape (N,).
+        threshold: Alpha below this counts as an alarm.
+    """
+    ts = np.asarray(t, dtype=np.float64)
+    a = np.asarray(alpha, dtype=np.float64)
+    lab = np.asarray(away).astype(bool)
+    starts = np.flatnonzero(lab & ~np.concatenate(([False], lab[:-1])))
+    ends = [*starts[1:].tolist(), lab.size] if starts.size else []
+    drops = []
+    for s, e in zip(starts.tolist(), ends, strict=True):
+        low = np.flatnonzero(a[s:e] < threshold)
+        drops.append(float(ts[s + low[0]] - ts[s]) if low.size else math.inf)
+    focused = ~lab
+    fa = float(np.mean(a[focused] < threshold)) if focused.any() else math.nan
+    return Detection(
+        int(lab.size), int(lab.sum()), int(starts.size), detection_auc(a, lab), fa, tuple(drops)
+    )

@@ -1,0 +1,116 @@
+"""Scoring a labelled recording: ``study.stats.detection`` on hand-made arrays, and
+``aa infer --label COLUMN`` on a synthetic session whose ground truth is a column, with
+its figures equal to the batch inference scored directly, and clear errors."""
+
+from __future__ import annotations
+
+import io
+import math
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy import infer_batch
+from adaptive_autonomy.cli import main
+from adaptive_autonomy.config import InferenceConfig
+from adaptive_autonomy.samples_io import write_samples
+from adaptive_autonomy.study.stats import detection, detection_auc
+from adaptive_autonomy.synthetic import synthetic_session
+
+
+def test_detection_times_each_look_away_and_counts_false_alarms() -> None:
+    t = np.arange(100) / 10.0  # 10 Hz, 10 s
+    away = np.zeros(100, dtype=bool)
+    away[20:40] = True  # a look away from 2 s, caught 0.3 s in
+    away[70:80] = True  # another from 7 s, never caught
+    alpha = np.ones(100)
+    alpha[23:40] = 0.1
+    alpha[5] = 0.2  # one false alarm in 70 focused samples
+    d = detection(t, alpha, away)
+    assert (d.samples, d.away, d.looks) == (100, 30, 2)
+    assert d.drop_s[0] == pytest.approx(0.3) and math.isinf(d.drop_s[1])
+    assert math.isinf(d.median_drop_s) or d.median_drop_s > 0.3  # the miss counts long
+    assert d.false_alarms == pytest.approx(1 / 70)
+    assert d.auc == detection_auc(alpha, away)
+    # A look that starts the recording and one without any looks.
+    first = detection(t[:10], np.zeros(10), np.ones(10, dtype=bool))
+    assert first.looks == 1 and first.drop_s == (0.0,) and math.isnan(first.false_alarms)
+    none = detection(t, alpha, np.zeros(100, dtype=bool))
+    assert none.looks == 0 and math.isnan(none.median_drop_s) and math.isnan(none.auc)
+
+
+def _labelled(tmp_path: Path, cells: list[str] | None = None) -> tuple[Path, object]:
+    s = synthetic_session(seed=3)
+    plain = tmp_path / "plain.csv"
+    write_samples(plain, s.samples)
+    lines = plain.read_text().splitlines()
+    labels = cells or [str(int(v)) for v in s.distracted]
+    body = [f"{a},{b}" for a, b in zip(lines[1:], labels, strict=True)]
+    path = tmp_path / "labelled.csv"
+    path.write_text("\n".join([lines[0] + ",distracted", *body]) + "\n")
+    return path, s
+
+
+def _aa(*args: str) -> tuple[int, str]:
+    out = io.StringIO()
+    with redirect_stdout(out):
+        code = main(list(args))
+    return code, out.getvalue()
+
+
+def test_aa_infer_scores_a_labelled_recording(tmp_path: Path) -> None:
+    path, s = _labelled(tmp_path)
+    code, text = _aa("infer", str(path), "-o", str(tmp_path / "est.csv"), "--label",
+                     "distracted")  # fmt: skip
+    assert code == 0
+    from adaptive_autonomy.presets import preset
+
+    x = s.samples
+    args = (x.t, x.head_pos, x.head_wxyz, x.proxy_pos, x.proxy_wxyz)
+    est = infer_batch(*args, preset("recommended").inference)
+    d = detection(s.samples.t, est.alpha, s.distracted)
+    line = text.splitlines()[-1]
+    assert f"AUC {d.auc:.3f}" in line
+    assert f"{100 * d.false_alarms:.1f} %" in line
+    assert f"looks away: {d.looks};" in line and d.looks >= 1
+    # The thesis's alpha scores worse on the same recording (it hardly falls).
+    code, thesis = _aa("infer", str(path), "-o", str(tmp_path / "t.csv"), "--label",
+                       "distracted", "--preset", "thesis")  # fmt: skip
+    t_est = infer_batch(*args, InferenceConfig())
+    assert f"AUC {detection(s.samples.t, t_est.alpha, s.distracted).auc:.3f}" in thesis
+
+
+def test_a_bad_label_is_a_clear_error_before_any_output(tmp_path: Path, capsys) -> None:
+    path, s = _labelled(tmp_path)
+    out = tmp_path / "est.csv"
+    assert main(["infer", str(path), "-o", str(out), "--label", "nope"]) == 3
+    assert "no column 'nope'" in capsys.readouterr().err and not out.exists()
+    cells = [str(int(v)) for v in s.distracted]
+    cells[4] = "maybe"
+    (tmp_path / "b").mkdir()
+    bad, _ = _labelled(tmp_path / "b", cells)
+    assert main(["infer", str(bad), "-o", str(out), "--label", "distracted"]) == 3
+    err = capsys.readouterr().err
+    assert "line 6" in err and "'maybe' is not 0 or 1" in err and not out.exists()
+    bag = tmp_path / "x.mcap"
+    bag.write_bytes(b"")
+    assert main(["infer", str(bag), "-o", str(out), "--label", "distracted"]) == 2
+    assert "--label needs a CSV or Parquet input" in capsys.readouterr().err
+
+
+def test_a_parquet_recording_is_scored_the_same(tmp_path: Path) -> None:
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    path, s = _labelled(tmp_path)
+    pq_path = tmp_path / "labelled.parquet"
+    write_samples(pq_path, s.samples)
+    table = pq.read_table(pq_path)
+    table = table.append_column("distracted", pa.array(s.distracted.tolist()))
+    pq.write_table(table, pq_path)
+    _, from_csv = _aa("infer", str(path), "-o", str(tmp_path / "a.csv"), "--label", "distracted")
+    _, from_pq = _aa("infer", str(pq_path), "-o", str(tmp_path / "b.csv"), "--label",
+                     "distracted")  # fmt: skip
+    assert from_csv.splitlines()[-1] == from_pq.splitlines()[-1]
