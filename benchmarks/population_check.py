@@ -22,6 +22,7 @@ from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.presets import preset
 from adaptive_autonomy.study.experiment import run_experiment
+from adaptive_autonomy.study.goals import goal_cell
 from adaptive_autonomy.trials.config import StudyConfig
 from tune_preset import paired_focus_ratio
 
@@ -51,17 +52,6 @@ COLUMNS = (
     ("focused_false_alarms", "false alarms"),
     ("auc", "AUC"),
 )
-
-
-def cell(key: str, goal: dict) -> str:  # type: ignore[type-arg]
-    value = goal["value"]
-    if value is None or not math.isfinite(value):
-        text = "-"
-    elif key == "focused_false_alarms":
-        text = f"{value * 100:.1f} %"
-    else:
-        text = f"{value:.3f}"
-    return text if goal["met"] else f"**{text}**"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
                     config, out, jobs=args.jobs, figures=False, recommended=behaviour
                 )
             goals = summary["variants"]["recommended"]["safety_goals"]["goals"]
-            cells = [cell(k, goals[k]) for k, _ in COLUMNS]
+            cells = [goal_cell(k, goals[k], digits=3) for k, _ in COLUMNS]
             met = sum(bool(g["met"]) for g in goals.values())
             paired = paired_focus_ratio(replace(config, seed=seed), behaviour)
             cells += [f"{paired:.3f}", f"{met} of {len(goals)}"]

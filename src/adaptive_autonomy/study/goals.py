@@ -200,6 +200,19 @@ def goals_markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def goal_cell(key: str, goal: dict[str, Any], digits: int = 2) -> str:
+    """A goal's value as a table cell: a share in per cent, others to ``digits``
+    decimals, "-" when there is none; **bold** when the goal is not met."""
+    v = goal["value"]
+    if v is None or not math.isfinite(v):
+        text = "-"
+    elif key == "focused_false_alarms":
+        text = f"{v * 100:.1f} %"
+    else:
+        text = f"{v:.{digits}f}"
+    return text if goal["met"] else f"**{text}**"
+
+
 def kinds_markdown(summary: dict[str, Any], variant: str) -> str:
     """One variant's goals per operator kind as a Markdown table: a row per kind, a
     column per goal ("met" or **not met**)."""
@@ -210,17 +223,7 @@ def kinds_markdown(summary: dict[str, Any], variant: str) -> str:
     lines = ["| kind | floor / D | " + " | ".join(LABELS.get(k, k) for k in keys) + " |"]
     lines.append("| --- | --- |" + " --- |" * len(keys))
     for kind, sg in by_kind.items():
-        cells = []
-        for k in keys:
-            g = sg["goals"][k]
-            v = g["value"]
-            if v is None or not math.isfinite(v):
-                text = "-"
-            elif k == "focused_false_alarms":
-                text = f"{v * 100:.1f} %"
-            else:
-                text = f"{v:.2f}"
-            cells.append(text if g["met"] else f"**{text}**")
+        cells = [goal_cell(k, sg["goals"][k]) for k in keys]
         floor = sg["floor_over_D"]
         f = f"{floor:.2f}" if floor is not None and math.isfinite(floor) else "-"
         lines.append(f"| {kind} | {f} | " + " | ".join(cells) + " |")
