@@ -35,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f"\rinferred {done}/{total} rows", end="", file=sys.stderr, flush=True)
 
     if is_bag:
+        import numpy as np
+
         from ..samples_io import write_estimates
         from ..transport.record import ReadReport
         from ..transport.replay import infer_bag
