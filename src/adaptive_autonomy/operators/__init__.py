@@ -59,7 +59,7 @@ def register_kind(
             methods, or a parameter name that another range has.
     """
     from .kinds import BUILTIN_KINDS, KIND_RANGES
-    from .population import DEFAULT_RANGES, _bounds
+    from .population import DEFAULT_RANGES, range_bounds
 
     if not (isinstance(name, str) and name.isidentifier()) or name == "standard":
         raise ConfigError(f"an operator kind needs a name of letters, digits and _, got {name!r}")
@@ -68,7 +68,7 @@ def register_kind(
     missing = [m for m in ("reset", "sample", "distraction_interval") if not hasattr(cls, m)]
     if not isinstance(cls, type) or missing:
         raise ConfigError(f"operator kind {name!r}: {cls!r} lacks the Operator methods {missing}")
-    own = {k: _bounds(k, v) for k, v in (ranges or {}).items()}
+    own = {k: range_bounds(k, v) for k, v in (ranges or {}).items()}
     previous = set(KIND_RANGES.get(name, {}))
     taken = sorted(k for k in own if k in DEFAULT_RANGES and k not in previous)
     if taken:

@@ -25,7 +25,9 @@ DEFAULT_RANGES: Ranges = {
 _POSITIVE = ("switch_s",)
 
 
-def _bounds(name: str, value: Any) -> tuple[float, float]:
+def range_bounds(name: str, value: Any) -> tuple[float, float]:
+    """``value`` (a number, or [low, high]) as (low, high), or a ConfigError naming
+    ``name``."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         lo = hi = value
     elif (
@@ -58,7 +60,7 @@ def population(overrides: Mapping[str, Any] | None = None) -> Ranges:
         )
     out = dict(DEFAULT_RANGES)
     for name, value in overrides.items():
-        lo, hi = _bounds(name, value)
+        lo, hi = range_bounds(name, value)
         if name in POPULATION:
             for end in (lo, hi):  # the subject's own checks, at both ends of the range
                 try:
