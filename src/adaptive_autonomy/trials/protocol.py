@@ -55,10 +55,9 @@ class TrialSpec:
         kind: The subject's kind of operator ("standard" or one of
             ``operators.KINDS``).
         kind_params: The subject's parameters of its kind.
-        kind_cls: The kind's class, carried with the spec (by reference, or by value
-            for a class of a ``__main__`` script) so that a worker that never ran
-            ``operators.register_kind`` (a Ray worker) builds it too; None looks the
-            kind up by name.
+        kind_cls: The kind's class, carried with the spec so that a worker that never
+            ran ``operators.register_kind`` builds it too (pickled by reference: on a
+            Ray worker its module must be importable); None looks the kind up by name.
     """
 
     subject: int
