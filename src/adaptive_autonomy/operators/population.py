@@ -61,6 +61,8 @@ def population(overrides: Mapping[str, Any] | None = None) -> Ranges:
     out = dict(DEFAULT_RANGES)
     for name, value in overrides.items():
         lo, hi = range_bounds(name, value)
+        if (lo, hi) == out[name]:
+            continue  # the default itself (a config holds every range): valid already
         if name in POPULATION:
             for end in (lo, hi):  # the subject's own checks, at both ends of the range
                 try:
