@@ -122,3 +122,44 @@ def test_the_head_in_floats_is_the_array_forms_head_exactly(gain):
         head = op._head(float(t), gaze)
         want = _array_head(op, float(t), gaze)
         assert [*head.position.tolist(), *head.wxyz.tolist()] == want.tolist()
+
+
+def _array_hand(op, t):
+    """The distracted operator's hand as the array form computes it (the reference for
+    the float path): reach, drift while away, resume."""
+    from adaptive_autonomy.geometry import norm3
+    from adaptive_autonomy.operators.scripted import min_jerk
+
+    p = op._plan
+    start, goal, away, back = p["start"], p["goal"], p["away"], p["back"]
+    route = goal - start
+    if t < away:
+        return start + op.progress(t) * route
+    until = min(t, back)
+    held = start + op.progress(op._clock(until)) * route
+    toward = np.asarray(op.distraction.position) - held
+    toward /= max(norm3(toward), 1e-9)
+    drifted = held + toward * op.drift_speed() * (until - away)
+    drifted = drifted + p["wander"][op._index(until)] - p["wander"][op._index(away)]
+    if t < back:
+        return drifted
+    left = max(1.0 - op.progress(op._clock(back)), 0.2)
+    return drifted + min_jerk((t - back) / (p["reach_s"] * left)) * (goal - drifted)
+
+
+def test_the_hand_and_proxy_in_floats_are_the_array_forms_exactly():
+    """The proxy is the hand plus its noise plus the reach's endpoint error, each step as
+    numpy's element operations would do it: the same bits."""
+    op = make_operator(
+        "distracted", subject=draw_subject(np.random.default_rng(8)),
+        distraction=Distraction(1.0, (-0.5, 1.2, 1.2)),
+    )  # fmt: skip
+    op.reset(ROBOT, np.random.default_rng(9))
+    p = op._plan
+    away, back = op.distraction_interval()
+    times = [*np.linspace(0.0, 12.0, 400).tolist(), away, back, (away + back) / 2]
+    for t in times:
+        hand = _array_hand(op, t)
+        assert list(op._hand(t)) == hand.tolist()
+        want = hand + p["hand_noise"][op._index(t)] + op._endpoint(t)
+        assert op._proxy(t, op._hand(t)).position.tolist() == want.tolist()

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from ..geometry import Pose, norm3
 from ..pipeline import RobotState, Sample
-from .models import DistractedOperator, Distraction
+from .models import DistractedOperator, Distraction, Vec3, _lerp3
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -42,6 +42,7 @@ class _Kind(DistractedOperator):
         assert self._plan is not None
         self._plan["away"] = self._plan["back"] = math.inf
         self._plan["wander"] = np.zeros_like(self._plan["hand_noise"])
+        self._plan["wander_f"] = self._plan["wander"].tolist()
 
     def _looking_at(self, s: Sample, point: FloatArray | None) -> Sample:
         """``s`` with the head on ``point`` (None: as it is), but while the operator
@@ -119,11 +120,10 @@ class GlanceOperator(_Kind):
         if math.isfinite(p["away"]):
             p["back"] = p["away"] + 2 * self.subject.turn_s + self.glance_s
 
-    def _hand(self, t: float) -> FloatArray:
+    def _hand(self, t: float) -> Vec3:
         p = self._plan
         assert p is not None
-        hand: FloatArray = p["start"] + self.progress(t) * (p["goal"] - p["start"])
-        return hand
+        return _lerp3(p["start_f"], p["goal_f"], self.progress(t))
 
     def reach_done_s(self) -> float:
         assert self._plan is not None

@@ -61,14 +61,28 @@ class Distraction:
     colour: str = "red"
 
 
-def _length(v: tuple[float, float, float] | list[float]) -> float:
+Vec3 = tuple[float, float, float]
+
+
+def _length(v: Sequence[float]) -> float:
     x, y, z = v
     return math.sqrt(x * x + y * y + z * z)
 
 
-def _wobbled(q: Sequence[float], noise: FloatArray, scale: float) -> Quat:
+def _floats3(v: Sequence[float] | FloatArray) -> Vec3:
+    """A 3-vector as three plain floats."""
+    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
+    return x, y, z
+
+
+def _lerp3(a: Sequence[float], b: Sequence[float], w: float) -> Vec3:
+    """``a + w * (b - a)`` in plain floats (numpy's element operations, in its order)."""
+    return a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])
+
+
+def _wobbled(q: Sequence[float], noise: Sequence[float], scale: float) -> Quat:
     """``q`` turned by a small rotation: the axis-angle vector ``noise * scale``."""
-    wx, wy, wz = (noise * scale).tolist()
+    wx, wy, wz = noise[0] * scale, noise[1] * scale, noise[2] * scale
     angle = math.sqrt(wx * wx + wy * wy + wz * wz)
     if angle > 0:
         return quat_multiply_floats(quat_from_axis_angle_floats(wx, wy, wz, angle), q)
@@ -121,8 +135,23 @@ class FocusedOperator:
             "rng": rng,
             "reach_s": s.reach_s,
         }
+        self._plan_floats()
         self._extra_reset(rng)
         self._plan_motor_variability(rng)
+
+    def _plan_floats(self) -> None:
+        """The plan's vectors as plain floats and its noise as lists of rows, for the
+        per-sample work (for one 3-vector numpy's call overhead outweighs its
+        arithmetic). The same numbers: numpy's element operations on float64 are the
+        plain float ones."""
+        p = self._plan
+        assert p is not None
+        p["start_f"], p["goal_f"] = _floats3(p["start"]), _floats3(p["goal"])
+        p["head_f"] = _floats3(p["head"])
+        p["aim_f"] = tuple(p["aim"].tolist())
+        p["body_f"] = _floats3(p["start"] - p["head"])
+        for name in ("hand_noise", "gaze_noise", "aim_noise"):
+            p[name + "_f"] = p[name].tolist()
 
     def _plan_motor_variability(self, rng: np.random.Generator) -> None:
         """This trial's reach duration (a mean-preserving log-normal factor of
@@ -137,6 +166,7 @@ class FocusedOperator:
         route = p["goal"] - p["start"]
         error = -s.undershoot * route + rng.normal(0.0, 1.0, size=3) * s.endpoint_sd_m
         p["primary_error"] = error
+        p["primary_error_f"] = _floats3(error)
         p["offset_from"] = p["offset_to"] = error
         p["corr_t0"] = -math.inf
         p["next_look"] = None
@@ -201,6 +231,18 @@ class FocusedOperator:
         out = p["offset_from"] + w * (p["offset_to"] - p["offset_from"])
         return out
 
+    def _endpoint_floats(self, t: float) -> Vec3:
+        """:meth:`_endpoint` in plain floats."""
+        p = self._plan
+        assert p is not None
+        done = self.reach_done_s()
+        if t < done:
+            w = min_jerk(t / done)
+            ex, ey, ez = p["primary_error_f"]
+            return ex * w, ey * w, ez * w
+        w = min_jerk((t - p["corr_t0"]) / self.subject.correction_s)
+        return _lerp3(p["offset_from"].tolist(), p["offset_to"].tolist(), w)
+
     def reach_done_s(self) -> float:
         """When the primary reach arrives at the cup, [s]."""
         p = self._plan
@@ -212,27 +254,31 @@ class FocusedOperator:
 
     def _index(self, t: float) -> int:
         assert self._plan is not None
-        n = self._plan["hand_noise"].shape[0]
+        n = len(self._plan["hand_noise_f"])
         return int(t * 100) % n
 
-    def _gaze_point(self, progress: float) -> FloatArray:
+    def _gaze_point(self, progress: float) -> Vec3:
         p = self._plan
         assert p is not None
-        ahead = next((a for a in GAZE_ANCHORS if a > progress + 0.05), 1.0)
-        return p["start"] + ahead * (p["goal"] - p["start"])
+        ahead = 1.0
+        for a in GAZE_ANCHORS:
+            if a > progress + 0.05:
+                ahead = a
+                break
+        return _lerp3(p["start_f"], p["goal_f"], ahead)
 
     # The head and the proxy are made per sample in plain floats: for one 3-vector
     # numpy's call overhead outweighs its arithmetic. The same operations in the same
     # order as the array forms, so the same numbers.
 
-    def _head(self, t: float, gaze: FloatArray) -> Pose:
+    def _head(self, t: float, gaze: Sequence[float] | FloatArray) -> Pose:
         p = self._plan
         assert p is not None
         i = self._index(t)
-        hx, hy, hz = head = p["head"].tolist()
-        gx, gy, gz = gaze.tolist()
+        hx, hy, hz = head = p["head_f"]
+        gx, gy, gz = _floats3(gaze)
         base = look_rotation_floats(*self._head_direction((gx - hx, gy - hy, gz - hz)))
-        q = _wobbled(base, p["gaze_noise"][i], self.subject.head_noise_rad)
+        q = _wobbled(base, p["gaze_noise_f"][i], self.subject.head_noise_rad)
         return Pose._own(np.array(head), np.array(q))
 
     def _head_direction(self, look: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -244,7 +290,7 @@ class FocusedOperator:
             return look
         p = self._plan
         assert p is not None
-        body = (p["start"] - p["head"]).tolist()
+        body = p["body_f"]
         nb, ng = _length(body), _length(look)
         b0, b1, b2 = body[0] / nb, body[1] / nb, body[2] / nb
         g0, g1, g2 = look[0] / ng, look[1] / ng, look[2] / ng
@@ -257,12 +303,15 @@ class FocusedOperator:
         sb, sg = math.sin((1 - w) * angle), math.sin(w * angle)
         return (sb * b0 + sg * g0) / sin, (sb * b1 + sg * g1) / sin, (sb * b2 + sg * g2) / sin
 
-    def _proxy(self, t: float, position: FloatArray) -> Pose:
+    def _proxy(self, t: float, position: Sequence[float]) -> Pose:
         p = self._plan
         assert p is not None
         i = self._index(t)
-        q = _wobbled(p["aim"].tolist(), p["aim_noise"][i], self.subject.aim_noise_rad)
-        return Pose._own(position + p["hand_noise"][i] + self._endpoint(t), np.array(q))
+        q = _wobbled(p["aim_f"], p["aim_noise_f"][i], self.subject.aim_noise_rad)
+        nx, ny, nz = p["hand_noise_f"][i]
+        ex, ey, ez = self._endpoint_floats(t)
+        x, y, z = position
+        return Pose._own(np.array(((x + nx) + ex, (y + ny) + ey, (z + nz) + ez)), np.array(q))
 
     def _see(self, robot: RobotState) -> None:
         """Keep the goal on the cup where it is now: a person watches the cup (and aims
@@ -271,11 +320,16 @@ class FocusedOperator:
         assert p is not None
         if robot.cups and robot.cups[0].is_valid():
             cup = robot.cups[0].position
-            if norm3(cup - p["goal"]) > 1e-4:
+            cx, cy, cz = cup.tolist()
+            gx, gy, gz = p["goal_f"]
+            dx, dy, dz = cx - gx, cy - gy, cz - gz
+            if math.sqrt(dx * dx + dy * dy + dz * dz) > 1e-4:
                 p["goal"] = cup.copy()
+                p["goal_f"] = (cx, cy, cz)
                 route = p["goal"] - p["start"]
                 if np.linalg.norm(route) > 1e-6:
                     p["aim"] = look_rotation(route)
+                    p["aim_f"] = tuple(p["aim"].tolist())
 
     def progress(self, t: float) -> float:
         """Fraction of the route done at time t (minimum jerk), in [0, 1]."""
@@ -289,7 +343,7 @@ class FocusedOperator:
             raise ConfigError("call reset() before sample()")
         self._see(robot)
         s = self.progress(t)
-        hand = p["start"] + s * (p["goal"] - p["start"])
+        hand = _lerp3(p["start_f"], p["goal_f"], s)
         self._correct(t, robot)
         closed = self._closes(t)
         return Sample(t, self._head(t, self._gaze_point(s)), self._proxy(t, hand), True, closed)
@@ -325,6 +379,7 @@ class DistractedOperator(FocusedOperator):
         self._plan["back"] = back
         n = self._plan["hand_noise"].shape[0]
         self._plan["wander"] = _smooth_noise(rng, n, s.wander_m, 60)
+        self._plan["wander_f"] = self._plan["wander"].tolist()
 
     def drift_speed(self) -> float:
         """How fast the hand drifts toward where the head looks while away, [m/s]."""
@@ -340,27 +395,34 @@ class DistractedOperator(FocusedOperator):
         interval = self.distraction_interval()
         return interval is not None and interval[0] <= t < interval[1]
 
-    def _hand(self, t: float) -> FloatArray:
+    def _hand(self, t: float) -> Vec3:
         """Where the hand is at time t: reach, slow down (``away_pace``) and drift,
         resume."""
         p = self._plan
         assert p is not None
-        start, goal, away, back = p["start"], p["goal"], p["away"], p["back"]
-        route = goal - start
+        start, goal, away, back = p["start_f"], p["goal_f"], p["away"], p["back"]
         if t < away:
-            return start + self.progress(t) * route
+            return _lerp3(start, goal, self.progress(t))
         drift_until = min(t, back)
-        held = start + self.progress(self._clock(drift_until)) * route
-        toward = np.asarray(self.distraction.position) - held
-        toward /= max(norm3(toward), 1e-9)
-        drifted = held + toward * self.drift_speed() * (drift_until - away)
-        drifted = drifted + p["wander"][self._index(drift_until)] - p["wander"][self._index(away)]
+        hx, hy, hz = _lerp3(start, goal, self.progress(self._clock(drift_until)))
+        dx, dy, dz = self.distraction.position
+        tx, ty, tz = dx - hx, dy - hy, dz - hz
+        n = max(math.sqrt(tx * tx + ty * ty + tz * tz), 1e-9)
+        tx, ty, tz = tx / n, ty / n, tz / n
+        v, dt = self.drift_speed(), drift_until - away
+        wander = p["wander_f"]
+        w1, w0 = wander[self._index(drift_until)], wander[self._index(away)]
+        drifted = (
+            ((hx + (tx * v) * dt) + w1[0]) - w0[0],
+            ((hy + (ty * v) * dt) + w1[1]) - w0[1],
+            ((hz + (tz * v) * dt) + w1[2]) - w0[2],
+        )
         if t < back:
             return drifted
         # Resume: a new minimum-jerk reach from the drifted point, over the rest of the way.
         left = max(1.0 - self.progress(self._clock(back)), 0.2)
         dur = p["reach_s"] * left
-        return drifted + min_jerk((t - back) / dur) * (goal - drifted)
+        return _lerp3(drifted, goal, min_jerk((t - back) / dur))
 
     def sample(self, t: float, robot: RobotState) -> Sample:
         p = self._plan
@@ -371,15 +433,18 @@ class DistractedOperator(FocusedOperator):
         away, back = p["away"], p["back"]
         hand = self._hand(t)
         route_gaze = self._gaze_point(self.progress(min(t, away)))
-        target = np.asarray(d.position, dtype=np.float64)
+        gaze: Sequence[float]
         if t < away or t >= back:
-            gaze = route_gaze if t < away else p["goal"]  # back on the cup
+            gaze = route_gaze if t < away else p["goal_f"]  # back on the cup
         else:
             # Turn toward the distractor, dwell, turn back.
             into = (t - away) / s.turn_s
             out = (back - t) / s.turn_s
             w = min(1.0, min_jerk(into), min_jerk(out))
-            gaze = (1 - w) * route_gaze + w * target
+            tx, ty, tz = d.position
+            u = 1 - w
+            gaze = (u * route_gaze[0] + w * tx, u * route_gaze[1] + w * ty,
+                    u * route_gaze[2] + w * tz)  # fmt: skip
         self._correct(t, robot)
         closed = self._closes(t)
         return Sample(t, self._head(t, gaze), self._proxy(t, hand), True, closed)
