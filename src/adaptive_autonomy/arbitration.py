@@ -24,14 +24,17 @@ FloatArray = npt.NDArray[np.float64]
 
 def slerp(q0: npt.ArrayLike, q1: npt.ArrayLike, s: float) -> FloatArray:
     """Spherical interpolation of unit quaternions (w, x, y, z), the short way round."""
-    a = np.asarray(q0, dtype=np.float64) / np.linalg.norm(q0)
-    b = np.asarray(q1, dtype=np.float64) / np.linalg.norm(q1)
+    # |q| as np.linalg.norm computes it for one vector, sqrt(q . q), without its checks.
+    a = np.asarray(q0, dtype=np.float64)
+    a = a / math.sqrt(a.dot(a))
+    b = np.asarray(q1, dtype=np.float64)
+    b = b / math.sqrt(b.dot(b))
     dot = float(a @ b)
     if dot < 0.0:
         b, dot = -b, -dot
     if dot > 0.9995:  # nearly equal: lerp, normalised
         out = a + s * (b - a)
-        return out / np.linalg.norm(out)
+        return out / math.sqrt(out.dot(out))
     theta = math.acos(min(dot, 1.0))
     return (math.sin((1 - s) * theta) * a + math.sin(s * theta) * b) / math.sin(theta)
 
@@ -48,7 +51,7 @@ def blend(x: Pose, y: Pose, alpha: float) -> Pose:
         return x
     if a == 1.0:
         return y
-    return Pose((1 - a) * x.position + a * y.position, slerp(x.wxyz, y.wxyz, a))
+    return Pose._own((1 - a) * x.position + a * y.position, slerp(x.wxyz, y.wxyz, a))
 
 
 @dataclass(frozen=True)

@@ -298,7 +298,8 @@ def _floats3(v: npt.ArrayLike) -> tuple[float, float, float] | None:
     """Three finite floats of a position, or None (not finite, or not three)."""
     arr = v.tolist() if isinstance(v, np.ndarray) else v
     try:
-        x, y, z = (float(c) for c in arr)  # type: ignore[union-attr, arg-type]
+        a, b, c = arr  # type: ignore[misc, str-unpack]
+        x, y, z = float(a), float(b), float(c)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         return None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):

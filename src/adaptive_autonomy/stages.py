@@ -184,8 +184,11 @@ class AutonomyStage:
             return None
         if self.inference.goals[est.goal].any_approach:
             q = unit_quaternion(*proxy[3:7])
-            if q is not None:
-                est = replace(est, target=Pose(est.target.position, q))
+            if q is not None:  # (dataclasses.replace, without its cost)
+                est = AutonomyEstimate(
+                    est.t, est.probabilities, est.goal, Pose(est.target.position, q),
+                    est.conf_in, est.conf_au, est.alpha,
+                )  # fmt: skip
         return est
 
 
