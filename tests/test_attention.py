@@ -26,10 +26,11 @@ def _min_jerk(s: float) -> float:
 
 
 def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
-          back_at: float | None = None, seed: int = 0, reach_s: float = 3.0):  # fmt: skip
-    """A focused reach toward the cup in ``reach_s`` (the head on the cup, with 0.6 deg of
-    noise); with ``turn_at``, the head yaws 90 deg away in ``turn_s`` (min-jerk) and,
-    with ``back_at``, turns back the same way."""
+          back_at: float | None = None, seed: int = 0, reach_s: float = 3.0,
+          noise_deg: float = 0.6):  # fmt: skip
+    """A focused reach toward the cup in ``reach_s`` (the head on the cup, with
+    ``noise_deg`` of noise); with ``turn_at``, the head yaws 90 deg away in ``turn_s``
+    (min-jerk) and, with ``back_at``, turns back the same way."""
     rng = np.random.default_rng(seed)
     n = round(seconds * RATE)
     t = np.arange(n) / RATE
@@ -44,7 +45,7 @@ def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
             yaw = math.pi / 2 * _min_jerk((ti - turn_at) / turn_s)
             if back_at is not None and ti >= back_at:
                 yaw = math.pi / 2 * (1 - _min_jerk((ti - back_at) / turn_s))
-        noise = quat_from_axis_angle(rng.normal(size=3), math.radians(0.6) * rng.normal())
+        noise = quat_from_axis_angle(rng.normal(size=3), math.radians(noise_deg) * rng.normal())
         turn = quat_from_axis_angle((0.0, 0.0, 1.0), yaw)
         head_q[i] = quat_multiply(quat_multiply(turn, look), noise)
     return t, np.tile(HEAD, (n, 1)), head_q, hand, proxy_q
@@ -75,6 +76,32 @@ def test_a_90_degree_head_turn_in_0_3_s_drops_alpha_below_0_5_within_0_1_s(seed)
     assert alpha[t < 1.5].min() >= 0.9  # no alarm before it
     thesis = np.array([e.alpha for e in stream(InferenceConfig(), t, *rest)])
     assert thesis[(t > 1.5) & (t < 2.0)].min() > 0.9  # the thesis's 1 m scales never fall
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_lead_beyond_the_trackers_noise_still_catches_a_turn_at_once(seed):
+    """With ``gaze_lead_noise`` the same 90 deg turn drops alpha below 0.5 within a
+    sample of the growth's whole lead (0.6 deg of tracker noise)."""
+    t, *rest = reach(4.0, turn_at=1.5, seed=seed)
+    cfg = replace(RECOMMENDED, gaze_lead_noise=2.0)
+    alpha = np.array([e.alpha for e in stream(cfg, t, *rest)])
+    first = t[np.flatnonzero((t >= 1.5) & (alpha < 0.5))[0]]
+    assert first - 1.5 <= 0.1 + 1 / RATE + 1e-9
+    assert alpha[t < 1.5].min() >= 0.9
+
+
+def test_the_lead_beyond_the_trackers_noise_is_not_fooled_by_its_jitter():
+    """A head tracker with 6 deg of noise a sample: the whole lead reads its jitter as
+    turns and alarms on a focused reach; counting only what exceeds twice its running
+    RMS, it (almost) never does."""
+    cfg = replace(RECOMMENDED, gaze_lead_noise=2.0)
+    plain, spared = [], []
+    for seed in range(5):
+        args = reach(8.0, seed=seed, noise_deg=6.0)
+        plain.append(np.mean([e.alpha < 0.5 for e in stream(RECOMMENDED, *args)]))
+        spared.append(np.mean([e.alpha < 0.5 for e in stream(cfg, *args)]))
+    assert np.mean(plain) > 0.05  # the jitter alone sets off the whole lead
+    assert np.mean(spared) < 0.02 and np.mean(spared) < np.mean(plain) / 5
 
 
 def test_recovery_follows_the_documented_ramp():
@@ -227,7 +254,8 @@ def test_bad_attention_options_are_clear_errors():
         InferenceConfig.preset("best")
     for bad in ({"release_s": -1.0}, {"hold_s": math.nan}, {"trust_alpha": 1.5},
                 {"gaze_cone_deg": 0.0}, {"gaze_lead_gain": -1.0},
-                {"gaze_lead_gain": math.inf}, {"gaze_ray_m": -1.0},
+                {"gaze_lead_gain": math.inf}, {"gaze_lead_noise": -1.0},
+                {"gaze_lead_noise": math.nan}, {"gaze_ray_m": -1.0},
                 {"gaze_ray_m": math.nan}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)

@@ -48,6 +48,9 @@ CONFIGS = {
     "thesis": InferenceConfig.preset("thesis"),
     "recommended": InferenceConfig.preset("recommended"),
     "capped": InferenceConfig(window_s=0.8, max_samples=20, rays=True),
+    "lead noise": InferenceConfig.from_dict(
+        {**InferenceConfig.preset("recommended").to_dict(), "gaze_lead_noise": 2.0}
+    ),
     "both": InferenceConfig.from_dict(
         {**InferenceConfig.preset("recommended").to_dict(), "confidence": "both"}
     ),

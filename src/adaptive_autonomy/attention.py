@@ -15,6 +15,8 @@ Three parts, each a named option:
   ``gaze_cone_deg``, with a lead: what theta grew over the last ``gaze_lead_s`` is added
   ``gaze_lead_gain`` times (a head turning away is caught before it has turned far; a
   quick shift of a few degrees between points of the work adds only those few degrees).
+  With ``gaze_lead_noise`` k > 0, only what the growth exceeds k times its running RMS
+  (the tracker's jitter and the small shifts of the work) is added.
 - **Attack and release** (``release_s > 0``): the confidence drops at once to a lower
   score, and rises toward a higher one only after the score has stayed up for
   ``hold_s``, with time constant ``release_s`` (hysteresis: a glance back does not
@@ -48,6 +50,11 @@ from .geometry import PARALLEL_TOL
 #: The confidence below which an operator counts as not attending (the filter's hold,
 #: the study's detection threshold).
 LOW = 0.5
+#: ``gaze_lead_noise``'s running RMS of the lead's growth: its time constant [s], the
+#: most one sample adds (this many times the RMS), and the least the RMS is [rad].
+NOISE_TAU_S = 2.0
+NOISE_CAP = 3.0
+NOISE_FLOOR = math.radians(1.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +72,7 @@ class AttentionParams:
     still_mps: float = 0.0
     lead_gain: float = 1.0
     ray_m: float = 0.0
+    lead_noise: float = 0.0
 
     @property
     def plain(self) -> bool:
@@ -102,8 +110,8 @@ class AttentionFilter:
     trusted target."""
 
     __slots__ = (
-        "_alpha", "_high_since", "_kept", "_last_raw", "_p", "_proxies", "_recent", "_t",
-        "_trusted",
+        "_alpha", "_high_since", "_kept", "_last_raw", "_noise2", "_p", "_proxies", "_recent",
+        "_t", "_trusted",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -120,6 +128,7 @@ class AttentionFilter:
         self._kept: deque[tuple[float, tuple[float, float, float]]] = deque()
         self._last_raw = math.nan
         self._proxies: deque[tuple[float, float, float, float]] = deque()
+        self._noise2 = NOISE_FLOOR * NOISE_FLOOR  # the lead growth's mean square
 
     def step(
         self,
@@ -148,6 +157,8 @@ class AttentionFilter:
                 recent.popleft()
             grown = theta - recent[0][1] if recent else 0.0
             recent.append((t, theta))
+            if p.lead_noise > 0.0:
+                grown = self._beyond_noise(grown, dt)
             ahead = theta + p.lead_gain * grown if grown > 0.0 else theta
             raw *= gaze_score(ahead, p.cone, p.softness)
         self._t, self._last_raw = t, raw
@@ -183,6 +194,17 @@ class AttentionFilter:
                 self._trusted = kept[0][1]
             return alpha, raw, self._trusted
         return alpha, raw, target
+
+    def _beyond_noise(self, grown: float, dt: float) -> float:
+        """What the lead's growth exceeds ``lead_noise`` times its running RMS (the RMS
+        before this sample); then this sample's growth, capped, joins the RMS."""
+        nu2 = self._noise2
+        if dt < math.inf:  # (the first sample has no growth)
+            floor2 = NOISE_FLOOR * NOISE_FLOOR
+            cap = NOISE_CAP * NOISE_CAP * nu2
+            sq = min(grown * grown, cap if cap > floor2 else floor2)
+            self._noise2 = nu2 + (sq - nu2) * (1.0 - math.exp(-dt / NOISE_TAU_S))
+        return grown - self._p.lead_noise * math.sqrt(nu2)
 
     def _motion(self, t: float, proxy: tuple[float, float, float]) -> float:
         """How much the proxy moves: its speed over ``gaze_lead_s`` over ``still_mps``,

@@ -22,6 +22,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from .attention import LOW, NOISE_CAP, NOISE_FLOOR, NOISE_TAU_S
 from .batch import BatchEstimate
 from .batch_compiled import _JIT, _forward, _largest_window, _unit, finish_kernel, lines_kernel
 from .config import WINDOW_BLOCK, InferenceConfig
@@ -195,11 +196,12 @@ def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma,
 def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
-    rec, kept, pr, heads, ray_m, quat, along,
+    rec, kept, pr, heads, ray_m, quat, along, lead_noise, noise_tau, noise_cap, noise_floor,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
-    high_since, has_trusted, trusted xyz, has_last, last rubber xyz); ``rec`` (t,
+    high_since, has_trusted, trusted xyz, has_last, last rubber xyz, the lead growth's
+    mean square for ``lead_noise``); ``rec`` (t,
     theta), ``kept`` (t, g xyz) and ``pr`` (t, p xyz): its lead windows, the entries
     carried in first, then room for this chunk's; ``heads``: (head, tail) of each.
     ``ray_m`` > 0: the gaze angle is also taken to the proxy ray's closest point within
@@ -212,6 +214,7 @@ def attention_chunk(
     trx, try_, trz = sc[4], sc[5], sc[6]
     has_last = sc[7] != 0.0
     lx, ly, lz = sc[8], sc[9], sc[10]
+    noise2 = sc[11]
     for i in range(n):
         if not accepted[i]:
             if has_last:
@@ -244,6 +247,14 @@ def attention_chunk(
             grown = theta - rec[rh, 1] if rh < rt else 0.0
             rec[rt, 0], rec[rt, 1] = t, theta
             rt += 1
+            if lead_noise > 0.0:
+                nu2 = noise2
+                if dt < np.inf:
+                    floor2 = noise_floor * noise_floor
+                    cap = noise_cap * noise_cap * nu2
+                    sq = min(grown * grown, cap if cap > floor2 else floor2)
+                    noise2 = nu2 + (sq - nu2) * (1.0 - math.exp(-dt / noise_tau))
+                grown = grown - lead_noise * math.sqrt(nu2)
             xx = ((theta + lead_gain * grown if grown > 0.0 else theta) - cone) / softness
             raw *= 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
         prev_t = t
@@ -296,6 +307,7 @@ def attention_chunk(
     sc[4], sc[5], sc[6] = trx, try_, trz
     sc[7] = 1.0 if has_last else 0.0
     sc[8], sc[9], sc[10] = lx, ly, lz
+    sc[11] = noise2
     heads[0], heads[1], heads[2], heads[3], heads[4], heads[5] = rh, rt, kh, kt, ph, pt
 
 
@@ -318,7 +330,10 @@ class _Stream:
         self.ist = np.array([0, 0, 0, 0, -1], dtype=np.int64)
         self.lastv = np.zeros(_LAST_N)
         self.has_last = np.zeros(1, dtype=np.bool_)
-        self.sc = np.array([-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0], dtype=np.float64)
+        self.sc = np.array(
+            [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR * NOISE_FLOOR],
+            dtype=np.float64,
+        )
         self.rec, self.kept, self.pr = np.empty((0, 2)), np.empty((0, 4)), np.empty((0, 4))
         self.lead = np.zeros(6, dtype=np.int64)
 
@@ -444,7 +459,6 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
     pr = np.empty((p1 - p0 + n + 1, 4))
     pr[: p1 - p0] = s.pr[p0:p1]
     heads = np.array([0, r1 - r0, 0, k1 - k0, 0, p1 - p0], dtype=np.int64)
-    from .attention import LOW
 
     # In place: the pass reads a row's thesis alpha before it writes that row, and never
     # reads the rubber targets it writes.
@@ -454,6 +468,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         params.still_mps, LOW,
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
         accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray_m, quat, along,
+        params.lead_noise, NOISE_TAU_S, NOISE_CAP, NOISE_FLOOR,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
     return est

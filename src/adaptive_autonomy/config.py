@@ -69,6 +69,10 @@ class InferenceConfig:
         gaze_lead_gain: How many times the growth over ``gaze_lead_s`` is added: the
             angle is scored ``gaze_lead_gain * gaze_lead_s`` ahead at the head's mean
             speed over ``gaze_lead_s``. 1: once.
+        gaze_lead_noise: When > 0, the growth over ``gaze_lead_s`` counts only beyond
+            this many times the tracker's own spread of it: the running RMS of the growth
+            (time constant 2 s, each sample's at most 3 times the RMS, at least 1 deg), so
+            that a noisy head tracker's jitter is not read as a turn. 0: the whole growth.
         gaze_ray_m: When > 0, the gaze angle is the smaller of the angles to the proxy
             and to the point of the proxy's forward ray, within this distance of the
             proxy, nearest the head's ray: the head counts as on the work when it looks
@@ -105,6 +109,7 @@ class InferenceConfig:
     gaze_softness_deg: float = 6.0
     gaze_lead_s: float = 0.1
     gaze_lead_gain: float = 1.0
+    gaze_lead_noise: float = 0.0
     gaze_ray_m: float = 0.0
     release_s: float = 0.0
     hold_s: float = 0.0
@@ -135,7 +140,8 @@ class InferenceConfig:
         if self.confidence not in CONFIDENCES:
             raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
         for name in (
-            "gaze_lead_s", "gaze_lead_gain", "gaze_ray_m", "release_s", "hold_s", "still_mps",
+            "gaze_lead_s", "gaze_lead_gain", "gaze_lead_noise", "gaze_ray_m", "release_s",
+            "hold_s", "still_mps",
         ):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -173,6 +179,7 @@ class InferenceConfig:
             still_mps=float(self.still_mps),
             lead_gain=float(self.gaze_lead_gain),
             ray_m=float(self.gaze_ray_m),
+            lead_noise=float(self.gaze_lead_noise),
         )
 
     @classmethod
