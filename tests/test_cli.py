@@ -52,6 +52,38 @@ def test_infer_round_trip(tmp_path):
     np.testing.assert_array_equal(read_estimates(dst)["alpha"], want.alpha)
 
 
+def test_any_inference_option_by_name(tmp_path):
+    """``--option NAME=VALUE`` sets an option that has no flag of its own; the named
+    flags win over it; a bad name or item is one clear line and exit 2."""
+    from dataclasses import replace
+
+    from adaptive_autonomy import InferenceConfig
+
+    s = synthetic_session(seed=5, focused_s=2.0, distracted_s=2.0).samples
+    src, dst = tmp_path / "in.csv", tmp_path / "out.csv"
+    write_samples(src, s)
+    args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
+    opts = ("--option", "release_s=0.05", "--option", "gaze_lead_noise=2", "--window", "0.2")
+    out = _aa("infer", str(src), "-o", str(dst), *opts, "--option", "window_s=0.9")
+    assert out.returncode == 0, out.stderr
+    cfg = replace(
+        InferenceConfig.preset("recommended"), release_s=0.05, gaze_lead_noise=2.0, window_s=0.2
+    )
+    want = infer_batch(*args, cfg)
+    np.testing.assert_array_equal(read_estimates(dst)["alpha"], want.alpha)
+    assert not np.array_equal(
+        want.alpha, infer_batch(*args, InferenceConfig.preset("recommended")).alpha
+    )
+    for bad, said in (
+        ("nope=1", "nope"),
+        ("release_s", "NAME=VALUE"),
+        ("release_s=-1", "release_s"),
+    ):
+        out = _aa("infer", str(src), "-o", str(tmp_path / "x.csv"), "--option", bad)
+        assert out.returncode == 2 and said in out.stderr and "Traceback" not in out.stderr, bad
+        assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
 def test_malformed_csv_gives_line_and_column_and_exit_3(tmp_path):
     src = tmp_path / "bad.csv"
     good = ["0.1"] * 15

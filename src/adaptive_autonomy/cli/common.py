@@ -78,6 +78,14 @@ def add_inference_options(p: argparse.ArgumentParser) -> None:
         help="keep the closest points in front of head and proxy",
     )
     g.add_argument("--forward-axis", help="forward axis of the poses: +x (default), -z, +z, ...")
+    g.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="any other option of the inference, by its name in docs/method.md (for "
+        "example gaze_lead_noise=2 or release_s=0.4); repeat for more",
+    )
 
 
 _FIELDS = {
@@ -91,8 +99,14 @@ _FIELDS = {
 
 
 def inference_values(args: argparse.Namespace) -> dict[str, Any]:
-    """The inference options given on the command line, by InferenceConfig field."""
-    return {f: getattr(args, a) for a, f in _FIELDS.items() if getattr(args, a, None) is not None}
+    """The inference options given on the command line, by InferenceConfig field: the
+    ``--option`` items, then the named flags (which win).
+
+    Raises:
+        UsageError: for an ``--option`` item without ``=``.
+    """
+    named = {f: getattr(args, a) for a, f in _FIELDS.items() if getattr(args, a, None) is not None}
+    return {**parse_params(getattr(args, "option", None), "--option"), **named}
 
 
 def inference_config(args: argparse.Namespace) -> Any:
@@ -103,7 +117,7 @@ def inference_config(args: argparse.Namespace) -> Any:
     return InferenceConfig.from_dict({**base, **inference_values(args)})
 
 
-def parse_params(items: list[str] | None) -> dict[str, Any]:
+def parse_params(items: list[str] | None, flag: str = "--param") -> dict[str, Any]:
     """``NAME=VALUE`` items as a dict; values read as JSON where they parse (numbers,
     true/false, lists), else as text.
 
@@ -114,7 +128,7 @@ def parse_params(items: list[str] | None) -> dict[str, Any]:
     for item in items or []:
         name, sep, text = item.partition("=")
         if not sep or not name:
-            raise UsageError(f"--param takes NAME=VALUE, got {item!r}")
+            raise UsageError(f"{flag} takes NAME=VALUE, got {item!r}")
         try:
             out[name] = json.loads(text)
         except ValueError:
