@@ -9,6 +9,7 @@ below 0.5, per tracker noise and k, the recommended preset otherwise. Writes not
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -16,7 +17,18 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from adaptive_autonomy import HeadHandInference, Pose
 from test_attention import RECOMMENDED, reach, stream
+
+
+def settled_rms(cfg, noise: float) -> float:  # type: ignore[no-untyped-def]
+    """The filter's running RMS of the lead's growth at the end of an 8 s focused reach,
+    [deg]."""
+    t, hp, hq, pp, pq = reach(8.0, noise_deg=noise)
+    inf = HeadHandInference(cfg)
+    for i in range(len(t)):
+        inf.update(t[i], Pose(hp[i], hq[i]), Pose(pp[i], pq[i]))
+    return math.degrees(math.sqrt(inf._attention._noise2))  # type: ignore[union-attr]
 
 
 def main() -> None:
@@ -24,10 +36,11 @@ def main() -> None:
     ap.add_argument("--reaches", type=int, default=5, help="reaches of each (default 5)")
     args = ap.parse_args()
     print(
-        "| tracker noise | gaze_lead_noise | focused samples below 0.5 | drop after the turn [s] |"
+        "| tracker noise | gaze_lead_noise | focused samples below 0.5 | drop after the turn [s] "
+        "| the lead's RMS after 8 s [deg] |"
     )
-    print("| --- | --- | --- | --- |")
-    for noise in (0.6, 2.0, 4.0, 6.0):
+    print("| --- | --- | --- | --- | --- |")
+    for noise in (0.3, 0.6, 2.0, 4.0, 6.0):
         for k in (0.0, 2.0, 3.0):
             cfg = replace(RECOMMENDED, gaze_lead_noise=k)
             low, drops = [], []
@@ -37,10 +50,11 @@ def main() -> None:
                 t, *rest = reach(4.0, turn_at=1.5, seed=seed, noise_deg=noise)
                 alpha = np.array([e.alpha for e in stream(cfg, t, *rest)])
                 drops.append(t[np.flatnonzero((t >= 1.5) & (alpha < 0.5))[0]] - 1.5)
+            rms = f"{settled_rms(cfg, noise):.2f}" if k > 0 else ""
             print(
                 f"| {noise:g} deg | {k:g} | {100 * np.mean(low):.1f} % (at most "
                 f"{100 * max(low):.1f} %) | median {np.median(drops):.3f}, at most "
-                f"{max(drops):.3f} |"
+                f"{max(drops):.3f} | {rms} |"
             )
 
 

@@ -71,8 +71,9 @@ class InferenceConfig:
             speed over ``gaze_lead_s``. 1: once.
         gaze_lead_noise: When > 0, the growth over ``gaze_lead_s`` counts only beyond
             this many times the tracker's own spread of it: the running RMS of the growth
-            (time constant 2 s, each sample's at most 3 times the RMS, at least 1 deg), so
-            that a noisy head tracker's jitter is not read as a turn. 0: the whole growth.
+            (time constant 2 s, starting at 1 deg; each sample's growth counts in it at
+            most as 3 times the RMS, or 1 deg if that is more), so that a noisy head
+            tracker's jitter is not read as a turn. 0: the whole growth.
         gaze_ray_m: When > 0, the gaze angle is the smaller of the angles to the proxy
             and to the point of the proxy's forward ray, within this distance of the
             proxy, nearest the head's ray: the head counts as on the work when it looks
