@@ -51,7 +51,8 @@ from .geometry import PARALLEL_TOL
 #: the study's detection threshold).
 LOW = 0.5
 #: ``gaze_lead_noise``'s running RMS of the lead's growth: its time constant [s], the
-#: most one sample adds (this many times the RMS), and the least the RMS is [rad].
+#: most one sample's growth counts in it (this many times the RMS), and its start and
+#: the least that cap is [rad] (the RMS itself may fall below: a quiet tracker).
 NOISE_TAU_S = 2.0
 NOISE_CAP = 3.0
 NOISE_FLOOR = math.radians(1.0)
