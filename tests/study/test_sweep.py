@@ -189,7 +189,22 @@ def test_the_table_has_every_trial_with_its_point(straight: tuple[Path, list[dic
     assert len(summary) - 1 == len({(r["point"], r["mode"]) for r in rows})
     figures = sorted(p.name for p in (out / "figures").iterdir())
     assert "path_ratio_to_D_vs_latency.png" in figures and "success_rate_vs_preset.png" in figures
-    assert len(figures) == 3 * 5
+    assert "false_alarm_share_vs_latency.png" in figures
+    assert len(figures) == 3 * 6
+    # The false alarms: each focused trial's share of samples below 0.5, none for the
+    # distracted ones, and the summary's mean of them per point and mode.
+    for r in rows:
+        share = r["false_alarm_share"]
+        assert (share is None) if r["distractor"] else (0.0 <= share <= 1.0), r
+    head = summary[0].split(",")
+    for line in summary[1:]:
+        cell = dict(zip(head, line.split(","), strict=True))
+        mine = [r["false_alarm_share"] for r in rows if r["point"] == int(cell["point"])
+                and r["mode"] == cell["mode"] and not r["distractor"]]  # fmt: skip
+        if mine:
+            assert float(cell["false_alarm_share"]) == pytest.approx(sum(mine) / len(mine))
+        else:
+            assert cell["false_alarm_share"] == ""
 
 
 def test_an_interrupted_sweep_resumed_gives_the_same_table(

@@ -3,6 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.operators.latency import LatencyModel
 from adaptive_autonomy.operators.scripted import ScriptedReach
@@ -148,6 +149,34 @@ def test_the_meter_sees_what_the_session_delivers_and_the_listeners_too(cell):
     start, end = op.distraction_interval()
     inside = (trace.t >= start) & (trace.t < end)
     np.testing.assert_array_equal(trace.distracted, inside.astype(float))
+    assert meter.low_alpha_share == np.mean(trace.alpha < 0.5)
+    assert 0.0 < meter.low_alpha_share < 1.0  # the look away's samples, at least
+
+
+def test_a_trial_rows_false_alarms_are_its_low_samples_without_the_distractor(cell):
+    """trials.csv's false_alarm_share: a trial without the distractor, its samples with
+    alpha below the threshold; a trial with it has none (its low alphas are right)."""
+    from adaptive_autonomy.operators.kinds import WorkGazeOperator
+    from adaptive_autonomy.study import StudyConfig
+    from adaptive_autonomy.trials.meter import TrialMeter, trial_row
+    from adaptive_autonomy.trials.protocol import plan_trials
+
+    specs = plan_trials(StudyConfig(subjects=2, trials=6))
+    for spec in (
+        next(s for s in specs if not s.distractor),
+        next(s for s in specs if s.distractor),
+    ):
+        meter = TrialMeter(0.5, None if spec.distraction is None else spec.distraction.bell_s)
+        # Scales of 1 cm: alpha falls below 0.5 often, focused or not.
+        tight = InferenceConfig(distance_scale=0.01, sigma_scale=0.01)
+        cfg = SessionConfig(mode="D", seconds=4.0, inference=tight)
+        Session(cell, WorkGazeOperator(distraction=spec.distraction), cfg).run(1, meter=meter)
+        row = trial_row(spec, "x", "simulated", 1, False, 4.0, 4.0, meter)
+        if spec.distraction is None:
+            share = float(np.mean(meter.trace().alpha < 0.5))
+            assert row["false_alarm_share"] == share and 0.0 < share < 1.0
+        else:
+            assert row["false_alarm_share"] == ""
 
 
 def test_a_distracted_s_trial_stops_then_resumes_and_succeeds(cell):

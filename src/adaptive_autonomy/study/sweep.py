@@ -72,6 +72,7 @@ FIGURES = {
     "distracted_path_m": "gripper path while the operator looks away [m]",
     "path_ratio_to_D": "distracted path over mode D's at the same point",
     "mean_alpha": "mean alpha of the trial",
+    "false_alarm_share": "share of a trial's samples with alpha < 0.5, without the distractor",
 }
 
 
@@ -453,7 +454,21 @@ def _figures(group: list[dict], d_paths: list[float], resamples: int,
         "distracted_path_m": bootstrap_mean(paths, resamples, rng),
         "path_ratio_to_D": bootstrap_ratio(paths, d_paths, resamples, rng),
         "mean_alpha": bootstrap_mean([r["mean_alpha"] for r in group], resamples, rng),
+        "false_alarm_share": bootstrap_mean(
+            [_number(r.get("false_alarm_share")) for r in group if not r["distractor"]],
+            resamples,
+            rng,
+        ),
     }
+
+
+def _number(v: Any) -> float:
+    """A row's value as a float: NaN for an empty cell or one missing (rows written
+    before the column was)."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def _groups(rows: list[dict], by: Callable[[dict], Any]) -> dict[Any, list[dict]]:

@@ -43,6 +43,7 @@ TRIAL_COLUMNS = (
     "success",
     "completion_time_s",
     "mean_alpha",
+    "false_alarm_share",
     "distracted_path_m",
     "distracted_peak_speed_mps",
     "floor_path_m",
@@ -137,6 +138,7 @@ class TrialMeter:
         self.bell_s = bell_s
         self._rows: list[tuple[float, ...]] = []
         self._alpha_sum = 0.0
+        self._low = 0
         self._path = 0.0
         self._peak = 0.0
         self._inside = 0
@@ -154,6 +156,7 @@ class TrialMeter:
              *shared_sample_metrics(command, robot))
         )  # fmt: skip
         self._alpha_sum += u.alpha
+        self._low += u.alpha < self.alpha_threshold
         bell = self.bell_s
         if (
             bell is not None
@@ -190,6 +193,11 @@ class TrialMeter:
         """The mean user alpha over the samples (0 before any)."""
         return self._alpha_sum / len(self._rows) if self._rows else 0.0
 
+    @property
+    def low_alpha_share(self) -> float:
+        """The share of the samples with alpha below the threshold (0 before any)."""
+        return self._low / len(self._rows) if self._rows else 0.0
+
     def trace(self) -> SampleTrace:
         """Every sample's figures."""
         arr = np.array(self._rows, dtype=np.float64).reshape(-1, _N)
@@ -203,12 +211,15 @@ class TrialMeter:
         return self._path, self._peak
 
     def row(self, spec: TrialSpec, **identity: Any) -> dict[str, Any]:
-        """The trial's trials.csv fields that the meter knows (mean alpha, distracted
-        motion, bell to alpha drop, the autonomy's figures), over ``identity`` (variant,
+        """The trial's trials.csv fields that the meter knows (mean alpha, the false
+        alarms of a trial without the distractor, distracted motion, bell to alpha drop,
+        the autonomy's figures), over ``identity`` (variant,
         operator, subject, ...; see :func:`trial_row`)."""
         row = dict(identity)
         row["mean_alpha"] = self.mean_alpha
-        if spec.distraction is not None:
+        if spec.distraction is None:  # the operator never looks away: every low alpha is false
+            row["false_alarm_share"] = self.low_alpha_share
+        else:
             path, peak = self.distracted_motion()
             row.update(
                 distracted_path_m=path,
