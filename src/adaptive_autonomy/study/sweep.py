@@ -27,6 +27,7 @@ import itertools
 import json
 import math
 import sys
+import textwrap
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -580,7 +581,8 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
                     ax.errorbar(pos, ys, yerr=[los, his], marker="o", capsize=3, label=label)
                     drawn = True
             ax.set_xlabel(name)
-            ax.set_ylabel(what)
+            ax.set_ylabel(fig_name)  # what it is, in words, above: too long for the axis
+            ax.set_title(textwrap.fill(what, 64), fontsize=10)
             if not numeric:
                 ax.set_xticks(range(len(xs)), [tick_label(x) for x in xs])
             if drawn:
