@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import ConfigError
-from .geometry import Pose
+from .geometry import Pose, floats3
 from .quaternion import look_rotation
 
 FloatArray = npt.NDArray[np.float64]
@@ -233,10 +233,10 @@ class AmnesicPredictor:
         self.move_goals(goals)
 
     def move_goals(self, goals: list[Goal]) -> None:
-        self._g = [_xyz(g.position) for g in goals]
+        self._g = [floats3(g.position) for g in goals]
 
     def update(self, position: FloatArray) -> FloatArray:
-        return np.array(self.update_floats(_xyz(position)))
+        return np.array(self.update_floats(floats3(position)))
 
     def update_floats(self, position: Sequence[float]) -> list[float]:
         scale = self.config.amnesic_scale
@@ -256,24 +256,24 @@ class MemoryPredictor:
     config: AutonomyConfig = field(default_factory=AutonomyConfig)
 
     def reset(self, goals: list[Goal], start: FloatArray) -> None:
-        self._g = [_xyz(g.position) for g in goals]
+        self._g = [floats3(g.position) for g in goals]
         n = len(self._g)
         self._logb = [-math.log(n)] * n  # uniform prior P(g)
-        self._x = _xyz(start)
+        self._x = floats3(start)
         self._v = _costs(_distances(self._g, self._x), self.config)
 
     def move_goals(self, goals: list[Goal]) -> None:
         """The goals moved (a cup pushed): their costs-to-go from here start anew, so that
         the move itself is no evidence for or against a goal."""
-        self._g = [_xyz(g.position) for g in goals]
+        self._g = [floats3(g.position) for g in goals]
         self._v = _costs(_distances(self._g, self._x), self.config)
 
     def update(self, position: FloatArray) -> FloatArray:
-        return np.array(self.update_floats(_xyz(position)))
+        return np.array(self.update_floats(floats3(position)))
 
     def update_floats(self, position: Sequence[float]) -> list[float]:
         cfg = self.config
-        x = _xyz(position)
+        x = floats3(position)
         v = _costs(_distances(self._g, x), cfg)
         (ax, ay, az), (bx, by, bz) = x, self._x
         dx, dy, dz = ax - bx, ay - by, az - bz
@@ -286,12 +286,6 @@ class MemoryPredictor:
         self._logb = [math.log(pi) for pi in p]
         self._x, self._v = x, v
         return p
-
-
-def _xyz(v: Sequence[float] | FloatArray) -> tuple[float, float, float]:
-    """Three floats of a position."""
-    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
-    return float(x), float(y), float(z)
 
 
 def _floats3(v: npt.ArrayLike) -> tuple[float, float, float] | None:

@@ -9,6 +9,7 @@ expressions in the same order, so they agree to the last bit.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,13 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Lines whose sin^2(angle) is at or below this are treated as parallel.
 PARALLEL_TOL = 1e-12
+
+
+def floats3(v: Sequence[float] | FloatArray) -> tuple[float, float, float]:
+    """A 3-vector (an array, a tuple, a list) as three plain floats: for one vector
+    numpy's call overhead outweighs its arithmetic."""
+    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
+    return float(x), float(y), float(z)
 
 
 def norm3(v: FloatArray) -> float:

@@ -147,6 +147,17 @@ def _array_hand(op, t):
     return drifted + min_jerk((t - back) / (p["reach_s"] * left)) * (goal - drifted)
 
 
+def _array_endpoint(op, t):
+    """The reach's endpoint error as the array form computes it."""
+    from adaptive_autonomy.operators.scripted import min_jerk
+
+    p, done = op._plan, op.reach_done_s()
+    if t < done:
+        return p["primary_error"] * min_jerk(t / done)
+    w = min_jerk((t - p["corr_t0"]) / op.subject.correction_s)
+    return p["offset_from"] + w * (p["offset_to"] - p["offset_from"])
+
+
 def test_the_hand_and_proxy_in_floats_are_the_array_forms_exactly():
     """The proxy is the hand plus its noise plus the reach's endpoint error, each step as
     numpy's element operations would do it: the same bits."""
@@ -161,5 +172,5 @@ def test_the_hand_and_proxy_in_floats_are_the_array_forms_exactly():
     for t in times:
         hand = _array_hand(op, t)
         assert list(op._hand(t)) == hand.tolist()
-        want = hand + p["hand_noise"][op._index(t)] + op._endpoint(t)
+        want = hand + p["hand_noise"][op._index(t)] + _array_endpoint(op, t)
         assert op._proxy(t, op._hand(t)).position.tolist() == want.tolist()

@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
-from ..geometry import Pose, norm3
+from ..geometry import Pose, floats3, norm3
 from ..pipeline import RobotState, Sample
 from ..quaternion import (
     Quat,
@@ -67,12 +67,6 @@ Vec3 = tuple[float, float, float]
 def _length(v: Sequence[float]) -> float:
     x, y, z = v
     return math.sqrt(x * x + y * y + z * z)
-
-
-def _floats3(v: Sequence[float] | FloatArray) -> Vec3:
-    """A 3-vector as three plain floats."""
-    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
-    return x, y, z
 
 
 def _lerp3(a: Sequence[float], b: Sequence[float], w: float) -> Vec3:
@@ -146,10 +140,10 @@ class FocusedOperator:
         plain float ones."""
         p = self._plan
         assert p is not None
-        p["start_f"], p["goal_f"] = _floats3(p["start"]), _floats3(p["goal"])
-        p["head_f"] = _floats3(p["head"])
+        p["start_f"], p["goal_f"] = floats3(p["start"]), floats3(p["goal"])
+        p["head_f"] = floats3(p["head"])
         p["aim_f"] = tuple(p["aim"].tolist())
-        p["body_f"] = _floats3(p["start"] - p["head"])
+        p["body_f"] = floats3(p["start"] - p["head"])
         for name in ("hand_noise", "gaze_noise", "aim_noise"):
             p[name + "_f"] = p[name].tolist()
 
@@ -166,7 +160,7 @@ class FocusedOperator:
         route = p["goal"] - p["start"]
         error = -s.undershoot * route + rng.normal(0.0, 1.0, size=3) * s.endpoint_sd_m
         p["primary_error"] = error
-        p["primary_error_f"] = _floats3(error)
+        p["primary_error_f"] = floats3(error)
         p["offset_from"] = p["offset_to"] = error
         p["corr_t0"] = -math.inf
         p["next_look"] = None
@@ -201,7 +195,7 @@ class FocusedOperator:
             p["on_target"] = p["on_target"] or moved <= ON_TARGET_M / 2
             p["next_look"] = t + s.correction_gap_s  # still moving, or on the cup: wait
             return
-        now = self._endpoint(t)
+        now = np.array(self._endpoint(t))
         cup = robot.cups[0].position
         pushed = p.get("cup_seen") is not None and norm3(cup - p["cup_seen"]) > 0.01
         p["cup_seen"] = cup.copy()
@@ -218,21 +212,9 @@ class FocusedOperator:
         assert p is not None
         return bool(p["on_target"]) and t >= self.reach_done_s() + self.close_after_s
 
-    def _endpoint(self, t: float) -> FloatArray:
+    def _endpoint(self, t: float) -> Vec3:
         """The hand's offset from its planned route at time t: the primary reach's
         error grows with the reach; each correction then moves it by what it saw."""
-        p = self._plan
-        assert p is not None
-        done = self.reach_done_s()
-        if t < done:
-            out: FloatArray = p["primary_error"] * min_jerk(t / done)
-            return out
-        w = min_jerk((t - p["corr_t0"]) / self.subject.correction_s)
-        out = p["offset_from"] + w * (p["offset_to"] - p["offset_from"])
-        return out
-
-    def _endpoint_floats(self, t: float) -> Vec3:
-        """:meth:`_endpoint` in plain floats."""
         p = self._plan
         assert p is not None
         done = self.reach_done_s()
@@ -276,7 +258,7 @@ class FocusedOperator:
         assert p is not None
         i = self._index(t)
         hx, hy, hz = head = p["head_f"]
-        gx, gy, gz = _floats3(gaze)
+        gx, gy, gz = floats3(gaze)
         base = look_rotation_floats(*self._head_direction((gx - hx, gy - hy, gz - hz)))
         q = _wobbled(base, p["gaze_noise_f"][i], self.subject.head_noise_rad)
         return Pose._own(np.array(head), np.array(q))
@@ -309,7 +291,7 @@ class FocusedOperator:
         i = self._index(t)
         q = _wobbled(p["aim_f"], p["aim_noise_f"][i], self.subject.aim_noise_rad)
         nx, ny, nz = p["hand_noise_f"][i]
-        ex, ey, ez = self._endpoint_floats(t)
+        ex, ey, ez = self._endpoint(t)
         x, y, z = position
         return Pose._own(np.array(((x + nx) + ex, (y + ny) + ey, (z + nz) + ez)), np.array(q))
 
