@@ -414,9 +414,10 @@ def write_table(path: Path, rows: list[dict[str, Any]]) -> Path:
 
 
 def bootstrap_mean(
-    values: Sequence[float], resamples: int, rng: np.random.Generator
+    values: Sequence[float | None], resamples: int, rng: np.random.Generator
 ) -> tuple[float, float, float]:
-    """The mean and a percentile bootstrap 95 % interval (NaN for no values)."""
+    """The mean and a percentile bootstrap 95 % interval of the finite values (None
+    and NaN are skipped; NaN for no values)."""
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
     if x.size == 0:
         return math.nan, math.nan, math.nan
@@ -455,21 +456,11 @@ def _figures(group: list[dict], d_paths: list[float], resamples: int,
         "distracted_path_m": bootstrap_mean(paths, resamples, rng),
         "path_ratio_to_D": bootstrap_ratio(paths, d_paths, resamples, rng),
         "mean_alpha": bootstrap_mean([r["mean_alpha"] for r in group], resamples, rng),
+        # (.get: rows stored before the column have none; bootstrap_mean skips None)
         "false_alarm_share": bootstrap_mean(
-            [_number(r.get("false_alarm_share")) for r in group if not r["distractor"]],
-            resamples,
-            rng,
+            [r.get("false_alarm_share") for r in group if not r["distractor"]], resamples, rng
         ),
     }
-
-
-def _number(v: Any) -> float:
-    """A row's value as a float: NaN for an empty cell or one missing (rows written
-    before the column was)."""
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def _groups(rows: list[dict], by: Callable[[dict], Any]) -> dict[Any, list[dict]]:
