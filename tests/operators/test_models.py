@@ -174,3 +174,23 @@ def test_the_hand_and_proxy_in_floats_are_the_array_forms_exactly():
         assert list(op._hand(t)) == hand.tolist()
         want = hand + p["hand_noise"][op._index(t)] + _array_endpoint(op, t)
         assert op._proxy(t, op._hand(t)).position.tolist() == want.tolist()
+
+
+def test_the_noise_rows_are_made_floats_as_samples_reach_them():
+    """The noise is drawn whole at reset and made plain floats in blocks as the samples
+    reach its rows: whatever order the times come in (past the horizon it repeats), a
+    row in floats is the drawn row."""
+    op = make_operator(
+        "distracted", subject=draw_subject(np.random.default_rng(8)),
+        distraction=Distraction(1.0, (-0.5, 1.2, 1.2)),
+    )  # fmt: skip
+    op.reset(ROBOT, np.random.default_rng(9))
+    p = op._plan
+    assert p["filled"] == 0 and p["hand_noise_f"] == []
+    for t in (0.0, 0.5, 25.0, 3.0, op.horizon_s + 0.5, op.horizon_s - 0.001):
+        op.sample(t, ROBOT)
+        i = op._index(t)
+        assert i < p["filled"] == len(p["gaze_noise_f"]) <= p["rows"]
+        for name in ("hand_noise", "gaze_noise", "aim_noise", "wander"):
+            assert p[name + "_f"] == p[name][: p["filled"]].tolist()
+    assert p["filled"] == p["rows"] == len(p["hand_noise"])

@@ -228,3 +228,28 @@ def test_substeps_out_of_range_are_refused(substeps):
 
     with pytest.raises(ConfigError, match="substeps"):
         CellConfig(substeps=substeps)
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_an_episode_pauses_the_garbage_collector_and_leaves_it_as_it_was(cell, enabled):
+    """The cyclic collector is off while the episode runs (its passes cost a tenth of a
+    trial) and as it was afterwards, whether the episode ends or raises."""
+    import gc
+
+    seen: list[bool] = []
+    cfg = SessionConfig(mode="D", seconds=0.5)
+    listen = [lambda s, c, rb: seen.append(gc.isenabled())]
+    (gc.enable if enabled else gc.disable)()
+    try:
+        Session(cell, ScriptedReach(), cfg, listeners=listen).run(0)
+        assert seen and not any(seen)
+        assert gc.isenabled() is enabled
+
+        def boom(s, c, rb):
+            raise RuntimeError("listener failed")
+
+        with pytest.raises(RuntimeError, match="listener failed"):
+            Session(cell, ScriptedReach(), cfg, listeners=[boom]).run(0)
+        assert gc.isenabled() is enabled
+    finally:
+        gc.enable()

@@ -42,7 +42,6 @@ class _Kind(DistractedOperator):
         assert self._plan is not None
         self._plan["away"] = self._plan["back"] = math.inf
         self._plan["wander"] = np.zeros_like(self._plan["hand_noise"])
-        self._plan["wander_f"] = self._plan["wander"].tolist()
 
     def _looking_at(self, s: Sample, point: FloatArray | None) -> Sample:
         """``s`` with the head on ``point`` (None: as it is), but while the operator

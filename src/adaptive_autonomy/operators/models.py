@@ -84,6 +84,11 @@ def _wobbled(q: Sequence[float], noise: Sequence[float], scale: float) -> Quat:
     return w, x, y, z
 
 
+# The pre-drawn noise arrays of a plan, and how many rows of them are made floats at once.
+_NOISE = ("hand_noise", "gaze_noise", "aim_noise", "wander")
+_ROW_BLOCK = 128
+
+
 def _smooth_noise(rng: np.random.Generator, n: int, sd: float, width: int) -> FloatArray:
     raw = rng.normal(size=(n + width, 3))
     kernel = np.ones(width) / width
@@ -144,8 +149,21 @@ class FocusedOperator:
         p["head_f"] = floats3(p["head"])
         p["aim_f"] = tuple(p["aim"].tolist())
         p["body_f"] = floats3(p["start"] - p["head"])
-        for name in ("hand_noise", "gaze_noise", "aim_noise"):
-            p[name + "_f"] = p[name].tolist()
+        # The noise rows are made as floats when a sample first reaches them: a trial
+        # that succeeds in 5 s uses a sixth of the 30 s drawn.
+        p["rows"], p["filled"] = len(p["hand_noise"]), 0
+        for name in _NOISE:
+            p[name + "_f"] = []
+
+    def _fill_rows(self, i: int) -> None:
+        """Extend the noise rows as floats (``*_f``) to cover row ``i`` and a block beyond."""
+        p = self._plan
+        assert p is not None
+        lo, hi = p["filled"], min(p["rows"], i + _ROW_BLOCK)
+        for name in _NOISE:
+            if name in p:
+                p[name + "_f"].extend(p[name][lo:hi].tolist())
+        p["filled"] = hi
 
     def _plan_motor_variability(self, rng: np.random.Generator) -> None:
         """This trial's reach duration (a mean-preserving log-normal factor of
@@ -235,9 +253,13 @@ class FocusedOperator:
         """Hook for subclasses."""
 
     def _index(self, t: float) -> int:
-        assert self._plan is not None
-        n = len(self._plan["hand_noise_f"])
-        return int(t * 100) % n
+        """The noise row of time ``t`` (100 Hz), its float rows made up to it."""
+        p = self._plan
+        assert p is not None
+        i = int(t * 100) % p["rows"]
+        if i >= p["filled"]:
+            self._fill_rows(i)
+        return i
 
     def _gaze_point(self, progress: float) -> Vec3:
         p = self._plan
@@ -361,7 +383,6 @@ class DistractedOperator(FocusedOperator):
         self._plan["back"] = back
         n = self._plan["hand_noise"].shape[0]
         self._plan["wander"] = _smooth_noise(rng, n, s.wander_m, 60)
-        self._plan["wander_f"] = self._plan["wander"].tolist()
 
     def drift_speed(self) -> float:
         """How fast the hand drifts toward where the head looks while away, [m/s]."""

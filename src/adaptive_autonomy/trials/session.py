@@ -4,6 +4,7 @@ simulated clock."""
 from __future__ import annotations
 
 import functools
+import gc
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -191,7 +192,26 @@ class Session:
             progress: Called with (simulated seconds done, total) every simulated second.
             meter: Fed every delivered sample and every tick, with whether the operator
                 was looking away then (made when ``SessionConfig.trace`` is set).
+
+        The episode runs with Python's cyclic garbage collector paused (as it was
+        after): it is bounded, its objects go by reference counting, and the
+        collector's passes over the short-lived tuples of each sample took a tenth of
+        a study trial's time. It changes no number.
         """
+        paused = gc.isenabled()
+        gc.disable()
+        try:
+            return self._run(seed, progress, meter)
+        finally:
+            if paused:
+                gc.enable()
+
+    def _run(
+        self,
+        seed: int,
+        progress: Callable[[float, float], None] | None,
+        meter: TrialMeter | None,
+    ) -> SessionResult:
         cfg = self.config
         root = np.random.SeedSequence(seed)
         streams = root.spawn(5)  # (the first ones as they were before the later ones)
