@@ -253,3 +253,17 @@ def test_an_episode_pauses_the_garbage_collector_and_leaves_it_as_it_was(cell, e
         assert gc.isenabled() is enabled
     finally:
         gc.enable()
+
+
+def test_the_send_times_are_header_stamps_shared_read_only():
+    """Every episode of a rate and length shares one list of send times, each as a
+    message header holds it, and no episode can change it."""
+    from adaptive_autonomy.transport.messages import stamp_seconds
+    from adaptive_autonomy.trials.session import _send_times
+
+    sends, floats = _send_times(1.0 / 90.0, 1801)
+    assert _send_times(1.0 / 90.0, 1801)[0] is sends
+    assert floats == tuple(stamp_seconds(k / 90.0) for k in range(1801))
+    assert sends.tolist() == list(floats)
+    with pytest.raises(ValueError):
+        sends[3] = 0.0

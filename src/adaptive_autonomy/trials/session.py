@@ -227,9 +227,7 @@ class Session:
         ticks = round(cfg.seconds / dt)
         period = 1.0 / cfg.sample_rate_hz
         n_samples = math.floor(cfg.seconds / period) + 1
-        # Sample times as a message header holds them, so that a recording replays exactly.
-        sends = np.array([stamp_seconds(k * period) for k in range(n_samples)])
-        send_at = sends.tolist()  # (compared every tick: floats, not numpy scalars)
+        sends, send_at = _send_times(period, n_samples)
         arrivals = cfg.latency.arrivals(sends, link_rng)
         # What the link delivers, in arrival order: (arrival, sample index); the faults
         # lose, repeat and reorder samples (none by default: each sample once, in order).
@@ -338,6 +336,16 @@ class Session:
         cell.set_marker("inferred_target", command.user.target)
         rubber = command.user.rubber
         cell.set_marker("rubber_target", Pose(rubber.position, rubber.wxyz))
+
+
+@functools.lru_cache(maxsize=8)
+def _send_times(period: float, n: int) -> tuple[FloatArray, tuple[float, ...]]:
+    """The times the operator sends its ``n`` samples at, as a message header holds them
+    (so that a recording replays exactly): read-only, and as floats (compared every
+    tick: floats, not numpy scalars). The same for every episode of a rate and length."""
+    sends = np.array([stamp_seconds(k * period) for k in range(n)])
+    sends.setflags(write=False)
+    return sends, tuple(sends.tolist())
 
 
 class _TickTracer:
