@@ -198,12 +198,12 @@ class Session:
         collector's passes over the short-lived tuples of each sample took a tenth of
         a study trial's time. It changes no number.
         """
-        paused = gc.isenabled()
+        was_enabled = gc.isenabled()
         gc.disable()
         try:
             return self._run(seed, progress, meter)
         finally:
-            if paused:
+            if was_enabled:
                 gc.enable()
 
     def _run(
