@@ -267,3 +267,28 @@ def test_the_send_times_are_header_stamps_shared_read_only():
     assert sends.tolist() == list(floats)
     with pytest.raises(ValueError):
         sends[3] = 0.0
+
+
+def test_an_episode_stopped_after_the_look_away_measures_it_as_the_whole_one(cell):
+    """With ``stop_after_look_away`` the episode ends at the first tick past the end of
+    the look away, and the path and peak while distracted are the whole episode's, to
+    the bit (the study's floors run so)."""
+    from adaptive_autonomy.operators import Distraction, draw_subject, make_operator
+    from adaptive_autonomy.trials.meter import TrialMeter
+
+    def run(stop: bool):
+        op = make_operator(
+            "distracted", subject=draw_subject(np.random.default_rng(4)),
+            distraction=Distraction(0.8, (-0.5, 1.2, 1.2)),
+        )  # fmt: skip
+        cfg = SessionConfig(mode="D", seconds=8.0, stop_on_success=False,
+                            stop_after_look_away=stop)  # fmt: skip
+        meter = TrialMeter()
+        result = Session(cell, op, cfg).run(5, meter=meter)
+        return result, meter.distracted_motion(), op.distraction_interval()
+
+    whole, motion, (_, end) = run(False)
+    short, motion_short, _interval = run(True)
+    assert whole.ticks == round(8.0 / cell.dt) and motion[0] > 0.0
+    assert motion_short == motion
+    assert (short.ticks - 1) * cell.dt >= end > (short.ticks - 2) * cell.dt

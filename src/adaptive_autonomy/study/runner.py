@@ -148,13 +148,15 @@ class OracleStop:
 def run_floor(spec: TrialSpec, config: StudyConfig) -> float:
     """The floor of a distracted trial [m]: the gripper's path while the operator looks
     away, in mode D with an oracle that stops the arm the instant the head starts
-    turning (:class:`OracleStop`); the same trial otherwise (seed, link, operator)."""
+    turning (:class:`OracleStop`); the same trial otherwise (seed, link, operator), up to
+    the first tick past the look away (nothing later counts: the arm stays stopped, so
+    running on to the time limit only cost time)."""
     from ..trials.session import Session, SessionConfig
 
     cfg = SessionConfig.from_preset(
         "thesis", mode=Mode.TELEOPERATION, seconds=config.time_limit_s,
         sample_rate_hz=config.sample_rate_hz, latency=config.latency, faults=config.faults,
-        stop_on_success=True,
+        stop_on_success=True, stop_after_look_away=True,
     )  # fmt: skip
     operator = OracleStop(spec.operator())
     meter = TrialMeter(config.alpha_threshold)

@@ -59,6 +59,10 @@ class SessionConfig:
             (on the simulated clock) and the controlled stop past it.
         faults: Faults the link injects (loss, duplicates, reordering, bursts, a cut);
             none by default.
+        stop_after_look_away: End the episode at the first control tick past the end of
+            the operator's look away (its ``distraction_interval``), if it has one:
+            nothing later counts in the path while distracted, which is all the oracle
+            of the study's floor measures.
     """
 
     mode: Mode = Mode.INFERENCE
@@ -75,6 +79,7 @@ class SessionConfig:
     feedback_latency: bool = True
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     faults: LinkFaults = field(default_factory=LinkFaults)
+    stop_after_look_away: bool = False
 
     @classmethod
     def from_preset(cls, name: str, **options: Any) -> SessionConfig:
@@ -223,6 +228,7 @@ class Session:
             meter = TrialMeter()
         interval = self.operator.distraction_interval()
         start, end = interval if interval is not None else (math.inf, math.inf)
+        stop_at = end if cfg.stop_after_look_away else math.inf
         dt = cell.dt
         ticks = round(cfg.seconds / dt)
         period = 1.0 / cfg.sample_rate_hz
@@ -290,6 +296,8 @@ class Session:
                 success_t = t_end
                 if cfg.stop_on_success:
                     break
+            if now >= stop_at:  # (this tick and every later one are past the look away)
+                break
         if shown is not None:  # the markers (no collisions: they do not touch the physics)
             self._show(shown, command)
         trace = None
