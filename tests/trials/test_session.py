@@ -292,3 +292,16 @@ def test_an_episode_stopped_after_the_look_away_measures_it_as_the_whole_one(cel
     assert whole.ticks == round(8.0 / cell.dt) and motion[0] > 0.0
     assert motion_short == motion
     assert (short.ticks - 1) * cell.dt >= end > (short.ticks - 2) * cell.dt
+
+
+@pytest.mark.parametrize("mode", ["D", "I", "S"])
+def test_an_episode_leaves_almost_nothing_for_the_cyclic_collector(cell, mode):
+    """The collector is paused through an episode, which is safe only while the
+    episode's objects go by reference counting: a reference cycle made per sample would
+    leave hundreds here (a 4 s episode has 360 samples and 500 ticks)."""
+    import gc
+
+    gc.collect()
+    cfg = SessionConfig(mode=mode, seconds=4.0, stop_on_success=False, trace=True)
+    Session(cell, ScriptedReach(), cfg).run(2)
+    assert gc.collect() < 50
