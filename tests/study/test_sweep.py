@@ -154,6 +154,18 @@ def test_the_cli_refuses_a_bad_spec_with_exit_2(
     assert not (tmp_path / "out").exists()  # nothing ran
 
 
+def test_a_dry_run_counts_the_trials_and_the_floors_and_runs_none(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL.replace("floors = false", "floors = true"))
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    floors = sum(1 for j in plan(parse_spec(spec.read_text())) if j[6])
+    out = capsys.readouterr().out
+    assert out.startswith(f"aa sweep: 8 points, 16 trials and {floors} floors\n") and floors
+    assert out.count("  point ") == 8 and not (tmp_path / "out").exists()
+
+
 def _table(folder: Path) -> list[dict]:
     return pq.read_table(folder / "trials.parquet").to_pylist()
 
@@ -205,6 +217,33 @@ def test_the_table_has_every_trial_with_its_point(straight: tuple[Path, list[dic
             assert float(cell["false_alarm_share"]) == pytest.approx(sum(mine) / len(mine))
         else:
             assert cell["false_alarm_share"] == ""
+
+
+def test_each_floor_runs_once_and_every_trial_of_it_has_it(tmp_path: Path) -> None:
+    """Points that differ only in the preset share their floors (the oracle runs the
+    trial in D with the tracking stopped): each runs once, and every distracted trial
+    gets the value that trial's own floor has."""
+    from adaptive_autonomy.study.runner import run_floor
+
+    spec = parse_spec(SMALL.replace("floors = false", "floors = true"))
+    jobs = plan(spec)
+    keys = {job[0]: job for job in jobs}
+    distracted = [j for j in jobs if j[2].distraction is not None]
+    assert distracted and all(j[6] != (j[7] is not None) for j in distracted)
+    assert not any(j[6] or j[7] for j in jobs if j[2].distraction is None)
+    for j in distracted:
+        if j[7] is not None:  # the same trial, at the same latency, of the other preset
+            src = keys[j[7]]
+            assert src[6] and src[4] != j[4] and src[3].latency == j[3].latency
+            assert (src[2].seed, src[2].trial) == (j[2].seed, j[2].trial)
+    assert sum(j[6] for j in jobs) == len(distracted) // 2
+    run_sweep(spec, tmp_path, LocalExecutor(2, chunk=3))
+    rows = _table(tmp_path)
+    for r, j in zip(rows, jobs, strict=True):
+        if j[2].distraction is None:
+            assert r["floor_path_m"] is None
+        else:
+            assert r["floor_path_m"] == run_floor(j[2], j[3])
 
 
 def test_an_interrupted_sweep_resumed_gives_the_same_table(

@@ -47,8 +47,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     have = read_rows(out) if out.exists() else {}
     reuse = sum(1 for j in jobs if j[0] in have)
+    floors = sum(1 for j in jobs if j[6])
     print(
         f"aa sweep: {len(spec.points)} points, {len(jobs)} trials"
+        + (f" and {floors} floors" if spec.options.floors else "")
         + (f" ({reuse} already in {out}, not run again)" if reuse else ""),
         flush=True,
     )

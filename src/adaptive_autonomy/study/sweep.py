@@ -44,6 +44,7 @@ else:  # pragma: no cover
 
 from ..config import PRESETS, InferenceConfig
 from ..errors import ConfigError
+from ..modes import Mode
 from ..presets import Preset, preset, preset_names
 from ..textfiles import read_text
 from ..trials.config import StudyConfig, config_from_dict
@@ -242,17 +243,54 @@ def trial_key(point: Point, spec: TrialSpec, floors: bool) -> str:
     return hashlib.sha256(blob).hexdigest()[:20]
 
 
-Job = tuple[str, int, TrialSpec, StudyConfig, str, Preset, bool]
+#: The study's settings that a floor does not depend on: the oracle runs the trial in D
+#: with the tracking stopped, so neither the inference nor the modes reach it (the trial
+#: itself, its mode aside, is in the key), nor does the calibration.
+_NOT_IN_FLOORS = (
+    "inference", "recommended", "modes", "calibrate", "calibration_seed",
+    "calibration_subjects", "calibration_trials",
+)  # fmt: skip
+
+
+def floor_key(spec: TrialSpec, config: StudyConfig) -> str:
+    """A hash of everything a distracted trial's floor depends on: the trial (its
+    subject, seed, distraction and operator) without its mode, and the study's settings
+    but the inference's, the modes' and the calibration's. Points of a sweep that differ
+    only in those share their floors."""
+    settings = {k: v for k, v in config.to_dict().items() if k not in _NOT_IN_FLOORS}
+    cls = spec.kind_cls
+    what = {
+        "version": SWEEP_VERSION,
+        "study": settings,
+        "trial": repr(replace(spec, mode=Mode.TELEOPERATION)),
+        "kind_cls": None if cls is None else f"{cls.__module__}.{cls.__qualname__}",
+    }
+    blob = json.dumps(what, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:20]
+
+
+#: (key, point index, trial, study, preset name, behaviour, whether to run its floor,
+#: the key of the trial whose floor it shares or None).
+Job = tuple[str, int, TrialSpec, StudyConfig, str, Preset, bool, "str | None"]
 
 
 def plan(spec: SweepSpec) -> list[Job]:
-    """Every trial of the sweep, in order: point by point, each point's plan."""
+    """Every trial of the sweep, in order: point by point, each point's plan. With
+    ``floors``, each floor runs once: with the first trial of its :func:`floor_key`, and
+    the later ones take it from that trial's row."""
     jobs: list[Job] = []
+    first: dict[str, str] = {}  # floor key -> the key of the trial that runs that floor
     for point in spec.points:
         for t in plan_trials(point.config):
             key = trial_key(point, t, spec.options.floors)
+            runs, shares = False, None
+            if spec.options.floors and t.distraction is not None:
+                fk = floor_key(t, point.config)
+                shares = first.get(fk)
+                runs = shares is None
+                first.setdefault(fk, key)
             jobs.append((key, point.index, t, point.config, point.preset_name, point.behaviour,
-                         spec.options.floors))  # fmt: skip
+                         runs, shares))  # fmt: skip
     return jobs
 
 
@@ -270,9 +308,9 @@ def run_job(job: Job) -> tuple[str, dict[str, Any]]:
     """One trial of the sweep (and its floor): its key and its row."""
     from .runner import run_floor, run_trial
 
-    key, _point_index, t, config, name, behaviour, floors = job
+    key, _point_index, t, config, name, behaviour, floor, _shares = job
     row = run_trial(t, config, name, behaviour).row
-    if floors and t.distraction is not None:
+    if floor:
         row["floor_path_m"] = run_floor(t, config)
     return key, {k: _plain(v) for k, v in row.items()}
 
@@ -372,9 +410,12 @@ def table_rows(spec: SweepSpec, jobs: Sequence[Job], rows: dict[str, dict[str, A
     """The table's rows in plan order: each trial's row with its point's parameters."""
     points = {p.index: p for p in spec.points}
     out = []
-    for key, index, *_ in jobs:
+    for key, index, *_, shares in jobs:
         params = {f"p_{_column(k)}": _param_value(v) for k, v in points[index].params.items()}
-        out.append({"point": index, **params, "key": key, **rows[key]})
+        row = rows[key]
+        if shares is not None:  # the floor its first trial ran
+            row = {**row, "floor_path_m": rows[shares].get("floor_path_m")}
+        out.append({"point": index, **params, "key": key, **row})
     return out
 
 
