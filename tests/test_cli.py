@@ -195,3 +195,21 @@ def test_the_demo_line_fits_the_terminal():
         assert len(line) <= max(columns - 1, 57), (columns, len(line), line)
         assert "alpha 0.50" in line and "alpha* 0.25" in line
     assert "sigma_n" in readout(3.21, "focused", 1.0, 1.0, 0.1, 0.01, 120)
+
+
+def test_a_reader_that_goes_away_ends_aa_quietly(tmp_path):
+    """``aa ... | head``: when stdout's reader closes, aa stops with 141 and no
+    traceback (its output here is well past a pipe's buffer)."""
+    spec = tmp_path / "many.toml"
+    seeds = ", ".join(str(s) for s in range(3000))
+    spec.write_text(f"[base.study]\nsubjects = 1\ntrials = 1\n[grid]\nseed = [{seeds}]\n")
+    with subprocess.Popen(
+        [str(AA), "sweep", str(spec), "--out", str(tmp_path / "out"), "--dry-run"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    ) as proc:  # fmt: skip
+        assert proc.stdout is not None and proc.stderr is not None
+        assert proc.stdout.readline().startswith(b"aa sweep: 3000 points, 3000 trials")
+        proc.stdout.close()
+        err = proc.stderr.read().decode()
+        assert proc.wait(timeout=120) == 141, err
+    assert err == ""

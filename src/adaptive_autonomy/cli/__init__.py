@@ -4,6 +4,7 @@ function."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -18,6 +19,7 @@ from ..errors import (
 )
 from . import console, demo, experiment, infer, replay, ros1, sim, sweep, view, zenoh
 from .common import (
+    EXIT_BROKEN_PIPE,
     EXIT_DATA,
     EXIT_ENVIRONMENT,
     EXIT_INTERRUPTED,
@@ -86,7 +88,8 @@ def exit_code(exc: BaseException) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``aa``. Returns the exit code: 0 ok, 1 a check failed, 2 usage
     (the command line or a configuration), 3 data (an input missing, unreadable or
-    malformed), 4 environment (a module or tool not installed), 130 interrupted."""
+    malformed), 4 environment (a module or tool not installed), 130 interrupted, 141
+    stdout's reader went away."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
@@ -122,6 +125,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # The reader of stdout went away (``aa ... | head``): stop quietly, as a process
+        # that SIGPIPE ends would, and keep Python's last flush from raising again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

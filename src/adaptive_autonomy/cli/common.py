@@ -18,6 +18,7 @@ EXIT_USAGE = 2  # the command line or a configuration is wrong
 EXIT_DATA = 3  # an input file is missing, unreadable or malformed
 EXIT_ENVIRONMENT = 4  # something the command needs is not installed or not running
 EXIT_INTERRUPTED = 130  # Ctrl-C
+EXIT_BROKEN_PIPE = 141  # stdout's reader went away (as SIGPIPE would end a process)
 
 
 class UsageError(AdaptiveAutonomyError):
