@@ -47,7 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
             "exit codes: 0 done; 1 a check failed (aa replay: the replay differs); "
             "2 usage (the command line or a configuration is wrong); 3 data (an input file "
             "is missing, unreadable or malformed); 4 environment (a module or tool the "
-            "command needs is not installed); 130 interrupted (Ctrl-C)."
+            "command needs is not installed); 130 interrupted (Ctrl-C); 141 what read the "
+            "output went away (aa ... | head)."
         ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
