@@ -246,6 +246,25 @@ def test_each_floor_runs_once_and_every_trial_of_it_has_it(tmp_path: Path) -> No
             assert r["floor_path_m"] == run_floor(j[2], j[3])
 
 
+def test_a_trial_stored_without_its_floor_runs_again_when_it_is_first_to_need_it(
+    tmp_path: Path,
+) -> None:
+    """A trial whose floor another preset's trial ran is stored without it; a later
+    sweep in the same folder without that other preset runs it again, floor and all."""
+    from adaptive_autonomy.study.runner import run_floor
+
+    both = SMALL.replace("floors = false", "floors = true")
+    run_sweep(parse_spec(both), tmp_path, LocalExecutor(2, chunk=3))
+    alone = parse_spec(both.replace('"thesis", "recommended"', '"recommended"'))
+    jobs = plan(alone)
+    result = run_sweep(alone, tmp_path, LocalExecutor(2, chunk=3))
+    distracted = sum(1 for j in jobs if j[2].distraction is not None)
+    assert distracted and (result.ran, result.reused) == (distracted, len(jobs) - distracted)
+    for r, j in zip(_table(tmp_path), jobs, strict=True):
+        want = None if j[2].distraction is None else run_floor(j[2], j[3])
+        assert r["floor_path_m"] == want
+
+
 def test_an_interrupted_sweep_resumed_gives_the_same_table(
     tmp_path: Path, straight: tuple[Path, list[dict]]
 ) -> None:

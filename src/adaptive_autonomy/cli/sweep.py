@@ -38,7 +38,7 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study.sweep import FIGURES, load_spec, plan, read_rows, run_sweep
+    from ..study.sweep import FIGURES, load_spec, pending, plan, read_rows, run_sweep
 
     import_modules(args.imports)
     spec = load_spec(args.spec)
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     jobs = plan(spec)
     out = Path(args.out)
     have = read_rows(out) if out.exists() else {}
-    reuse = sum(1 for j in jobs if j[0] in have)
+    reuse = len(jobs) - len(pending(jobs, have))
     floors = sum(1 for j in jobs if j[6])
     print(
         f"aa sweep: {len(spec.points)} points, {len(jobs)} trials"

@@ -294,6 +294,15 @@ def plan(spec: SweepSpec) -> list[Job]:
     return jobs
 
 
+def pending(jobs: Sequence[Job], have: dict[str, dict[str, Any]]) -> list[Job]:
+    """The jobs still to run: not in ``have``, or there without the floor they are to
+    run (stored when another trial of an earlier sweep ran it for them)."""
+    return [
+        j for j in jobs
+        if j[0] not in have or (j[6] and have[j[0]].get("floor_path_m") is None)
+    ]  # fmt: skip
+
+
 def _plain(v: Any) -> Any:
     if isinstance(v, Enum):
         return v.value
@@ -382,7 +391,7 @@ def run_sweep(
     (folder / "spec.toml").write_text(spec.text)
     jobs = plan(spec)
     have = read_rows(folder)
-    todo = [j for j in jobs if j[0] not in have]
+    todo = pending(jobs, have)
     store = _Store(folder)
     done = 0
     try:
