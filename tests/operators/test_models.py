@@ -158,14 +158,20 @@ def _array_endpoint(op, t):
     return p["offset_from"] + w * (p["offset_to"] - p["offset_from"])
 
 
-def test_the_hand_and_proxy_in_floats_are_the_array_forms_exactly():
-    """The proxy is the hand plus its noise plus the reach's endpoint error, each step as
-    numpy's element operations would do it: the same bits."""
+def _reset_distracted():
+    """A distracted operator of one subject, reset for an episode."""
     op = make_operator(
         "distracted", subject=draw_subject(np.random.default_rng(8)),
         distraction=Distraction(1.0, (-0.5, 1.2, 1.2)),
     )  # fmt: skip
     op.reset(ROBOT, np.random.default_rng(9))
+    return op
+
+
+def test_the_hand_and_proxy_in_floats_are_the_array_forms_exactly():
+    """The proxy is the hand plus its noise plus the reach's endpoint error, each step as
+    numpy's element operations would do it: the same bits."""
+    op = _reset_distracted()
     p = op._plan
     away, back = op.distraction_interval()
     times = [*np.linspace(0.0, 12.0, 400).tolist(), away, back, (away + back) / 2]
@@ -180,11 +186,7 @@ def test_the_noise_rows_are_made_floats_as_samples_reach_them():
     """The noise is drawn whole at reset and made plain floats in blocks as the samples
     reach its rows: whatever order the times come in (past the horizon it repeats), a
     row in floats is the drawn row."""
-    op = make_operator(
-        "distracted", subject=draw_subject(np.random.default_rng(8)),
-        distraction=Distraction(1.0, (-0.5, 1.2, 1.2)),
-    )  # fmt: skip
-    op.reset(ROBOT, np.random.default_rng(9))
+    op = _reset_distracted()
     p = op._plan
     assert p["filled"] == 0 and p["hand_noise_f"] == []
     for t in (0.0, 0.5, 25.0, 3.0, op.horizon_s + 0.5, op.horizon_s - 0.001):
