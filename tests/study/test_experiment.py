@@ -240,3 +240,17 @@ def test_the_study_runs_at_the_sample_rate_it_is_given():
     assert rates[120.0] == pytest.approx(120.0, rel=0.05)
     with pytest.raises(ConfigError, match="sample_rate_hz"):
         StudyConfig(sample_rate_hz=0.0)
+
+
+def test_a_phase_makes_the_cell_before_its_workers_fork(monkeypatch):
+    """On Linux the workers fork from the process that runs the study: it makes the cell
+    first, so that each worker of each phase inherits it instead of making its own."""
+    require_or_skip(importlib.util.find_spec("mujoco") is not None, "mujoco is not installed")
+    from adaptive_autonomy.study import runner
+    from adaptive_autonomy.trials import plan_trials
+
+    monkeypatch.setattr(runner, "_CELLS", {})
+    cfg = StudyConfig(seed=11, subjects=1, trials=4, calibrate=False, time_limit_s=14.0)
+    out = runner.run_trials(plan_trials(cfg), cfg, "thesis", preset("thesis"), jobs=2)
+    assert len(out) == 4
+    assert (1 in runner._CELLS) is sys.platform.startswith("linux")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import sys
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
@@ -183,15 +184,19 @@ def run_floors(
     """The floor of every distracted trial, by (subject, trial)."""
     todo = [s for s in specs if s.distraction is not None]
     work = [(s, config) for s in todo]
-    values = _map(_floor, work, jobs, progress, executor)
+    values = _map(_floor, work, jobs, progress, executor, config.cups)
     return {(s.subject, s.trial): v for s, v in zip(todo, values, strict=True)}
 
 
 def _map(fn: Callable[[Any], Any], work: list[Any], jobs: int,
          progress: Callable[[int, int], None] | None,
-         executor: Executor | None = None) -> list[Any]:  # fmt: skip
+         executor: Executor | None = None, cups: int | None = None) -> list[Any]:  # fmt: skip
     """``fn`` over ``work`` in order: on ``executor``, else in ``jobs`` local worker
-    processes."""
+    processes. Those fork from this one on Linux: with ``cups``, the cell is made here
+    first, so that every worker inherits it (the model and the compiled IK tick, 0.7 s
+    here) instead of each worker of each phase of a study making its own."""
+    if executor is None and jobs > 1 and cups is not None and sys.platform.startswith("linux"):
+        cell_for(cups)
     return ordered(executor or LocalExecutor(jobs, chunk=2), fn, work, progress)
 
 
@@ -208,7 +213,7 @@ def run_trials(
     """Run trials, on ``executor`` or in ``jobs`` local worker processes; results in the
     order of ``specs``."""
     work = [(s, config, variant, behaviour, record_dir) for s in specs]
-    return _map(_work, work, jobs, progress, executor)
+    return _map(_work, work, jobs, progress, executor, config.cups)
 
 
 def write_trials(path: Path, outcomes: list[TrialOutcome]) -> None:
