@@ -55,6 +55,34 @@ def test_hand_written_cdr_equals_rosbags():
             decode_string(bad)
 
 
+def test_big_endian_cdr_is_read_and_other_encodings_are_named():
+    """A peer may send CDR_BE (the header says so): rosbags' big-endian bytes decode to
+    the same values; an encapsulation that is neither is refused with what it was."""
+    from adaptive_autonomy.transport.cdr import decode_float64, decode_pose_stamped, decode_string
+    from adaptive_autonomy.transport.messages import float_to_msg, pose_to_msg, typestore
+
+    ts = typestore()
+
+    def be(msg: object, typename: str) -> bytes:
+        return bytes(ts.serialize_cdr(msg, typename, little_endian=False))
+
+    pose = Pose((1.5, -2.0, 3.0), (0.5, 0.1, -0.2, 0.8))
+    for frame in ("", "w", "world", "robot_base_link"):
+        msg = pose_to_msg(ts, pose, 12.5, frame)
+        big = be(msg, "geometry_msgs/msg/PoseStamped")
+        assert big[:2] == b"\x00\x00"
+        assert decode_pose_stamped(big) == (12.5, pose, frame)
+    big = be(float_to_msg(ts, -0.3), "std_msgs/msg/Float64")
+    assert decode_float64(big) == -0.3
+    for text in ("", "a longer text, not aligned"):
+        msg = ts.types["std_msgs/msg/String"](data=text)
+        assert decode_string(be(msg, "std_msgs/msg/String")) == text
+    xcdr2 = b"\x00\x07" + big[2:]
+    for decode in (decode_pose_stamped, decode_float64, decode_string):
+        with pytest.raises(ValueError, match="encapsulation 0x0007"):
+            decode(xcdr2 + bytes(64))
+
+
 def test_key_expressions_follow_rmw_zenoh():
     from adaptive_autonomy.transport.zenoh_link import key_expr
 
@@ -157,6 +185,48 @@ def test_pub_sub_on_loopback_drops_malformed_samples():
     finally:
         a.close()
         b.close()
+
+
+def test_a_peer_under_another_type_hash_is_heard(caplog):
+    """A ROS 2 Humble peer on rmw_zenoh writes ``TypeHashNotSupported`` where the type hash
+    goes, and another peer may compute it otherwise: a raw Zenoh session (not ours)
+    publishes PoseStamped that rosbags serialised, little and big endian, under such keys,
+    and our subscriber takes them, logging the other hash once."""
+    import logging
+
+    import zenoh
+
+    from adaptive_autonomy.transport.messages import pose_to_msg, typestore
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode, key_expr
+
+    conf = zenoh.Config()
+    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:17457"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    peer = zenoh.open(conf)
+    b = ZenohNode("b", connect=["tcp/127.0.0.1:17457"])
+    try:
+        got = []
+        with caplog.at_level(logging.INFO, logger="adaptive_autonomy.zenoh"):
+            b.subscribe("/vr_rig/head_pose", lambda st, v: got.append((v[2], st)))
+            time.sleep(1.0)
+            ts = typestore()
+            base = key_expr("/vr_rig/head_pose").rsplit("/", 1)[0]
+            humble = f"{base}/TypeHashNotSupported"
+            other = f"{base}/RIHS01_{'0' * 64}"
+            for i, (ke, little) in enumerate(((humble, True), (humble, False), (other, True))):
+                msg = pose_to_msg(ts, Pose((0, 0, 1.0 + i)), 5.0 + i)
+                data = ts.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped", little_endian=little)
+                peer.put(ke, bytes(data))
+            deadline = time.time() + 5
+            while time.time() < deadline and len(got) < 3:
+                time.sleep(0.05)
+        assert got == [(1.0, 5.0), (2.0, 6.0), (3.0, 7.0)]
+        assert b.dropped == 0
+        notes = [r.getMessage() for r in caplog.records if "type hash" in r.getMessage()]
+        assert len(notes) == 2 and "TypeHashNotSupported" in notes[0], notes
+    finally:
+        b.close()
+        peer.close()
 
 
 def test_aa_record_writes_what_zenoh_carries(tmp_path):

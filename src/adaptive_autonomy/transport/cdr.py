@@ -3,8 +3,10 @@
 geometry_msgs/msg/PoseStamped, std_msgs/msg/Float64 and std_msgs/msg/String have simple
 layouts, so ``struct``
 encodes them in microseconds where a general serialiser takes tens; the tests check the
-bytes against rosbags' serialiser. Little endian, with the 4-byte encapsulation header;
-offsets for alignment count from the end of that header.
+bytes against rosbags' serialiser. Written little endian (CDR_LE, as every ROS 2 peer on
+x86 and ARM sends it), with the 4-byte encapsulation header; read in either byte order
+(CDR_LE or CDR_BE: the header says which, and a peer may send either). Offsets for
+alignment count from the end of that header.
 
 The ``*_values`` forms carry a pose as seven floats ``(px, py, pz, w, x, y, z)`` and build
 no arrays: the nodes' per-message path uses them (a :class:`Pose` costs numpy calls that a
@@ -23,10 +25,16 @@ from .messages import stamp_parts
 
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE
 _LE = _HEADER[:2]
+_BE = b"\x00\x00"  # CDR_BE
 _DOUBLES7 = struct.Struct("<7d")
 _STAMP = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
 _F64 = struct.Struct("<4sd")
+#: The structs a reader needs, by byte order: (7 doubles, the stamp, a uint32, a double).
+_READ = {
+    _LE: (_DOUBLES7, _STAMP, _U32, struct.Struct("<d")),
+    _BE: (struct.Struct(">7d"), struct.Struct(">iI"), struct.Struct(">I"), struct.Struct(">d")),
+}
 _isfinite = math.isfinite
 
 PoseValues = tuple[float, float, float, float, float, float, float]
@@ -80,10 +88,11 @@ def decode_pose_values(data: bytes) -> tuple[float, PoseValues, str]:
     if len(data) == _WORLD.size and data.startswith(_WORLD_FRAME, 12) and data.startswith(_LE):
         _, sec, nanosec, _, _, px, py, pz, x, y, z, w = _WORLD.unpack(data)
         return sec + nanosec * 1e-9, (px, py, pz, w, x, y, z), "world"
-    if len(data) < 4 + 12 or data[:2] != b"\x00\x01":
-        raise ValueError("not a little-endian CDR message")
-    sec, nanosec = _STAMP.unpack_from(data, 4)
-    (n,) = _U32.unpack_from(data, 12)
+    if len(data) < 4 + 12:
+        raise ValueError("truncated PoseStamped")
+    doubles7, stamp, u32, _ = _reader(data)
+    sec, nanosec = stamp.unpack_from(data, 4)
+    (n,) = u32.unpack_from(data, 12)
     end = 16 + n
     if n == 0 or end > len(data) or data[end - 1] != 0:
         raise ValueError("bad frame_id")
@@ -91,8 +100,21 @@ def decode_pose_values(data: bytes) -> tuple[float, PoseValues, str]:
     off = end + (-(end - 4) % 8)
     if off + 56 > len(data):
         raise ValueError("truncated PoseStamped")
-    px, py, pz, x, y, z, w = _DOUBLES7.unpack_from(data, off)
+    px, py, pz, x, y, z, w = doubles7.unpack_from(data, off)
     return sec + nanosec * 1e-9, (px, py, pz, w, x, y, z), frame
+
+
+def _reader(data: bytes) -> tuple[struct.Struct, struct.Struct, struct.Struct, struct.Struct]:
+    """The structs that read a message in its byte order, from its encapsulation header.
+
+    Raises:
+        ValueError: for a header that is neither CDR_LE nor CDR_BE (XCDR2 and the
+            parameter-list encodings are not what ROS 2 sends for these types).
+    """
+    got = _READ.get(data[:2])
+    if got is None:
+        raise ValueError(f"not a CDR message (encapsulation 0x{data[:2].hex()}, want 0001 or 0000)")
+    return got
 
 
 def decode_pose_stamped(data: bytes) -> tuple[float, Pose, str]:
@@ -116,9 +138,9 @@ def decode_float64(data: bytes) -> float:
     Raises:
         ValueError: for a truncated message.
     """
-    if len(data) < 12 or data[:2] != b"\x00\x01":
+    if len(data) < 12:
         raise ValueError("truncated Float64")
-    return struct.unpack_from("<d", data, 4)[0]
+    return float(_reader(data)[3].unpack_from(data, 4)[0])
 
 
 def encode_string(text: str) -> bytes:
@@ -133,9 +155,9 @@ def decode_string(data: bytes) -> str:
     Raises:
         ValueError: for a truncated or malformed message.
     """
-    if len(data) < 9 or data[:2] != b"\x00\x01":
+    if len(data) < 9:
         raise ValueError("truncated String")
-    (n,) = _U32.unpack_from(data, 4)
+    (n,) = _reader(data)[2].unpack_from(data, 4)
     if n == 0 or 8 + n > len(data) or data[7 + n] != 0:
         raise ValueError("bad String")
     return data[8 : 7 + n].decode(errors="replace")

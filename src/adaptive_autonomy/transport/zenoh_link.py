@@ -7,7 +7,9 @@ What follows rmw_zenoh (its design notes and attachment helpers, 2024-25):
 - Data key expressions ``<domain>/<topic>/<pkg>::msg::dds_::<Type>_/RIHS01_<hash>``, the
   topic without its leading slash, the hash the type's RIHS01 description hash.
 - Payloads in CDR with the 4-byte encapsulation header (little endian), as rosbags and
-  ROS 2 serialise them.
+  ROS 2 serialise them; big-endian CDR is read too.
+- Subscriptions take a topic's type under any type hash (a Humble peer writes
+  ``TypeHashNotSupported``); publications carry the RIHS01 hash.
 - An attachment per sample in the current format (33 bytes): int64 sequence number,
   int64 source timestamp (the publication time, ns), then the publisher's 16-byte gid
   with its length, written by zenoh-ext's serializer; the older format with key
@@ -345,10 +347,22 @@ class ZenohNode:
         :mod:`.bus`): a PoseStamped as its header stamp and seven floats, a Float64 as
         None and its value, a String as None and its text. Samples whose payload does not
         decode are dropped and counted; the attachment (either rmw_zenoh format, or none)
-        is not needed."""
+        is not needed.
+
+        The subscription takes the topic's type under any type hash, not only ours: a ROS
+        2 Humble peer on rmw_zenoh writes ``TypeHashNotSupported`` there, and a peer that
+        computes the hash otherwise still sends the same type by name. The payload is what
+        is checked. The first sample under another hash is logged, once per topic."""
         kind = topic(name).msgtype
+        ke = key_expr(name, self.domain)
+        ours = ke.rsplit("/", 1)[1]
+        seen: set[str] = {ours}
 
         def on_sample(sample: Any) -> None:
+            digest = str(sample.key_expr).rsplit("/", 1)[-1]
+            if digest not in seen:
+                seen.add(digest)
+                log.info("%s: taking samples under type hash %s (ours is %s)", name, digest, ours)
             try:
                 data = sample.payload.to_bytes()
                 stamp: float | None = None
@@ -364,8 +378,8 @@ class ZenohNode:
                 return
             callback(stamp, value)
 
-        ke = key_expr(name, self.domain)
-        self._subs.append(self.session.declare_subscriber(ke, on_sample))
+        any_hash = ke.rsplit("/", 1)[0] + "/*"
+        self._subs.append(self.session.declare_subscriber(any_hash, on_sample))
         self._token("MS", name, ke)
 
     def close(self) -> None:
