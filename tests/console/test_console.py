@@ -95,6 +95,8 @@ def _port_free(port: int) -> bool:
         ({"token": "fifteen-chars-x"}, "16 characters"),
         ({"tls_cert": "c.pem"}, "both a certificate and its key"),
         ({"time_scale": 100.0}, "time_scale"),
+        ({"zenoh_domain": 233}, "zenoh_domain"),
+        ({"zenoh_domain": "7"}, "zenoh_domain"),
     ],
 )
 def test_bad_options_are_refused_with_a_clear_error(kwargs: dict[str, Any], match: str) -> None:

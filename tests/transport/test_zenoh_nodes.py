@@ -184,3 +184,78 @@ def test_latest_sync_pairs_each_proxy_with_the_latest_head():
     finally:
         client.close()
         node.close()
+
+
+@pytest.mark.parametrize("how", ["flag", "ROS_DOMAIN_ID"])
+def test_aa_zenoh_run_serves_the_domain_it_is_given(how):
+    """``aa zenoh run --domain 7`` (or $ROS_DOMAIN_ID=7, as ROS 2 peers set it) answers a
+    raw Zenoh peer's poses under domain 7's keys, on domain 7's keys, and not on domain
+    0's: a peer in another domain would otherwise hear nothing."""
+    import os
+    import subprocess
+    import sys
+
+    import zenoh
+
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.cdr import encode_pose_stamped
+    from adaptive_autonomy.transport.zenoh_link import key_expr
+
+    ep = _endpoint()
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    cmd = [sys.executable, "-m", "adaptive_autonomy", "zenoh", "run", "aa_user_inference"]
+    cmd += ["--listen", ep]
+    if how == "flag":
+        cmd += ["--domain", "7"]
+    else:
+        env["ROS_DOMAIN_ID"] = "7"
+    node = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    conf = zenoh.Config()
+    conf.insert_json5("connect/endpoints", f'["{ep}"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    peer = zenoh.open(conf)
+    heard: dict[int, list[bytes]] = {0: [], 7: []}
+    try:
+        subs = [
+            peer.declare_subscriber(
+                key_expr(topics.USER_ALPHA, d).rsplit("/", 1)[0] + "/*",
+                lambda s, d=d: heard[d].append(s.payload.to_bytes()),
+            )
+            for d in (0, 7)
+        ]
+        head, proxy = Pose((0, 0, 1.6)), Pose((0.4, -0.5, 1.0), (0.9238795, 0, 0, 0.3826834))
+        deadline = time.time() + 20
+        t = 1.0
+        while time.time() < deadline and len(heard[7]) < 3:  # until the node is up and answers
+            for d in (0, 7):
+                peer.put(key_expr(topics.HEAD, d), encode_pose_stamped(t, head))
+                peer.put(key_expr(topics.PROXY, d), encode_pose_stamped(t, proxy))
+            t += 1 / 90
+            time.sleep(0.05)
+        time.sleep(0.3)
+        assert len(heard[7]) >= 3, node.stderr.read() if node.poll() is not None else "no answer"
+        assert heard[0] == []
+        del subs
+    finally:
+        peer.close()
+        node.terminate()
+        out, err = node.communicate(timeout=10)
+    assert "domain 7" in out, (out, err)
+    assert "Traceback" not in err, err
+
+
+def test_a_bad_domain_is_one_clear_line():
+    import os
+    import subprocess
+    import sys
+
+    aa = [sys.executable, "-m", "adaptive_autonomy"]
+    env = {**os.environ, "ROS_DOMAIN_ID": "seven"}
+    bad_env = subprocess.run([*aa, "record", "-o", "x", "--seconds", "1"], env=env,
+                             capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert bad_env.returncode == 2 and "Traceback" not in bad_env.stderr
+    assert "$ROS_DOMAIN_ID: a ROS domain id is 0-232, got 'seven'" in bad_env.stderr
+    for value in ("233", "-1", "x"):
+        out = subprocess.run([*aa, "zenoh", "run", "aa_user_inference", "--domain", value],
+                             capture_output=True, text=True, timeout=60)  # fmt: skip
+        assert out.returncode == 2 and "a ROS domain id is 0-232" in out.stderr, out.stderr

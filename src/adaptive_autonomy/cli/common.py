@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from ..errors import AdaptiveAutonomyError
+from ..errors import AdaptiveAutonomyError, ConfigError
 
 #: ``aa``'s exit codes (docs: README, "Exit codes").
 EXIT_OK = 0
@@ -247,3 +248,35 @@ def _source_of(module: Any, folder: Path) -> str | None:
     if getattr(module, "__path__", None) is not None:  # a package: its folder
         path = path.parent
     return str(path) if path.parent == folder.resolve() else None
+
+
+#: ROS 2's domain ids (the DDS port mapping's bound; rmw_zenoh keeps it).
+MAX_DOMAIN = 232
+
+
+def domain_id(text: str) -> int:
+    """A ROS domain id for argparse: an integer in [0, 232]."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= MAX_DOMAIN:
+        raise argparse.ArgumentTypeError(f"a ROS domain id is 0-{MAX_DOMAIN}, got {text!r}")
+    return value
+
+
+def domain_of(args: argparse.Namespace) -> int:
+    """``--domain``, else $ROS_DOMAIN_ID as ROS 2 reads it (unset or empty: 0).
+
+    Raises:
+        ConfigError: for a $ROS_DOMAIN_ID that is not a domain id.
+    """
+    if args.domain is not None:
+        return int(args.domain)
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0
+    try:
+        return domain_id(text)
+    except argparse.ArgumentTypeError as e:
+        raise ConfigError(f"$ROS_DOMAIN_ID: {e}") from None

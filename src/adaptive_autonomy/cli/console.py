@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..watchdog import MAX_AGE_S, WatchdogConfig
-from .common import add_inference_options, inference_config
+from .common import add_inference_options, domain_id, domain_of, inference_config
 
 
 def run(args: argparse.Namespace) -> int:
@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
         publish=args.publish,
         zenoh_listen=tuple(args.listen),
         zenoh_connect=tuple(args.connect),
+        zenoh_domain=domain_of(args) if args.publish == "zenoh" else 0,
         watchdog=WatchdogConfig(max_age_s=args.input_timeout),
         tls_cert=args.tls_cert,
         tls_key=args.tls_key,
@@ -165,6 +166,12 @@ def add(sub: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         help="with --publish zenoh: endpoint to connect to",
+    )
+    co.add_argument(
+        "--domain",
+        type=domain_id,
+        metavar="ID",
+        help="with --publish zenoh: the ROS domain id, 0-232 (default: $ROS_DOMAIN_ID, else 0)",
     )
     co.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     add_inference_options(co)

@@ -8,6 +8,8 @@ from ..graph.registry import node_names
 from .common import (
     MissingTool,
     add_inference_options,
+    domain_id,
+    domain_of,
     inference_values,
     parse_params,
     positive_float,
@@ -29,7 +31,9 @@ def run(args: argparse.Namespace) -> int:
         params["mode"] = args.shared_mode
     options = NodeOptions.from_params(params)
     try:
-        run_zenoh(args.nodes, args.listen or [], args.connect or [], args.mode, options)
+        run_zenoh(
+            args.nodes, args.listen or [], args.connect or [], args.mode, options, domain_of(args)
+        )
     except ImportError as exc:
         raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
     return 0
@@ -40,7 +44,9 @@ def run_record(args: argparse.Namespace) -> int:
         from ..transport.zenoh_record import record
     except ImportError as exc:
         raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[zenoh,record]'") from None
-    n = record(args.output, args.listen or [], args.connect or [], args.mode, args.seconds)
+    n = record(
+        args.output, args.listen or [], args.connect or [], args.mode, args.seconds, domain_of(args)
+    )
     print(f"recorded {n} messages to {args.output}")
     return 0
 
@@ -56,6 +62,13 @@ def _endpoints(p: argparse.ArgumentParser) -> None:
         choices=("peer", "client", "router"),
         help="Zenoh session mode: peer (default; talks to the endpoints it is given), client "
         "(through a router) or router (routes for the others)",
+    )
+    p.add_argument(
+        "--domain",
+        type=domain_id,
+        metavar="ID",
+        help="ROS domain id the topics are under, 0-232 (default: $ROS_DOMAIN_ID, else 0), "
+        "as ROS 2 peers on rmw_zenoh use it",
     )
 
 

@@ -166,7 +166,12 @@ class Console(ClientInput, XrInput):
             from ..transport.zenoh_link import ZenohNode
 
             self.bridge = SampleBridge(
-                ZenohNode("vr_rig", listen=list(cfg.zenoh_listen), connect=list(cfg.zenoh_connect))
+                ZenohNode(
+                    "vr_rig",
+                    listen=list(cfg.zenoh_listen),
+                    connect=list(cfg.zenoh_connect),
+                    domain=cfg.zenoh_domain,
+                )
             )
         if self.bridge is not None:
             self.on_sample(self.bridge)

@@ -80,6 +80,7 @@ class ConsoleConfig:
             "ros1" or "zenoh" (None: neither).
         zenoh_listen: Zenoh endpoints to listen on (with ``publish="zenoh"``).
         zenoh_connect: Zenoh endpoints to connect to (with ``publish="zenoh"``).
+        zenoh_domain: The ROS domain id of the Zenoh topics (with ``publish="zenoh"``).
         tls_cert: A TLS certificate (PEM) to serve HTTPS with, and ``tls_key`` its key.
         tls_key: The certificate's private key (PEM).
         tls_self_signed: Serve HTTPS with a certificate the console makes (its
@@ -111,6 +112,7 @@ class ConsoleConfig:
     publish: str | None = None
     zenoh_listen: tuple[str, ...] = ()
     zenoh_connect: tuple[str, ...] = ()
+    zenoh_domain: int = 0
     tls_cert: str | None = None
     tls_key: str | None = None
     tls_self_signed: bool = False
@@ -119,6 +121,9 @@ class ConsoleConfig:
     def __post_init__(self) -> None:
         if self.publish not in (None, "ros1", "zenoh"):
             raise ConfigError(f"publish must be 'ros1' or 'zenoh', got {self.publish!r}")
+        d = self.zenoh_domain
+        if not (isinstance(d, int) and not isinstance(d, bool) and 0 <= d <= 232):
+            raise ConfigError(f"zenoh_domain is a ROS domain id, 0-232; got {d!r}")
         object.__setattr__(self, "mode", Mode.parse(self.mode))
         preset(self.preset)  # a clear error for an unknown name
         if self.operator not in ("human", "simulated"):

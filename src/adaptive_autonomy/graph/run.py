@@ -50,8 +50,10 @@ def run_zenoh(
     connect: list[str],
     mode: str = "peer",
     options: NodeOptions | None = None,
+    domain: int = 0,
 ) -> None:
-    """Run the named nodes on one Zenoh session until SIGINT or SIGTERM.
+    """Run the named nodes on one Zenoh session (ROS domain ``domain``) until SIGINT or
+    SIGTERM.
 
     Raises:
         ConfigError: for an unknown node or a bad endpoint.
@@ -59,14 +61,15 @@ def run_zenoh(
     from ..transport.zenoh_link import ZenohNode
 
     registry.check_names(names)
-    bus = ZenohNode(names[0], listen=listen, connect=connect, mode=mode, nodes=list(names),
-                    owners=owners_of(names))  # fmt: skip
+    bus = ZenohNode(names[0], listen=listen, connect=connect, mode=mode, domain=domain,
+                    nodes=list(names), owners=owners_of(names))  # fmt: skip
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     nodes = registry.start(bus, names, options if options is not None else NodeOptions())
     threads = registry.run_loops(nodes, stop)
-    print(f"zenoh nodes {names} up ({mode}; listen {listen}, connect {connect})", flush=True)
+    print(f"zenoh nodes {names} up ({mode}, domain {domain}; listen {listen}, connect {connect})",
+          flush=True)  # fmt: skip
     try:
         while not stop.is_set():
             stop.wait(0.2)
