@@ -232,3 +232,33 @@ def test_a_reader_that_goes_away_ends_aa_quietly(tmp_path):
         err = proc.stderr.read().decode()
         assert proc.wait(timeout=120) == 141, err
     assert err == ""
+
+
+def test_the_zenoh_distro_and_domain_come_from_the_flags_then_the_ros_environment(monkeypatch):
+    import argparse
+
+    import pytest
+
+    from adaptive_autonomy.cli.common import distro_of, domain_of
+    from adaptive_autonomy.errors import ConfigError
+
+    none = argparse.Namespace(ros_distro=None, domain=None)
+    for env, want in (
+        ("humble", "humble"),
+        ("Kilted", "kilted"),
+        ("noetic", "jazzy"),
+        ("", "jazzy"),
+    ):
+        monkeypatch.setenv("ROS_DISTRO", env)
+        assert distro_of(none) == want
+    assert distro_of(argparse.Namespace(ros_distro="iron")) == "iron"
+    monkeypatch.delenv("ROS_DISTRO")
+    assert distro_of(none) == "jazzy"
+    monkeypatch.setenv("ROS_DOMAIN_ID", " 42 ")
+    assert domain_of(none) == 42
+    assert domain_of(argparse.Namespace(domain=3)) == 3
+    monkeypatch.setenv("ROS_DOMAIN_ID", "")
+    assert domain_of(none) == 0
+    monkeypatch.setenv("ROS_DOMAIN_ID", "999")
+    with pytest.raises(ConfigError, match="ROS_DOMAIN_ID"):
+        domain_of(none)

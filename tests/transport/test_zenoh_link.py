@@ -120,6 +120,9 @@ def test_the_attachment_is_rmw_zenohs_current_33_bytes_and_the_old_one_is_read()
     old = (text("sequence_number") + struct.pack("<q", 7) + text("source_timestamp")
            + struct.pack("<q", 99) + text("source_gid") + bytes([16]) + gid)  # fmt: skip
     assert len(old) == 77 and decode_attachment(old) == (7, 99, gid)
+    from adaptive_autonomy.transport.zenoh_link import encode_old_attachment
+
+    assert encode_old_attachment(7, 99, gid) == old  # what a Humble node writes
     for bad in (raw[:-3], old.replace(b"source_gid", b"source_gix"), b"", b"x" * 33):
         with pytest.raises(ValueError):
             decode_attachment(bad)
@@ -226,6 +229,62 @@ def test_a_peer_under_another_type_hash_is_heard(caplog):
         assert len(notes) == 2 and "TypeHashNotSupported" in notes[0], notes
     finally:
         b.close()
+        peer.close()
+
+
+def test_a_humble_node_talks_as_humbles_rmw_zenoh():
+    """With ``distro="humble"`` a node publishes under ``TypeHashNotSupported`` with the
+    older 77-byte attachment and declares its tokens so, as rmw_zenoh 0.1 (ROS 2 Humble)
+    does: a raw Zenoh subscriber on Humble's exact key hears it, and one on the Jazzy key
+    does not; the default node is the other way round."""
+    import zenoh
+
+    from adaptive_autonomy.transport.cdr import decode_pose_values
+    from adaptive_autonomy.transport.zenoh_link import (
+        ZenohNode,
+        decode_attachment,
+        key_expr,
+    )
+
+    with pytest.raises(ConfigError, match="unknown ROS 2 distribution 'foxy'"):
+        key_expr("/vr_rig/head_pose", distro="foxy")
+    conf = zenoh.Config()
+    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:17458"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    peer = zenoh.open(conf)
+    humble = ZenohNode("h", connect=["tcp/127.0.0.1:17458"], distro="humble")
+    jazzy = ZenohNode("j", connect=["tcp/127.0.0.1:17458"])
+    name = "/vr_rig/head_pose"
+    try:
+        got: dict[str, list] = {"humble": [], "jazzy": []}
+        subs = [
+            peer.declare_subscriber(
+                key_expr(name, distro=d),
+                lambda s, d=d: got[d].append((s.payload.to_bytes(), s.attachment.to_bytes())),
+            )
+            for d in ("humble", "jazzy")
+        ]
+        time.sleep(1.0)
+        humble.publish_pose(name, Pose((0, 0, 1.0)), 5.0)
+        jazzy.publish_pose(name, Pose((0, 0, 2.0)), 6.0)
+        deadline = time.time() + 5
+        while time.time() < deadline and not (got["humble"] and got["jazzy"]):
+            time.sleep(0.05)
+        time.sleep(0.2)
+        assert len(got["humble"]) == 1 and len(got["jazzy"]) == 1
+        (hp, ha), (jp, ja) = got["humble"][0], got["jazzy"][0]
+        assert decode_pose_values(hp)[1][2] == 1.0 and decode_pose_values(jp)[1][2] == 2.0
+        assert len(ha) == 77 and decode_attachment(ha)[0] == 1  # the older format
+        assert len(ja) == 33 and decode_attachment(ja)[0] == 1  # the current one
+        tokens = [str(r.ok.key_expr) for r in peer.liveliness().get("@ros2_lv/**", timeout=2.0)]
+        mine = [k for k in tokens if "/MP/" in k]
+        assert any("/h/" in k and "/TypeHashNotSupported/" in k for k in mine), tokens
+        assert any("/j/" in k and "/RIHS01_" in k for k in mine), tokens
+        assert not any("/h/" in k and "RIHS01_" in k for k in mine), tokens
+        del subs
+    finally:
+        humble.close()
+        jazzy.close()
         peer.close()
 
 

@@ -186,11 +186,12 @@ def test_latest_sync_pairs_each_proxy_with_the_latest_head():
         node.close()
 
 
-@pytest.mark.parametrize("how", ["flag", "ROS_DOMAIN_ID"])
+@pytest.mark.parametrize("how", ["flag", "ROS_DOMAIN_ID", "ROS_DISTRO=humble"])
 def test_aa_zenoh_run_serves_the_domain_it_is_given(how):
     """``aa zenoh run --domain 7`` (or $ROS_DOMAIN_ID=7, as ROS 2 peers set it) answers a
     raw Zenoh peer's poses under domain 7's keys, on domain 7's keys, and not on domain
-    0's: a peer in another domain would otherwise hear nothing."""
+    0's: a peer in another domain would otherwise hear nothing. Under $ROS_DISTRO=humble
+    it answers on Humble's keys (no type hash) with rmw_zenoh 0.1's attachment."""
     import os
     import subprocess
     import sys
@@ -202,24 +203,27 @@ def test_aa_zenoh_run_serves_the_domain_it_is_given(how):
     from adaptive_autonomy.transport.zenoh_link import key_expr
 
     ep = _endpoint()
-    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    env = {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", "ROS_DISTRO")}
     cmd = [sys.executable, "-m", "adaptive_autonomy", "zenoh", "run", "aa_user_inference"]
     cmd += ["--listen", ep]
+    distro = "jazzy"
     if how == "flag":
         cmd += ["--domain", "7"]
     else:
         env["ROS_DOMAIN_ID"] = "7"
+    if how == "ROS_DISTRO=humble":
+        env["ROS_DISTRO"] = distro = "humble"
     node = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     conf = zenoh.Config()
     conf.insert_json5("connect/endpoints", f'["{ep}"]')
     conf.insert_json5("scouting/multicast/enabled", "false")
     peer = zenoh.open(conf)
-    heard: dict[int, list[bytes]] = {0: [], 7: []}
+    heard: dict[int, list[tuple[str, bytes]]] = {0: [], 7: []}
     try:
         subs = [
             peer.declare_subscriber(
                 key_expr(topics.USER_ALPHA, d).rsplit("/", 1)[0] + "/*",
-                lambda s, d=d: heard[d].append(s.payload.to_bytes()),
+                lambda s, d=d: heard[d].append((str(s.key_expr), s.attachment.to_bytes())),
             )
             for d in (0, 7)
         ]
@@ -228,19 +232,22 @@ def test_aa_zenoh_run_serves_the_domain_it_is_given(how):
         t = 1.0
         while time.time() < deadline and len(heard[7]) < 3:  # until the node is up and answers
             for d in (0, 7):
-                peer.put(key_expr(topics.HEAD, d), encode_pose_stamped(t, head))
-                peer.put(key_expr(topics.PROXY, d), encode_pose_stamped(t, proxy))
+                peer.put(key_expr(topics.HEAD, d, distro), encode_pose_stamped(t, head))
+                peer.put(key_expr(topics.PROXY, d, distro), encode_pose_stamped(t, proxy))
             t += 1 / 90
             time.sleep(0.05)
         time.sleep(0.3)
         assert len(heard[7]) >= 3, node.stderr.read() if node.poll() is not None else "no answer"
         assert heard[0] == []
+        want = key_expr(topics.USER_ALPHA, 7, distro)
+        assert {k for k, _ in heard[7]} == {want}
+        assert {len(a) for _, a in heard[7]} == {77 if distro == "humble" else 33}
         del subs
     finally:
         peer.close()
         node.terminate()
         out, err = node.communicate(timeout=10)
-    assert "domain 7" in out, (out, err)
+    assert f"domain 7, {distro}" in out, (out, err)
     assert "Traceback" not in err, err
 
 

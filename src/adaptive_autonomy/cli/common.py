@@ -280,3 +280,27 @@ def domain_of(args: argparse.Namespace) -> int:
         return domain_id(text)
     except argparse.ArgumentTypeError as e:
         raise ConfigError(f"$ROS_DOMAIN_ID: {e}") from None
+
+
+def distro_of(args: argparse.Namespace) -> str:
+    """``--ros-distro``, else $ROS_DISTRO when it names a ROS 2 distribution (a ROS 1
+    shell's "noetic" does not), else "jazzy"."""
+    from ..transport.topics import DISTROS
+
+    if args.ros_distro is not None:
+        return str(args.ros_distro)
+    env = os.environ.get("ROS_DISTRO", "").strip().lower()
+    return env if env in DISTROS else "jazzy"
+
+
+def add_distro_option(p: argparse.ArgumentParser, prefix: str = "") -> None:
+    """``--ros-distro`` (for the Zenoh transport)."""
+    from ..transport.topics import DISTROS
+
+    p.add_argument(
+        "--ros-distro",
+        choices=DISTROS,
+        help=f"{prefix}the ROS 2 distribution of the peers (default: $ROS_DISTRO, else jazzy): "
+        "humble writes no type hash and rmw_zenoh 0.1's attachment, as Humble's "
+        "rmw_zenoh does; subscriptions take both either way",
+    )

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 
 from ..watchdog import MAX_AGE_S, WatchdogConfig
-from .common import add_inference_options, domain_id, domain_of, inference_config
+from .common import (
+    add_distro_option,
+    add_inference_options,
+    distro_of,
+    domain_id,
+    domain_of,
+    inference_config,
+)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
         zenoh_listen=tuple(args.listen),
         zenoh_connect=tuple(args.connect),
         zenoh_domain=domain_of(args) if args.publish == "zenoh" else 0,
+        zenoh_distro=distro_of(args),
         watchdog=WatchdogConfig(max_age_s=args.input_timeout),
         tls_cert=args.tls_cert,
         tls_key=args.tls_key,
@@ -173,6 +181,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         metavar="ID",
         help="with --publish zenoh: the ROS domain id, 0-232 (default: $ROS_DOMAIN_ID, else 0)",
     )
+    add_distro_option(co, "with --publish zenoh: ")
     co.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     add_inference_options(co)
     co.set_defaults(func=run)

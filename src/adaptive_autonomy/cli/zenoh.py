@@ -7,7 +7,9 @@ import argparse
 from ..graph.registry import node_names
 from .common import (
     MissingTool,
+    add_distro_option,
     add_inference_options,
+    distro_of,
     domain_id,
     domain_of,
     inference_values,
@@ -32,7 +34,13 @@ def run(args: argparse.Namespace) -> int:
     options = NodeOptions.from_params(params)
     try:
         run_zenoh(
-            args.nodes, args.listen or [], args.connect or [], args.mode, options, domain_of(args)
+            args.nodes,
+            args.listen or [],
+            args.connect or [],
+            args.mode,
+            options,
+            domain_of(args),
+            distro_of(args),
         )
     except ImportError as exc:
         raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[zenoh]'") from None
@@ -45,7 +53,13 @@ def run_record(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[zenoh,record]'") from None
     n = record(
-        args.output, args.listen or [], args.connect or [], args.mode, args.seconds, domain_of(args)
+        args.output,
+        args.listen or [],
+        args.connect or [],
+        args.mode,
+        args.seconds,
+        domain_of(args),
+        distro_of(args),
     )
     print(f"recorded {n} messages to {args.output}")
     return 0
@@ -70,6 +84,7 @@ def _endpoints(p: argparse.ArgumentParser) -> None:
         help="ROS domain id the topics are under, 0-232 (default: $ROS_DOMAIN_ID, else 0), "
         "as ROS 2 peers on rmw_zenoh use it",
     )
+    add_distro_option(p)
 
 
 def add(sub: argparse._SubParsersAction) -> None:

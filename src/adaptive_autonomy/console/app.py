@@ -171,6 +171,7 @@ class Console(ClientInput, XrInput):
                     listen=list(cfg.zenoh_listen),
                     connect=list(cfg.zenoh_connect),
                     domain=cfg.zenoh_domain,
+                    distro=cfg.zenoh_distro,
                 )
             )
         if self.bridge is not None:

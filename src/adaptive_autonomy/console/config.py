@@ -81,6 +81,8 @@ class ConsoleConfig:
         zenoh_listen: Zenoh endpoints to listen on (with ``publish="zenoh"``).
         zenoh_connect: Zenoh endpoints to connect to (with ``publish="zenoh"``).
         zenoh_domain: The ROS domain id of the Zenoh topics (with ``publish="zenoh"``).
+        zenoh_distro: The ROS 2 distribution of the Zenoh peers (with
+            ``publish="zenoh"``; :class:`~adaptive_autonomy.transport.zenoh_link.ZenohNode`).
         tls_cert: A TLS certificate (PEM) to serve HTTPS with, and ``tls_key`` its key.
         tls_key: The certificate's private key (PEM).
         tls_self_signed: Serve HTTPS with a certificate the console makes (its
@@ -113,6 +115,7 @@ class ConsoleConfig:
     zenoh_listen: tuple[str, ...] = ()
     zenoh_connect: tuple[str, ...] = ()
     zenoh_domain: int = 0
+    zenoh_distro: str = "jazzy"
     tls_cert: str | None = None
     tls_key: str | None = None
     tls_self_signed: bool = False
@@ -124,6 +127,10 @@ class ConsoleConfig:
         d = self.zenoh_domain
         if not (isinstance(d, int) and not isinstance(d, bool) and 0 <= d <= 232):
             raise ConfigError(f"zenoh_domain is a ROS domain id, 0-232; got {d!r}")
+        from ..transport.topics import DISTROS
+
+        if self.zenoh_distro not in DISTROS:
+            raise ConfigError(f"zenoh_distro must be one of {DISTROS}, got {self.zenoh_distro!r}")
         object.__setattr__(self, "mode", Mode.parse(self.mode))
         preset(self.preset)  # a clear error for an unknown name
         if self.operator not in ("human", "simulated"):

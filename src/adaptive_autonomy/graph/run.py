@@ -51,9 +51,11 @@ def run_zenoh(
     mode: str = "peer",
     options: NodeOptions | None = None,
     domain: int = 0,
+    distro: str = "jazzy",
 ) -> None:
-    """Run the named nodes on one Zenoh session (ROS domain ``domain``) until SIGINT or
-    SIGTERM.
+    """Run the named nodes on one Zenoh session (ROS domain ``domain``, peers of ROS 2
+    ``distro``: :class:`~adaptive_autonomy.transport.zenoh_link.ZenohNode`) until SIGINT
+    or SIGTERM.
 
     Raises:
         ConfigError: for an unknown node or a bad endpoint.
@@ -62,14 +64,14 @@ def run_zenoh(
 
     registry.check_names(names)
     bus = ZenohNode(names[0], listen=listen, connect=connect, mode=mode, domain=domain,
-                    nodes=list(names), owners=owners_of(names))  # fmt: skip
+                    distro=distro, nodes=list(names), owners=owners_of(names))  # fmt: skip
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     nodes = registry.start(bus, names, options if options is not None else NodeOptions())
     threads = registry.run_loops(nodes, stop)
-    print(f"zenoh nodes {names} up ({mode}, domain {domain}; listen {listen}, connect {connect})",
-          flush=True)  # fmt: skip
+    print(f"zenoh nodes {names} up ({mode}, domain {domain}, {distro}; listen {listen}, "
+          f"connect {connect})", flush=True)  # fmt: skip
     try:
         while not stop.is_set():
             stop.wait(0.2)

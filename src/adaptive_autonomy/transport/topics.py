@@ -12,6 +12,11 @@ FLOAT64 = "std_msgs/msg/Float64"
 STRING = "std_msgs/msg/String"
 
 
+#: ROS 2 distributions by name, for the Zenoh transport: Humble's rmw_zenoh (0.1.x) has no
+#: type hashes and the older attachment; the later ones (Iron on) both.
+DISTROS = ("humble", "iron", "jazzy", "kilted", "rolling")
+
+
 @dataclass(frozen=True)
 class Topic:
     """One topic: its name, message type and the node that publishes it ("protocol":

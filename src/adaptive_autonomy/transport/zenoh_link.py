@@ -9,7 +9,8 @@ What follows rmw_zenoh (its design notes and attachment helpers, 2024-25):
 - Payloads in CDR with the 4-byte encapsulation header (little endian), as rosbags and
   ROS 2 serialise them; big-endian CDR is read too.
 - Subscriptions take a topic's type under any type hash (a Humble peer writes
-  ``TypeHashNotSupported``); publications carry the RIHS01 hash.
+  ``TypeHashNotSupported``); publications carry the RIHS01 hash, or with
+  ``distro="humble"`` none and the older attachment, as Humble's rmw_zenoh (0.1.x).
 - An attachment per sample in the current format (33 bytes): int64 sequence number,
   int64 source timestamp (the publication time, ns), then the publisher's 16-byte gid
   with its length, written by zenoh-ext's serializer; the older format with key
@@ -50,16 +51,32 @@ from .cdr import (
     encode_string,
 )
 from .messages import stamp_parts, typestore
-from .topics import POSE_STAMPED, STRING, topic
+from .topics import DISTROS, POSE_STAMPED, STRING, topic
 
 log = logging.getLogger("adaptive_autonomy.zenoh")
 
 
-def key_expr(name: str, domain: int = 0) -> str:
-    """The rmw_zenoh data key expression of a topic of the table."""
+#: What a Humble peer writes where the type hash goes.
+NO_TYPE_HASH = "TypeHashNotSupported"
+
+
+def _distro(name: str) -> bool:
+    """True for Humble (no type hashes, the older attachment).
+
+    Raises:
+        ConfigError: for a name that is not one of :data:`DISTROS`.
+    """
+    if name not in DISTROS:
+        raise ConfigError(f"unknown ROS 2 distribution {name!r}; known: {', '.join(DISTROS)}")
+    return name == "humble"
+
+
+def key_expr(name: str, domain: int = 0, distro: str = "jazzy") -> str:
+    """The rmw_zenoh data key expression of a topic of the table, as a peer of ``distro``
+    writes it (Humble: ``TypeHashNotSupported`` for the hash)."""
     entry = topic(name)
     pkg, _, typ = entry.msgtype.split("/")
-    digest = typestore().hash_rihs01(entry.msgtype)
+    digest = NO_TYPE_HASH if _distro(distro) else typestore().hash_rihs01(entry.msgtype)
     return f"{domain}/{name.strip('/')}/{pkg}::msg::dds_::{typ}_/{digest}"
 
 
@@ -111,6 +128,14 @@ def encode_attachment(sequence_number: int, source_timestamp_ns: int, gid: bytes
     return bytes(
         z_serialize((Int64(sequence_number), Int64(source_timestamp_ns), bytes(gid))).to_bytes()
     )
+
+
+def encode_old_attachment(sequence_number: int, source_timestamp_ns: int, gid: bytes) -> bytes:
+    """The older rmw_zenoh attachment (0.1.x, what ROS 2 Humble's reads), 77 bytes: each
+    key string, then its value."""
+    if len(gid) != 16:
+        raise ConfigError("a source gid has 16 bytes")
+    return _OLD_ATTACHMENT.pack(_SEQ, sequence_number, _TS, source_timestamp_ns, _GID, 16, gid)
 
 
 def decode_attachment(data: bytes) -> tuple[int, int, bytes]:
@@ -196,10 +221,11 @@ class TopicPublisher:
     sequence number of its own, the source timestamp as rmw_zenoh sets it: the
     publication time on the publisher's clock, and a gid of its own)."""
 
-    __slots__ = ("_gid", "_listener", "_matching", "_pub", "_seq")
+    __slots__ = ("_attach", "_gid", "_listener", "_matching", "_pub", "_seq")
 
-    def __init__(self, pub: Any, gid: bytes):
+    def __init__(self, pub: Any, gid: bytes, old_attachment: bool = False):
         self._pub = pub
+        self._attach = encode_old_attachment if old_attachment else encode_attachment
         self._seq = itertools.count(1)  # next() on a count is atomic under the GIL
         self._gid = gid
         self._matching = [bool(pub.matching_status.matching)]
@@ -214,8 +240,7 @@ class TopicPublisher:
 
     def put(self, data: bytes, stamp: float) -> None:
         """Put a CDR payload (``stamp`` [s] is its header's, if it has one)."""
-        self._pub.put(data, attachment=encode_attachment(next(self._seq), time.time_ns(),
-                                                         self._gid))  # fmt: skip
+        self._pub.put(data, attachment=self._attach(next(self._seq), time.time_ns(), self._gid))
 
     def pose(self, values: Sequence[float], stamp: float, frame_id: str = "world") -> None:
         """Put a PoseStamped given as ``(px, py, pz, w, x, y, z)``."""
@@ -247,6 +272,10 @@ class ZenohNode:
         connect: Endpoints of peers or routers to connect to.
         mode: "peer", "client" or "router".
         domain: ROS domain id.
+        distro: The ROS 2 distribution of the peers (:data:`DISTROS`): "humble" writes
+            its key expressions without a type hash and its attachments in the older
+            format, as Humble's rmw_zenoh does; the later ones, the current forms. Either
+            way, subscriptions take every hash and both attachments.
         nodes: The names of the nodes on this session (default: ``[name]``).
         owners: Which node publishes or subscribes a topic, by topic name.
     """
@@ -256,12 +285,14 @@ class ZenohNode:
     connect: list[str] = field(default_factory=list)
     mode: str = "peer"
     domain: int = 0
+    distro: str = "jazzy"
     nodes: list[str] = field(default_factory=list)
     owners: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         import zenoh
 
+        self._humble = _distro(self.distro)
         self._zenoh = zenoh
         try:
             self.session = zenoh.open(session_config(self.listen, self.connect, self.mode))
@@ -309,7 +340,7 @@ class ZenohNode:
             return got
         with self._lock:
             if name not in self._pubs:
-                ke = key_expr(name, self.domain)
+                ke = key_expr(name, self.domain, self.distro)
                 # express: send at once, no batching (a control loop wants latency); block,
                 # not drop, when the queue is busy (dropping lost ~1 message in 1000 on
                 # loopback: docs/deploy.md)
@@ -317,7 +348,7 @@ class ZenohNode:
                     ke, express=True, congestion_control=self._zenoh.CongestionControl.BLOCK
                 )
                 self._token("MP", name, ke)
-                self._pubs[name] = TopicPublisher(pub, secrets.token_bytes(16))
+                self._pubs[name] = TopicPublisher(pub, secrets.token_bytes(16), self._humble)
             return self._pubs[name]
 
     def publish_pose(self, name: str, pose: Pose, stamp: float, frame_id: str = "world") -> None:
@@ -354,7 +385,7 @@ class ZenohNode:
         computes the hash otherwise still sends the same type by name. The payload is what
         is checked. The first sample under another hash is logged, once per topic."""
         kind = topic(name).msgtype
-        ke = key_expr(name, self.domain)
+        ke = key_expr(name, self.domain, self.distro)
         ours = ke.rsplit("/", 1)[1]
         seen: set[str] = {ours}
 

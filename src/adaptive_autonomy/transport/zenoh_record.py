@@ -22,12 +22,14 @@ COMPANIONS = {
 
 
 def record(bag_path: str, listen: list[str], connect: list[str], mode: str = "peer",
-           seconds: float | None = None, domain: int = 0) -> int:  # fmt: skip
+           seconds: float | None = None, domain: int = 0,
+           distro: str = "jazzy") -> int:  # fmt: skip
     """Record every topic of the table seen on Zenoh to a new MCAP bag until SIGINT or
     SIGTERM (or ``seconds``); returns the number of messages written. A message is
     logged at its stamp (a String, which has none, at the wall clock). ``domain``: the
-    ROS domain id the topics are under."""
-    node = ZenohNode("aa_record", listen=listen, connect=connect, mode=mode, domain=domain)
+    ROS domain id the topics are under; ``distro``: the peers' ROS 2 distribution."""
+    node = ZenohNode("aa_record", listen=listen, connect=connect, mode=mode, domain=domain,
+                      distro=distro)  # fmt: skip
     bag = BagRecorder(bag_path)
     lock = threading.Lock()
     stop = threading.Event()
