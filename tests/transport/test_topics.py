@@ -52,3 +52,30 @@ def test_stamps_round_trip_exactly():
     for t in np.arange(0, 30, 1 / 90):
         s = stamp_seconds(float(t))
         assert stamp_seconds(s) == s
+
+
+def test_the_doctor_hands_the_environments_rosversion_over_to_debians(tmp_path):
+    """PyPI rospkg's rosversion script shadows Debian's on an activated venv's PATH, and
+    roscore's launch file then fails; the doctor makes it run Debian's."""
+    import subprocess
+
+    from adaptive_autonomy.transport.ros1 import fix_rosversion
+
+    debian = tmp_path / "debian-rosversion"
+    debian.write_text('#!/bin/sh\necho "1.15.15 $@"\n')
+    debian.chmod(0o755)
+    script = tmp_path / "bin" / "rosversion"
+    script.parent.mkdir()
+    pip_script = "#!/venv/bin/python\nimport sys\nfrom rospkg.rosversion import main\nmain()\n"
+    script.write_text(pip_script)
+    script.chmod(0o755)
+    assert fix_rosversion(script, fix=False, debian=debian) == "shadows Debian's"
+    assert script.read_text() == pip_script
+    assert fix_rosversion(script, debian=debian) == "handed over to Debian's"
+    out = subprocess.run([str(script), "roslaunch"], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "1.15.15 roslaunch"
+    assert fix_rosversion(script, debian=debian) == "ok"  # once is enough
+    assert fix_rosversion(tmp_path / "none", debian=debian) == "ok"
+    other = tmp_path / "bin" / "other"
+    other.write_text(pip_script)
+    assert fix_rosversion(other, debian=tmp_path / "no-debian") == "ok"  # no Debian ROS

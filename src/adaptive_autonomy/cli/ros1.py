@@ -24,6 +24,7 @@ def _doctor() -> int:
                 f"commands: {state(d.missing_commands)}",
                 f"shim: {d.shim or 'not installed'}",
                 f"rospy importable: {'yes' if d.importable else 'no'}",
+                f"the environment's rosversion: {d.rosversion}",
             ]
         )
     )

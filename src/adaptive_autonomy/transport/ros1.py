@@ -45,6 +45,12 @@ ROS_PACKAGES = (
 )
 PIP_MODULES = ("rospkg", "catkin_pkg", "yaml", "Cryptodome", "gnupg")
 COMMANDS = ("roscore", "rostopic", "rosbag")
+#: Debian's rosversion, which roscore's launch file runs (``rosversion roslaunch``).
+DEBIAN_ROSVERSION = Path("/usr/bin/rosversion")
+#: What the [ros1] extra's rospkg (from PyPI) puts in the environment's bin as rosversion:
+#: it does not know Debian's layout, so with the environment's bin first on PATH (an
+#: activated venv) ``roscore`` fails ("Cannot load command parameter [rosversion]").
+_PIP_ROSVERSION = "from rospkg.rosversion import main"
 
 
 def _shim_dir() -> Path:
@@ -60,6 +66,7 @@ class Doctor:
     missing_commands: tuple[str, ...]
     shim: Path | None
     importable: bool
+    rosversion: str = "ok"
 
     @property
     def ok(self) -> bool:
@@ -101,6 +108,7 @@ def doctor(fix: bool = True) -> Doctor:
     shim = None
     if fix and not missing_debian:
         shim = install_shim()
+    rosversion = fix_rosversion(Path(sys.prefix) / "bin" / "rosversion", fix)
     try:
         importable = (
             not missing_pip
@@ -109,7 +117,26 @@ def doctor(fix: bool = True) -> Doctor:
         )
     except (ImportError, ValueError):
         importable = False
-    return Doctor(missing_debian, missing_pip, missing_cmd, shim, importable)
+    return Doctor(missing_debian, missing_pip, missing_cmd, shim, importable, rosversion)
+
+
+def fix_rosversion(script: Path, fix: bool = True, debian: Path = DEBIAN_ROSVERSION) -> str:
+    """Make the environment's ``rosversion`` (PyPI rospkg's, which shadows Debian's on an
+    activated venv's PATH and breaks ``roscore``) hand over to Debian's. Returns what was
+    found: "ok" (nothing to do), "shadows Debian's" (not fixed) or "handed over to
+    Debian's" (the script replaced by one line that runs Debian's)."""
+    try:
+        text = script.read_text()
+    except OSError:
+        return "ok"
+    if _PIP_ROSVERSION not in text or not debian.exists():
+        return "ok"
+    if not fix:
+        return "shadows Debian's"
+    script.write_text(
+        f'#!/bin/sh\n# aa ros1 doctor: Debian\'s rosversion knows its ROS\nexec {debian} "$@"\n'
+    )
+    return "handed over to Debian's"
 
 
 # -- message conversion (rospy messages have the same fields as the typestore's) ----------
