@@ -7,10 +7,11 @@ pipeline received (head and proxy poses, alpha, the distracted label), and print
 - the gaze angle between the head's ray and the proxy, and the head's angular speed over
   one and three samples: their percentiles on focused samples and on the samples of the
   first 0.1 s of each look away ("onset");
-- the AUC of alpha as it is, and the best AUC that a penalty on the head's speed w over
-  one sample (alpha x (1 - k clip((w - w0) / w1, 0, 1)), 8 settings) gives after the
-  fact, with its focused samples' mean alpha and share below 0.5 ("focused": every
-  sample outside a look away, in any trial): the price of each point of AUC.
+- the AUC of alpha as it is, and for each size k of a penalty on the head's speed w over
+  one sample (alpha x (1 - k clip((w - w0) / w1, 0, 1)), the best of 6 settings of w0
+  and w1) the AUC it gives after the fact, with its focused samples' mean alpha and
+  share below 0.5 ("focused": every sample outside a look away, in any trial): the
+  price of each point of AUC, and the ceiling.
 
 Defaults to the tuning seeds 7 and 11 (docs/study.md, "Calibration"); the reported seeds
 2020 and 2021 are refused, as by tune_preset.py.
@@ -114,22 +115,30 @@ def report(seed: int, jobs: int) -> str:
         lines.append(f"| {name} | " + " | ".join(f"{x:.1f}" for x in (*f, *o)) + " |")
     base = detection_auc(al, lab)
     speed = cat["head speed over 1 sample [deg/s]"]
-    best = (base, 0.0, 0.0, 0.0, float(al[foc].mean()), 0.0)
-    for w0, w1, k in itertools.product((30.0, 60.0), (60.0, 150.0), (0.2, 0.4)):
-        a2 = al * (1.0 - k * np.clip((speed - w0) / w1, 0.0, 1.0))
-        auc = detection_auc(a2, lab)
-        if auc > best[0]:
-            best = (auc, w0, w1, k, float(a2[foc].mean()), float(np.mean(a2[foc] < 0.5)))
-    auc, w0, w1, k, mean_focused, fa = best
+    below = float(np.mean(al[foc] < 0.5))
     lines += [
         "",
-        f"AUC {base:.4f} as it is (focused mean alpha {al[foc].mean():.3f}, "
-        f"{np.mean(al[foc] < 0.5) * 100:.2f} % of focused samples below 0.5, most of them "
-        "while alpha comes back after a look away); the best head-"
-        f"speed penalty (w0 {w0:g} deg/s, w1 {w1:g} deg/s, k {k:g}) gives {auc:.4f}, with "
-        f"focused mean alpha {mean_focused:.3f} and {fa * 100:.2f} % of focused samples "
-        "below 0.5.",
+        f"AUC {base:.4f} as it is: focused mean alpha {al[foc].mean():.4f}, "
+        f"{below * 100:.2f} % of focused samples below 0.5 (most of them while alpha comes "
+        "back after a look away). The best head-speed penalty of each size k "
+        "(alpha x (1 - k clip((w - w0) / w1, 0, 1)), w0 in 20, 40, 60 deg/s, w1 in 60, 150 "
+        "deg/s):",
+        "",
+        "| k | w0 [deg/s] | w1 [deg/s] | AUC | focused mean alpha | focused below 0.5 |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
+    for k in (0.005, 0.02, 0.05, 0.1, 0.2, 0.4):
+        best = None
+        for w0, w1 in itertools.product((20.0, 40.0, 60.0), (60.0, 150.0)):
+            a2 = al * (1.0 - k * np.clip((speed - w0) / w1, 0.0, 1.0))
+            auc = detection_auc(a2, lab)
+            if best is None or auc > best[0]:
+                best = (auc, w0, w1, float(a2[foc].mean()), float(np.mean(a2[foc] < 0.5)))
+        assert best is not None
+        auc, w0, w1, mean_focused, fa = best
+        lines.append(
+            f"| {k:g} | {w0:g} | {w1:g} | {auc:.4f} | {mean_focused:.4f} | {fa * 100:.2f} % |"
+        )
     return "\n".join(lines)
 
 
