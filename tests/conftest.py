@@ -54,3 +54,19 @@ def require_or_skip(condition: bool, reason: str) -> None:
 def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
     q = rng.normal(size=(n, 4))
     return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def assert_same_but_libm(got, want) -> None:  # type: ignore[no-untyped-def]
+    """``got`` (a plain-float form: Python's math, sums left to right) equals ``want`` (its
+    numpy array form) but for the last bits that the libraries round differently.
+
+    +, -, *, / and sqrt are correctly rounded in both, but where the CPU has them numpy
+    computes exp, log, sin and cos with its own SIMD kernels (AVX-512:
+    ``np.show_runtime()``), and the array form's ``np.linalg.norm`` and ``@`` are BLAS's
+    dot, whose kernel OpenBLAS picks for the CPU. On the AMD machine these tests were
+    written on the two forms agreed bit for bit (as they do here with
+    ``OPENBLAS_CORETYPE=Haswell NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL"``); elsewhere
+    to 1e-12, the predictors' recursion carrying a few units in the last place on.
+    """
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)

@@ -34,6 +34,8 @@ from adaptive_autonomy.pipeline import Pipeline, RobotState, Sample
 from adaptive_autonomy.quaternion import look_rotation
 from adaptive_autonomy.stages import AutonomyStage
 
+from .conftest import assert_same_but_libm
+
 
 def _goals(*points: tuple[float, float, float]) -> list[Goal]:
     return [Goal(f"g{i}", Pose(p)) for i, p in enumerate(points)]
@@ -311,7 +313,7 @@ def test_a_cup_goal_is_grasped_horizontally_from_the_base():
     assert g0.grasp.is_valid()
 
 
-# -- the plain-float paths are the array forms, bit for bit --------------------------
+# -- the plain-float paths are the array forms (to the last bit but libm's) ---------------
 
 
 def _numpy_memory(goals: np.ndarray, path: list[np.ndarray], cfg: AutonomyConfig) -> list:
@@ -336,7 +338,7 @@ def _numpy_memory(goals: np.ndarray, path: list[np.ndarray], cfg: AutonomyConfig
 
 @pytest.mark.parametrize("cost", ["linear", "huber"])
 @pytest.mark.parametrize("n", [1, 2, 3, 5])
-def test_the_float_predictors_give_the_array_forms_numbers_exactly(cost: str, n: int) -> None:
+def test_the_float_predictors_give_the_array_forms_numbers(cost: str, n: int) -> None:
     from adaptive_autonomy.autonomy import _normalise_clipped
 
     rng = np.random.default_rng(n)
@@ -351,15 +353,15 @@ def test_the_float_predictors_give_the_array_forms_numbers_exactly(cost: str, n:
     clipped = 0
     for x, want in zip(path[1:], _numpy_memory(points, path, cfg), strict=True):
         got = memory.update(x)
-        assert got.tolist() == want.tolist()  # equal floats, not close ones
+        assert_same_but_libm(got, want)  # equal floats, not close ones (but libm's)
         clipped += int(np.max(got) == cfg.max_probability)
         d = np.linalg.norm(points - x, axis=1)
         want_a = _normalise_clipped(-d / cfg.amnesic_scale, cfg.max_probability)
-        assert amnesic.update(x).tolist() == want_a.tolist()
+        assert_same_but_libm(amnesic.update(x), want_a)
     assert n == 1 or clipped > 0  # the clipping branch ran
 
 
-def test_the_float_fusion_gives_the_array_forms_numbers_exactly() -> None:
+def test_the_float_fusion_gives_the_array_forms_numbers() -> None:
     from adaptive_autonomy.autonomy import _normalise_clipped
 
     rng = np.random.default_rng(3)
@@ -377,7 +379,7 @@ def test_the_float_fusion_gives_the_array_forms_numbers_exactly() -> None:
         )
         logl = -ua * np.sum((points - nom) ** 2, axis=1) / (2.0 * cfg.fusion_sigma**2)
         p = _normalise_clipped(np.log(p) + logl, cfg.max_probability)
-        assert est.probabilities.tolist() == p.tolist()
+        assert_same_but_libm(est.probabilities, p)
         k = int(np.argmax(p))
         assert est.goal == k
         d_au = float(np.linalg.norm(grip - points[k]))

@@ -16,6 +16,8 @@ from adaptive_autonomy.operators import (
 )
 from adaptive_autonomy.pipeline import RobotState
 
+from ..conftest import assert_same_but_libm
+
 ROBOT = RobotState(0.0, Pose((0.5, 0.0, 0.35)), (Pose((0.75, 0.2, 0.06)),))
 
 
@@ -113,7 +115,7 @@ def _array_head(op, t, gaze):
 
 
 @pytest.mark.parametrize("gain", [1.0, 0.6])
-def test_the_head_in_floats_is_the_array_forms_head_exactly(gain):
+def test_the_head_in_floats_is_the_array_forms_head(gain):
     op = make_operator("distracted", subject=SubjectParams(head_gain=gain, head_noise_rad=0.02))
     op.reset(ROBOT, np.random.default_rng(4))
     rng = np.random.default_rng(5)
@@ -121,7 +123,7 @@ def test_the_head_in_floats_is_the_array_forms_head_exactly(gain):
         gaze = np.array([0.75, 0.2, 0.06]) + rng.normal(0, 0.5, 3)
         head = op._head(float(t), gaze)
         want = _array_head(op, float(t), gaze)
-        assert [*head.position.tolist(), *head.wxyz.tolist()] == want.tolist()
+        assert_same_but_libm([*head.position.tolist(), *head.wxyz.tolist()], want)
 
 
 def _array_hand(op, t):
