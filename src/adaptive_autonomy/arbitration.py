@@ -17,24 +17,25 @@ import numpy.typing as npt
 
 from .autonomy import AutonomyEstimate
 from .errors import ConfigError
-from .geometry import Pose, norm3
+from .geometry import Pose, dot3, dot4, norm3
 
 FloatArray = npt.NDArray[np.float64]
 
 
 def slerp(q0: npt.ArrayLike, q1: npt.ArrayLike, s: float) -> FloatArray:
     """Spherical interpolation of unit quaternions (w, x, y, z), the short way round."""
-    # |q| as np.linalg.norm computes it for one vector, sqrt(q . q), without its checks.
+    # Dot products in plain floats, left to right: numpy's a @ b of small vectors is BLAS's,
+    # whose kernel (and its rounding) depends on the CPU, and a trial must not.
     a = np.asarray(q0, dtype=np.float64)
-    a = a / math.sqrt(a.dot(a))
+    a = a / math.sqrt(dot4(a, a))
     b = np.asarray(q1, dtype=np.float64)
-    b = b / math.sqrt(b.dot(b))
-    dot = float(a @ b)
+    b = b / math.sqrt(dot4(b, b))
+    dot = dot4(a, b)
     if dot < 0.0:
         b, dot = -b, -dot
     if dot > 0.9995:  # nearly equal: lerp, normalised
         out = a + s * (b - a)
-        return out / math.sqrt(out.dot(out))
+        return out / math.sqrt(dot4(out, out))
     theta = math.acos(min(dot, 1.0))
     return (math.sin((1 - s) * theta) * a + math.sin(s * theta) * b) / math.sin(theta)
 
@@ -93,7 +94,7 @@ def helpfulness(
     ny, ne = norm3(y), norm3(e)
     if ny < 1e-12 or ne < 1e-12:
         return 0.0
-    return float(alpha) * float(y @ e) / (ny * ne)
+    return float(alpha) * dot3(y, e) / (ny * ne)
 
 
 def friendliness(user_target: FloatArray, final_target: FloatArray, gripper: FloatArray) -> float:
@@ -105,7 +106,7 @@ def friendliness(user_target: FloatArray, final_target: FloatArray, gripper: Flo
     nx, nm = norm3(x), norm3(m)
     if nx < 1e-12 or nm < 1e-12:
         return 1.0
-    return float(x @ m) / (nx * nm)
+    return dot3(x, m) / (nx * nm)
 
 
 @dataclass(frozen=True)

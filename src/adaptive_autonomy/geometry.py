@@ -32,6 +32,22 @@ def floats3(v: Sequence[float] | FloatArray) -> tuple[float, float, float]:
     return float(x), float(y), float(z)
 
 
+def dot3(a: FloatArray, b: FloatArray) -> float:
+    """The dot product of two 3-vectors in plain floats, left to right. The same bits on
+    every CPU, where numpy's ``a @ b`` is BLAS's: its kernel, chosen for the CPU, rounds
+    differently on one with AVX-512 than on one without (docs/sweep.md, "Reproducible")."""
+    x0, y0, z0 = a.tolist()
+    x1, y1, z1 = b.tolist()
+    return x0 * x1 + y0 * y1 + z0 * z1
+
+
+def dot4(a: FloatArray, b: FloatArray) -> float:
+    """The dot product of two 4-vectors (quaternions) in plain floats, as :func:`dot3`."""
+    w0, x0, y0, z0 = a.tolist()
+    w1, x1, y1, z1 = b.tolist()
+    return w0 * w1 + x0 * x1 + y0 * y1 + z0 * z1
+
+
 def norm3(v: FloatArray) -> float:
     """The length of one 3-vector, in plain floats: a sixth of ``np.linalg.norm``'s time
     for one vector, which per sample adds up."""

@@ -91,9 +91,18 @@ _ROW_BLOCK = 128
 
 def _smooth_noise(rng: np.random.Generator, n: int, sd: float, width: int) -> FloatArray:
     raw = rng.normal(size=(n + width, 3))
-    kernel = np.ones(width) / width
-    out = np.stack([np.convolve(raw[:, i], kernel, mode="valid")[:n] for i in range(3)], 1)
-    return out * (sd * math.sqrt(width))
+    return moving_mean(raw, width, n) * (sd * math.sqrt(width))
+
+
+def moving_mean(raw: FloatArray, width: int, n: int) -> FloatArray:
+    """The means of ``width`` rows of ``raw`` from each of its first ``n`` rows on, summed
+    in order, element by element. (``np.convolve`` would sum them with BLAS's dot, whose
+    kernel, and so its rounding, depends on the CPU: a trial's numbers must not.)"""
+    w = 1.0 / width
+    out = raw[:n] * w
+    for j in range(1, width):
+        out += raw[j : j + n] * w
+    return out
 
 
 @dataclass
@@ -126,7 +135,7 @@ class FocusedOperator:
             "goal": goal,
             "head": np.asarray(HEAD_POSITION, dtype=np.float64),
             "aim": look_rotation(goal - start)
-            if np.linalg.norm(goal - start) > 1e-6
+            if norm3(goal - start) > 1e-6
             else robot.gripper.wxyz,
             "hand_noise": _smooth_noise(rng, n, s.hand_noise_m, 25),
             "gaze_noise": _smooth_noise(rng, n, 1.0, 12),
@@ -331,7 +340,7 @@ class FocusedOperator:
                 p["goal"] = cup.copy()
                 p["goal_f"] = (cx, cy, cz)
                 route = p["goal"] - p["start"]
-                if np.linalg.norm(route) > 1e-6:
+                if norm3(route) > 1e-6:
                     p["aim"] = look_rotation(route)
                     p["aim_f"] = tuple(p["aim"].tolist())
 

@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
-from ..geometry import Pose
+from ..geometry import Pose, norm3
 from ..pipeline import RobotState, Sample
 from ..quaternion import look_rotation, quat_from_axis_angle_floats, quat_multiply_floats
 
@@ -64,7 +64,7 @@ class ScriptedReach:
             rng=rng,
         )
         direction = state.goal - state.start
-        far = np.linalg.norm(direction) > 1e-6
+        far = norm3(direction) > 1e-6
         state.aim = look_rotation(direction) if far else robot.gripper.wxyz.copy()
         head = np.asarray(self.head, dtype=np.float64)
         state.gaze = look_rotation(state.goal - head)

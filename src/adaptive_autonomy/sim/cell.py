@@ -165,19 +165,20 @@ class Cell:
         adr = self._cup_qadr
         d.qpos[adr : adr + 3] = (r * math.cos(a), r * math.sin(a), d.qpos[adr + 2])
         d.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        placed = [d.qpos[adr : adr + 2].copy()]
+        placed = [(float(d.qpos[adr]), float(d.qpos[adr + 1]))]
         for _, _, qadr in self._cups[1:]:  # the others: drawn after the first, apart
             for _ in range(1000):
                 r = rng.uniform(*self.config.cup_radius_range)
                 a = rng.uniform(*self.config.cup_angle_range)
                 yaw = rng.uniform(-math.pi, math.pi)
-                xy = np.array([r * math.cos(a), r * math.sin(a)])
-                if all(np.linalg.norm(xy - p) >= self.config.cup_separation for p in placed):
+                x, y = r * math.cos(a), r * math.sin(a)
+                apart = self.config.cup_separation
+                if all(math.hypot(x - px, y - py) >= apart for px, py in placed):
                     break
             else:
                 raise ConfigError("cannot place the cups apart: lower cup_separation")
-            placed.append(xy)
-            d.qpos[qadr : qadr + 2] = xy
+            placed.append((x, y))
+            d.qpos[qadr : qadr + 2] = (x, y)
             d.qpos[qadr + 3 : qadr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         for name in MARKERS:
             d.mocap_pos[self._mocap[name]] = (0.0, 0.0, -1.0)
