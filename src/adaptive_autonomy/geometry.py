@@ -35,7 +35,8 @@ def floats3(v: Sequence[float] | FloatArray) -> tuple[float, float, float]:
 def dot3(a: FloatArray, b: FloatArray) -> float:
     """The dot product of two 3-vectors in plain floats, left to right. The same bits on
     every CPU, where numpy's ``a @ b`` is BLAS's: its kernel, chosen for the CPU, rounds
-    differently on one with AVX-512 than on one without (docs/sweep.md, "Reproducible")."""
+    differently on one with AVX-512 than on one without (docs/sweep.md, "Reproducible on
+    any machine")."""
     x0, y0, z0 = a.tolist()
     x1, y1, z1 = b.tolist()
     return x0 * x1 + y0 * y1 + z0 * z1

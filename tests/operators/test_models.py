@@ -198,3 +198,20 @@ def test_the_noise_rows_are_made_floats_as_samples_reach_them():
         for name in ("hand_noise", "gaze_noise", "aim_noise", "wander"):
             assert p[name + "_f"] == p[name][: p["filled"]].tolist()
     assert p["filled"] == p["rows"] == len(p["hand_noise"])
+
+
+def test_the_moving_mean_is_the_convolutions_mean_without_blas():
+    """The operators' smoothed noise: each row the mean of the ``width`` rows from it on,
+    as ``np.convolve`` gives it up to the order of its sum (BLAS's, which the CPU picks)."""
+    from adaptive_autonomy.operators.models import moving_mean
+
+    raw = np.random.default_rng(3).normal(size=(130, 3))
+    for width in (1, 12, 25, 60):
+        got = moving_mean(raw, width, 130 - width)
+        kernel = np.ones(width) / width
+        want = np.stack(
+            [np.convolve(raw[:, i], kernel, mode="valid")[: 130 - width] for i in range(3)], 1
+        )
+        assert got.shape == (130 - width, 3)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+        assert got[5, 1] == sum(raw[5 + j, 1] * (1.0 / width) for j in range(width))

@@ -1,5 +1,6 @@
 """A trial's row does not depend on the CPU that runs it: the same bits whichever kernels
-numpy's BLAS and numpy itself pick for the CPU (docs/sweep.md, "Reproducible")."""
+numpy's BLAS and numpy itself pick for the CPU (docs/sweep.md, "Reproducible on any
+machine")."""
 
 from __future__ import annotations
 
