@@ -293,6 +293,69 @@ def test_an_interrupted_sweep_resumed_gives_the_same_table(
     assert sum(1 for line in lines if _parses(line)) == 16
 
 
+def test_the_environment_that_computed_each_row_is_recorded(
+    straight: tuple[Path, list[dict]],
+) -> None:
+    from adaptive_autonomy.study.sweep import environment, environment_id, read_environments
+
+    out, _ = straight
+    env = environment()
+    assert {"python", "numpy", "mujoco", "numba", "adaptive-autonomy"} <= set(env)
+    assert env["numpy"] == np.__version__
+    assert read_environments(out) == {environment_id(env): env}
+    entries = [json.loads(line) for line in (out / "rows.jsonl").read_text().splitlines()]
+    assert len(entries) == 16 and {e["env"] for e in entries} == {environment_id(env)}
+
+
+def test_rows_of_another_environment_are_counted_and_named(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """A sweep resumed after an upgrade (or on a cluster whose workers differ) mixes rows
+    whose last bits may differ: the result counts them per environment, and aa sweep
+    warns, naming the versions that differ."""
+    from adaptive_autonomy.study import sweep
+    from adaptive_autonomy.study.sweep import environment, environment_id
+
+    spec = parse_spec(SMALL)
+    here = environment()
+    old = {**here, "mujoco": "0.0-old"}
+    monkeypatch.setattr(sweep, "_environment", lambda: tuple(old.items()))
+
+    def stop_after_five(done: int, total: int) -> None:
+        if done >= 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, tmp_path, LocalExecutor(1, chunk=3), stop_after_five)
+    monkeypatch.undo()
+    result = run_sweep(spec, tmp_path, LocalExecutor(2, chunk=3))
+    assert (result.ran, result.reused) == (11, 5)
+    assert result.environments == {environment_id(old): 5, environment_id(here): 11}
+    # Rows of a folder written before environments were recorded are "unknown".
+    lines = (tmp_path / "rows.jsonl").read_text().splitlines()
+    entries = [json.loads(line) for line in lines]
+    for e in entries[:2]:
+        del e["env"]
+    (tmp_path / "rows.jsonl").write_text("".join(json.dumps(e) + "\n" for e in entries))
+    spec_file = tmp_path / "small.toml"
+    spec_file.write_text(SMALL)
+    assert main(["sweep", str(spec_file), "--out", str(tmp_path), "--jobs", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: the table's rows come from 3 environments" in err
+    assert f"11 rows with mujoco {here['mujoco']}" in err
+    assert "3 rows with mujoco 0.0-old" in err
+    assert "2 rows written before environments were recorded" in err
+
+
+def test_one_environment_gives_no_warning(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    spec_file = tmp_path / "small.toml"
+    spec_file.write_text(SMALL.replace("seed = [11, 12]", "seed = [11]"))
+    assert main(["sweep", str(spec_file), "--out", str(tmp_path / "o"), "--jobs", "2"]) == 0
+    captured = capsys.readouterr()
+    assert "warning" not in captured.err
+    assert "environment.json" in captured.out and (tmp_path / "o" / "environment.json").exists()
+
+
 def _parses(line: str) -> bool:
     try:
         json.loads(line)

@@ -39,7 +39,15 @@ def add_executor_options(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study.sweep import FIGURES, load_spec, pending, plan, read_rows, run_sweep
+    from ..study.sweep import (
+        FIGURES,
+        load_spec,
+        pending,
+        plan,
+        read_environments,
+        read_rows,
+        run_sweep,
+    )
 
     modules = import_modules(args.imports)
     spec = load_spec(args.spec)
@@ -79,8 +87,33 @@ def run(args: argparse.Namespace) -> int:
     print(f"ran {result.ran} trials in {took:.1f} s{rate}; {result.reused} reused")
     _print_summary(result.summary, spec.swept, list(FIGURES)[:4])
     figs = f", figures/ ({len(result.figures)})" if result.figures else ""
-    print(f"wrote {out}/: trials.parquet, summary.csv{figs}, rows.jsonl, spec.toml")
+    print(
+        f"wrote {out}/: trials.parquet, summary.csv{figs}, rows.jsonl, spec.toml, environment.json"
+    )
+    if len(result.environments) > 1:
+        print(mixed_environments(result.environments, read_environments(out)), file=sys.stderr)
     return 0
+
+
+def mixed_environments(counts: dict[str, int], known: dict[str, dict[str, str]]) -> str:
+    """The warning for a table whose rows more than one environment computed: how many
+    rows each, and the versions in which they differ."""
+    envs = {eid: known.get(eid, {}) for eid in counts if eid != "unknown"}
+    names = sorted({k for e in envs.values() for k in e})
+    differ = [k for k in names if len({e.get(k, "?") for e in envs.values()}) > 1]
+    parts = []
+    for eid, n in sorted(counts.items(), key=lambda kv: -kv[1]):
+        if eid == "unknown":
+            parts.append(f"{n} rows written before environments were recorded")
+        else:
+            what = ", ".join(f"{k} {envs[eid].get(k, '?')}" for k in differ)
+            parts.append(f"{n} rows with {what}" if what else f"{n} rows of environment {eid}")
+    return (
+        f"aa sweep: warning: the table's rows come from {len(counts)} environments "
+        f"({'; '.join(parts)}): their last bits, and the outcome of a trial that depends "
+        "on them, may differ from one environment's run (docs/sweep.md, \"Reproducible "
+        'on any machine"); run the sweep in a new folder in one environment to compare'
+    )
 
 
 def _print_summary(summary: list[dict], swept: tuple[str, ...], figures: list[str]) -> None:
@@ -108,7 +141,8 @@ def add(sub: argparse._SubParsersAction) -> None:
             "a TOML file: [base], [grid], [[points]], [sweep]; docs/sweep.md) and write "
             "OUT/trials.parquet (every trials.csv column plus the point's parameters), "
             "OUT/summary.csv (each figure per point and mode with a bootstrap 95 % "
-            "interval) and OUT/figures/. Trials already in OUT are not run again, so an "
+            "interval), OUT/figures/ and OUT/environment.json (the versions that "
+            "computed the rows). Trials already in OUT are not run again, so an "
             "interrupted sweep goes on where it stopped. Needs the [sim], [study] and [io] "
             "extras; --ray needs [ray]."
         ),

@@ -15,17 +15,22 @@ The results folder:
   point's parameters as ``p_<name>`` columns, ``point`` and ``key``), in plan order;
 - ``summary.csv``: per point and mode, each figure with a bootstrap 95 % interval;
 - ``figures/<figure>_vs_<parameter>.png``: each figure against each swept parameter;
-- ``spec.toml``: the spec that made it.
+- ``spec.toml``: the spec that made it;
+- ``environment.json``: the versions that computed the rows (Python, numpy, MuJoCo, ...),
+  by a short id that each row of ``rows.jsonl`` names: a trial's last bits depend on
+  them, so a table whose rows come from more than one is flagged.
 """
 
 from __future__ import annotations
 
 import copy
 import csv
+import functools
 import hashlib
 import itertools
 import json
 import math
+import platform
 import sys
 import textwrap
 from collections.abc import Callable, Sequence
@@ -325,15 +330,45 @@ def _plain(v: Any) -> Any:
     return None if v == "" else v
 
 
-def run_job(job: Job) -> tuple[str, dict[str, Any]]:
-    """One trial of the sweep (and its floor): its key and its row."""
+def run_job(job: Job) -> tuple[str, dict[str, Any], dict[str, str]]:
+    """One trial of the sweep (and its floor): its key, its row and the environment that
+    computed it (:func:`environment`: a worker of a cluster may not have the head's)."""
     from .runner import run_floor, run_trial
 
     key, _point_index, t, config, name, behaviour, floor, _shares = job
     row = run_trial(t, config, name, behaviour).row
     if floor:
         row["floor_path_m"] = run_floor(t, config)
-    return key, {k: _plain(v) for k, v in row.items()}
+    return key, {k: _plain(v) for k, v in row.items()}, environment()
+
+
+#: The packages whose versions a trial's numbers depend on.
+ENVIRONMENT_PACKAGES = ("adaptive-autonomy", "numpy", "scipy", "mujoco", "numba")
+
+
+@functools.lru_cache(maxsize=1)
+def _environment() -> tuple[tuple[str, str], ...]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = [("python", platform.python_version()), ("machine", platform.machine())]
+    for name in ENVIRONMENT_PACKAGES:
+        try:
+            out.append((name, version(name)))
+        except PackageNotFoundError:
+            out.append((name, "-"))
+    return tuple(out)
+
+
+def environment() -> dict[str, str]:
+    """This process's Python, machine and package versions (``ENVIRONMENT_PACKAGES``):
+    what a trial's last bits depend on beyond its spec (docs/sweep.md, "Reproducible on
+    any machine")."""
+    return dict(_environment())
+
+
+def environment_id(env: dict[str, str]) -> str:
+    """A short, stable name of an environment."""
+    return hashlib.sha256(json.dumps(env, sort_keys=True).encode()).hexdigest()[:12]
 
 
 # -- the store ------------------------------------------------------------------------------
@@ -341,18 +376,40 @@ def run_job(job: Job) -> tuple[str, dict[str, Any]]:
 
 def read_rows(folder: Path) -> dict[str, dict[str, Any]]:
     """The rows already in a results folder, by key (a torn last line is skipped)."""
+    return _read_store(folder)[0]
+
+
+def _read_store(folder: Path) -> tuple[dict[str, dict[str, Any]], dict[str, str | None]]:
+    """The rows of ``rows.jsonl`` by key, and the id of the environment of each (None for
+    a row written before environments were recorded)."""
     path = folder / "rows.jsonl"
-    out: dict[str, dict[str, Any]] = {}
+    rows: dict[str, dict[str, Any]] = {}
+    envs: dict[str, str | None] = {}
     if not path.exists():
-        return out
+        return rows, envs
     for line in path.read_text().splitlines():
         try:
             entry = json.loads(line)
         except json.JSONDecodeError:
             continue
         if isinstance(entry, dict) and isinstance(entry.get("row"), dict):
-            out[str(entry.get("key"))] = entry["row"]
-    return out
+            key = str(entry.get("key"))
+            rows[key] = entry["row"]
+            env = entry.get("env")
+            envs[key] = env if isinstance(env, str) else None
+    return rows, envs
+
+
+def read_environments(folder: Path) -> dict[str, dict[str, str]]:
+    """``environment.json`` of a results folder: each environment by its id ({} if none)."""
+    path = folder / "environment.json"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    if not isinstance(data, dict):
+        return {}
+    return {str(k): v for k, v in data.items() if isinstance(v, dict)}
 
 
 class _Store:
@@ -366,8 +423,8 @@ class _Store:
                     fh.write(b"\n")
         self._fh = path.open("a")
 
-    def add(self, key: str, row: dict[str, Any]) -> None:
-        self._fh.write(json.dumps({"key": key, "row": row}) + "\n")
+    def add(self, key: str, row: dict[str, Any], env: str) -> None:
+        self._fh.write(json.dumps({"key": key, "row": row, "env": env}) + "\n")
         self._fh.flush()
 
     def close(self) -> None:
@@ -384,6 +441,10 @@ class SweepResult:
     table: Path | None = None
     summary: list[dict[str, Any]] = field(default_factory=list)
     figures: list[Path] = field(default_factory=list)
+    #: The environments that computed the table's rows, by id, and how many rows each
+    #: ("unknown": rows written before environments were recorded). More than one: the
+    #: rows may differ in their last bits from one run straight through.
+    environments: dict[str, int] = field(default_factory=dict)
 
 
 def run_sweep(
@@ -402,22 +463,30 @@ def run_sweep(
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "spec.toml").write_text(spec.text)
     jobs = plan(spec)
-    have = read_rows(folder)
+    have, envs = _read_store(folder)
+    known = read_environments(folder)
     todo = pending(jobs, have)
     store = _Store(folder)
     done = 0
     try:
         if progress is not None:
             progress(0, len(todo))
-        for _, (key, row) in executor.imap(run_job, todo):
-            store.add(key, row)
-            have[key] = row
+        for _, (key, row, env) in executor.imap(run_job, todo):
+            eid = environment_id(env)
+            if eid not in known:
+                known[eid] = env
+                _write_json(folder / "environment.json", known)
+            store.add(key, row, eid)
+            have[key], envs[key] = row, eid
             done += 1
             if progress is not None:
                 progress(done, len(todo))
     finally:
         store.close()
     result = SweepResult(len(jobs), len(todo), len(jobs) - len(todo))
+    for job in jobs:
+        eid = envs.get(job[0]) or "unknown"
+        result.environments[eid] = result.environments.get(eid, 0) + 1
     rows = table_rows(spec, jobs, have)
     result.table = write_table(folder / "trials.parquet", rows)
     result.summary = summarize(spec, rows)
@@ -425,6 +494,12 @@ def run_sweep(
     if spec.options.figures:
         result.figures = draw_figures(spec, rows, folder / "figures")
     return result
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    tmp.replace(path)
 
 
 def table_rows(spec: SweepSpec, jobs: Sequence[Job], rows: dict[str, dict[str, Any]]) -> list[dict]:
