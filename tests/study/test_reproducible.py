@@ -10,7 +10,7 @@ import platform
 import subprocess
 import sys
 
-import pytest
+from ..conftest import require_or_skip
 
 #: Study trials of every mode, and what makes their rows: the recommended preset, the
 #: default mix of operator kinds.
@@ -55,15 +55,18 @@ def _rows(env: dict[str, str]) -> list[dict]:
     return json.loads(out.stdout)
 
 
-@pytest.mark.skipif(
-    platform.machine() not in ("x86_64", "AMD64") or "avx2" not in _cpu_flags(),
-    reason="picks OpenBLAS's x86-64 kernels (Haswell's needs AVX2)",
-)
 def test_a_trials_row_is_the_same_whatever_kernels_the_cpu_gets():
-    """OpenBLAS's Haswell kernel (AVX2) against its Prescott one (SSE3), and numpy's SIMD
-    loops against none: before the trial path kept out of BLAS, its dot products, norms
-    and moving means, the rows differed in the last bits (and some trials in outcome)."""
-    fast = _rows({"OPENBLAS_CORETYPE": "Haswell"})
+    """OpenBLAS's fastest kernel for this CPU (AVX-512's or AVX2's) against its Prescott
+    one (SSE3), and numpy's SIMD loops against none: before the trial path kept out of
+    BLAS, its dot products, norms and moving means, the rows differed in the last bits
+    (and some trials in outcome)."""
+    flags = _cpu_flags()
+    fast_kernel = "SkylakeX" if "avx512f" in flags else "Haswell" if "avx2" in flags else None
+    require_or_skip(
+        platform.machine() in ("x86_64", "AMD64") and fast_kernel is not None,
+        "picks OpenBLAS's x86-64 kernels (an x86-64 CPU with AVX2 or AVX-512)",
+    )
+    fast = _rows({"OPENBLAS_CORETYPE": str(fast_kernel)})
     plain = {"OPENBLAS_CORETYPE": "Prescott"}
     if found := _numpy_simd_found():
         plain["NPY_DISABLE_CPU_FEATURES"] = " ".join(found)
