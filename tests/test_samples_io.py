@@ -3,7 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from adaptive_autonomy import infer_batch
+from adaptive_autonomy import InferenceConfig, infer_batch
+from adaptive_autonomy.batch import compiled_available
 from adaptive_autonomy.errors import DataFormatError
 from adaptive_autonomy.samples_io import (
     ESTIMATE_COLUMNS,
@@ -41,6 +42,75 @@ def test_nan_cells_are_read_for_the_inference_to_reject(tmp_path):
     path = tmp_path / "s.csv"
     path.write_text(",".join(SAMPLE_COLUMNS) + "\n" + ",".join(["nan"] + ["1"] * 14) + "\n")
     assert np.isnan(read_samples(path).t[0])
+
+
+def _with_gaps(tmp_path):
+    """A recording whose tracker lost the head for 8 samples and the proxy for 3, written
+    by pandas' convention (an empty cell), and the same with "nan" written out."""
+    s = synthetic_session(seed=3, focused_s=2.0, distracted_s=1.0).samples
+    m = s.to_matrix()
+    m[40:48, 1:8] = np.nan
+    m[70:73, 8:15] = np.nan
+    lines = [",".join(SAMPLE_COLUMNS)]
+    for row in m:
+        lines.append(",".join("" if np.isnan(x) else repr(float(x)) for x in row))
+    empty, spelled = tmp_path / "gaps.csv", tmp_path / "nans.csv"
+    empty.write_text("\n".join(lines) + "\n")
+    write_samples(spelled, type(s).from_matrix(m))
+    return empty, spelled, m
+
+
+@pytest.mark.parametrize("reader", ["pyarrow", "python"])
+def test_empty_cells_are_missing_values_the_inference_rejects(tmp_path, monkeypatch, reader):
+    """An empty cell (a tracker dropout as pandas writes it) is read as NaN, by either
+    reader: those samples are rejected with the reason, the rest inferred as with "nan"
+    spelled out, and nothing is refused or lost."""
+    if reader == "pyarrow":
+        pytest.importorskip("pyarrow")
+    else:
+        monkeypatch.setenv("AA_IO", "python")
+    empty, spelled, m = _with_gaps(tmp_path)
+    np.testing.assert_array_equal(read_samples(empty).to_matrix(), m)  # NaN where empty
+    from adaptive_autonomy.cli import main
+
+    for src in (empty, spelled):
+        assert main(["infer", str(src), "-o", str(tmp_path / f"{src.stem}.est.csv")]) == 0
+    got = read_estimates(tmp_path / "gaps.est.csv")
+    want = read_estimates(tmp_path / "nans.est.csv")
+    np.testing.assert_array_equal(got["alpha"], want["alpha"])
+    assert len(got["alpha"]) == len(m)
+    assert set(got["status_text"][40:48]) == {"INVALID_HEAD"}
+    assert set(got["status_text"][70:73]) == {"INVALID_PROXY"}
+    assert got["status_text"][48] == got["status_text"][60] == "OK"
+    assert np.all(np.isfinite(got["alpha"]))
+
+
+def test_empty_values_in_parquet_and_the_chunked_engine(tmp_path):
+    """Nulls of a Parquet file are missing values too, whole or streamed a row group at
+    a time into the compiled engine; a row of nothing but commas is skipped, as a blank
+    line is."""
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    from adaptive_autonomy.infer_io import infer_file
+
+    empty, _, m = _with_gaps(tmp_path)
+    cols = {c: pa.array(m[:, j], mask=np.isnan(m[:, j])) for j, c in enumerate(SAMPLE_COLUMNS)}
+    pq.write_table(pa.table(cols), tmp_path / "gaps.parquet")
+    assert pa.table(cols).column("head_x").null_count == 8
+    np.testing.assert_array_equal(read_samples(tmp_path / "gaps.parquet").to_matrix(), m)
+    cfg = InferenceConfig.preset("recommended")
+    want = infer_batch(m[:, 0], m[:, 1:4], m[:, 4:8], m[:, 8:11], m[:, 11:15], cfg)
+    engines = ["numpy"] + (["compiled"] if compiled_available() else [])
+    for src in (empty, tmp_path / "gaps.parquet"):
+        for engine in engines:
+            out = tmp_path / f"{src.suffix[1:]}-{engine}.csv"
+            done = infer_file(src, out, cfg, engine=engine)
+            assert done.samples == len(m) and done.rejected == 11
+            np.testing.assert_allclose(read_estimates(out)["alpha"], want.alpha, atol=1e-12)
+    body = empty.read_text().splitlines()
+    empty.write_text("\n".join([*body[:10], "," * 14, *body[10:]]) + "\n")
+    np.testing.assert_array_equal(read_samples(empty).to_matrix(), m)
 
 
 @pytest.mark.parametrize(
@@ -152,10 +222,6 @@ def test_bad_parquet_files_are_one_clear_error(tmp_path):
     with pytest.raises(DataFormatError, match="missing columns"):
         read_samples(tmp_path / "m.parquet")
     cols = {c: pa.array([0.0, 1.0]) for c in SAMPLE_COLUMNS}
-    cols["head_qx"] = pa.array([0.0, None], type=pa.float64())
-    pq.write_table(pa.table(cols), tmp_path / "n.parquet")
-    with pytest.raises(DataFormatError, match="empty values in column 'head_qx'"):
-        read_samples(tmp_path / "n.parquet")
     cols["head_qx"] = pa.array(["a", "b"])
     pq.write_table(pa.table(cols), tmp_path / "s.parquet")
     with pytest.raises(DataFormatError, match="as numbers"):

@@ -27,6 +27,7 @@ from .samples_io import (
     SAMPLE_COLUMNS,
     SampleArrays,
     csv_body,
+    nulls_as_nan,
     read_samples,
     samples_table,
     status_text,
@@ -188,11 +189,7 @@ def _parquet_source(path: Path) -> tuple[FloatArray, Iterator[Any]] | None:
 
     def batches() -> Iterator[Any]:
         for b in pf.iter_batches(batch_size=CHUNK_ROWS, columns=rest):
-            if any(col.null_count for col in b.columns):
-                from .errors import DataFormatError
-
-                raise DataFormatError(f"{path.name}: empty values in the sample columns")
-            yield b.cast(pa.schema([(c, pa.float64()) for c in rest]))
+            yield nulls_as_nan(b.cast(pa.schema([(c, pa.float64()) for c in rest])))
 
     return t.cast(pa.float64()).to_numpy(), batches()
 

@@ -4,6 +4,11 @@ With pyarrow installed (extra ``[io]``) a CSV is read and written by pyarrow's C
 engine; a file that engine does not take whole (a malformed row, text in a number
 column, bytes that are not UTF-8) is read again by the careful reader here, which names
 the line and the column of the first problem. Both give the same arrays.
+
+An empty value of a sample (a tracker that lost the head for a moment, written by pandas
+or by a Parquet writer as an empty cell or a null) is read as NaN: the inference rejects
+that sample and says why in its status, as it does for "nan", and the rest of the file
+is inferred. Text that is not a number is an error that names its line and column.
 """
 
 from __future__ import annotations
@@ -188,7 +193,7 @@ def _csv_table_fast(path: Path, columns: tuple[str, ...]) -> Any:
     convert = pc.ConvertOptions(
         include_columns=list(columns),
         column_types=dict.fromkeys(columns, pa.float64()),
-        null_values=[],
+        null_values=[""],  # an empty cell: a missing value, read as NaN below
         strings_can_be_null=False,
         quoted_strings_can_be_null=False,
     )
@@ -198,6 +203,15 @@ def _csv_table_fast(path: Path, columns: tuple[str, ...]) -> Any:
         return None
     if table.num_rows == 0:
         return None
+    if any(table.column(c).null_count for c in columns):
+        import pyarrow.compute as pcomp
+
+        empty = pcomp.is_null(table.column(columns[0]))
+        for c in columns[1:]:
+            empty = pcomp.and_(empty, pcomp.is_null(table.column(c)))
+        if pcomp.any(empty).as_py():  # a row of nothing but commas: the careful reader
+            return None  # skips it, as it skips a blank line
+        table = nulls_as_nan(table)
     return table
 
 
@@ -229,22 +243,28 @@ def _read_parquet(path: Path, columns: tuple[str, ...]) -> FloatArray:
 
 
 def _parquet_checked(path: Path, columns: tuple[str, ...]) -> Any:
-    """The named columns of a Parquet file as float64, with no empty value and one row
-    at least (else a DataFormatError that says what is wrong)."""
+    """The named columns of a Parquet file as float64, an empty value (null) as NaN, and
+    one row at least (else a DataFormatError that says what is wrong)."""
     pa = _need_arrow(path)
     table = parquet_table(path, columns)
     try:
         table = table.cast(pa.schema([(c, pa.float64()) for c in columns]))
     except (pa.ArrowException, ValueError) as e:
         raise DataFormatError(f"cannot read the columns as numbers ({e})") from None
-    for c in columns:
-        nulls = table.column(c).null_count
-        if nulls:
-            first = int(np.flatnonzero(table.column(c).is_null().to_numpy(zero_copy_only=False))[0])
-            raise DataFormatError(f"{nulls} empty values in column {c!r}, the first in row {first}")
     if table.num_rows == 0:
         raise DataFormatError("no rows")
-    return table
+    return nulls_as_nan(table)
+
+
+def nulls_as_nan(table: Any) -> Any:
+    """An Arrow table (or record batch) of float64 columns with each null as NaN: an
+    empty value is a missing one, which the inference rejects sample by sample."""
+    if not any(col.null_count for col in table.columns):
+        return table
+    import pyarrow.compute as pc
+
+    filled = [pc.fill_null(col, math.nan) for col in table.columns]
+    return type(table).from_arrays(filled, names=table.column_names)
 
 
 def samples_table(path: str | Path) -> Any:
@@ -269,7 +289,8 @@ def samples_table(path: str | Path) -> Any:
 def read_samples(path: str | Path) -> SampleArrays:
     """Read samples: a CSV (header row with :data:`SAMPLE_COLUMNS`, any order, extra
     columns ignored) or a Parquet file (``.parquet``, the same column names). "nan" and
-    "inf" are read as such; the inference rejects them.
+    "inf" are read as such, and an empty value (an empty cell, a null) as NaN; the
+    inference rejects those samples.
 
     Raises:
         DataFormatError: naming the line and column of the first problem.
@@ -308,7 +329,7 @@ def read_samples(path: str | Path) -> SampleArrays:
         for col, i in zip(SAMPLE_COLUMNS, index, strict=True):
             cell = row[i].strip()
             try:
-                values.append(float(cell))
+                values.append(float(cell) if cell else math.nan)
             except ValueError:
                 raise DataFormatError(
                     f"cannot read {cell!r} as a number", line=line_no, column=col
