@@ -41,6 +41,25 @@ def test_detection_times_each_look_away_and_counts_false_alarms() -> None:
     assert none.looks == 0 and math.isnan(none.median_drop_s) and math.isnan(none.auc)
 
 
+def test_the_recovery_after_a_look_away_is_counted_apart() -> None:
+    """Low alpha in the first settle_s back from a look away is the recovery: it counts
+    in the false alarms, and not in the settled ones; a low sample later does in both."""
+    t = np.arange(100) / 10.0
+    away = np.zeros(100, dtype=bool)
+    away[20:40] = True
+    alpha = np.ones(100)
+    alpha[20:44] = 0.1  # still low 0.4 s after the look ends at 4.0 s
+    alpha[60] = 0.3  # a false alarm well after
+    d = detection(t, alpha, away, settle_s=0.5)
+    assert d.false_alarms == pytest.approx(5 / 80)
+    assert d.settled_false_alarms == pytest.approx(1 / 75)  # 4.0-4.4 s left out
+    assert detection(t, alpha, away, settle_s=0.0).settled_false_alarms == d.false_alarms
+    # A look back cut short by the next look away: the recovery ends there.
+    away[42:50] = True
+    short = detection(t, alpha, away, settle_s=1.0)
+    assert short.settled_false_alarms == pytest.approx(1 / (100 - 28 - 2 - 10))
+
+
 def _labelled(tmp_path: Path, cells: list[str] | None = None) -> tuple[Path, object]:
     s = synthetic_session(seed=3)
     plain = tmp_path / "plain.csv"
@@ -73,7 +92,7 @@ def test_aa_infer_scores_a_labelled_recording(tmp_path: Path) -> None:
     d = detection(s.samples.t, est.alpha, s.distracted)
     line = text.splitlines()[-1]
     assert f"AUC {d.auc:.3f}" in line
-    assert f"{100 * d.false_alarms:.1f} %" in line
+    assert f"{100 * d.false_alarms:.1f} % ({100 * d.settled_false_alarms:.1f} % outside" in line
     assert f"looks away: {d.looks};" in line and d.looks >= 1
     # The thesis's alpha scores worse on the same recording (it hardly falls).
     code, thesis = _aa("infer", str(path), "-o", str(tmp_path / "t.csv"), "--label",

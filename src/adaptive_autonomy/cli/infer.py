@@ -4,6 +4,7 @@ bag."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -61,6 +62,10 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _share(x: float) -> str:
+    return "-" if math.isnan(x) else f"{100 * x:.1f} %"
+
+
 def score_label(away: np.ndarray, output: Path, column: str) -> str:
     """The detection figures of the estimates in ``output`` against ``away`` (the 0/1
     column ``column`` of the input), as one line."""
@@ -80,7 +85,9 @@ def score_label(away: np.ndarray, output: Path, column: str) -> str:
     return (
         f"detection against {column!r}: {d.away} of {d.samples} samples away, looks away: "
         f"{d.looks}; AUC {d.auc:.3f}; focused samples with alpha < {LOW}: "
-        f"{100 * d.false_alarms:.1f} %; alpha < {LOW} after a look away starts: {drop} "
+        f"{100 * d.false_alarms:.1f} % ({_share(d.settled_false_alarms)} outside the first "
+        f"{d.settle_s:g} s back from each look away, the recovery); alpha < {LOW} after a "
+        f"look away starts: {drop} "
         f"(never in {never} of {d.looks})"
     )
 
@@ -96,7 +103,8 @@ def add(sub: argparse._SubParsersAction) -> None:
             "target, status) as CSV, or Parquet for an -o ending in .parquet (Parquet and the "
             "fast CSV engine need the [io] extra: pyarrow). Input columns: t, head_x, "
             "head_y, head_z, head_qw, head_qx, head_qy, "
-            "head_qz, proxy_x, ..., proxy_qz (metres, seconds, quaternions w x y z). The "
+            "head_qz, proxy_x, ..., proxy_qz (metres, seconds, quaternions w x y z); an empty "
+            "value or nan is a missing one, and that sample is rejected with its reason. The "
             "default is the recommended preset; --preset thesis is the thesis's method."
         ),
     )
@@ -118,8 +126,9 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--label", metavar="COLUMN",
         help="a 0/1 column of the input saying when the operator looks away: also print "
-        "the detection AUC, the focused samples with alpha < 0.5 and the median time from "
-        "the start of each look away to alpha < 0.5 (the study's goals, for a recording)",
+        "the detection AUC, the focused samples with alpha < 0.5 (also without the first "
+        "0.5 s back from each look away, the recovery) and the median time from the start "
+        "of each look away to alpha < 0.5 (the study's goals, for a recording)",
     )  # fmt: skip
     add_inference_options(p)
     p.set_defaults(func=run)

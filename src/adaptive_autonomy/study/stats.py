@@ -331,6 +331,11 @@ class Detection:
         false_alarms: The share of focused samples with alpha below the threshold.
         drop_s: Per look away, from its first sample to the first with alpha below the
             threshold before the next look begins, [s]; inf where alpha never falls.
+        settled_false_alarms: :attr:`false_alarms` without the first ``settle_s`` after
+            each look away ends (the recovery: a confidence that recovers carefully is
+            low there by design, and the study's focused trials have no look away to
+            recover from); NaN without such samples.
+        settle_s: The recovery left out of :attr:`settled_false_alarms`, [s].
     """
 
     samples: int
@@ -339,6 +344,8 @@ class Detection:
     auc: float
     false_alarms: float
     drop_s: tuple[float, ...]
+    settled_false_alarms: float = math.nan
+    settle_s: float = 0.0
 
     @property
     def median_drop_s(self) -> float:
@@ -347,8 +354,18 @@ class Detection:
         return float(np.median(self.drop_s)) if self.drop_s else math.nan
 
 
+#: The recovery after a look away that :attr:`Detection.settled_false_alarms` leaves
+#: out, [s]: the thesis's window, a length no preset chose (the recommended preset's
+#: alpha passes 0.5 about 0.32 s after the gaze is back: hold_s + ln 2 × release_s).
+SETTLE_S = 0.5
+
+
 def detection(
-    t: npt.ArrayLike, alpha: npt.ArrayLike, away: npt.ArrayLike, threshold: float = 0.5
+    t: npt.ArrayLike,
+    alpha: npt.ArrayLike,
+    away: npt.ArrayLike,
+    threshold: float = 0.5,
+    settle_s: float = SETTLE_S,
 ) -> Detection:
     """Score alpha against a label of when the operator looks away (the study's goals'
     AUC, false alarms and drop, for any labelled recording).
@@ -358,6 +375,8 @@ def detection(
         alpha: Alpha per sample, shape (N,) (a rejected sample's 0 counts as low).
         away: True where the operator looks away, shape (N,).
         threshold: Alpha below this counts as an alarm.
+        settle_s: The recovery after each look away that the settled false alarms leave
+            out, [s].
     """
     ts = np.asarray(t, dtype=np.float64)
     a = np.asarray(alpha, dtype=np.float64)
@@ -370,6 +389,16 @@ def detection(
         drops.append(float(ts[s + low[0]] - ts[s]) if low.size else math.inf)
     focused = ~lab
     fa = float(np.mean(a[focused] < threshold)) if focused.any() else math.nan
+    settled = focused.copy()
+    back = np.flatnonzero(~lab & np.concatenate(([False], lab[:-1])))  # first sample back
+    for i in back.tolist():  # to settle_s after it, or to the next look away
+        end = ts[i] + settle_s if math.isfinite(ts[i]) else -math.inf
+        j = i
+        while j < lab.size and not lab[j] and not ts[j] >= end:
+            settled[j] = False
+            j += 1
+    sfa = float(np.mean(a[settled] < threshold)) if settled.any() else math.nan
     return Detection(
-        int(lab.size), int(lab.sum()), int(starts.size), detection_auc(a, lab), fa, tuple(drops)
-    )
+        int(lab.size), int(lab.sum()), int(starts.size), detection_auc(a, lab), fa,
+        tuple(drops), sfa, float(settle_s),
+    )  # fmt: skip
