@@ -56,6 +56,18 @@ def norm3(v: FloatArray) -> float:
     return math.sqrt(x * x + y * y + z * z)
 
 
+def moving_mean(raw: FloatArray, width: int, n: int) -> FloatArray:
+    """The means of ``width`` rows of ``raw`` from each of its first ``n`` rows on, summed
+    in order, element by element. (``np.convolve`` would sum them with BLAS's dot, whose
+    kernel, and so its rounding, depends on the CPU: a trial's numbers, or a synthetic
+    session's, must not.)"""
+    w = 1.0 / width
+    out = raw[:n] * w
+    for j in range(1, width):
+        out += raw[j : j + n] * w
+    return out
+
+
 def _frozen_array(values: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
     arr = np.array(values, dtype=np.float64)
     if arr.shape != shape:

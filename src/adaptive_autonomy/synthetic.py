@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import ConfigError
+from .geometry import moving_mean
 from .quaternion import look_rotation, quat_from_axis_angle, quat_multiply
 from .samples_io import SampleArrays
 
@@ -50,9 +51,7 @@ def _jitter(rng: np.random.Generator, q: FloatArray, sd_rad: float) -> FloatArra
 def _smooth_noise(rng: np.random.Generator, n: int, sd: float, width: int) -> FloatArray:
     """Low-pass filtered Gaussian noise, shape (n, 3), standard deviation about ``sd``."""
     raw = rng.normal(size=(n + width, 3))
-    kernel = np.ones(width) / width
-    out = np.stack([np.convolve(raw[:, i], kernel, mode="valid")[:n] for i in range(3)], 1)
-    return out * (sd * np.sqrt(width))
+    return moving_mean(raw, width, n) * (sd * np.sqrt(width))
 
 
 def synthetic_session(

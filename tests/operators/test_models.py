@@ -203,7 +203,7 @@ def test_the_noise_rows_are_made_floats_as_samples_reach_them():
 def test_the_moving_mean_is_the_convolutions_mean_without_blas():
     """The operators' smoothed noise: each row the mean of the ``width`` rows from it on,
     as ``np.convolve`` gives it up to the order of its sum (BLAS's, which the CPU picks)."""
-    from adaptive_autonomy.operators.models import moving_mean
+    from adaptive_autonomy.geometry import moving_mean
 
     raw = np.random.default_rng(3).normal(size=(130, 3))
     for width in (1, 12, 25, 60):

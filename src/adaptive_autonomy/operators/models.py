@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
-from ..geometry import Pose, floats3, norm3
+from ..geometry import Pose, floats3, moving_mean, norm3
 from ..pipeline import RobotState, Sample
 from ..quaternion import (
     Quat,
@@ -92,17 +92,6 @@ _ROW_BLOCK = 128
 def _smooth_noise(rng: np.random.Generator, n: int, sd: float, width: int) -> FloatArray:
     raw = rng.normal(size=(n + width, 3))
     return moving_mean(raw, width, n) * (sd * math.sqrt(width))
-
-
-def moving_mean(raw: FloatArray, width: int, n: int) -> FloatArray:
-    """The means of ``width`` rows of ``raw`` from each of its first ``n`` rows on, summed
-    in order, element by element. (``np.convolve`` would sum them with BLAS's dot, whose
-    kernel, and so its rounding, depends on the CPU: a trial's numbers must not.)"""
-    w = 1.0 / width
-    out = raw[:n] * w
-    for j in range(1, width):
-        out += raw[j : j + n] * w
-    return out
 
 
 @dataclass
