@@ -253,3 +253,43 @@ def test_either_csv_writer_reads_back_the_same_floats_in_either_reader(
     assert np.signbit(got[1, 3])  # -0.0 stays negative
     monkeypatch.setenv("AA_IO", "python")  # the careful reader
     np.testing.assert_array_equal(read_samples(path).to_matrix(), m)
+
+
+def test_unit_hints_name_times_and_positions_in_other_units() -> None:
+    from adaptive_autonomy.samples_io import unit_hints
+
+    s = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples
+    assert unit_hints(s.t, s.head_pos) == []  # seconds and metres, in order
+    (ns,) = unit_hints(s.t * 1e9, s.head_pos)
+    assert "apart in t" in ns and "convert t to seconds" in ns
+    (mm,) = unit_hints(s.t, s.head_pos * 1000.0)
+    assert "convert millimetres" in mm
+    shuffled = np.random.default_rng(0).permutation(s.t)
+    (order,) = unit_hints(shuffled, s.head_pos)  # the gaps then say nothing of the unit
+    assert order.startswith(f"{np.count_nonzero(np.diff(shuffled) <= 0)} of {s.t.size}")
+    t = s.t.copy()
+    t[10] = t[9]  # one repeated stamp is not a pattern
+    t[20:30] = np.nan  # nor are missing ones
+    assert unit_hints(t, s.head_pos) == []
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_aa_infer_warns_of_nanosecond_stamps(tmp_path, capsys, engine) -> None:
+    """Nanosecond stamps make every sample a jump past max_jump_s: all but one are
+    rejected, and the warning says why (before, only "1799 rejected")."""
+    if engine == "compiled" and not compiled_available():
+        pytest.skip("the compiled engine needs numba (extra [fast])")
+    from adaptive_autonomy.cli import main
+
+    s = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples
+    write_samples(tmp_path / "s.csv", type(s).from_matrix(s.to_matrix()))
+    m = s.to_matrix()
+    m[:, 0] = np.round(m[:, 0] * 1e9)
+    write_samples(tmp_path / "ns.csv", type(s).from_matrix(m))
+    assert main(["infer", str(tmp_path / "s.csv"), "-o", str(tmp_path / "a.csv"),
+                 "--engine", engine]) == 0  # fmt: skip
+    assert "warning" not in capsys.readouterr().err
+    assert main(["infer", str(tmp_path / "ns.csv"), "-o", str(tmp_path / "b.csv"),
+                 "--engine", engine]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "aa infer: warning: the samples are a median 1.11e+07 apart in t" in err

@@ -31,6 +31,7 @@ from .samples_io import (
     read_samples,
     samples_table,
     status_text,
+    unit_hints,
     write_estimates,
 )
 from .status import REJECTED
@@ -51,6 +52,7 @@ class InferSummary:
     rejected: int
     mean_alpha: float
     chunked: bool
+    hints: tuple[str, ...] = ()
 
 
 def infer_file(
@@ -94,7 +96,10 @@ def infer_file(
     )
     write_estimates(output, est, progress)
     rejected = int(np.count_nonzero(est.status & REJECTED))
-    return InferSummary(len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False)
+    hints = tuple(unit_hints(s.t, s.head_pos))
+    return InferSummary(
+        len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False, hints
+    )
 
 
 def _chunks(
@@ -153,8 +158,18 @@ def _chunked(
     n = t.shape[0]
     writer = _EstimatesWriter(output)
     rejected, alpha_sum, done = 0, 0.0, 0
+    hints: list[str] = []
+
+    def first_checked(
+        chunks: Iterator[tuple[FloatArray, FloatArray, FloatArray, FloatArray]],
+    ) -> Iterator[tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
+        for i, chunk in enumerate(chunks):
+            if i == 0:  # the times whole, the positions of the first chunk
+                hints.extend(unit_hints(t, chunk[0]))
+            yield chunk
+
     try:
-        for est in infer_chunks(config, t, _chunks(batches)):
+        for est in infer_chunks(config, t, first_checked(_chunks(batches))):
             rejected += int(np.count_nonzero(est.status & REJECTED))
             alpha_sum += float(est.alpha.sum())
             writer.add(est)
@@ -163,7 +178,7 @@ def _chunked(
                 progress(done, n)
     finally:
         writer.close()
-    return InferSummary(n, rejected, alpha_sum / n if n else 0.0, True)
+    return InferSummary(n, rejected, alpha_sum / n if n else 0.0, True, tuple(hints))
 
 
 def _parquet_source(path: Path) -> tuple[FloatArray, Iterator[Any]] | None:

@@ -340,6 +340,38 @@ def read_samples(path: str | Path) -> SampleArrays:
     return SampleArrays.from_matrix(np.array(rows, dtype=np.float64))
 
 
+def unit_hints(t: FloatArray, head_pos: FloatArray) -> list[str]:
+    """What looks like a unit mistake in samples, as sentences for a warning: times that
+    are not seconds (milliseconds or nanoseconds make every window a single sample,
+    silently), times out of order, positions that are not metres. ``head_pos`` may be the
+    first rows only."""
+    hints = []
+    ts = t[np.isfinite(t)]
+    dt = np.diff(ts)
+    gaps = dt[dt > 0.0]
+    back = int(np.count_nonzero(dt <= 0.0))
+    if back > max(1, dt.size // 100):
+        hints.append(
+            f"{back} of {t.size} samples do not come after the one before in t (not sorted? "
+            "repeated stamps?): each is rejected (BAD_TIME)"
+        )
+    elif gaps.size:  # (out of order, the gaps say nothing of the unit)
+        step = float(np.median(gaps))
+        if step > 1.0 or step < 1e-4:
+            hints.append(
+                f"the samples are a median {step:.3g} apart in t, read as seconds (a tracker "
+                "samples every 5 to 50 ms): convert t to seconds if it is in other units"
+            )
+    norms = np.sqrt(np.sum(head_pos * head_pos, axis=1))
+    norms = norms[np.isfinite(norms)]
+    if norms.size and float(np.median(norms)) > 20.0:
+        hints.append(
+            f"the head is a median {float(np.median(norms)):.3g} from the origin, read as "
+            "metres: convert millimetres or centimetres to metres"
+        )
+    return hints
+
+
 def write_samples(path: str | Path, samples: SampleArrays) -> None:
     """Write samples with :data:`SAMPLE_COLUMNS`: CSV, or Parquet for a ``.parquet``
     path; floats round-trip exactly."""

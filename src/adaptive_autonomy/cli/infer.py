@@ -54,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
 
         done = infer_file(source, args.output, cfg, engine=args.engine, progress=progress)
         n, rejected, mean_alpha = done.samples, done.rejected, done.mean_alpha
+        for hint in done.hints:
+            print(f"aa infer: warning: {hint}", file=sys.stderr)
     if progress is not None and n > 200_000:
         print(file=sys.stderr)
     print(f"{n} samples -> {args.output}: {rejected} rejected, mean alpha {mean_alpha:.3f}")
