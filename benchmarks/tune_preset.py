@@ -16,6 +16,8 @@ Two measurements:
     .venv/bin/python benchmarks/tune_preset.py --seed 7 --paired-focus --param still_mps=0.1
     .venv/bin/python benchmarks/tune_preset.py --config examples/goal-first.toml --seed 7
     .venv/bin/python benchmarks/tune_preset.py --seed 7 --i-speed 0.4,0.7
+    .venv/bin/python benchmarks/tune_preset.py --seed 7 --import examples/operator_apart.py \
+        --config examples/operator-apart.toml --param agreement_m=0
 """
 
 from __future__ import annotations
@@ -27,7 +29,12 @@ from collections import defaultdict
 from dataclasses import replace
 
 from adaptive_autonomy.arbitration import SpeedPolicy
-from adaptive_autonomy.cli.common import UsageError, parse_params
+from adaptive_autonomy.cli.common import (
+    UsageError,
+    add_import_option,
+    import_modules,
+    parse_params,
+)
 from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.presets import Preset, preset
@@ -93,7 +100,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--paired-focus", action="store_true",
                     help="the focused trials in I and in D instead of the study")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    add_import_option(ap)
     args = ap.parse_args(argv)
+    try:
+        import_modules(args.imports)  # operator kinds of one's own, before the config
+    except UsageError as exc:
+        ap.error(str(exc))
     if args.seed in (2020, 2021):
         ap.error("2020 and 2021 are the reported seeds: tune on others")
     try:

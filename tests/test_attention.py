@@ -169,6 +169,38 @@ def test_a_hand_at_rest_puts_the_arm_on_the_proxy_and_a_moving_one_is_pulled():
         np.testing.assert_allclose(est[i].rubber.position, full[i].rubber.position, atol=1e-12)
 
 
+def test_a_target_where_the_rays_do_not_meet_pulls_only_as_far_as_they_agree():
+    """agreement_m: the head points 15 deg below the cup (its eyes do the rest), so its
+    ray passes ~0.2 m from the proxy's; mid-reach (the hand fast) the
+    pull toward their midpoint is scaled by erf(agreement_m / d), d each sample's
+    distance between the lines: much less than without the option. With the head on the
+    cup the rays meet and the pull is nearly whole. (The forms agree exactly:
+    tests/test_batch.py.)"""
+    t, hp, hq, pp, pq = reach(2.5, reach_s=1.2, noise_deg=0.0)
+    down = quat_from_axis_angle((0.0, 1.0, 0.0), math.radians(15.0))
+    low = np.array([quat_multiply(q, down) for q in hq])  # nose down, about its own y
+    off = replace(RECOMMENDED, agreement_m=0.0)
+    lead = round(RECOMMENDED.gaze_lead_s * RATE)
+    mid = [i for i in range(len(t)) if 0.45 <= t[i] <= 0.75]  # fast now and a lead ago
+    assert RECOMMENDED.agreement_m > 0.0
+    for head_q, far in ((low, True), (hq, False)):
+        on, full = stream(RECOMMENDED, t, hp, head_q, pp, pq), stream(off, t, hp, head_q, pp, pq)
+        for i in mid:
+            d = on[i].distance
+            pull_on = np.linalg.norm(on[i].rubber.position - pp[i])
+            pull_full = np.linalg.norm(full[i].rubber.position - pp[i])
+            assert all(e.alpha >= 0.9 for e in on[i - lead : i + 1])  # trusted throughout
+            if far:
+                assert d > 0.1
+                # The target kept a lead ago is scaled toward the proxy of then by that
+                # sample's erf(agreement_m / d), about 0.3 here; the rubber target is
+                # atan(|g - p|)/pi from the proxy of now.
+                w = [math.erf(RECOMMENDED.agreement_m / e.distance) for e in on[i - lead : i + 1]]
+                assert max(w) < 0.35 and pull_on < 0.6 * pull_full
+            else:
+                assert d < 0.02 and pull_on > 0.9 * pull_full
+
+
 def test_a_head_on_the_goal_before_the_hand_gets_there_is_on_the_work_with_the_ray():
     """gaze_ray_m: an operator whose eyes and head go to the cup first (Land and Hayhoe),
     in 0.2 s, while the hand, pointing at the cup, starts 0.15 s later and arrives in

@@ -83,6 +83,8 @@ def test_streaming_equals_batch_on_a_session(engine):
         replace(InferenceConfig.preset("recommended"), gaze_ray_m=0.0),
         replace(InferenceConfig.preset("recommended"), gaze_ray_m=0.2),  # the reach binds
         replace(InferenceConfig.preset("recommended"), rays=False),  # the ray on lines
+        replace(InferenceConfig.preset("recommended"), agreement_m=0.0),  # still alone
+        replace(InferenceConfig.preset("recommended"), agreement_m=0.02, trust_alpha=0.0),
     ):
         args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
         batch = infer_batch(*args, config=cfg, engine=engine)

@@ -74,13 +74,14 @@ class AttentionParams:
     lead_gain: float = 1.0
     ray_m: float = 0.0
     lead_noise: float = 0.0
+    agree_m: float = 0.0
 
     @property
     def plain(self) -> bool:
         """True when nothing here changes the thesis's output."""
         return (
             self.thesis and not self.gaze and self.release_s == 0.0 and self.trust_alpha == 0.0
-            and self.still_mps == 0.0
+            and self.still_mps == 0.0 and self.agree_m == 0.0
         )  # fmt: skip
 
 
@@ -138,6 +139,7 @@ class AttentionFilter:
         thesis_alpha: float,
         target: tuple[float, float, float],
         proxy: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        distance: float = 0.0,
     ) -> tuple[float, float, tuple[float, float, float]]:
         """One accepted sample: (alpha, the raw score before filtering, the target the
         rubber target heads for).
@@ -148,6 +150,8 @@ class AttentionFilter:
             thesis_alpha: The thesis's ``erf(d0/d) * erf(s0/sigma_n)``.
             target: The inferred target (the window's mean), [m].
             proxy: The proxy's position, [m] (used with ``still_mps``).
+            distance: The distance between the head's and the proxy's lines, [m] (used
+                with ``agree_m``; 0 counts as meeting).
         """
         p = self._p
         dt = t - self._t
@@ -176,8 +180,10 @@ class AttentionFilter:
                 else:
                     alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / p.release_s))
         self._alpha = alpha
-        if p.still_mps > 0.0:
-            w = self._motion(t, proxy)
+        if p.still_mps > 0.0 or p.agree_m > 0.0:
+            w = self._motion(t, proxy) if p.still_mps > 0.0 else 1.0
+            if p.agree_m > 0.0 and distance > 0.0:
+                w *= math.erf(p.agree_m / distance)
             if alpha >= p.trust_alpha:
                 px, py, pz = proxy
                 target = (
@@ -237,6 +243,7 @@ def filter_batch(
     proxy_wxyz: Any = None,
     rays: bool = False,
     parallel_tol: float = PARALLEL_TOL,
+    distance: Any = None,
 ) -> tuple[Any, Any]:
     """The attention pass of :func:`~adaptive_autonomy.batch.infer_batch`: (alpha,
     rubber) after it. The very scalar steps of the streaming form, sample by sample
@@ -250,6 +257,7 @@ def filter_batch(
         proxy_wxyz, rays, parallel_tol: The proxy's quaternions, shape (N, 4), and the
             lines' options, for ``params.ray_m`` (the angle to the proxy ray's closest
             point, found as the streaming form finds it).
+        distance: The lines' distance d per sample, shape (N,), for ``params.agree_m``.
     """
     from .geometry import closest_scalar, forward_scalar
     from .quaternion import unit_quaternion
@@ -258,6 +266,9 @@ def filter_batch(
     if ray_m > 0.0 and proxy_wxyz is None:
         raise ValueError("the ray's gaze angle needs proxy_wxyz")
     pq = proxy_wxyz.tolist() if ray_m > 0.0 else None
+    if params.agree_m > 0.0 and distance is None:
+        raise ValueError("the pull's agreement needs the lines' distance")
+    dd = distance.tolist() if params.agree_m > 0.0 else None
 
     out_alpha = alpha.copy()
     out_rubber = rubber.copy()
@@ -284,8 +295,9 @@ def filter_batch(
             qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
             theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
         a, _, (gx, gy, gz) = f.step(
-            ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz)
-        )
+            ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz),
+            dd[i] if dd is not None else 0.0,
+        )  # fmt: skip
         rx, ry, rz = gx - px, gy - py, gz - pz
         d_i = math.sqrt(rx * rx + ry * ry + rz * rz)
         k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0

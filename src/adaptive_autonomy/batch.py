@@ -342,7 +342,7 @@ def _infer_stream(
 
     alpha, rubber = filter_batch(
         params, cfg.axis, ts, hp, hq, pp, est.target, est.alpha, est.rubber, accepted,
-        pq, cfg.rays, cfg.parallel_tol,
+        pq, cfg.rays, cfg.parallel_tol, est.distance,
     )  # fmt: skip
     return replace(est, alpha=alpha, rubber=rubber)
 

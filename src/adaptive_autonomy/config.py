@@ -33,6 +33,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "hold_s": 0.15,
         "trust_alpha": 0.5,
         "still_mps": 0.3,
+        "agreement_m": 0.1,
     },
 }
 
@@ -89,6 +90,13 @@ class InferenceConfig:
             toward the inferred target scales with the proxy's speed (over
             ``gaze_lead_s``), full from this speed up, [m/s]: a hand at rest puts the
             arm where it holds the proxy. 0 (thesis): always the full pull.
+        agreement_m: While alpha is at or above ``trust_alpha``, the rubber target's pull
+            toward the inferred target is also scaled by ``erf(agreement_m / d)``, d the
+            distance between the head's and the proxy's lines at this sample (the
+            thesis's d): where the two rays do not meet, their midpoint is no target to
+            pull the arm to (a head that points below the work, a proxy held off its
+            aim), and the arm goes where the hand holds the proxy, [m]. 0 (thesis): the
+            full pull whatever d is.
         max_jump_s: A stamp more than this past the newest accepted one is dropped, [s]
             (:mod:`~adaptive_autonomy.stamps`: one far-future stamp cannot latch the
             stream).
@@ -116,6 +124,7 @@ class InferenceConfig:
     hold_s: float = 0.0
     trust_alpha: float = 0.0
     still_mps: float = 0.0
+    agreement_m: float = 0.0
     max_jump_s: float = 2.0
     resync_samples: int = 3
 
@@ -142,7 +151,7 @@ class InferenceConfig:
             raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
         for name in (
             "gaze_lead_s", "gaze_lead_gain", "gaze_lead_noise", "gaze_ray_m", "release_s",
-            "hold_s", "still_mps",
+            "hold_s", "still_mps", "agreement_m",
         ):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -181,6 +190,7 @@ class InferenceConfig:
             lead_gain=float(self.gaze_lead_gain),
             ray_m=float(self.gaze_ray_m),
             lead_noise=float(self.gaze_lead_noise),
+            agree_m=float(self.agreement_m),
         )
 
     @classmethod

@@ -308,7 +308,7 @@ class HeadHandInference:
                 qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
                 theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
             alpha, _, (gx, gy, gz) = self._attention.step(
-                t, theta, alpha, (cx, cy, cz), (px, py, pz)
+                t, theta, alpha, (cx, cy, cz), (px, py, pz), dist
             )
 
         # Rubber target: atan(d_i)/pi from the proxy toward the inferred target.

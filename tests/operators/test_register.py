@@ -203,3 +203,38 @@ def test_an_operator_that_raises_is_named_with_its_trial(straight, tmp_path) -> 
     text = str(e.value)
     assert "operator kind 'broken'" in text and "subject 1, trial" in text
     assert "ValueError: my operator broke at test_register.py:" in text
+
+
+def test_the_example_operator_written_apart_runs_its_study(tmp_path) -> None:
+    """examples/operator_apart.py with examples/operator-apart.toml, as docs/study.md
+    runs them (a few trials of each mode): its kind registers, its parameters are drawn
+    from the TOML's ranges, and its trials run to their end in the cell."""
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.cli.common import import_modules
+    from adaptive_autonomy.presets import preset
+    from adaptive_autonomy.study.runner import run_trials
+    from adaptive_autonomy.trials.config import load_config
+
+    root = Path(__file__).resolve().parents[2]
+    saved = (dict(operators.KINDS), dict(operators.OPERATORS), dict(kinds.KIND_RANGES),
+             dict(population.DEFAULT_RANGES))  # fmt: skip
+    try:
+        import_modules([str(root / "examples" / "operator_apart.py")])
+        cfg = load_config(root / "examples" / "operator-apart.toml")
+        specs = plan_trials(cfg)
+        assert {s.kind for s in specs} == {"apart"} and len(specs) == 240
+        assert all(10.0 <= dict(s.kind_params)["tilt_deg"] <= 25.0 for s in specs)
+        picked = [next(s for s in specs if s.mode == m and s.distractor) for m in "DIS"]
+        out = run_trials(picked, cfg, "recommended", preset("recommended"))
+        for o in out:
+            assert o.row["operator_kind"] == "apart"
+            assert float(o.row["distraction_start_s"]) > float(o.row["bell_s"])
+        assert any(int(o.row["success"]) for o in out)
+    finally:
+        for live, old in zip(
+            (operators.KINDS, operators.OPERATORS, kinds.KIND_RANGES, population.DEFAULT_RANGES),
+            saved,
+            strict=True,
+        ):
+            live.clear()
+            live.update(old)
