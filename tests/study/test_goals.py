@@ -81,6 +81,22 @@ def test_a_trial_where_alpha_never_falls_counts_against_the_median():
     assert lat[0] == pytest.approx(0.1) and lat[1] == math.inf
 
 
+def test_a_trial_that_ends_before_its_look_away_does_gives_no_drop_time():
+    """A reach finished (the trial ended) as the head began to turn: alpha had no time
+    to fall, and that is no miss. A trial whose samples outlast the look away with alpha
+    high is one; the first still gives its time."""
+    done = {**_row("1I", "0.1", start="1.0"), "trial": "a", "distraction_end_s": "2.0"}
+    miss = {**done, "trial": "b"}
+    hit = {**done, "trial": "c"}
+    samples = {
+        "key": np.array(["1-a"] * 3 + ["1-b"] * 4 + ["1-c"] * 3),
+        "t": np.array([0.9, 1.0, 1.05, 1.0, 1.5, 2.0, 2.1, 1.0, 1.1, 1.2]),
+        "alpha": np.array([1.0, 1.0, 0.9, 1.0, 0.9, 0.9, 1.0, 1.0, 0.3, 0.2]),
+    }
+    lat = turn_latencies([done, miss, hit], samples)
+    assert lat[0] == math.inf and lat[1] == pytest.approx(0.1) and len(lat) == 2
+
+
 def test_the_onset_share_sets_apart_the_first_tenth_of_a_second_of_each_look_away():
     rows = [_row("1I", "0.1", start="1.0"), {**_row("0I"), "trial": "f"}]
     samples = {

@@ -43,15 +43,25 @@ def _goal(value: float, goal: float, at_most: bool, text: str) -> dict[str, Any]
 def turn_latencies(rows: list[dict[str, str]], samples: dict[str, np.ndarray]) -> list[float]:
     """Per distracted trial: from the head's first turning sample to the first sample
     with alpha below 0.5, [s], both in the samples' own clock (so the link's latency is
-    not counted); inf where alpha never falls (it counts against the median)."""
+    not counted); inf where alpha never falls while the operator looks away (it counts
+    against the median). A trial that ended before its look away did, with alpha not yet
+    fallen, gives no figure: its operator finished the reach before turning away, or
+    while only starting to, which says nothing of how fast alpha falls."""
     out = []
     keys, t, alpha = samples["key"], samples["t"], samples["alpha"]
     for r in rows:
         if r["distractor"] != "1" or r.get("distraction_start_s", "") == "":
             continue
         start = float(r["distraction_start_s"])
-        m = (keys == f"{r['subject']}-{r['trial']}") & (t >= start) & (alpha < LOW)
-        out.append(float(t[m].min() - start) if m.any() else math.inf)
+        mine = keys == f"{r['subject']}-{r['trial']}"
+        m = mine & (t >= start) & (alpha < LOW)
+        if m.any():
+            out.append(float(t[m].min() - start))
+            continue
+        end = r.get("distraction_end_s", "")
+        last = float(t[mine].max()) if mine.any() else -math.inf
+        if end == "" or last >= float(end):
+            out.append(math.inf)
     return out
 
 
