@@ -9,6 +9,8 @@ import math
 import os
 import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,20 +62,25 @@ class Straight:
         return Sample(t, head, proxy, True, s >= 1.0)
 
 
+@contextmanager
+def registry_restored() -> Iterator[None]:
+    """The registry of kinds as it was, whatever is registered meanwhile."""
+    live = (operators.KINDS, operators.OPERATORS, kinds.KIND_RANGES, population.DEFAULT_RANGES)
+    saved = [dict(d) for d in live]
+    try:
+        yield
+    finally:
+        for d, old in zip(live, saved, strict=True):
+            d.clear()
+            d.update(old)
+
+
 @pytest.fixture
 def straight():
     """Register the kind for one test, and take it away after."""
-    saved = (dict(operators.KINDS), dict(operators.OPERATORS), dict(kinds.KIND_RANGES),
-             dict(population.DEFAULT_RANGES))  # fmt: skip
-    register_kind("straight", Straight, {"straight_s": (1.5, 2.5)})
-    yield
-    for live, old in zip(
-        (operators.KINDS, operators.OPERATORS, kinds.KIND_RANGES, population.DEFAULT_RANGES),
-        saved,
-        strict=True,
-    ):
-        live.clear()
-        live.update(old)
+    with registry_restored():
+        register_kind("straight", Straight, {"straight_s": (1.5, 2.5)})
+        yield
 
 
 def test_a_registered_kind_is_drawn_and_its_range_is_settable(straight) -> None:
@@ -216,9 +223,7 @@ def test_the_example_operator_written_apart_runs_its_study(tmp_path) -> None:
     from adaptive_autonomy.trials.config import load_config
 
     root = Path(__file__).resolve().parents[2]
-    saved = (dict(operators.KINDS), dict(operators.OPERATORS), dict(kinds.KIND_RANGES),
-             dict(population.DEFAULT_RANGES))  # fmt: skip
-    try:
+    with registry_restored():
         import_modules([str(root / "examples" / "operator_apart.py")])
         cfg = load_config(root / "examples" / "operator-apart.toml")
         specs = plan_trials(cfg)
@@ -230,11 +235,3 @@ def test_the_example_operator_written_apart_runs_its_study(tmp_path) -> None:
             assert o.row["operator_kind"] == "apart"
             assert float(o.row["distraction_start_s"]) > float(o.row["bell_s"])
         assert any(int(o.row["success"]) for o in out)
-    finally:
-        for live, old in zip(
-            (operators.KINDS, operators.OPERATORS, kinds.KIND_RANGES, population.DEFAULT_RANGES),
-            saved,
-            strict=True,
-        ):
-            live.clear()
-            live.update(old)
