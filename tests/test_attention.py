@@ -201,6 +201,60 @@ def test_a_target_where_the_rays_do_not_meet_pulls_only_as_far_as_they_agree():
                 assert d < 0.02 and pull_on > 0.9 * pull_full
 
 
+def _aimed_at(point, reach_s=1.2, seconds=2.5):
+    """The reach toward the cup with the head's and the proxy's rays both aimed at
+    ``point``: they meet there (d near 0)."""
+    t, hp, _, pp, _ = reach(seconds, reach_s=reach_s, noise_deg=0.0)
+    hq = np.tile(look_rotation(point - HEAD), (len(t), 1))
+    pq = np.array([look_rotation(point - p) for p in pp])
+    return t, hp, hq, pp, pq
+
+
+def test_rays_that_meet_under_the_table_do_not_pull_the_arm_down():
+    """surface_z: the head and the proxy both point 0.3 m under the cup, so their rays
+    meet under the table's top (z = 0, the preset's surface): they agree, and the gaze is
+    on the work, but the pull toward where they meet is gone and the rubber target stays
+    with the proxy. 0.05 m under the top, the pull is faded by half; over the top, the
+    option changes nothing, to the bit."""
+    assert RECOMMENDED.surface_z == 0.0
+    no_surface = replace(RECOMMENDED, surface_z=None)
+    mid = [i for i in range(round(2.5 * RATE)) if 0.45 <= i / RATE <= 0.75]
+
+    def pulls(depth, cfg):
+        args = _aimed_at(CUP - np.array([0.0, 0.0, CUP[2] + depth]))
+        est = stream(cfg, *args)
+        pp = args[3]
+        assert min(est[i].alpha for i in mid) >= 0.9  # on the work, trusted
+        return np.array([np.linalg.norm(est[i].rubber.position - pp[i]) for i in mid]), est
+
+    deep, est = pulls(0.3, RECOMMENDED)
+    assert max(est[i].target[2] for i in mid) < -0.25 and max(e.distance for e in est) < 0.01
+    deep_full, _ = pulls(0.3, no_surface)
+    assert deep_full.min() > 0.1
+    # What is left is the trusted target's lead: it is the proxy of up to gaze_lead_s
+    # ago, and the rubber target goes atan(|g - p|) / pi <= |g - p| / pi of the way.
+    pp = reach(2.5, reach_s=1.2, noise_deg=0.0)[3]
+    lead = round(RECOMMENDED.gaze_lead_s * RATE)
+    moved = np.array([np.linalg.norm(pp[i] - pp[i - lead]) for i in mid])
+    assert np.all(deep <= moved / math.pi + 1e-12) and np.all(deep < 0.2 * deep_full)
+    half, _ = pulls(0.05, RECOMMENDED)
+    half_full, _ = pulls(0.05, no_surface)
+    assert np.all(half < 0.75 * half_full) and np.all(half > 0.3 * half_full)
+    args = _aimed_at(CUP + np.array([0.1, 0.0, 0.0]))  # just past the cup, over the top
+    assert min(e.target[2] for e in stream(RECOMMENDED, *args)) > 0.0
+    assert [e.floats for e in stream(RECOMMENDED, *args)] == [
+        e.floats for e in stream(no_surface, *args)
+    ]
+
+
+def test_surface_z_takes_a_number_or_none():
+    assert InferenceConfig(surface_z=-math.inf).surface_z is None  # TOML's "off"
+    assert InferenceConfig.from_dict({"surface_z": 0}).surface_z == 0.0
+    for bad in (math.nan, math.inf, "0", True):
+        with pytest.raises(ConfigError, match="surface_z"):
+            InferenceConfig(surface_z=bad)
+
+
 def test_a_head_on_the_goal_before_the_hand_gets_there_is_on_the_work_with_the_ray():
     """gaze_ray_m: an operator whose eyes and head go to the cup first (Land and Hayhoe),
     in 0.2 s, while the hand, pointing at the cup, starts 0.15 s later and arrives in

@@ -85,6 +85,12 @@ def test_streaming_equals_batch_on_a_session(engine):
         replace(InferenceConfig.preset("recommended"), rays=False),  # the ray on lines
         replace(InferenceConfig.preset("recommended"), agreement_m=0.0),  # still alone
         replace(InferenceConfig.preset("recommended"), agreement_m=0.02, trust_alpha=0.0),
+        # The surface through the session's targets (they span 0.68-1.36 m): some pull
+        # whole, some faded, some gone; and the surface alone.
+        replace(InferenceConfig.preset("recommended"), surface_z=1.0),
+        replace(
+            InferenceConfig.preset("recommended"), surface_z=0.95, still_mps=0.0, agreement_m=0.0
+        ),
     ):
         args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
         batch = infer_batch(*args, config=cfg, engine=engine)

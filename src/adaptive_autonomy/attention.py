@@ -33,6 +33,11 @@ Three parts, each a named option:
   scaled one, so a look away does not move the arm back to the full pull. A head ray
   misses a target by a few degrees (the eyes make the last of a gaze shift), which
   would otherwise hold the gripper centimetres off the proxy at the end of every reach.
+- **Where the rays agree** (``agree_m > 0``): the pull is also scaled by
+  erf(agree_m / d), d the distance between the head's and the proxy's lines.
+- **Above the surface** (``surface`` > -inf): the pull toward an inferred target below
+  the work surface also fades linearly with its depth, to nothing ``SURFACE_FADE_M``
+  down.
 
 One :class:`AttentionFilter` step serves the streaming form and the batch form alike,
 so both give the same numbers.
@@ -56,6 +61,11 @@ LOW = 0.5
 NOISE_TAU_S = 2.0
 NOISE_CAP = 3.0
 NOISE_FLOOR = math.radians(1.0)
+#: ``surface``: how far below the work surface an inferred target still pulls the arm at
+#: all, [m] (the pull fades linearly from the surface down to here). A cup's centre
+#: stands a few centimetres over the table, and the inferred target scatters by about as
+#: much; rays that meet a hand's length under the table meet at nothing.
+SURFACE_FADE_M = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,13 +85,14 @@ class AttentionParams:
     ray_m: float = 0.0
     lead_noise: float = 0.0
     agree_m: float = 0.0
+    surface: float = -math.inf
 
     @property
     def plain(self) -> bool:
         """True when nothing here changes the thesis's output."""
         return (
             self.thesis and not self.gaze and self.release_s == 0.0 and self.trust_alpha == 0.0
-            and self.still_mps == 0.0 and self.agree_m == 0.0
+            and self.still_mps == 0.0 and self.agree_m == 0.0 and self.surface == -math.inf
         )  # fmt: skip
 
 
@@ -180,10 +191,12 @@ class AttentionFilter:
                 else:
                     alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / p.release_s))
         self._alpha = alpha
-        if p.still_mps > 0.0 or p.agree_m > 0.0:
+        if p.still_mps > 0.0 or p.agree_m > 0.0 or p.surface > -math.inf:
             w = self._motion(t, proxy) if p.still_mps > 0.0 else 1.0
             if p.agree_m > 0.0 and distance > 0.0:
                 w *= math.erf(p.agree_m / distance)
+            if target[2] < p.surface:
+                w *= max(0.0, 1.0 - (p.surface - target[2]) / SURFACE_FADE_M)
             if alpha >= p.trust_alpha:
                 px, py, pz = proxy
                 target = (

@@ -22,7 +22,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from .attention import LOW, NOISE_CAP, NOISE_FLOOR, NOISE_TAU_S
+from .attention import LOW, NOISE_CAP, NOISE_FLOOR, NOISE_TAU_S, SURFACE_FADE_M
 from .batch import BatchEstimate
 from .batch_compiled import _JIT, _forward, _largest_window, _unit, finish_kernel, lines_kernel
 from .config import WINDOW_BLOCK, InferenceConfig
@@ -197,7 +197,7 @@ def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
     rec, kept, pr, heads, ray_m, quat, along, lead_noise, noise_tau, noise_cap, noise_floor,
-    agree_m, dd,
+    agree_m, dd, surface, fade,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
@@ -208,7 +208,8 @@ def attention_chunk(
     ``ray_m`` > 0: the gaze angle is also taken to the proxy ray's closest point within
     ``ray_m`` of the proxy, from the unit proxy quaternions ``quat`` and ``along``
     (``lines_kernel``'s). ``agree_m`` > 0: the pull is also scaled by erf(agree_m / d),
-    ``dd`` the lines' distances."""
+    ``dd`` the lines' distances. ``surface`` > -inf: the pull toward a target below it
+    fades linearly to nothing ``fade`` down."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
     prev_t, state, high_since = sc[0], sc[1], sc[2]
@@ -274,7 +275,7 @@ def attention_chunk(
                     alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / release_s))
         state = alpha
         gx, gy, gz = tg[i, 0], tg[i, 1], tg[i, 2]
-        if still_mps > 0.0 or agree_m > 0.0:
+        if still_mps > 0.0 or agree_m > 0.0 or surface > -np.inf:
             wgt = 1.0
             if still_mps > 0.0:
                 pr[pt, 0], pr[pt, 1], pr[pt, 2], pr[pt, 3] = t, px, py, pz
@@ -288,6 +289,8 @@ def attention_chunk(
                     wgt = min(1.0, speed / still_mps)
             if agree_m > 0.0 and dd[i] > 0.0:
                 wgt *= math.erf(agree_m / dd[i])
+            if gz < surface:
+                wgt *= max(0.0, 1.0 - (surface - gz) / fade)
             if alpha >= trust_alpha:
                 gx, gy, gz = px + wgt * (gx - px), py + wgt * (gy - py), pz + wgt * (gz - pz)
         if trust_alpha > 0.0:
@@ -473,6 +476,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
         accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray_m, quat, along,
         params.lead_noise, NOISE_TAU_S, NOISE_CAP, NOISE_FLOOR, params.agree_m, dist,
+        params.surface, SURFACE_FADE_M,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
     return est

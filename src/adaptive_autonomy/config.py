@@ -34,6 +34,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "trust_alpha": 0.5,
         "still_mps": 0.3,
         "agreement_m": 0.1,
+        "surface_z": 0.0,
     },
 }
 
@@ -97,6 +98,15 @@ class InferenceConfig:
             pull the arm to (a head that points below the work, a proxy held off its
             aim), and the arm goes where the hand holds the proxy, [m]. 0 (thesis): the
             full pull whatever d is.
+        surface_z: The height of the work surface (the table's top) in the pipeline's
+            frame, z up, [m]. While alpha is at or above ``trust_alpha``, the pull toward
+            an inferred target below it fades linearly with the depth h, to nothing at
+            ``attention.SURFACE_FADE_M`` (0.1 m) down: where the rays meet under the
+            table, they do not meet at anything the operator can mean (a head and a
+            proxy that both point low), and the arm goes where the hand holds the proxy.
+            The recommended preset's 0 is docs/conventions.md's world: the robot's base at
+            the origin, standing on the table. None (thesis; ``-inf`` in a TOML file,
+            which has no null): no surface.
         max_jump_s: A stamp more than this past the newest accepted one is dropped, [s]
             (:mod:`~adaptive_autonomy.stamps`: one far-future stamp cannot latch the
             stream).
@@ -125,6 +135,7 @@ class InferenceConfig:
     trust_alpha: float = 0.0
     still_mps: float = 0.0
     agreement_m: float = 0.0
+    surface_z: float | None = None
     max_jump_s: float = 2.0
     resync_samples: int = 3
 
@@ -158,6 +169,11 @@ class InferenceConfig:
                 raise ConfigError(f"{name} must be a number, got {value!r}")
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.surface_z is not None:
+            z = self.surface_z
+            if isinstance(z, bool) or not isinstance(z, (int, float)) or z != z or z == math.inf:
+                raise ConfigError(f"surface_z must be a finite number or None, got {z!r}")
+            object.__setattr__(self, "surface_z", None if z == -math.inf else float(z))
         if isinstance(self.trust_alpha, bool) or not (0.0 <= self.trust_alpha <= 1.0):
             raise ConfigError(f"trust_alpha must be in [0, 1], got {self.trust_alpha!r}")
         if self.max_samples is not None and (
@@ -191,6 +207,7 @@ class InferenceConfig:
             ray_m=float(self.gaze_ray_m),
             lead_noise=float(self.gaze_lead_noise),
             agree_m=float(self.agreement_m),
+            surface=-math.inf if self.surface_z is None else self.surface_z,
         )
 
     @classmethod
