@@ -100,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--paired-focus", action="store_true",
                     help="the focused trials in I and in D instead of the study")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--out", metavar="DIR",
+                    help="keep the study's trials.csv and summary.json here (default: not kept)")
     add_import_option(ap)
     args = ap.parse_args(argv)
     try:
@@ -131,9 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.paired_focus:
         print(paired_focus(config, behaviour))
         return 0
-    with tempfile.TemporaryDirectory() as out:
+    with tempfile.TemporaryDirectory() as scratch:
         summary = run_experiment(
-            config, out, jobs=args.jobs, figures=False, recommended=behaviour,
+            config, args.out or scratch, jobs=args.jobs, figures=False, recommended=behaviour,
             progress=lambda name, done, total: print(
                 f"\r{name}: {done}/{total}", end="", file=sys.stderr, flush=True
             ),
