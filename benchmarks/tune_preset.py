@@ -100,8 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--paired-focus", action="store_true",
                     help="the focused trials in I and in D instead of the study")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    ap.add_argument("--out", metavar="DIR",
-                    help="keep the study's trials.csv and summary.json here (default: not kept)")
+    ap.add_argument(
+        "--out",
+        metavar="DIR",
+        help="keep the study's trials.csv and summary.json here (default: not kept)",
+    )
     add_import_option(ap)
     args = ap.parse_args(argv)
     try:

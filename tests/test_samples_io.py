@@ -9,6 +9,7 @@ from adaptive_autonomy.errors import DataFormatError
 from adaptive_autonomy.samples_io import (
     ESTIMATE_COLUMNS,
     SAMPLE_COLUMNS,
+    SampleArrays,
     read_estimates,
     read_samples,
     status_text,
@@ -160,7 +161,6 @@ def test_status_text():
 
 
 def _samples(n: int = 500, seed: int = 2):
-    from adaptive_autonomy.samples_io import SampleArrays
 
     rng = np.random.default_rng(seed)
     m = rng.normal(size=(n, 15))
@@ -239,7 +239,6 @@ def test_either_csv_writer_reads_back_the_same_floats_in_either_reader(
         pytest.importorskip("polars")
     else:
         monkeypatch.setenv("AA_CSV", "pyarrow")
-    from adaptive_autonomy.samples_io import SampleArrays
 
     m = _samples().to_matrix()
     m[:8, 3] = [0.0, -0.0, 1e-6, -1e-300, 1.5e20, 123456789.0, 2.0**-1074, 7.0]
@@ -293,3 +292,30 @@ def test_aa_infer_warns_of_nanosecond_stamps(tmp_path, capsys, engine) -> None:
                  "--engine", engine]) == 0  # fmt: skip
     err = capsys.readouterr().err
     assert "aa infer: warning: the samples are a median 1.11e+07 apart in t" in err
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_aa_infer_warns_when_the_targets_lie_under_the_presets_table(
+    tmp_path, capsys, engine
+) -> None:
+    """The recommended preset's surface_z is 0, the table's top in docs/conventions.md. A
+    trace whose frame puts everything 2 m lower (the origin at eye height, say) has its
+    inferred targets under it: the pull toward them is gone, and aa infer says so and
+    how to say where the table is; then it is quiet."""
+    if engine == "compiled" and not compiled_available():
+        pytest.skip("the compiled engine needs numba (extra [fast])")
+    from adaptive_autonomy.cli import main
+
+    m = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples.to_matrix()
+    m[:, 3] -= 2.0  # head z
+    m[:, 10] -= 2.0  # proxy z
+    write_samples(tmp_path / "low.csv", SampleArrays.from_matrix(m))
+    args = ["infer", str(tmp_path / "low.csv"), "-o", str(tmp_path / "a.csv"), "--engine", engine]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "aa infer: warning: 100 % of the inferred targets lie more than 0.1 m under" in err
+    assert "--option surface_z=ITS_HEIGHT" in err
+    assert main([*args, "--option", "surface_z=-1.3"]) == 0  # the table 2 m lower too
+    assert "warning" not in capsys.readouterr().err
+    assert main([*args, "--preset", "thesis"]) == 0  # no surface
+    assert "warning" not in capsys.readouterr().err

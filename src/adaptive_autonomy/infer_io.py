@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .attention import SURFACE_FADE_M
 from .batch import AUTO_COMPILED_MIN, BatchEstimate, compiled_available, infer_batch
 from .config import InferenceConfig
 from .samples_io import (
@@ -53,6 +54,29 @@ class InferSummary:
     mean_alpha: float
     chunked: bool
     hints: tuple[str, ...] = ()
+
+
+def surface_hints(config: InferenceConfig, target_z: FloatArray, status: Any) -> list[str]:
+    """A warning when most accepted samples' inferred target lies under ``surface_z``
+    by more than the fade (docs/method.md, "Above the surface"): the pull toward them is
+    gone, which in a frame whose table is not at that height is a silent loss, not the
+    option's intent."""
+    if config.surface_z is None:
+        return []
+    z = target_z[(np.asarray(status) & REJECTED) == 0]
+    z = z[np.isfinite(z)]
+    if z.size < 10:
+        return []
+    deep = float(np.count_nonzero(z < config.surface_z - SURFACE_FADE_M)) / z.size
+    if deep <= 0.5:
+        return []
+    return [
+        f"{100 * deep:.0f} % of the inferred targets lie more than {SURFACE_FADE_M:g} m under "
+        f"surface_z = {config.surface_z:g} (a median z of {float(np.median(z)):.3g}), so the "
+        'rubber target does not pull toward them (docs/method.md, "Above the surface"); '
+        "if this frame's table is not at that height, give --option surface_z=ITS_HEIGHT, "
+        "or surface_z=null for none"
+    ]
 
 
 def infer_file(
@@ -96,7 +120,7 @@ def infer_file(
     )
     write_estimates(output, est, progress)
     rejected = int(np.count_nonzero(est.status & REJECTED))
-    hints = tuple(unit_hints(s.t, s.head_pos))
+    hints = (*unit_hints(s.t, s.head_pos), *surface_hints(config, est.target[:, 2], est.status))
     return InferSummary(
         len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False, hints
     )
@@ -170,6 +194,8 @@ def _chunked(
 
     try:
         for est in infer_chunks(config, t, first_checked(_chunks(batches))):
+            if done == 0:
+                hints.extend(surface_hints(config, est.target[:, 2], est.status))
             rejected += int(np.count_nonzero(est.status & REJECTED))
             alpha_sum += float(est.alpha.sum())
             writer.add(est)

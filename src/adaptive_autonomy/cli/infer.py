@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     if is_bag:
         import numpy as np
 
+        from ..infer_io import surface_hints
         from ..samples_io import write_estimates
         from ..transport.record import ReadReport
         from ..transport.replay import infer_bag
@@ -46,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
         _, est = infer_bag(source, cfg, engine=args.engine, report=bag)
         if bag.recovered:
             print(f"aa infer: warning: {bag.text()}", file=sys.stderr)
+        for hint in surface_hints(cfg, est.target[:, 2], est.status):
+            print(f"aa infer: warning: {hint}", file=sys.stderr)
         write_estimates(args.output, est, progress)
         n, rejected = len(est), int(np.count_nonzero(est.status & REJECTED))
         mean_alpha = float(est.alpha.mean()) if n else 0.0
