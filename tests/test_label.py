@@ -101,6 +101,18 @@ def test_aa_infer_scores_a_labelled_recording(tmp_path: Path) -> None:
     assert f"AUC {detection(s.samples.t, t_est.alpha, s.distracted).auc:.3f}" in thesis
 
 
+def test_a_recording_that_is_all_away_has_no_false_alarm_share(tmp_path: Path) -> None:
+    """With no focused sample there is no share of them, nor an AUC, to give: a dash,
+    not "nan"."""
+    path, _ = _labelled(tmp_path, ["1"] * len(synthetic_session(seed=3).distracted))
+    code, text = _aa("infer", str(path), "-o", str(tmp_path / "est.csv"), "--label",
+                     "distracted")  # fmt: skip
+    assert code == 0
+    line = text.splitlines()[-1]
+    assert "nan" not in line
+    assert "AUC -; focused samples with alpha < 0.5: - (- outside" in line
+
+
 def test_a_bad_label_is_a_clear_error_before_any_output(tmp_path: Path, capsys) -> None:
     path, s = _labelled(tmp_path)
     out = tmp_path / "est.csv"

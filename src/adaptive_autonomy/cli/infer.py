@@ -71,6 +71,10 @@ def _share(x: float) -> str:
     return "-" if math.isnan(x) else f"{100 * x:.1f} %"
 
 
+def _number(x: float) -> str:
+    return "-" if math.isnan(x) else f"{x:.3f}"
+
+
 def score_label(away: np.ndarray, output: Path, column: str) -> str:
     """The detection figures of the estimates in ``output`` against ``away`` (the 0/1
     column ``column`` of the input), as one line."""
@@ -89,8 +93,8 @@ def score_label(away: np.ndarray, output: Path, column: str) -> str:
     drop = f"median {d.median_drop_s:.3f} s" if d.looks and never * 2 < d.looks else "never"
     return (
         f"detection against {column!r}: {d.away} of {d.samples} samples away, looks away: "
-        f"{d.looks}; AUC {d.auc:.3f}; focused samples with alpha < {LOW}: "
-        f"{100 * d.false_alarms:.1f} % ({_share(d.settled_false_alarms)} outside the first "
+        f"{d.looks}; AUC {_number(d.auc)}; focused samples with alpha < {LOW}: "
+        f"{_share(d.false_alarms)} ({_share(d.settled_false_alarms)} outside the first "
         f"{d.settle_s:g} s back from each look away, the recovery); alpha < {LOW} after a "
         f"look away starts: {drop} "
         f"(never in {never} of {d.looks})"
