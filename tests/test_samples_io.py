@@ -319,3 +319,85 @@ def test_aa_infer_warns_when_the_targets_lie_under_the_presets_table(
     assert "warning" not in capsys.readouterr().err
     assert main([*args, "--preset", "thesis"]) == 0  # no surface
     assert "warning" not in capsys.readouterr().err
+
+
+def _looking_along_minus_z(m: np.ndarray) -> np.ndarray:
+    """The samples of matrix ``m`` in a body convention that looks along -z (three.js,
+    WebXR): each orientation turned by -90° about its own y axis, which takes body -z to
+    where body +x pointed. The world, and so every ray, stays where it was."""
+    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+
+    turn = quat_from_axis_angle((0.0, 1.0, 0.0), -np.pi / 2)
+    out = m.copy()
+    for cols in (slice(4, 8), slice(11, 15)):  # head and proxy (w, x, y, z)
+        out[:, cols] = quat_multiply(m[:, cols], turn)
+    return out
+
+
+def test_axis_hints_name_the_body_axis_the_samples_look_along() -> None:
+    from adaptive_autonomy.quaternion import parse_axis
+    from adaptive_autonomy.samples_io import axis_hints
+
+    s = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples
+    assert axis_hints(parse_axis("+x"), s.head_pos, s.head_wxyz, s.proxy_pos) == []
+    (hint,) = axis_hints(parse_axis("-z"), s.head_pos, s.head_wxyz, s.proxy_pos)
+    assert "its +x axis" in hint and "--forward-axis=+x" in hint
+    z = SampleArrays.from_matrix(_looking_along_minus_z(s.to_matrix()))
+    (hint,) = axis_hints(parse_axis("+x"), z.head_pos, z.head_wxyz, z.proxy_pos)
+    assert "its -z axis" in hint and "--forward-axis=-z" in hint
+    assert axis_hints(parse_axis("-z"), z.head_pos, z.head_wxyz, z.proxy_pos) == []
+    head_q = z.head_wxyz.copy()
+    head_q[::2] = np.nan  # half the head lost: the rest still tells
+    assert len(axis_hints(parse_axis("+x"), z.head_pos, head_q, z.proxy_pos)) == 1
+    head_q[:] = 0.0  # nothing left to tell by, and no error
+    assert axis_hints(parse_axis("+x"), z.head_pos, head_q, z.proxy_pos) == []
+    assert axis_hints(parse_axis("+x"), z.head_pos[:5], z.head_wxyz[:5], z.proxy_pos[:5]) == []
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_aa_infer_warns_of_samples_that_look_along_another_axis(tmp_path, capsys, engine) -> None:
+    """Samples whose bodies look along -z, given with the default +x: the rays do not
+    meet, alpha stays low, and before, nothing said why. aa infer names the axis; with
+    it, the estimates are those of the samples in our convention."""
+    if engine == "compiled" and not compiled_available():
+        pytest.skip("the compiled engine needs numba (extra [fast])")
+    from adaptive_autonomy.cli import main
+    from adaptive_autonomy.samples_io import read_estimates
+
+    m = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples.to_matrix()
+    write_samples(tmp_path / "x.csv", SampleArrays.from_matrix(m))
+    write_samples(tmp_path / "z.csv", SampleArrays.from_matrix(_looking_along_minus_z(m)))
+    base = ["--engine", engine]
+    assert main(["infer", str(tmp_path / "x.csv"), "-o", str(tmp_path / "x_est.csv"), *base]) == 0
+    assert "warning" not in capsys.readouterr().err
+    args = ["infer", str(tmp_path / "z.csv"), "-o", str(tmp_path / "z_est.csv"), *base]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "aa infer: warning: the head's forward axis points a median" in err
+    assert "--forward-axis=-z" in err
+    wrong = read_estimates(tmp_path / "z_est.csv")
+    assert main([*args, "--forward-axis=-z"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    right, ours = read_estimates(tmp_path / "z_est.csv"), read_estimates(tmp_path / "x_est.csv")
+    np.testing.assert_allclose(right["alpha"], ours["alpha"], atol=1e-9)
+    assert float(np.mean(ours["alpha"])) > 0.5 > float(np.mean(wrong["alpha"]))
+
+
+def test_aa_infer_of_a_bag_warns_of_samples_that_look_along_another_axis(tmp_path, capsys):
+    from adaptive_autonomy.cli import main
+    from adaptive_autonomy.geometry import Pose
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.record import BagRecorder
+
+    m = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples.to_matrix()
+    m = _looking_along_minus_z(m)
+    rec = BagRecorder(tmp_path / "bag")
+    for row in m:
+        rec.pose(topics.HEAD, float(row[0]), Pose(row[1:4], row[4:8]))
+        rec.pose(topics.PROXY, float(row[0]), Pose(row[8:11], row[11:15]))
+    rec.close()
+    args = ["infer", str(tmp_path / "bag"), "-o", str(tmp_path / "e.csv")]
+    assert main(args) == 0
+    assert "--forward-axis=-z" in capsys.readouterr().err
+    assert main([*args, "--forward-axis=-z"]) == 0
+    assert "warning" not in capsys.readouterr().err

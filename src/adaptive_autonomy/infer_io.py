@@ -27,6 +27,7 @@ from .samples_io import (
     ESTIMATE_COLUMNS,
     SAMPLE_COLUMNS,
     SampleArrays,
+    axis_hints,
     csv_body,
     nulls_as_nan,
     read_samples,
@@ -120,7 +121,11 @@ def infer_file(
     )
     write_estimates(output, est, progress)
     rejected = int(np.count_nonzero(est.status & REJECTED))
-    hints = (*unit_hints(s.t, s.head_pos), *surface_hints(config, est.target[:, 2], est.status))
+    hints = (
+        *unit_hints(s.t, s.head_pos),
+        *axis_hints(config.axis, s.head_pos, s.head_wxyz, s.proxy_pos),
+        *surface_hints(config, est.target[:, 2], est.status),
+    )
     return InferSummary(
         len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False, hints
     )
@@ -190,6 +195,7 @@ def _chunked(
         for i, chunk in enumerate(chunks):
             if i == 0:  # the times whole, the positions of the first chunk
                 hints.extend(unit_hints(t, chunk[0]))
+                hints.extend(axis_hints(config.axis, chunk[0], chunk[1], chunk[2]))
             yield chunk
 
     try:

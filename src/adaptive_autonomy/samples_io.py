@@ -372,6 +372,62 @@ def unit_hints(t: FloatArray, head_pos: FloatArray) -> list[str]:
     return hints
 
 
+#: The body axes :func:`axis_hints` tries, as ``--forward-axis`` names them.
+AXES: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+
+def axis_hints(
+    axis: tuple[float, float, float],
+    head_pos: FloatArray,
+    head_wxyz: FloatArray,
+    proxy_pos: FloatArray,
+) -> list[str]:
+    """A warning when the head's forward axis looks wrong for this frame: while a person
+    works, the hand is in front of the eyes, so the head's forward axis points near the
+    proxy (a median 3-4° in the study's operators, 36° in the synthetic session, whose
+    head stays on the cup while the hand travels from afar). If the configured ``axis``
+    points a median more than 60° away and one of the six body axes within 50°, the
+    samples are likely in another convention (three.js and WebXR look along -z, Unity and
+    OpenCV cameras along +z): the rays never meet and alpha stays low, silently. The
+    arrays may be the first rows only."""
+    if head_pos.ndim != 2 or head_pos.shape[0] < 10:
+        return []
+    d = proxy_pos - head_pos
+    dist = np.sqrt(np.sum(d * d, axis=1))
+    qn = np.sqrt(np.sum(head_wxyz * head_wxyz, axis=1))
+    ok = np.isfinite(dist) & np.isfinite(qn) & (dist > 0.05) & (qn > 0.0)
+    if np.count_nonzero(ok) < 10:
+        return []
+    u = d[ok] / dist[ok, None]
+    w, x, y, z = (head_wxyz[ok] / qn[ok, None]).T
+    # The rotation's columns: where the body's x, y and z axes point.
+    cols = (
+        np.stack((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)), 1),
+        np.stack((2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)), 1),
+        np.stack((2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)), 1),
+    )
+    along = [np.sum(c * u, axis=1) for c in cols]  # cosines of each body axis to the proxy
+
+    def median_deg(cos: FloatArray) -> float:
+        return math.degrees(math.acos(min(max(float(np.median(cos)), -1.0), 1.0)))
+
+    ours = median_deg(axis[0] * along[0] + axis[1] * along[1] + axis[2] * along[2])
+    tried = {name: median_deg((1.0 if name[0] == "+" else -1.0) * along["xyz".index(name[1])])
+             for name in AXES}  # fmt: skip
+    best = min(tried, key=tried.__getitem__)
+    if ours <= 60.0 or tried[best] >= 50.0:
+        return []
+    return [
+        f"the head's forward axis points a median {ours:.0f}° away from the proxy, and its "
+        f"{best} axis {tried[best]:.0f}°: while a person works the hand is in front of the "
+        f"eyes, so these samples may look along {best} (three.js and WebXR look along -z, "
+        f"Unity and OpenCV cameras along +z; docs/conventions.md). Give "
+        f"--forward-axis={best} if so: with the wrong axis the rays do not meet and alpha "
+        "stays low (and if the hand does work that far out of view, the recommended "
+        "preset's attention reads it as looking away)"
+    ]
+
+
 def write_samples(path: str | Path, samples: SampleArrays) -> None:
     """Write samples with :data:`SAMPLE_COLUMNS`: CSV, or Parquet for a ``.parquet``
     path; floats round-trip exactly."""

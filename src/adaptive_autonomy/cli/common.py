@@ -80,7 +80,12 @@ def add_inference_options(p: argparse.ArgumentParser) -> None:
         default=None,
         help="keep the closest points in front of head and proxy",
     )
-    g.add_argument("--forward-axis", help="forward axis of the poses: +x (default), -z, +z, ...")
+    g.add_argument(
+        "--forward-axis",
+        metavar="AXIS",
+        help="forward axis of the poses: +x (default), -z, +z, ...; write a sign with '=', "
+        "as in --forward-axis=-z",
+    )
     g.add_argument(
         "--option",
         action="append",

@@ -39,15 +39,16 @@ def run(args: argparse.Namespace) -> int:
         import numpy as np
 
         from ..infer_io import surface_hints
-        from ..samples_io import write_estimates
+        from ..samples_io import axis_hints, write_estimates
         from ..transport.record import ReadReport
         from ..transport.replay import infer_bag
 
         bag = ReadReport()
-        _, est = infer_bag(source, cfg, engine=args.engine, report=bag)
+        stream, est = infer_bag(source, cfg, engine=args.engine, report=bag)
         if bag.recovered:
             print(f"aa infer: warning: {bag.text()}", file=sys.stderr)
-        for hint in surface_hints(cfg, est.target[:, 2], est.status):
+        axes = axis_hints(cfg.axis, stream.head_pos, stream.head_wxyz, stream.proxy_pos)
+        for hint in (*axes, *surface_hints(cfg, est.target[:, 2], est.status)):
             print(f"aa infer: warning: {hint}", file=sys.stderr)
         write_estimates(args.output, est, progress)
         n, rejected = len(est), int(np.count_nonzero(est.status & REJECTED))
