@@ -100,6 +100,35 @@ def test_a_rerun_that_differs_from_trials_csv_is_refused(results, tmp_path):
     assert bad.returncode == 2 and "--trial" in bad.stderr
 
 
+def test_a_trial_of_a_recommended_variant_with_options_runs_again_with_them(tmp_path):
+    """A study whose recommended variant ran with options of its own ([recommended_inference]
+    or ``aa experiment --option``): aa view runs the trial again with those, from the
+    folder's config.toml, and its alpha is the trial's, sample for sample (with the bare
+    preset it was not: before, aa view took the preset)."""
+    _rerun()
+    require_or_skip(importlib.util.find_spec("mujoco") is not None, "mujoco is not installed")
+    from adaptive_autonomy.config import InferenceConfig
+    from adaptive_autonomy.study import StudyConfig
+    from adaptive_autonomy.study.experiment import run_experiment
+
+    rec = InferenceConfig.from_dict(
+        {**InferenceConfig.preset("recommended").to_dict(), "release_s": 0.0, "hold_s": 0.0}
+    )
+    cfg = StudyConfig(seed=8, subjects=1, trials=1, calibrate=False, time_limit_s=12.0,
+                      distractor_probability=1.0, modes=("I",),
+                      recommended_inference=rec)  # fmt: skip
+    results = tmp_path / "results"
+    run_experiment(cfg, results, jobs=1, figures=False)
+    rrd = tmp_path / "t.rrd"
+    res = subprocess.run([str(AA), "view", str(results), "--trial", "1-1", "-o", str(rrd)],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    with (results / "samples.csv").open(newline="") as fh:
+        want = [float(r["alpha"]) for r in csv.DictReader(fh) if r["variant"] == "recommended"]
+    got = [v[0] for v in _column(_entities(rrd)["/plots/alpha"], "scalars")]
+    assert len(want) > 10 and got == want
+
+
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
     require_or_skip(importlib.util.find_spec("mujoco") is not None, "mujoco is not installed")

@@ -284,3 +284,53 @@ def test_a_phase_makes_the_cell_before_its_workers_fork(monkeypatch):
     out = runner.run_trials(plan_trials(cfg), cfg, "thesis", preset("thesis"), jobs=2)
     assert len(out) == 4
     assert (1 in runner._CELLS) is sys.platform.startswith("linux")
+
+
+def test_the_recommended_variant_takes_options_from_the_study_file_and_the_command_line(
+    tmp_path,
+):
+    """[recommended_inference] in the study TOML and ``--option`` on the command line
+    change the recommended variant's inference (over the preset): its trials are those of
+    that inference, not the preset's, and OUT/config.toml keeps it for aa view."""
+    from dataclasses import replace
+
+    from adaptive_autonomy.cli import main
+    from adaptive_autonomy.config import InferenceConfig
+    from adaptive_autonomy.study.runner import run_trials
+    from adaptive_autonomy.trials.config import load_config
+    from adaptive_autonomy.trials.protocol import plan_trials
+
+    toml = tmp_path / "study.toml"
+    toml.write_text(
+        "[study]\nseed = 8\nsubjects = 1\ntrials = 2\ncalibrate = false\ntime_limit_s = 12.0\n"
+        'distractor_probability = 1.0\nmodes = ["I"]\n\n[recommended_inference]\nrelease_s = 0.0\n'
+    )
+    out = tmp_path / "r"
+    argv = ["experiment", "--config", str(toml), "--out", str(out), "--jobs", "1",
+            "--option", "hold_s=0.0", "--option", "surface_z=null"]  # fmt: skip
+    assert main(argv) == 0
+    config = load_config(out / "config.toml")
+    options = {"release_s": 0.0, "hold_s": 0.0, "surface_z": None}
+    want = InferenceConfig.from_dict({**InferenceConfig.preset("recommended").to_dict(), **options})
+    assert config.recommended_inference == want
+    assert "surface_z = -inf" in (out / "config.toml").read_text()
+    with (out / "samples.csv").open(newline="") as fh:
+        recorded = [float(r["alpha"]) for r in csv.DictReader(fh) if r["variant"] == "recommended"]
+    specs = plan_trials(config)
+    ours = run_trials(specs, config, "recommended", replace(preset("recommended"), inference=want))
+    plain = run_trials(specs, config, "recommended", preset("recommended"))
+    assert recorded == [float(a) for o in ours for a in o.samples[:, 1]]
+    assert recorded != [float(a) for o in plain for a in o.samples[:, 1]]
+    assert main([*argv, "--force", "--option", "release_s=-1"]) == 2  # a clear error
+
+
+def test_a_bad_recommended_inference_table_is_named():
+    from adaptive_autonomy.errors import ConfigError
+    from adaptive_autonomy.trials.config import config_from_dict
+
+    with pytest.raises(ConfigError, match=r"\[recommended_inference\] unknown inference options"):
+        config_from_dict({"recommended_inference": {"nope": 1}})
+    with pytest.raises(ConfigError, match=r"\[recommended_inference\] release_s must be a"):
+        config_from_dict({"recommended_inference": {"release_s": "slow"}})
+    with pytest.raises(ConfigError, match=r"unknown \[study\] keys \['recommended_inference'\]"):
+        config_from_dict({"study": {"recommended_inference": {}}})

@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.pipeline import RobotState
@@ -63,6 +64,13 @@ def test_toml_round_trip_and_errors(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text(dump_toml(cfg))
     assert load_config(path) == cfg
+    # The recommended variant's inference, its table's top off (None, where the preset's is
+    # a height), and options of other kinds, come back as they were.
+    options = {"surface_z": None, "max_samples": 40, "forward_axis": (0.0, 0.0, -1.0)}
+    rec = InferenceConfig.from_dict({**InferenceConfig.preset("recommended").to_dict(), **options})
+    cfg = StudyConfig(recommended_inference=rec)
+    path.write_text(dump_toml(cfg))
+    assert load_config(path) == cfg and load_config(path).recommended_inference.surface_z is None
     path.write_text("[study]\nsubjectz = 3\n")
     with pytest.raises(ConfigError, match="unknown \\[study\\] keys"):
         load_config(path)

@@ -6,16 +6,22 @@ import argparse
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .common import (
     MissingData,
     UsageError,
     add_import_option,
     import_modules,
+    parse_params,
     positive_int,
     progress_bar,
 )
 from .sweep import add_executor_options, executor_from
+
+if TYPE_CHECKING:
+    from ..config import InferenceConfig
+    from ..trials.config import StudyConfig
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
         config = replace(config, trials=args.trials)
     if args.no_calibration:
         config = replace(config, calibrate=False)
+    if args.option:
+        config = replace(config, recommended_inference=_with_options(config, args.option))
     t0 = time.monotonic()
     executor = executor_from(args, 2, modules) if args.ray is not None else None
     try:
@@ -62,6 +70,18 @@ def run(args: argparse.Namespace) -> int:
         f"({took:.1f} s)"
     )
     return 0
+
+
+def _with_options(config: StudyConfig, items: list[str]) -> InferenceConfig:
+    """The recommended variant's inference with the ``--option`` items over it."""
+    from ..config import InferenceConfig
+    from ..errors import ConfigError
+
+    try:
+        values = {**config.recommended_inference.to_dict(), **parse_params(items, "--option")}
+        return InferenceConfig.from_dict(values)
+    except ConfigError as exc:
+        raise UsageError(f"--option: {exc}") from None
 
 
 def run_analyze(args: argparse.Namespace) -> int:
@@ -146,6 +166,15 @@ def add(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("--subjects", type=positive_int, help="override the number of subjects")
     ex.add_argument("--trials", type=positive_int, help="override the trials per subject")
     ex.add_argument("--no-calibration", action="store_true", help="skip the calibrated variant")
+    ex.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an option of the recommended variant's inference, over the recommended preset "
+        "and the study file's [recommended_inference] (for example release_s=0.4, or "
+        "surface_z=null); repeat for more. Written to OUT/config.toml, which aa view reads",
+    )
     ex.add_argument(
         "--record", action="store_true", help="also record every trial to a bag under OUT/bags/"
     )

@@ -39,13 +39,14 @@ def run_experiment(
     and s0 for the best detection AUC; (2) the trials of ``config.seed`` run with the
     configured inference and the thesis's speed rules ("thesis"), with calibration again
     with the chosen scales ("calibrated"), and with ``config.recommended`` with the
-    recommended preset ("recommended"), all on identical trials; (3) trials.csv,
+    recommended preset and ``config.recommended_inference`` ("recommended"), all on
+    identical trials; (3) trials.csv,
     samples.csv, config.toml, summary.json, figures and report.html. With ``record``,
     every trial of the reported variants is also recorded to a ROS 2 MCAP bag under
     ``out/bags/<variant>/``. ``executor`` (:mod:`~.executors`: a Ray cluster) runs the
     trials instead of ``jobs`` local worker processes. ``recommended`` replaces the
-    recommended preset of the "recommended" variant (to try other values of its
-    options: ``benchmarks/tune_preset.py``).
+    whole behaviour of the "recommended" variant, its speed rules too
+    (``benchmarks/tune_preset.py``).
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -99,7 +100,7 @@ def run_experiment(
         outcomes += calibrated
     if config.recommended:
         if recommended is None:
-            recommended = preset("recommended")
+            recommended = replace(preset("recommended"), inference=config.recommended_inference)
         outcomes += run_trials(
             specs, config, "recommended", recommended, jobs, step("recommended"), bags, executor
         )

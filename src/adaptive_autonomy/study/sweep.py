@@ -244,11 +244,20 @@ def load_spec(path: str | Path) -> SweepSpec:
 # -- the trials ---------------------------------------------------------------------------
 
 
+def _settings(config: StudyConfig) -> dict[str, Any]:
+    """The study's settings a sweep's rows depend on: not the "recommended" variant's
+    inference (a sweep's presets are its points, and it runs no variant of the study),
+    so that the keys are those of the sweeps before that table."""
+    out = config.to_dict()
+    del out["recommended_inference"]
+    return out
+
+
 def trial_key(point: Point, spec: TrialSpec, floors: bool) -> str:
     """The trial's key: a hash of everything its row depends on."""
     what = {
         "version": SWEEP_VERSION,
-        "config": point.config.to_dict(),
+        "config": _settings(point.config),
         "preset": point.preset_name,
         "inference": point.behaviour.inference.to_dict(),
         "floors": floors,
@@ -264,8 +273,8 @@ def trial_key(point: Point, spec: TrialSpec, floors: bool) -> str:
 #: with the tracking stopped, so neither the inference nor the modes reach it (the trial
 #: itself, its mode aside, is in the key), nor does the calibration.
 _NOT_IN_FLOORS = (
-    "inference", "recommended", "modes", "calibrate", "calibration_seed",
-    "calibration_subjects", "calibration_trials",
+    "inference", "recommended", "recommended_inference", "modes", "calibrate",
+    "calibration_seed", "calibration_subjects", "calibration_trials",
 )  # fmt: skip
 
 

@@ -150,7 +150,7 @@ def view_trial(
     if variant == "thesis":
         behaviour = thesis
     elif variant == "recommended":
-        behaviour = preset("recommended")
+        behaviour = replace(preset("recommended"), inference=config.recommended_inference)
     elif variant == "calibrated":
         cal = json.loads((folder / "calibration.json").read_text())
         behaviour = with_scales(thesis, float(cal["d0"]), float(cal["s0"]))

@@ -54,6 +54,9 @@ class StudyConfig:
             the goal ambiguous for the autonomy side (mode S).
         recommended: Also run the recommended preset ("recommended" variant) on the same
             trials.
+        recommended_inference: The inference of the "recommended" variant: the recommended
+            preset's (TOML table ``[recommended_inference]``: any of its options, each
+            over the preset's value; ``surface_z = -inf`` turns the table's top off).
         operators: The subjects' kinds, given to the subjects in turn (in an order the
             seed shuffles): "standard" (focused, distracted when the bell rings) and the
             kinds of ``operators.kinds``; name a kind twice to weight it. By default
@@ -84,6 +87,9 @@ class StudyConfig:
     recommended: bool = True
     operators: tuple[str, ...] = DEFAULT_OPERATORS
     population: dict[str, tuple[float, float]] = field(default_factory=dict)
+    recommended_inference: InferenceConfig = field(
+        default_factory=lambda: InferenceConfig.preset("recommended")
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "population", population(self.population))
@@ -123,6 +129,7 @@ class StudyConfig:
         out["latency"] = asdict(self.latency)
         out["faults"] = asdict(self.faults)
         out["inference"] = self.inference.to_dict()
+        out["recommended_inference"] = self.recommended_inference.to_dict()
         out["modes"] = list(self.modes)
         out["operators"] = list(self.operators)
         out["bell_range_s"] = list(self.bell_range_s)
@@ -166,17 +173,17 @@ def _typed(table: str, values: Any, defaults: Any, skip: tuple[str, ...] = ()) -
 
 def config_from_dict(values: dict[str, Any]) -> StudyConfig:
     """Build from the TOML tables: [study], [latency], [faults], [inference],
-    [population].
+    [recommended_inference] (options over the recommended preset), [population].
 
     Raises:
         ConfigError: naming unknown tables or keys, or a value of the wrong kind.
     """
-    tables = ("faults", "inference", "latency", "population", "study")
+    tables = ("faults", "inference", "latency", "population", "recommended_inference", "study")
     unknown_tables = sorted(set(values) - set(tables))
     if unknown_tables:
         raise ConfigError(f"unknown tables {unknown_tables}; valid: {list(tables)}")
     study = _typed("study", values.get("study", {}), _DEFAULTS)
-    known = {f.name for f in fields(StudyConfig)} - {"latency", "faults", "inference", "population"}
+    known = {f.name for f in fields(StudyConfig)} - set(_TABLES)
     bad = sorted(set(study) - known)
     if bad:
         raise ConfigError(f"unknown [study] keys {bad}; valid: {sorted(known)}")
@@ -196,6 +203,15 @@ def config_from_dict(values: dict[str, Any]) -> StudyConfig:
     inference = values.get("inference", {})
     if not isinstance(inference, dict):
         raise ConfigError(f"[inference] must be a table of keys, got {inference!r}")
+    recommended = values.get("recommended_inference", {})
+    if not isinstance(recommended, dict):
+        raise ConfigError(f"[recommended_inference] must be a table of keys, got {recommended!r}")
+    try:
+        recommended_inference = InferenceConfig.from_dict(
+            {**InferenceConfig.preset("recommended").to_dict(), **recommended}
+        )
+    except ConfigError as exc:
+        raise ConfigError(f"[recommended_inference] {exc}") from None
     ranges = values.get("population", {})
     if not isinstance(ranges, dict):
         raise ConfigError(f"[population] must be a table of name = [low, high], got {ranges!r}")
@@ -206,6 +222,7 @@ def config_from_dict(values: dict[str, Any]) -> StudyConfig:
             faults=LinkFaults(**faults),
             inference=InferenceConfig.from_dict(inference),
             population=ranges,
+            recommended_inference=recommended_inference,
         )
     except TypeError as exc:  # a value of a kind no check above names
         raise ConfigError(f"bad value in the study configuration: {exc}") from None
@@ -234,6 +251,8 @@ def load_config(path: str | Path | None) -> StudyConfig:
 
 #: The defaults, for the kinds of the [study] keys.
 _DEFAULTS = StudyConfig()
+#: The fields of StudyConfig that are TOML tables of their own, not [study] keys.
+_TABLES = ("latency", "faults", "inference", "population", "recommended_inference")
 
 
 def dump_toml(config: StudyConfig) -> str:
@@ -253,7 +272,7 @@ def dump_toml(config: StudyConfig) -> str:
     d = config.to_dict()
     lines = ["[study]"]
     for k, v in d.items():
-        if k in ("latency", "faults", "inference", "population"):
+        if k in _TABLES:
             continue
         lines.append(f"{k} = {value(v)}")
     lines += ["", "[latency]"] + [f"{k} = {value(v)}" for k, v in d["latency"].items()]
@@ -263,5 +282,11 @@ def dump_toml(config: StudyConfig) -> str:
     for k, v in d["inference"].items():
         if v is not None:
             lines.append(f"{k} = {value(v)}")
+    lines += ["", "[recommended_inference]"]
+    for k, v in d["recommended_inference"].items():
+        if v is not None:
+            lines.append(f"{k} = {value(v)}")
+        elif k == "surface_z":  # None, where the preset's is a height: off, as TOML says it
+            lines.append(f"{k} = -inf")
     lines += ["", "[population]"] + [f"{k} = {value(v)}" for k, v in d["population"].items()]
     return "\n".join(lines) + "\n"
