@@ -18,25 +18,30 @@ from .browser import ACTION_TIMEOUT_MS, VIEWPORT, wait_for
 
 ROOT = Path(__file__).parents[2]
 IWER = ROOT / "node_modules" / "iwer" / "build" / "iwer.min.js"
-#: Runs before the page's own scripts: the emulated Quest 3 replaces navigator.xr.
+#: Runs before the page's own scripts: the emulated headset (a JavaScript expression of
+#: an iwer device config; the Quest 3 by default) replaces navigator.xr.
 DEVICE = """
-;window.__iwer = new IWER.XRDevice(IWER.metaQuest3);
-window.__iwer.installRuntime({forceInstall: true});
+;window.__iwer = new IWER.XRDevice({device});
+window.__iwer.installRuntime({{forceInstall: true}});
 """
+QUEST_3 = "IWER.metaQuest3"
 
 
-def require_iwer() -> str:
+def require_iwer(device: str = QUEST_3) -> str:
     """The emulator's script (skip, or in CI fail, without it)."""
     require_or_skip(IWER.exists(), f"{IWER} is missing (run `npm ci` in the project root)")
-    return IWER.read_text() + DEVICE
+    return IWER.read_text() + DEVICE.format(device=device)
 
 
-def open_xr(context: Any, url: str, enter: bool = True) -> Any:
-    """A page on ``/xr`` with the emulator, connected and (``enter``) in immersive VR."""
+def open_xr(
+    context: Any, url: str, enter: bool = True, device: str = QUEST_3, after: str = ""
+) -> Any:
+    """A page on ``/xr`` with the emulator (``device``: an iwer device config; ``after``:
+    a script run once it is installed), connected and (``enter``) in immersive VR."""
     page = context.new_page()  # a Browser's or a BrowserContext's
     page.set_viewport_size(VIEWPORT)
     page.set_default_timeout(ACTION_TIMEOUT_MS)
-    page.add_init_script(require_iwer())
+    page.add_init_script(require_iwer(device) + after)
     page.goto(url)
     page.wait_for_function("window.__aaXr && window.__aaXr.connected", timeout=90_000)
     if enter:

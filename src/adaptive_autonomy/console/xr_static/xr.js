@@ -507,7 +507,9 @@ async function enter(mode) {
 aa.enter = enter;
 async function offerXR() {
   if (!navigator.xr) { $("notice").textContent = "This browser has no WebXR (a headset's browser has)."; return; }
-  if (await navigator.xr.isSessionSupported("immersive-vr")) {
+  // A runtime may reject the question rather than answer no (a polyfill outside a
+  // secure context, a policy): then VR is offered and requestSession says why.
+  if (await navigator.xr.isSessionSupported("immersive-vr").catch(() => true)) {
     $("enterVR").disabled = false;
     $("enterVR").onclick = () => enter("immersive-vr").catch((e) => { $("notice").textContent = String(e); });
   }
