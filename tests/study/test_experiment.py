@@ -287,7 +287,7 @@ def test_a_phase_makes_the_cell_before_its_workers_fork(monkeypatch):
 
 
 def test_the_recommended_variant_takes_options_from_the_study_file_and_the_command_line(
-    tmp_path,
+    tmp_path, capsys
 ):
     """[recommended_inference] in the study TOML and ``--option`` on the command line
     change the recommended variant's inference (over the preset): its trials are those of
@@ -309,6 +309,11 @@ def test_the_recommended_variant_takes_options_from_the_study_file_and_the_comma
     argv = ["experiment", "--config", str(toml), "--out", str(out), "--jobs", "1",
             "--option", "hold_s=0.0", "--option", "surface_z=null"]  # fmt: skip
     assert main(argv) == 0
+    said = "[recommended] the recommended preset with release_s=0.0, hold_s=0.0, surface_z=None"
+    assert said in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["recommended_options"] == {"release_s": 0.0, "hold_s": 0.0, "surface_z": None}
+    assert "the recommended preset with release_s = 0.0" in (out / "report.html").read_text()
     config = load_config(out / "config.toml")
     options = {"release_s": 0.0, "hold_s": 0.0, "surface_z": None}
     want = InferenceConfig.from_dict({**InferenceConfig.preset("recommended").to_dict(), **options})

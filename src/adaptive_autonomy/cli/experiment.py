@@ -107,6 +107,10 @@ def _f(x: object, fmt: str) -> str:
 
 def print_summary(summary: dict) -> None:
     """One line per variant: the study's headline figures."""
+    options = summary.get("recommended_options")
+    if options and "recommended" in summary["variants"]:
+        said = ", ".join(f"{k}={v}" for k, v in options.items())
+        print(f"[recommended] the recommended preset with {said}")
     for name, v in summary["variants"].items():
         ct = {(t["a"], t["b"]): t for t in v["completion_time"]}
         ma = {(t["a"], t["b"]): t for t in v["mean_alpha"]}

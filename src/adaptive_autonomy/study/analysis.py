@@ -255,6 +255,19 @@ def _of_kind(
     return mine, {k: v[m] for k, v in samples.items()}
 
 
+def recommended_options(folder: Path) -> dict[str, Any]:
+    """The options the folder's "recommended" variant ran with that differ from the
+    recommended preset (its config.toml's [recommended_inference]; none without it)."""
+    from ..config import InferenceConfig
+    from ..trials.config import load_config
+
+    if not (folder / "config.toml").exists():
+        return {}
+    ran = load_config(folder / "config.toml").recommended_inference.to_dict()
+    preset = InferenceConfig.preset("recommended").to_dict()
+    return {k: v for k, v in ran.items() if v != preset[k]}
+
+
 def analyze(folder: str | Path, figures: bool = True) -> dict[str, Any]:
     """Statistics (and, with ``figures``, the figures and report.html) of a results folder.
 
@@ -278,6 +291,9 @@ def analyze(folder: str | Path, figures: bool = True) -> dict[str, Any]:
     calib = folder / "calibration.json"
     if calib.exists():
         summary["calibration"] = json.loads(calib.read_text())
+    options = recommended_options(folder)
+    if options:
+        summary["recommended_options"] = options
     for v in variants:
         summary["variants"][v] = analyze_variant(
             [r for r in rows if r["variant"] == v], samples.get(v)

@@ -290,6 +290,13 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
             f"chosen for the best detection AUC ({_num(c.get('auc'))}) on {c.get('trials')} "
             f"calibration trials of seed {c.get('seed')}, not on the trials reported here.</p>"
         )
+    options = summary.get("recommended_options")
+    if options and "recommended" in summary["variants"]:
+        said = ", ".join(f"{k} = {v}" for k, v in options.items())
+        parts.append(
+            "<p>Recommended variant: the recommended preset with "
+            f"{html.escape(said)} (config.toml, [recommended_inference]).</p>"
+        )
     for name, v in summary["variants"].items():
         sa, dt = v["safety"], v["detection_time"]
         parts.append(f"<h2>Variant: {html.escape(name)}</h2>")
