@@ -40,8 +40,8 @@ def run_experiment(
     configured inference and the thesis's speed rules ("thesis"), with calibration again
     with the chosen scales ("calibrated"), and with ``config.recommended`` with the
     recommended preset and ``config.recommended_inference`` ("recommended"), all on
-    identical trials; (3) trials.csv,
-    samples.csv, config.toml, summary.json, figures and report.html. With ``record``,
+    identical trials; (3) trials.csv, samples.csv, config.toml, summary.json, figures
+    and report.html. With ``record``,
     every trial of the reported variants is also recorded to a ROS 2 MCAP bag under
     ``out/bags/<variant>/``. ``executor`` (:mod:`~.executors`: a Ray cluster) runs the
     trials instead of ``jobs`` local worker processes. ``recommended`` replaces the
