@@ -1,10 +1,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.frames import from_opencv_camera, from_threejs, from_unity
 from adaptive_autonomy.quaternion import same_rotation, xyzw_to_wxyz
 
@@ -51,3 +53,27 @@ def test_forward_is_the_source_forward_mapped_into_our_world(q):
     mu = np.array([[0, 0, 1], [-1, 0, 0], [0, 1, 0]])
     np.testing.assert_allclose(unity.forward(), mu @ r.apply([0, 0, 1]), atol=1e-9)
     assert abs(np.linalg.norm(unity.wxyz) - 1) < 1e-12
+
+
+def test_convert_poses_is_the_per_pose_converters_on_arrays() -> None:
+    from adaptive_autonomy.frames import convert_poses
+    from adaptive_autonomy.quaternion import wxyz_to_xyzw
+
+    rng = np.random.default_rng(4)
+    p = rng.normal(size=(40, 3))
+    q = rng.normal(size=(40, 4))
+    for name, one in (("threejs", from_threejs), ("unity", from_unity)):
+        pos, wxyz = convert_poses(name, p, q)
+        for i in range(40):
+            want = one(p[i], wxyz_to_xyzw(q[i]))
+            np.testing.assert_allclose(pos[i], want.position, atol=1e-12)
+            got = wxyz[i] / np.linalg.norm(wxyz[i])
+            assert min(np.abs(got - want.wxyz).max(), np.abs(got + want.wxyz).max()) < 1e-12
+        np.testing.assert_allclose(np.linalg.norm(wxyz, axis=1), np.linalg.norm(q, axis=1))
+    bad = np.array([[0.0, 0.0, 0.0, 0.0], [np.nan, 0.0, 0.0, 1.0]])
+    _, out = convert_poses("unity", np.zeros((2, 3)), bad)  # what the inference rejects
+    assert not out[0].any() and np.isnan(out[1]).any()
+    pos, wxyz = convert_poses("ros", p, q)
+    assert pos is p and wxyz is q
+    with pytest.raises(ConfigError, match="unknown frame 'opengl'; frames"):
+        convert_poses("opengl", p, q)

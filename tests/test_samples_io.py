@@ -341,10 +341,10 @@ def test_axis_hints_name_the_body_axis_the_samples_look_along() -> None:
     s = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples
     assert axis_hints(parse_axis("+x"), s.head_pos, s.head_wxyz, s.proxy_pos) == []
     (hint,) = axis_hints(parse_axis("-z"), s.head_pos, s.head_wxyz, s.proxy_pos)
-    assert "its +x axis" in hint and "--forward-axis=+x" in hint
+    assert "its +x axis" in hint and "give --forward-axis=+x" in hint
     z = SampleArrays.from_matrix(_looking_along_minus_z(s.to_matrix()))
     (hint,) = axis_hints(parse_axis("+x"), z.head_pos, z.head_wxyz, z.proxy_pos)
-    assert "its -z axis" in hint and "--forward-axis=-z" in hint
+    assert "its -z axis" in hint and "--frame threejs" in hint and "--forward-axis=-z" in hint
     assert axis_hints(parse_axis("-z"), z.head_pos, z.head_wxyz, z.proxy_pos) == []
     head_q = z.head_wxyz.copy()
     head_q[::2] = np.nan  # half the head lost: the rest still tells
@@ -401,3 +401,51 @@ def test_aa_infer_of_a_bag_warns_of_samples_that_look_along_another_axis(tmp_pat
     assert "--forward-axis=-z" in capsys.readouterr().err
     assert main([*args, "--forward-axis=-z"]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def _in_frame(m: np.ndarray, frame: str) -> np.ndarray:
+    """The samples of matrix ``m`` (ours) written in another convention: the inverse of
+    frames.convert_poses, Mᵀ for the world and (w, det(M) Mᵀ v) for the quaternions."""
+    from adaptive_autonomy.frames import FRAMES
+
+    mt = FRAMES[frame].T
+    sign = float(round(np.linalg.det(mt)))
+    out = m.copy()
+    for pos, quat in ((slice(1, 4), slice(4, 8)), (slice(8, 11), slice(11, 15))):
+        out[:, pos] = m[:, pos] @ mt.T
+        out[:, quat.start + 1 : quat.stop] = sign * (m[:, quat.start + 1 : quat.stop] @ mt.T)
+    return out
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+@pytest.mark.parametrize("frame", ["threejs", "unity"])
+def test_aa_infer_reads_samples_in_another_convention(tmp_path, capsys, engine, frame) -> None:
+    """A WebXR (three.js) or Unity trace, as its rig wrote it: --frame converts it as it is
+    read, and the estimates are those of the same samples in ours. Without it the
+    warnings say what is wrong."""
+    if engine == "compiled" and not compiled_available():
+        pytest.skip("the compiled engine needs numba (extra [fast])")
+    from adaptive_autonomy.cli import main
+    from adaptive_autonomy.samples_io import read_estimates
+
+    m = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples.to_matrix()
+    write_samples(tmp_path / "ours.csv", SampleArrays.from_matrix(m))
+    write_samples(tmp_path / "theirs.csv", SampleArrays.from_matrix(_in_frame(m, frame)))
+    base = ["--engine", engine]
+    assert main(["infer", str(tmp_path / "ours.csv"), "-o", str(tmp_path / "a.csv"), *base]) == 0
+    args = ["infer", str(tmp_path / "theirs.csv"), "-o", str(tmp_path / "b.csv"), *base]
+    assert main([*args, "--frame", frame]) == 0
+    assert "warning" not in capsys.readouterr().err
+    ours, theirs = read_estimates(tmp_path / "a.csv"), read_estimates(tmp_path / "b.csv")
+    np.testing.assert_allclose(theirs["alpha"], ours["alpha"], atol=1e-9)
+    np.testing.assert_allclose(theirs["target_x"], ours["target_x"], atol=1e-9)
+    assert main(args) == 0  # read as ours: the warning names the frame to give
+    assert f"give --frame {frame}" in capsys.readouterr().err
+
+
+def test_aa_infer_refuses_a_frame_for_a_bag(tmp_path, capsys) -> None:
+    from adaptive_autonomy.cli import main
+
+    assert main(["infer", str(tmp_path / "x.mcap"), "-o", str(tmp_path / "e.csv"),
+                 "--frame", "unity"]) == 2  # fmt: skip
+    assert "--frame is for a CSV or Parquet input" in capsys.readouterr().err

@@ -64,3 +64,41 @@ def from_opencv_camera(position: npt.ArrayLike, wxyz: npt.ArrayLike) -> Pose:
     r = Rotation.from_quat(wxyz_to_xyzw(np.asarray(wxyz, dtype=np.float64))).as_matrix()
     ours = Rotation.from_matrix(r @ OURS_IN_OPENCV_CAMERA)
     return Pose(position, xyzw_to_wxyz(ours.as_quat()))
+
+
+#: The conventions samples may come in (``aa infer --frame``), by name: the map of the
+#: source's world into ours. "ros" is ours.
+FRAMES: dict[str, FloatArray] = {
+    "ros": np.eye(3),
+    "threejs": THREEJS_TO_OURS,  # WebXR too
+    "unity": UNITY_TO_OURS,
+}
+
+
+def convert_poses(
+    frame: str, position: FloatArray, wxyz: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """N poses, shapes (N, 3) and (N, 4) with quaternions (w, x, y, z), from a source
+    convention of :data:`FRAMES` into ours: the arrays form of :func:`from_threejs` and
+    :func:`from_unity`, on the columns of a samples file.
+
+    The rotation ``M R Mᵀ`` of a unit quaternion (w, v) is (w, det(M) M v): ``M`` rotates
+    the vector part (and a reflection, Unity's, flips it, since -M is then proper). So a
+    quaternion keeps its length, a zero or non-finite one stays so (the inference rejects
+    it with its status, as it would have), and nothing raises.
+
+    Raises:
+        ConfigError: for a frame not in :data:`FRAMES`.
+    """
+    from .errors import ConfigError
+
+    if frame not in FRAMES:
+        raise ConfigError(f"unknown frame {frame!r}; frames: {list(FRAMES)}")
+    if frame == "ros":
+        return position, wxyz
+    m = FRAMES[frame]
+    sign = float(round(np.linalg.det(m)))
+    q = np.empty_like(wxyz)
+    q[:, 0] = wxyz[:, 0]
+    q[:, 1:] = sign * (wxyz[:, 1:] @ m.T)
+    return position @ m.T, q

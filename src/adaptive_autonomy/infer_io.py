@@ -23,6 +23,7 @@ import numpy.typing as npt
 from .attention import SURFACE_FADE_M
 from .batch import AUTO_COMPILED_MIN, BatchEstimate, compiled_available, infer_batch
 from .config import InferenceConfig
+from .errors import ConfigError
 from .samples_io import (
     ESTIMATE_COLUMNS,
     SAMPLE_COLUMNS,
@@ -86,15 +87,22 @@ def infer_file(
     config: InferenceConfig,
     engine: str = "auto",
     progress: Callable[[int, int], None] | None = None,
+    frame: str = "ros",
 ) -> InferSummary:
     """Infer every sample of a CSV or Parquet file and write the estimates (CSV, or
-    Parquet for a ``.parquet`` output).
+    Parquet for a ``.parquet`` output). ``frame`` names the convention the file's poses
+    are in (:data:`~.frames.FRAMES`: "ros", ours, or "threejs" or "unity"): they are
+    converted into ours as they are read.
 
     Raises:
         DataFormatError: naming the line and column of a bad input file.
         FileNotFoundError: if the input does not exist.
         ConfigError: for an unknown engine, or "compiled" without numba.
     """
+    from .frames import FRAMES
+
+    if frame not in FRAMES:
+        raise ConfigError(f"unknown frame {frame!r}; frames: {list(FRAMES)}")
     source, output = Path(source), Path(output)
     table = None
     if engine in ("auto", "compiled") and compiled_available():
@@ -103,19 +111,25 @@ def infer_file(
             if streamed is not None and (
                 engine == "compiled" or streamed[0].shape[0] >= AUTO_COMPILED_MIN
             ):
-                return _chunked(*streamed, output, config, progress)
+                return _chunked(*streamed, output, config, progress, frame)
         table = samples_table(source)
     if table is not None and (engine == "compiled" or table.num_rows >= AUTO_COMPILED_MIN):
         t = table.column("t").to_numpy()
         batches = table.to_batches()
         del table  # the batches hold the data now, and go as they are read
-        return _chunked(t, _popping(batches), output, config, progress)
+        return _chunked(t, _popping(batches), output, config, progress, frame)
     if table is not None:  # a short file and engine "auto": numpy, as infer_batch chooses
         from .samples_io import _matrix
 
         s = SampleArrays.from_matrix(_matrix(table, SAMPLE_COLUMNS))
     else:
         s = read_samples(source)
+    if frame != "ros":
+        from .frames import convert_poses
+
+        head_pos, head_wxyz = convert_poses(frame, s.head_pos, s.head_wxyz)
+        proxy_pos, proxy_wxyz = convert_poses(frame, s.proxy_pos, s.proxy_wxyz)
+        s = SampleArrays(s.t, head_pos, head_wxyz, proxy_pos, proxy_wxyz)
     est = infer_batch(
         s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config=config, engine=engine
     )
@@ -179,10 +193,12 @@ def _chunked(
     output: Path,
     config: InferenceConfig,
     progress: Callable[[int, int], None] | None,
+    frame: str = "ros",
 ) -> InferSummary:
     """The inference chunk by chunk, given the whole ``t`` column and the other columns
-    as record batches."""
+    as record batches (their poses in ``frame``'s convention)."""
     from .batch_chunks import infer_chunks
+    from .frames import convert_poses
 
     n = t.shape[0]
     writer = _EstimatesWriter(output)
@@ -192,7 +208,8 @@ def _chunked(
     def first_checked(
         chunks: Iterator[tuple[FloatArray, FloatArray, FloatArray, FloatArray]],
     ) -> Iterator[tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
-        for i, chunk in enumerate(chunks):
+        for i, raw in enumerate(chunks):
+            chunk = (*convert_poses(frame, raw[0], raw[1]), *convert_poses(frame, raw[2], raw[3]))
             if i == 0:  # the times whole, the positions of the first chunk
                 hints.extend(unit_hints(t, chunk[0]))
                 hints.extend(axis_hints(config.axis, chunk[0], chunk[1], chunk[2]))

@@ -417,14 +417,19 @@ def axis_hints(
     best = min(tried, key=tried.__getitem__)
     if ours <= 60.0 or tried[best] >= 50.0:
         return []
+    fix = {
+        "-z": "a WebXR or three.js recording: give --frame threejs, which converts its y-up "
+        "world too; else --forward-axis=-z",
+        "+z": "a Unity recording: give --frame unity, which converts its left-handed y-up "
+        "world too; else (an OpenCV camera) --forward-axis=+z",
+    }.get(best, f"give --forward-axis={best}")
     return [
         f"the head's forward axis points a median {ours:.0f}° away from the proxy, and its "
         f"{best} axis {tried[best]:.0f}°: while a person works the hand is in front of the "
-        f"eyes, so these samples may look along {best} (three.js and WebXR look along -z, "
-        f"Unity and OpenCV cameras along +z; docs/conventions.md). Give "
-        f"--forward-axis={best} if so: with the wrong axis the rays do not meet and alpha "
-        "stays low (and if the hand does work that far out of view, the recommended "
-        "preset's attention reads it as looking away)"
+        f"eyes, so these samples may look along {best} ({fix}; docs/conventions.md). With "
+        "the wrong axis the rays do not meet and alpha stays low (and if the hand does "
+        "work that far out of view, the recommended preset's attention reads it as "
+        "looking away)"
     ]
 
 

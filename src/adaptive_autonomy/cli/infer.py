@@ -23,6 +23,8 @@ def run(args: argparse.Namespace) -> int:
     is_bag = source.is_dir() or source.suffix in (".mcap", ".bag", ".db3")
     if args.label is not None and is_bag:
         raise UsageError("--label needs a CSV or Parquet input (a bag has no label column)")
+    if args.frame != "ros" and is_bag:
+        raise UsageError("--frame is for a CSV or Parquet input (a bag's poses are ROS's)")
     away = None
     if args.label is not None:  # read first: a bad label fails before any output
         from ..samples_io import read_label
@@ -56,7 +58,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         from ..infer_io import infer_file
 
-        done = infer_file(source, args.output, cfg, engine=args.engine, progress=progress)
+        done = infer_file(
+            source, args.output, cfg, engine=args.engine, progress=progress, frame=args.frame
+        )
         n, rejected, mean_alpha = done.samples, done.rejected, done.mean_alpha
         for hint in done.hints:
             print(f"aa infer: warning: {hint}", file=sys.stderr)
@@ -140,5 +144,14 @@ def add(sub: argparse._SubParsersAction) -> None:
         "0.5 s back from each look away, the recovery) and the median time from the start "
         "of each look away to alpha < 0.5 (the study's goals, for a recording)",
     )  # fmt: skip
+    p.add_argument(
+        "--frame",
+        default="ros",
+        choices=("ros", "threejs", "unity"),
+        help="the convention of the input's poses, converted into ours as they are read: "
+        "ros (ours: z up, poses look along +x; the default), threejs (three.js and WebXR: "
+        "y up, look along -z) or unity (left-handed, y up, look along +z); "
+        "docs/conventions.md",
+    )
     add_inference_options(p)
     p.set_defaults(func=run)
