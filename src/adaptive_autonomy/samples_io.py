@@ -390,14 +390,43 @@ def axis_hints(
     samples are likely in another convention (three.js and WebXR look along -z, Unity and
     OpenCV cameras along +z): the rays never meet and alpha stays low, silently. The
     arrays may be the first rows only."""
-    if head_pos.ndim != 2 or head_pos.shape[0] < 10:
+    found = axis_check(axis, head_pos, head_wxyz, proxy_pos)
+    if found is None:
         return []
+    ours, best, best_deg = found
+    fix = {
+        "-z": "a WebXR or three.js recording: give --frame threejs, which converts its y-up "
+        "world too; else --forward-axis=-z",
+        "+z": "a Unity recording: give --frame unity, which converts its left-handed y-up "
+        "world too; else (an OpenCV camera) --forward-axis=+z",
+    }.get(best, f"give --forward-axis={best}")
+    return [
+        f"the head's forward axis points a median {ours:.0f}° away from the proxy, and its "
+        f"{best} axis {best_deg:.0f}°: while a person works the hand is in front of the "
+        f"eyes, so these samples may look along {best} ({fix}; docs/conventions.md). With "
+        "the wrong axis the rays do not meet and alpha stays low (and if the hand does "
+        "work that far out of view, the recommended preset's attention reads it as "
+        "looking away)"
+    ]
+
+
+def axis_check(
+    axis: tuple[float, float, float],
+    head_pos: FloatArray,
+    head_wxyz: FloatArray,
+    proxy_pos: FloatArray,
+) -> tuple[float, str, float] | None:
+    """The test of :func:`axis_hints`: (the configured axis's median angle to the proxy,
+    the body axis of :data:`AXES` nearest it, that axis's median angle) [deg] when the
+    configured one looks wrong, else None."""
+    if head_pos.ndim != 2 or head_pos.shape[0] < 10:
+        return None
     d = proxy_pos - head_pos
     dist = np.sqrt(np.sum(d * d, axis=1))
     qn = np.sqrt(np.sum(head_wxyz * head_wxyz, axis=1))
     ok = np.isfinite(dist) & np.isfinite(qn) & (dist > 0.05) & (qn > 0.0)
     if np.count_nonzero(ok) < 10:
-        return []
+        return None
     u = d[ok] / dist[ok, None]
     w, x, y, z = (head_wxyz[ok] / qn[ok, None]).T
     # The rotation's columns: where the body's x, y and z axes point.
@@ -416,21 +445,40 @@ def axis_hints(
              for name in AXES}  # fmt: skip
     best = min(tried, key=tried.__getitem__)
     if ours <= 60.0 or tried[best] >= 50.0:
-        return []
-    fix = {
-        "-z": "a WebXR or three.js recording: give --frame threejs, which converts its y-up "
-        "world too; else --forward-axis=-z",
-        "+z": "a Unity recording: give --frame unity, which converts its left-handed y-up "
-        "world too; else (an OpenCV camera) --forward-axis=+z",
-    }.get(best, f"give --forward-axis={best}")
-    return [
-        f"the head's forward axis points a median {ours:.0f}° away from the proxy, and its "
-        f"{best} axis {tried[best]:.0f}°: while a person works the hand is in front of the "
-        f"eyes, so these samples may look along {best} ({fix}; docs/conventions.md). With "
-        "the wrong axis the rays do not meet and alpha stays low (and if the hand does "
-        "work that far out of view, the recommended preset's attention reads it as "
-        "looking away)"
-    ]
+        return None
+    return ours, best, tried[best]
+
+
+class AxisWatch:
+    """:func:`axis_check` for a live stream (the inference node): keeps the first ``n``
+    pairs' head and proxy poses, as seven floats each (position, then w, x, y, z), and at
+    the ``n``-th gives its warning once, if any; then it keeps nothing (``done``)."""
+
+    def __init__(self, axis: tuple[float, float, float], n: int = 90):
+        self.axis, self.n = axis, n
+        self.done = False
+        self._rows: list[tuple[float, ...]] = []
+
+    def add(self, head: Sequence[float], proxy: Sequence[float]) -> str | None:
+        """Take one pair; the warning when it is the ``n``-th and the axis looks wrong."""
+        if self.done:
+            return None
+        self._rows.append((*head[:7], *proxy[:3]))
+        if len(self._rows) < self.n:
+            return None
+        m = np.array(self._rows, dtype=np.float64)
+        self.done, self._rows = True, []
+        found = axis_check(self.axis, m[:, 0:3], m[:, 3:7], m[:, 7:10])
+        if found is None:
+            return None
+        ours, best, best_deg = found
+        return (
+            f"over the first {self.n} samples the head's forward axis points a median "
+            f"{ours:.0f}° away from the proxy, and its {best} axis {best_deg:.0f}°: the rig "
+            f"may send poses that look along {best} (WebXR and three.js look along -z, Unity "
+            f"along +z), and with the wrong axis alpha stays low. Convert them at the rig "
+            f"(docs/conventions.md), or set the node's forward_axis to {best}"
+        )
 
 
 def write_samples(path: str | Path, samples: SampleArrays) -> None:

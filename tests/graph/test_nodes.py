@@ -218,3 +218,49 @@ def test_a_source_that_restarts_its_clock_is_followed_again_and_logged(caplog):
     assert bus.sent.get(topics.USER_ALPHA, 0) == sent + 4
     assert user.stage.inference.stamps.resyncs == 1
     assert any("clock restarted" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("axis", ["+x", "-z"])
+def test_a_rig_whose_poses_look_along_another_axis_is_logged_once(caplog, axis):
+    """The first 90 pairs of a rig whose poses look along -z (WebXR's convention, not
+    converted) given to a node that takes +x: one warning that names the axis, and the
+    estimates go on. With forward_axis -z, or with the poses in ours, nothing."""
+    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+
+    bus, _ = _graph(True, NodeOptions.from_params({"forward_axis": axis}))
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    turn = quat_from_axis_angle((0.0, 1.0, 0.0), -np.pi / 2)  # body -z to where +x was
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for converted in (False, True):
+            bus.publisher(topics.MODE).text("D")  # a new episode
+            for s, _ in steps(120):
+                hq, pq = s.head.wxyz, s.proxy.wxyz
+                if converted:
+                    hq, pq = quat_multiply(hq, turn), quat_multiply(pq, turn)
+                head.pose((*s.head.position.tolist(), *hq.tolist()), s.t)
+                proxy.pose((*s.proxy.position.tolist(), *pq.tolist()), s.t)
+    said = [r.getMessage() for r in caplog.records if "forward axis" in r.getMessage()]
+    if axis == "+x":  # our poses first: the check passes on them, and is not made again
+        assert said == []
+    else:  # -z on our poses, the first 90: the node says +x is the one
+        assert len(said) == 1
+        assert said[0].startswith("aa_user_inference: over the first 90 samples")
+        assert "its +x axis" in said[0] and "set the node's forward_axis to +x" in said[0]
+    assert bus.sent.get(topics.USER_ALPHA, 0) == 240
+
+
+def test_the_axis_watch_names_the_axis_a_stream_looks_along():
+    from adaptive_autonomy.quaternion import parse_axis, quat_from_axis_angle, quat_multiply
+    from adaptive_autonomy.samples_io import AxisWatch
+
+    turn = quat_from_axis_angle((0.0, 1.0, 0.0), -np.pi / 2)
+    for axis, converted, named in (("+x", False, None), ("+x", True, "-z"), ("-z", True, None)):
+        watch = AxisWatch(parse_axis(axis), n=90)
+        said = []
+        for s, _ in steps(100):
+            hq = quat_multiply(s.head.wxyz, turn) if converted else s.head.wxyz
+            said.append(watch.add((*s.head.position, *hq), (*s.proxy.position, *s.proxy.wxyz)))
+        assert said[:89] == [None] * 89 and said[90:] == [None] * 10 and watch.done
+        assert (said[89] is None) == (named is None)
+        if named is not None:
+            assert f"its {named} axis" in said[89]

@@ -22,6 +22,7 @@ from ..errors import ConfigError
 from ..geometry import Pose
 from ..modes import Mode
 from ..pipeline import RobotState
+from ..samples_io import AxisWatch
 from ..stages import ArbitrationStage, AutonomyStage, UserStage
 from ..status import Status
 from ..transport import topics
@@ -101,6 +102,9 @@ class UserInferenceNode(_Node):
     def start(self) -> None:
         super().start()
         self.stage = UserStage(self.options.inference)
+        # The first pairs tell whether the poses look along the configured axis: a rig in
+        # another convention (WebXR's -z) would keep alpha low without a word.
+        self._axes: AxisWatch | None = AxisWatch(self.options.inference.axis)
         pub = self.bus.publisher
         self._target, self._inferred, self._alpha = (
             pub(topics.USER_TARGET), pub(topics.INFERRED_TARGET), pub(topics.USER_ALPHA)
@@ -127,6 +131,12 @@ class UserInferenceNode(_Node):
         if not self._finite(head + proxy):
             return
         t = float(stamp)  # type: ignore[arg-type]
+        if self._axes is not None:
+            said = self._axes.add(head, proxy)
+            if said is not None:
+                log.warning("%s: %s", self.name, said)
+            if self._axes.done:
+                self._axes = None
         with self.lock:
             gate = self.stage.inference.stamps
             newest, resyncs = gate.last, gate.resyncs
