@@ -14,7 +14,7 @@ import pytest
 from adaptive_autonomy.errors import DataFormatError
 from adaptive_autonomy.presets import preset
 from adaptive_autonomy.study import StudyConfig
-from adaptive_autonomy.study.analysis import read_trials
+from adaptive_autonomy.study.analysis import analyze, read_trials
 from adaptive_autonomy.study.experiment import run_experiment
 from adaptive_autonomy.study.runner import TRIAL_COLUMNS
 
@@ -339,3 +339,17 @@ def test_a_bad_recommended_inference_table_is_named():
         config_from_dict({"recommended_inference": {"release_s": "slow"}})
     with pytest.raises(ConfigError, match=r"unknown \[study\] keys \['recommended_inference'\]"):
         config_from_dict({"study": {"recommended_inference": {}}})
+
+
+def test_analyze_reads_a_folder_whose_config_toml_it_does_not_know(results, tmp_path):
+    """aa analyze needs trials.csv only: a config.toml of another version (a table this
+    one does not know) neither stops it nor makes up options."""
+    import shutil
+
+    out, summary = results
+    other = tmp_path / "other"
+    shutil.copytree(out, other)
+    (other / "config.toml").write_text("[later_table]\nx = 1\n")
+    again = analyze(other, figures=False)
+    assert "recommended_options" not in again
+    assert again["variants"] == summary["variants"]

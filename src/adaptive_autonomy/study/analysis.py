@@ -259,11 +259,15 @@ def recommended_options(folder: Path) -> dict[str, Any]:
     """The options the folder's "recommended" variant ran with that differ from the
     recommended preset (its config.toml's [recommended_inference]; none without it)."""
     from ..config import InferenceConfig
+    from ..errors import ConfigError
     from ..trials.config import load_config
 
     if not (folder / "config.toml").exists():
         return {}
-    ran = load_config(folder / "config.toml").recommended_inference.to_dict()
+    try:
+        ran = load_config(folder / "config.toml").recommended_inference.to_dict()
+    except ConfigError:  # another version's file: the statistics need only trials.csv
+        return {}
     preset = InferenceConfig.preset("recommended").to_dict()
     return {k: v for k, v in ran.items() if v != preset[k]}
 

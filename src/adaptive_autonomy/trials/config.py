@@ -178,7 +178,7 @@ def config_from_dict(values: dict[str, Any]) -> StudyConfig:
     Raises:
         ConfigError: naming unknown tables or keys, or a value of the wrong kind.
     """
-    tables = ("faults", "inference", "latency", "population", "recommended_inference", "study")
+    tables = sorted((*_TABLES, "study"))
     unknown_tables = sorted(set(values) - set(tables))
     if unknown_tables:
         raise ConfigError(f"unknown tables {unknown_tables}; valid: {list(tables)}")
