@@ -227,3 +227,42 @@ def test_a_client_of_its_own_speaks_the_documented_wire_format() -> None:
             while (msg := json.loads(ws.recv(timeout=10)))["type"] != "pong":
                 pass
             assert msg == {"type": "pong", "id": 1, "t": 5.0}
+
+
+def test_a_client_whose_frames_are_refused_is_told_why_in_its_state() -> None:
+    """A client of its own that gets the format wrong (a short frame, a pose of zeros)
+    hears why in the state it receives, not only in the console's log."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("viser")
+    import json
+    import time
+
+    from websockets.sync.client import connect
+
+    from adaptive_autonomy.console import Console, ConsoleConfig
+    from adaptive_autonomy.console.xr import FRAME_BYTES
+
+    with Console(ConsoleConfig(port=0, seed=2)) as console:
+        with connect(f"ws://127.0.0.1:{console.port}/xr/ws") as ws:
+            ws.send(frame()[: FRAME_BYTES - 8])  # 23 values, not 24
+
+            def next_state() -> dict:
+                while (msg := json.loads(ws.recv(timeout=10)))["type"] != "state":
+                    pass
+                return msg
+
+            end = time.monotonic() + 10
+            while "rejected" not in (state := next_state()):
+                assert time.monotonic() < end, "no word of the refused frame"
+            assert state["rejected"] == {"count": 1, "why": f"an XR frame has {FRAME_BYTES} bytes"}
+            ws.send(frame(ctrl=(0.0,) * 7))  # a head, and a controller pose of zeros
+            while (state := next_state())["rejected"]["count"] < 2:
+                assert time.monotonic() < end, "no word of the refused pose"
+            assert state["rejected"]["count"] == 2
+            assert "controller" in state["rejected"]["why"], state["rejected"]
+        # A client that sends good frames hears nothing of the kind.
+        with connect(f"ws://127.0.0.1:{console.port}/xr/ws") as ws:
+            ws.send(frame())
+            while (msg := json.loads(ws.recv(timeout=10)))["type"] != "state":
+                pass
+            assert "rejected" not in msg

@@ -5,10 +5,12 @@ reference space. There the page falls back to "local" (origin at the eyes) and l
 poses by the eye height it assumes, 1.6 m; iwer puts its local origin at its default
 headset height, 1.6 m over the floor, so the poses arrive where the headset holds them
 (without the lift they would be 1.6 m low; without the fallback the page would not
-enter)."""
+enter). Also: the left controller as the proxy (the one that holds Tracking), and
+controllers whose gamepads are not laid out as "xr-standard"."""
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -88,6 +90,97 @@ def test_a_runtime_that_rejects_the_support_question_is_still_offered_vr(chromiu
     try:
         assert page.evaluate("__aaXr.entered") == "immersive-vr"
         wait_for(lambda: console.input.head is not None, 60, "the first XR frame")
+    finally:
+        page.close()
+        console.stop()
+
+
+def _proxy_at(console: Any, want: Pose, tol: float = 1e-5) -> bool:
+    got = console.input.proxy
+    return got is not None and bool(np.max(np.abs(got.position - want.position)) <= tol)
+
+
+def test_the_controller_that_holds_tracking_is_the_proxy(chromium: Any) -> None:
+    """A left-handed operator takes the arm with the left hand's grip: that controller
+    is the proxy until the other one holds Tracking while it does not."""
+    require_iwer()
+    cfg = ConsoleConfig(port=0, mode="D", seed=3, watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S))
+    console = Console(cfg).start()
+    page = open_xr(chromium, console.xr_url)
+    try:
+        hs = Headset(page, console)
+        aim = np.array([0.55, 0.05, 0.1])
+        eye = np.array([-0.3, -0.7, 0.85])
+        hs.head(Pose(eye, look_rotation(aim - eye)))
+        places = {"right": np.array([0.1, -0.45, 0.35]), "left": np.array([-0.1, -0.2, 0.4])}
+        for hand, at in places.items():
+            hs._set(f"__iwer.controllers.{hand}", Pose(at, look_rotation(aim - at)))
+        seen = {
+            hand: console.placement.from_page(*hs.emulated(f"__iwer.controllers.{hand}"))
+            for hand in places
+        }
+        wait_for(lambda: _proxy_at(console, seen["right"]), 30, "the right controller first")
+        hs.button("squeeze", 1.0, "left")
+        wait_for(lambda: console.input.tracking and _proxy_at(console, seen["left"]), 30,
+                 "the left controller holding Tracking as the proxy")  # fmt: skip
+        assert page.evaluate("__aaXr.proxy") == {"handedness": "left", "hand": False}
+        hs.button("trigger", 1.0, "left")  # its trigger closes the gripper
+        wait_for(lambda: console.input.gripper_closed, 20, "the left trigger's close")
+        hs.button("trigger", 0.0, "left")
+        hs.button("squeeze", 0.0, "left")
+        wait_for(lambda: not console.input.tracking, 20, "tracking off")
+        time.sleep(0.5)  # put down, it stays the proxy
+        assert _proxy_at(console, seen["left"]) and not console.input.gripper_closed
+        hs.button("squeeze", 1.0, "right")  # the right hand takes it back
+        wait_for(lambda: console.input.tracking and _proxy_at(console, seen["right"]), 30,
+                 "the right controller again")  # fmt: skip
+        hs.button("squeeze", 1.0, "left")  # while the right holds, the left cannot take it
+        time.sleep(0.5)
+        assert _proxy_at(console, seen["right"])
+        hs.button("squeeze", 0.0, "left")
+        hs.button("squeeze", 0.0, "right")
+    finally:
+        page.close()
+        console.stop()
+
+
+#: A runtime whose controllers' gamepads are not laid out as "xr-standard" (mapping "",
+#: the grip first and the trigger second): only the select and squeeze events say which
+#: is which.
+NON_STANDARD = """(() => {
+  const pad = { mapping: "", axes: [], buttons: [
+    { id: "squeeze", type: "analog", eventTrigger: "squeeze" },
+    { id: "trigger", type: "analog", eventTrigger: "select" }] };
+  const c = IWER.metaQuest3.controllerConfig;
+  return { ...IWER.metaQuest3, name: "non-standard pads", controllerConfig: { ...c,
+    profileId: "generic-trigger-squeeze", fallbackProfileIds: [], layout: {
+      left: { ...c.layout.left, gamepad: pad }, right: { ...c.layout.right, gamepad: pad } } } };
+})()"""
+
+
+def test_a_gamepad_without_the_standard_layout_is_read_by_its_events(chromium: Any) -> None:
+    """Read by index, this pad's trigger would be the grip (Tracking) and its grip the
+    trigger: its select and squeeze events say what each is."""
+    require_iwer(NON_STANDARD)
+    cfg = ConsoleConfig(port=0, mode="D", seed=3, watchdog=WatchdogConfig(max_age_s=SLOW_PAGE_S))
+    console = Console(cfg).start()
+    page = open_xr(chromium, console.xr_url, device=NON_STANDARD)
+    try:
+        assert page.evaluate("__aaXr.session.inputSources[0].gamepad.mapping") == ""
+        hs = Headset(page, console)
+        hand = np.array([0.1, -0.45, 0.35])
+        hs.controller(Pose(hand, look_rotation(np.array([0.55, 0.05, 0.1]) - hand)))
+        wait_for(lambda: console.input.proxy is not None, 30, "the controller")
+        hs.button("trigger", 1.0)
+        wait_for(lambda: console.input.gripper_closed, 20, "the trigger's close command")
+        assert not console.input.tracking
+        hs.button("trigger", 0.0)
+        wait_for(lambda: not console.input.gripper_closed, 20, "the trigger released")
+        hs.button("squeeze", 1.0)
+        wait_for(lambda: console.input.tracking, 20, "tracking on (grip held)")
+        assert not console.input.gripper_closed
+        hs.button("squeeze", 0.0)
+        wait_for(lambda: not console.input.tracking, 20, "tracking off")
     finally:
         page.close()
         console.stop()

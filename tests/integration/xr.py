@@ -83,11 +83,12 @@ class Headset:
         )
         return np.asarray(v[:3], dtype=np.float64), np.asarray(v[3:], dtype=np.float64)
 
-    def button(self, name: str, value: float) -> None:
-        """Press (1) or release (0) a button of the right controller ("trigger",
-        "squeeze", "a-button", "b-button")."""
+    def button(self, name: str, value: float, hand: str = "right") -> None:
+        """Press (1) or release (0) a button of the right (or left) controller
+        ("trigger", "squeeze", "a-button", "b-button"; on the left "x-button",
+        "y-button")."""
         self.page.evaluate(
-            "([n, v]) => __iwer.controllers.right.updateButtonValue(n, v)", [name, value]
+            f"([n, v]) => __iwer.controllers.{hand}.updateButtonValue(n, v)", [name, value]
         )
 
     def pick(self, action: str, at: Pose) -> None:

@@ -40,6 +40,7 @@ class XrClient:
     rtt_ms: float | None = None
     frames: int = 0
     rejected: int = 0
+    rejected_why: str = ""  # why the last refused frame or pose was refused
     head_room: Pose | None = None  # the latest head, in the room (our axes)
     b: bool = False
     stick: int = 0
@@ -172,14 +173,12 @@ class XrInput:
         if client is None:
             return False
         if isinstance(frame, str):
-            client.rejected += 1
-            self._xr_ignored(frame)
+            self._xr_ignored(frame, client)
             return False
         client.frames += 1
         client.received.append((frame.frame_ms / 1000.0, received))
         for why in rejected(data):
-            client.rejected += 1
-            self._xr_ignored(why)
+            self._xr_ignored(why, client)
         if xr_id != self.controller_id or self.config.operator != "human":
             return False
         if frame.head is None:  # tracking lost: no fresh input, the watchdog holds the arm
@@ -188,13 +187,15 @@ class XrInput:
         head = self.placement.to_world(head_room)
         checked = check_pose("camera", head.position, head.wxyz)
         if isinstance(checked, str):
-            self._xr_ignored(checked)
+            self._xr_ignored(checked, client)
             return False
         proxy = None
         if frame.controller is not None:
             p = self.placement.from_page(*frame.controller)
             ok = check_pose("proxy", p.position, p.wxyz)
             proxy = Pose(*ok) if not isinstance(ok, str) else None
+            if isinstance(ok, str):
+                self._xr_ignored(ok, client)
         with self.lock:
             client.head_room = head_room
             self._xr_buttons(client, frame)
@@ -219,7 +220,10 @@ class XrInput:
             self._set_placement(self.placement.raised(stick * RAISE_STEP_M), "table height")
         client.stick = stick
 
-    def _xr_ignored(self, why: str) -> None:
+    def _xr_ignored(self, why: str, client: XrClient | None = None) -> None:
+        if client is not None:  # the page is told too (its state's "rejected")
+            client.rejected += 1
+            client.rejected_why = why
         self.ignored_inputs = getattr(self, "ignored_inputs", 0) + 1
         now = time.monotonic()
         if now - getattr(self, "_xr_logged_at", -1e9) >= 2.0:
@@ -292,6 +296,8 @@ class XrInput:
             }
             client = self.xr_clients.get(xr_id)
             out["rtt_ms"] = client.rtt_ms if client is not None else None
+            if client is not None and client.rejected:  # a client of its own learns why
+                out["rejected"] = {"count": client.rejected, "why": client.rejected_why}
             sample, command = self.sample, self.command
             if self.distractor_state is not None:
                 pos, rgb = self.distractor_state

@@ -1,4 +1,4 @@
-// adaptive-autonomy headset page: the simulated cell in WebXR, the head and the right
+// adaptive-autonomy headset page: the simulated cell in WebXR, the head and the proxy's
 // controller sent to the console once per XR frame (docs/console.md, "Headset mode").
 import * as THREE from "/xr/static/three.module.min.js";
 
@@ -11,6 +11,7 @@ const aa = {
   connected: false, reconnects: 0, framesSent: 0, rtt: null, hello: null, state: null,
   bells: [], picks: [], notices: [], entered: null, session: null, ws: null,
   dropHead: false, // a test's stand-in for lost tracking
+  proxy: null, // the input source that is the proxy: its handedness, a hand or not
 };
 window.__aaXr = aa;
 
@@ -400,15 +401,30 @@ function onState(s) {
 const buf = new Float64Array(FRAME_VALUES);
 let seq = 0;
 let lastTrigger = false;
-// The proxy: the right hand's controller (or the right hand); else any tracked pointer (a
-// left-handed controller, a hand). Never a gaze or transient pointer: its ray is the
-// head's, not the hand's.
+// The proxy: the controller (or tracked hand) that holds Tracking. It stays the proxy
+// until another one holds Tracking while it does not: a left-handed operator takes the
+// arm with the left hand's grip, and the hand that is not working can rest. Before any
+// Tracking, the right hand's controller (or the right hand); else any tracked pointer.
+// Never a gaze or transient pointer: its ray is the head's, not the hand's.
+let proxyChoice = null, proxyShown = null;
 function proxySource(session) {
   const all = [...session.inputSources].filter((s) => s.targetRayMode === "tracked-pointer");
-  return all.find((s) => s.handedness === "right" && !s.hand)
+  if (proxyChoice && !all.includes(proxyChoice)) proxyChoice = null; // put down, lost
+  const current = proxyChoice || all.find((s) => s.handedness === "right" && !s.hand)
     || all.find((s) => s.handedness === "right") || all[0] || null;
+  if (!current || !inputs(current).tracking) {
+    const taker = all.find((s) => s !== current && inputs(s).tracking);
+    if (taker) proxyChoice = taker;
+  }
+  const chosen = proxyChoice || current;
+  if (chosen !== proxyShown) { // for the tests and the panel: which one it is
+    proxyShown = chosen;
+    aa.proxy = chosen && { handedness: chosen.handedness, hand: !!chosen.hand };
+  }
+  return chosen;
 }
-// Select and squeeze as events, for inputs without a gamepad (hands, some pointers).
+// Select and squeeze as events, for inputs without a gamepad (hands, some pointers) and
+// gamepads whose buttons are not laid out as "xr-standard" says.
 const held = new Map();
 function listenButtons(session) {
   const set = (k, v) => (e) => {
@@ -420,6 +436,30 @@ function listenButtons(session) {
   session.addEventListener("selectend", set("select", false));
   session.addEventListener("squeezestart", set("squeeze", true));
   session.addEventListener("squeezeend", set("squeeze", false));
+}
+// What an input source's buttons say, 0-1 each: trigger (closes the gripper; picks on
+// the panel), grip and A (Tracking), B (recenter), the thumbstick's y. On an
+// "xr-standard" gamepad by index (on the left controller X and Y stand where A and B
+// do); a tracked hand: a pinch held is Tracking, a grab closes the gripper; any other
+// gamepad or pointer: its select (trigger) and squeeze (grip) events, whose meaning the
+// WebXR spec fixes where button indices it does not.
+function inputs(src) {
+  const gp = src.gamepad, ev = held.get(src) || {};
+  const out = { trigger: 0, grip: 0, a: 0, b: 0, stick: 0 };
+  if (src.hand) {
+    const pinch = gp && gp.buttons[0] ? gp.buttons[0].value : 0;
+    out.grip = Math.max(pinch, ev.select ? 1 : 0);
+    out.trigger = ev.squeeze ? 1 : 0;
+  } else if (gp && gp.mapping === "xr-standard") {
+    const v = (i) => (gp.buttons[i] ? gp.buttons[i].value : 0);
+    out.trigger = v(0); out.grip = v(1); out.a = v(4); out.b = v(5);
+    out.stick = gp.axes.length > 3 ? gp.axes[3] : 0;
+  } else {
+    out.trigger = ev.select ? 1 : 0;
+    out.grip = ev.squeeze ? 1 : 0;
+  }
+  out.tracking = out.grip > PRESSED || out.a > PRESSED;
+  return out;
 }
 
 // Runtimes without "local-floor" get "local" (origin at the eyes): poses are lifted by
@@ -448,24 +488,11 @@ function sendFrame(time, frame) {
       buf.set([p.x, p.y + lift, p.z, o.x, o.y, o.z, o.w], 11);
       flags |= 2;
       const pointed = pointedButton(new THREE.Vector3(p.x, p.y, p.z), new THREE.Quaternion(o.x, o.y, o.z, o.w));
-      const gp = src.gamepad;
-      trigger = !!(gp && gp.buttons[0] && gp.buttons[0].value > PRESSED);
+      trigger = inputs(src).trigger > PRESSED;
       if (trigger && !lastTrigger && pointed) act(pointed.userData.action);
     }
-    const gp = src.gamepad;
-    const ev = held.get(src) || {};
-    if (src.hand) { // a tracked hand: a pinch held is Tracking, a grab closes the gripper
-      const pinch = gp && gp.buttons[0] ? gp.buttons[0].value : (ev.select ? 1 : 0);
-      buf[19] = Math.max(pinch, ev.select ? 1 : 0);
-      buf[18] = ev.squeeze ? 1 : 0;
-    } else if (gp) {
-      const v = (i) => (gp.buttons[i] ? gp.buttons[i].value : 0);
-      buf[18] = v(0); buf[19] = v(1); buf[20] = v(4); buf[21] = v(5);
-      buf[23] = gp.axes.length > 3 ? gp.axes[3] : 0;
-    } else { // a pointer without a gamepad: its select and squeeze events
-      buf[18] = ev.select ? 1 : 0;
-      buf[19] = ev.squeeze ? 1 : 0;
-    }
+    const b = inputs(src);
+    buf[18] = b.trigger; buf[19] = b.grip; buf[20] = b.a; buf[21] = b.b; buf[23] = b.stick;
   }
   lastTrigger = trigger;
   buf[3] = flags;
