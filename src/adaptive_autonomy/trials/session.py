@@ -63,6 +63,8 @@ class SessionConfig:
             the operator's look away (its ``distraction_interval``), if it has one:
             nothing later counts in the path while distracted, which is all the oracle
             of the study's floor measures.
+        cup: Where the goal cup stands, (x, y) on the table [m], in place of the pose
+            the seed draws (a recorded operator's cup: ``aa sim --trace``); None: drawn.
     """
 
     mode: Mode = Mode.INFERENCE
@@ -80,6 +82,7 @@ class SessionConfig:
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     faults: LinkFaults = field(default_factory=LinkFaults)
     stop_after_look_away: bool = False
+    cup: tuple[float, float] | None = None
 
     @classmethod
     def from_preset(cls, name: str, **options: Any) -> SessionConfig:
@@ -98,6 +101,10 @@ class SessionConfig:
             raise ConfigError(f"seconds must be > 0, got {self.seconds!r}")
         if not (math.isfinite(self.sample_rate_hz) and 0 < self.sample_rate_hz <= 1000):
             raise ConfigError(f"sample_rate_hz must be in (0, 1000], got {self.sample_rate_hz!r}")
+        if self.cup is not None:
+            if not (len(self.cup) == 2 and all(math.isfinite(float(v)) for v in self.cup)):
+                raise ConfigError(f"cup must be two finite numbers (x, y) [m], got {self.cup!r}")
+            object.__setattr__(self, "cup", (float(self.cup[0]), float(self.cup[1])))
 
 
 @dataclass(frozen=True)
@@ -223,6 +230,8 @@ class Session:
         cup_rng, op_rng, link_rng, back_rng, fault_rng = (np.random.default_rng(s) for s in streams)
         cell = self.cell
         state = cell.reset(cup_rng)
+        if cfg.cup is not None:  # (at the height the cup stands at)
+            state = cell.place_cup(np.array([*cfg.cup, state.cup.position[2]]))
         self.operator.reset(state.robot_state(), op_rng)
         if meter is None and cfg.trace:
             meter = TrialMeter()

@@ -1,0 +1,163 @@
+"""A recorded operator in the real MuJoCo cell: a recording of an open-loop operator
+replays its live episode exactly, a bag's cup comes with it, and ``aa sim --trace``
+measures each mode's path while a labelled operator looks away against D's and the
+floor's."""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from adaptive_autonomy.operators.recorded import RecordedOperator, from_arrays
+from adaptive_autonomy.operators.scripted import ScriptedReach
+from adaptive_autonomy.samples_io import SAMPLE_COLUMNS
+from adaptive_autonomy.sim import Cell
+from adaptive_autonomy.study import StudyConfig
+from adaptive_autonomy.trials.protocol import plan_trials
+from adaptive_autonomy.trials.session import Session, SessionConfig
+
+
+class Taped:
+    """An operator whose samples are kept as it makes them (the gripper button off: a
+    recording of the thesis's topics has none)."""
+
+    def __init__(self, operator: Any):
+        self.operator, self.made = operator, []
+
+    def reset(self, robot: Any, rng: Any) -> None:
+        self.operator.reset(robot, rng)
+
+    def sample(self, t: float, robot: Any) -> Any:
+        s = replace(self.operator.sample(t, robot), gripper_closed=False)
+        self.made.append(s)
+        return s
+
+    def distraction_interval(self) -> Any:
+        return self.operator.distraction_interval()
+
+
+def _recording(made: list, away: tuple[float, float] | None = None) -> Any:
+    col = lambda f: np.array([f(s) for s in made])  # noqa: E731
+    label = None if away is None else col(lambda s: away[0] <= s.t < away[1])
+    return from_arrays(col(lambda s: s.t), col(lambda s: s.head.position),
+                       col(lambda s: s.head.wxyz), col(lambda s: s.proxy.position),
+                       col(lambda s: s.proxy.wxyz), label)  # fmt: skip
+
+
+def _drawn_cup(cell: Cell, seed: int) -> tuple[float, float]:
+    """Where the session's seed puts the cup (its first stream)."""
+    cell.reset(np.random.default_rng(np.random.SeedSequence(seed).spawn(5)[0]))
+    x, y, _ = cell.cup_pose().position.tolist()
+    return x, y
+
+
+@pytest.mark.parametrize("mode", ["D", "I"])
+def test_a_recording_replays_its_open_loop_episode_exactly(mode: str) -> None:
+    cell = Cell()
+    cfg = SessionConfig.from_preset("recommended", mode=mode, seconds=6, trace=True)
+    live = Taped(ScriptedReach())
+    first = Session(cell, live, cfg).run(seed=4)
+    again = Session(cell, RecordedOperator(_recording(live.made)),
+                    replace(cfg, cup=_drawn_cup(cell, 4))).run(seed=4)  # fmt: skip
+    assert first.success and again.success
+    assert again.time_s == first.time_s and again.path_length_m == first.path_length_m
+    assert np.array_equal(again.trace.ticks.tcp, first.trace.ticks.tcp)
+    # Somewhere else the same recording does not succeed the same way: the cup counts.
+    x, y = _drawn_cup(cell, 4)
+    other = Session(cell, RecordedOperator(_recording(live.made)),
+                    replace(cfg, cup=(x, y + 0.3))).run(seed=4)  # fmt: skip
+    assert not other.success
+
+
+def _aa(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    return subprocess.run([sys.executable, "-m", "adaptive_autonomy", *args], cwd=cwd,
+                          capture_output=True, text=True, env=env, timeout=600)  # fmt: skip
+
+
+def test_a_bag_is_replayed_with_its_cup(tmp_path: Path) -> None:
+    live = _aa("sim", "--mode", "D", "--seconds", "6", "--seed", "5", "--record", "bag",
+               cwd=tmp_path)  # fmt: skip
+    assert live.returncode == 0, live.stderr
+    out = _aa("sim", "--trace", "bag", "--mode", "D", "--seed", "5", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    x, y = _drawn_cup(Cell(), 5)
+    assert f"cup at ({x:.3f}, {y:.3f}) m (the recording's)" in out.stdout, out.stdout
+    assert "mode D, seed 5: success after" in out.stdout
+
+
+def _moving_away_trace(path: Path) -> tuple[float, float]:
+    """A study operator whose hand runs on while it looks away (the dangerous case),
+    taped in a D trial and written as a samples CSV with a 0/1 "distracted" column;
+    returns its cup."""
+    kind = "MovingAwayOperator"
+    spec = next(s for s in plan_trials(StudyConfig()) if s.distraction is not None
+                and s.mode == "D" and type(s.operator()).__name__ == kind)  # fmt: skip
+    cell = Cell()
+    taped = Taped(spec.operator())
+    Session(cell, taped, SessionConfig(mode="D", seconds=20)).run(seed=spec.seed)
+    a, b = taped.distraction_interval()
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([*SAMPLE_COLUMNS, "distracted"])
+        for s in taped.made:
+            w.writerow([repr(s.t), *map(repr, s.head.position.tolist()),
+                        *map(repr, s.head.wxyz.tolist()), *map(repr, s.proxy.position.tolist()),
+                        *map(repr, s.proxy.wxyz.tolist()), int(a <= s.t < b)])  # fmt: skip
+    return _drawn_cup(cell, spec.seed)
+
+
+def test_aa_sim_trace_measures_each_modes_path_while_away(tmp_path: Path) -> None:
+    cup = _moving_away_trace(tmp_path / "away.csv")
+    out = _aa("sim", "--trace", "away.csv", "--label", "distracted", "--mode", "D,I,S",
+              "--cup", f"{cup[0]},{cup[1]}", cwd=tmp_path)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    paths = {
+        name: float(m)
+        for name, m in re.findall(r"^  (floor|mode [DIS])\b.*?(\d+\.\d+) m", out.stdout, re.M)
+    }
+    assert set(paths) == {"floor", "mode D", "mode I", "mode S"}, out.stdout
+    # The hand runs on: D follows it; the recommended preset stops the arm in I and S.
+    assert paths["mode D"] > 0.05
+    assert paths["floor"] <= paths["mode D"]
+    assert paths["mode I"] < 0.5 * paths["mode D"] and paths["mode S"] < 0.5 * paths["mode D"]
+    assert "looks away" in out.stdout and "(--cup)" in out.stdout
+    # The thesis's preset does not stop it: I travels as D does or more.
+    thesis = _aa("sim", "--trace", "away.csv", "--label", "distracted", "--mode", "D,I",
+                 "--cup", f"{cup[0]},{cup[1]}", "--preset", "thesis", cwd=tmp_path)  # fmt: skip
+    got = dict(re.findall(r"^  (mode [DI])\b.*?(\d+\.\d+) m", thesis.stdout, re.M))
+    assert float(got["mode I"]) > 0.8 * float(got["mode D"]), thesis.stdout
+
+
+def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
+    (tmp_path / "back.csv").write_text(
+        ",".join(SAMPLE_COLUMNS) + "\n"
+        + "\n".join(f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for t in (0.0, 0.02, 0.01))
+        + "\n"
+    )  # fmt: skip
+    cases = [
+        (("sim", "--label", "distracted"), 2, "are for a recorded operator (--trace)"),
+        (("sim", "--trace", "back.csv", "--mode", "D,D"), 2, "valid modes"),
+        (("sim", "--trace", "back.csv"), 3, "sample 3 (t = 0.01 s) does not come after"),
+        (("sim", "--trace", "missing.csv"), 3, "no such file"),
+        (("sim", "--mode", "D,I", "--render", "x.png"), 2, "take one --mode"),
+        (("sim", "--cup", "1,x"), 2, "two numbers X,Y"),
+    ]
+    for args, code, said in cases:
+        out = _aa(*args, cwd=tmp_path)
+        assert out.returncode == code and said in out.stderr, (args, out.stderr)
+        assert "Traceback" not in out.stderr
+    far = tmp_path / "far.csv"
+    far.write_text(",".join(SAMPLE_COLUMNS) + "\n" + "\n".join(
+        f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for t in (0.0, 0.02, 0.04)) + "\n")  # fmt: skip
+    out = _aa("sim", "--trace", "far.csv", "--cup", "3,0", cwd=tmp_path)
+    assert out.returncode == 2 and "out of the arm's reach" in out.stderr, out.stderr
