@@ -123,7 +123,7 @@ def test_aa_sim_trace_measures_each_modes_path_while_away(tmp_path: Path) -> Non
     assert out.returncode == 0, out.stderr
     paths = {
         name: float(m)
-        for name, m in re.findall(r"^  (floor|mode [DIS])\b.*?(\d+\.\d+) m", out.stdout, re.M)
+        for name, m in re.findall(r"^    (floor|mode [DIS])\b.*?(\d+\.\d+) m", out.stdout, re.M)
     }
     assert set(paths) == {"floor", "mode D", "mode I", "mode S"}, out.stdout
     # The hand runs on: D follows it; the recommended preset stops the arm in I and S.
@@ -134,8 +134,41 @@ def test_aa_sim_trace_measures_each_modes_path_while_away(tmp_path: Path) -> Non
     # The thesis's preset does not stop it: I travels as D does or more.
     thesis = _aa("sim", "--trace", "away.csv", "--label", "distracted", "--mode", "D,I",
                  "--cup", f"{cup[0]},{cup[1]}", "--preset", "thesis", cwd=tmp_path)  # fmt: skip
-    got = dict(re.findall(r"^  (mode [DI])\b.*?(\d+\.\d+) m", thesis.stdout, re.M))
+    got = dict(re.findall(r"^    (mode [DI])\b.*?(\d+\.\d+) m", thesis.stdout, re.M))
     assert float(got["mode I"]) > 0.8 * float(got["mode D"]), thesis.stdout
+
+
+def test_recordings_with_out_make_a_study_that_aa_analyze_reads(tmp_path: Path) -> None:
+    """A labelled recording and a bag of a focused reach, in D, I and S: trials.csv and
+    samples.csv as a study's, the goals computed from them, and aa analyze agrees."""
+    import json
+
+    _moving_away_trace(tmp_path / "away.csv")
+    live = _aa("sim", "--mode", "D", "--seconds", "6", "--seed", "5", "--record", "bag",
+               cwd=tmp_path)  # fmt: skip
+    assert live.returncode == 0, live.stderr
+    out = _aa("sim", "--trace", "away.csv", "bag", "--label", "distracted", "--mode", "D,I,S",
+              "--out", "study", cwd=tmp_path)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "safety goals" in out.stdout and "wrote study/" in out.stdout
+    with (tmp_path / "study" / "trials.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["subject"], r["condition"]) for r in rows] == [
+        ("1", "1D"), ("1", "1I"), ("1", "1S"), ("2", "0D"), ("2", "0I"), ("2", "0S")]  # fmt: skip
+    assert {r["variant"] for r in rows} == {"recommended"}
+    assert {r["operator_kind"] for r in rows} == {"recorded"}
+    away = [r for r in rows if r["distractor"] == "1"]
+    assert len({r["floor_path_m"] for r in away}) == 1 and float(away[0]["floor_path_m"]) > 0
+    assert float(away[1]["distracted_path_m"]) < 0.5 * float(away[0]["distracted_path_m"])
+    assert all(r["false_alarm_share"] != "" for r in rows if r["distractor"] == "0")
+    summary = json.loads((tmp_path / "study" / "summary.json").read_text())
+    goals = summary["variants"]["recommended"]["safety_goals"]["goals"]
+    assert goals["path_I_over_D"]["value"] == pytest.approx(
+        float(away[1]["distracted_path_m"]) / float(away[0]["distracted_path_m"]))  # fmt: skip
+    assert 0.5 < goals["auc"]["value"] <= 1.0
+    again = _aa("analyze", "study", "--no-figures", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert "safety goals" in again.stdout
 
 
 def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
@@ -145,11 +178,13 @@ def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
         + "\n"
     )  # fmt: skip
     cases = [
-        (("sim", "--label", "distracted"), 2, "are for a recorded operator (--trace)"),
+        (("sim", "--label", "distracted"), 2, "are for recorded operators (--trace)"),
+        (("sim", "--out", "x"), 2, "are for recorded operators (--trace)"),
         (("sim", "--trace", "back.csv", "--mode", "D,D"), 2, "valid modes"),
         (("sim", "--trace", "back.csv"), 3, "sample 3 (t = 0.01 s) does not come after"),
         (("sim", "--trace", "missing.csv"), 3, "no such file"),
-        (("sim", "--mode", "D,I", "--render", "x.png"), 2, "take one --mode"),
+        (("sim", "--mode", "D,I", "--render", "x.png"), 2, "one scripted episode"),
+        (("sim", "--trace", "back.csv", "--record", "b"), 2, "one scripted episode"),
         (("sim", "--cup", "1,x"), 2, "two numbers X,Y"),
     ]
     for args, code, said in cases:

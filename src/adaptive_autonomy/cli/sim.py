@@ -1,4 +1,4 @@
-"""``aa sim``: a scripted reach in the simulated UR10 work cell."""
+"""``aa sim``: a scripted reach, or recorded operators, in the simulated UR10 work cell."""
 
 from __future__ import annotations
 
@@ -32,30 +32,24 @@ def run(args: argparse.Namespace) -> int:
     from ..operators.latency import LatencyModel
 
     modes = _modes(args.mode)
-    if len(modes) > 1 and (args.render or args.record):
-        raise UsageError("--render and --record take one --mode (a bag or a frame per run)")
-    if args.trace is None and (args.label or args.cup or args.frame != "ros"):
-        raise UsageError("--label, --cup and --frame are for a recorded operator (--trace)")
-    trace = _trace(args) if args.trace is not None else None
-    seconds = args.seconds
-    if seconds is None:
-        seconds = trace[0].recording.duration + TRACE_TAIL_S if trace is not None else 10.0
+    if args.trace is None and (args.label or args.cup or args.frame != "ros" or args.out):
+        raise UsageError("--label, --cup, --frame and --out are for recorded operators (--trace)")
+    if (args.render or args.record) and (len(modes) > 1 or args.trace is not None):
+        raise UsageError("--render and --record are for one scripted episode (one --mode)")
     latency = LatencyModel() if args.latency else LatencyModel(0.0, 0.0)
-    base = SessionConfig.from_preset(args.preset, seconds=seconds, latency=latency)
+    base = SessionConfig.from_preset(args.preset, seconds=args.seconds or 10.0,
+                                     latency=latency)  # fmt: skip
     base = replace(base, inference=inference_config(args))
-    if trace is not None:
-        base = replace(base, sample_rate_hz=trace[1], cup=trace[2])
     cell = Cell()
-    if trace is not None:
-        _check_cup(cell, trace[2])
-    results: dict[str, Any] = {}
+    if args.trace is not None:
+        _recordings(args, cell, base, modes, Session)
+        cell.close()
+        return 0
+    from ..operators.scripted import ScriptedReach
+
     for mode in modes:
         config = replace(base, mode=Mode.parse(mode))
-        results[mode] = _episode(args, cell, config, trace, Session)
-    if trace is not None and trace[0].recording.interval() is not None:
-        _compare(args, cell, base, trace, results, Session)
-    elif args.label is not None:
-        print(f"the label {args.label!r} marks no sample as looking away: no path while away")
+        _episode(args, cell, config, ScriptedReach(), Session)
     if args.render:
         path = Path(args.render)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -92,47 +86,96 @@ def _modes(text: str) -> list[str]:
     return modes
 
 
-def _trace(args: argparse.Namespace) -> tuple[Any, float, tuple[float, float]]:
-    """The recorded operator of --trace, the sample rate to play it at (its own) and its
-    cup (--cup, else the recording's)."""
-    from ..operators.recorded import RecordedOperator, cup_from, read_recording
+def _recordings(
+    args: argparse.Namespace, cell: Any, base: Any, modes: list[str], session_cls: Any
+) -> None:
+    """Each --trace in each mode (and its floor, when it looks away); with --out, the
+    trials and samples of them all into a folder that ``aa analyze`` reads."""
+    from ..operators.recorded import RecordedOperator, is_bag, read_recording
+    from ..presets import preset
+    from ..study.recorded import run_recording
 
-    recording = read_recording(args.trace, args.label, None if args.frame == "ros" else args.frame)
-    rate = round(1.0 / float(np.median(np.diff(recording.t))), 6)
-    if not 0.0 < rate <= 1000.0:
-        raise UsageError(f"{args.trace}: its samples come at {rate:g} Hz; 1000 Hz at the most")
+    frame = None if args.frame == "ros" else args.frame
+    if all(is_bag(path) for path in args.trace) and (args.label or frame):
+        raise UsageError("--label and --frame are for samples files (CSV, Parquet): a bag has "
+                         "no label column and its poses are in our frame already")  # fmt: skip
+    recordings = [
+        read_recording(path, None, None)
+        if is_bag(path)
+        else read_recording(path, args.label, frame)
+        for path in args.trace
+    ]
+    behaviour = replace(preset(args.preset), inference=base.inference)
+    outcomes = []
+    for i, recording in enumerate(recordings):
+        rate = round(1.0 / float(np.median(np.diff(recording.t))), 6)
+        if not 0.0 < rate <= 1000.0:
+            raise UsageError(f"{recording.source}: its samples come at {rate:g} Hz; 1000 Hz "
+                             "at the most")  # fmt: skip
+        cup = _cup(args, cell, recording, rate)
+        seconds = args.seconds or recording.duration + TRACE_TAIL_S
+        config = replace(base, seconds=seconds, sample_rate_hz=rate, cup=cup)
+        seed = args.seed + i
+        trials, floor = run_recording(
+            RecordedOperator(recording), (cell, config, session_cls), modes, behaviour,
+            args.preset, i + 1, seed, recording.source,
+        )  # fmt: skip
+        for mode, tr in zip(modes, trials, strict=True):
+            _say(mode, seed, tr.result)
+            outcomes.append(tr.outcome)
+        if floor is not None:
+            _compare(modes, trials, floor)
+        elif recording.away is not None:
+            print(f"  the label {args.label!r} marks no sample as looking away: no path "
+                  "while away")  # fmt: skip
+    if args.out:
+        _write_study(Path(args.out), outcomes)
+
+
+def _cup(args: argparse.Namespace, cell: Any, recording: Any, rate: float) -> tuple[float, float]:
+    """The recording's cup (--cup, else its own), said with the recording's header line,
+    and checked to be within the arm's reach."""
+    from ..operators.recorded import cup_from
+
     cup = args.cup if args.cup is not None else cup_from(recording)
-    where = (
-        "--cup"
-        if args.cup is not None
-        else ("the recording's" if recording.cup is not None else "the proxy's last position")
-    )
+    where = "the proxy's last position"
+    if args.cup is not None:
+        where = "--cup"
+    elif recording.cup is not None:
+        where = "the recording's"
     away = recording.interval()
-    told = (f", looks away {away[0]:.2f}-{away[1]:.2f} s ('{args.label}'"
-            + (f"; the first of {recording.looks_away()}" if recording.looks_away() > 1 else "")
-            + ")") if away is not None else ""  # fmt: skip
-    print(f"trace {args.trace}: {len(recording.t)} samples over {recording.duration:.2f} s at "
-          f"{rate:g} Hz{told}; cup at ({cup[0]:.3f}, {cup[1]:.3f}) m ({where})")  # fmt: skip
-    return RecordedOperator(recording), rate, cup
-
-
-def _check_cup(cell: Any, cup: tuple[float, float]) -> None:
-    """A cup the arm can reach, or a usage error that says what may be wrong."""
+    n = recording.looks_away()
+    told = ""
+    if away is not None:
+        end = f"{away[1]:.2f}" if math.isfinite(away[1]) else "the end"
+        told = (f", looks away {away[0]:.2f}-{end} s ('{args.label}'"
+                + (f"; the first of {n}" if n > 1 else "") + ")")  # fmt: skip
+    print(f"trace {recording.source}: {len(recording.t)} samples over {recording.duration:.2f} s "
+          f"at {rate:g} Hz{told}; cup at ({cup[0]:.3f}, {cup[1]:.3f}) m ({where})")  # fmt: skip
     z = float(cell.cup_pose().position[2])
     _, out = cell.controller.clamp(np.array([cup[0], cup[1], z]))
     if out:
         raise UsageError(
-            f"the cup at ({cup[0]:.3f}, {cup[1]:.3f}) m is out of the arm's reach: is the "
-            "recording in our frame (z up, metres, the robot's base at the origin; --frame), "
-            "and where is its cup (--cup X,Y)?"
+            f"{recording.source}: the cup at ({cup[0]:.3f}, {cup[1]:.3f}) m is out of the "
+            "arm's reach: is the recording in our frame (z up, metres, the robot's base at "
+            "the origin; --frame), and where is its cup (--cup X,Y)?"
         )
+    return cup
 
 
-def _episode(args: argparse.Namespace, cell: Any, config: Any, trace: Any, session_cls: Any) -> Any:
-    """One episode in a mode: its line printed, its result and path while away returned."""
-    from ..operators.scripted import ScriptedReach
-    from ..trials.meter import TrialMeter
+def _say(mode: str, seed: int, result: Any) -> None:
+    outcome = "success" if result.success else "no success"
+    print(
+        f"mode {mode}, seed {seed}: {outcome} after {result.time_s:.3f} s; "
+        f"gripper path {result.path_length_m:.3f} m, peak speed {result.peak_speed_mps:.3f} m/s, "
+        f"mean alpha {result.mean_alpha:.3f} over {result.samples} samples"
+    )
 
+
+def _episode(
+    args: argparse.Namespace, cell: Any, config: Any, operator: Any, session_cls: Any
+) -> None:
+    """One scripted episode, its line printed (and its bag recorded, with --record)."""
     progress = None
     if sys.stderr.isatty() and config.seconds > 30:
 
@@ -144,11 +187,9 @@ def _episode(args: argparse.Namespace, cell: Any, config: Any, trace: Any, sessi
         from ..transport.record import BagRecorder
 
         recorder = BagRecorder(args.record)
-    operator = trace[0] if trace is not None else ScriptedReach()
-    meter = TrialMeter()
     try:
         result = session_cls(cell, operator, config, recorder).run(
-            seed=args.seed, progress=progress, meter=meter
+            seed=args.seed, progress=progress
         )
     finally:
         if recorder is not None:
@@ -156,36 +197,37 @@ def _episode(args: argparse.Namespace, cell: Any, config: Any, trace: Any, sessi
             print(f"recorded {recorder.message_count} messages to {args.record}")
     if progress is not None:
         print(file=sys.stderr)
-    outcome = "success" if result.success else "no success"
-    print(
-        f"mode {config.mode}, seed {args.seed}: {outcome} after {result.time_s:.3f} s; "
-        f"gripper path {result.path_length_m:.3f} m, peak speed {result.peak_speed_mps:.3f} m/s, "
-        f"mean alpha {result.mean_alpha:.3f} over {result.samples} samples"
-    )
-    return result, meter.distracted_motion()[0]
+    _say(str(config.mode), args.seed, result)
 
 
-def _compare(
-    args: argparse.Namespace, cell: Any, base: Any, trace: Any, results: dict[str, Any],
-    session_cls: Any,
-) -> None:  # fmt: skip
-    """With a labelled recording: each mode's path while the operator looks away, beside
-    the floor (an oracle stopping the arm when the look away begins, in D) and D's."""
-    from ..modes import Mode
-    from ..study.runner import OracleStop
-    from ..trials.meter import TrialMeter
-
-    floor_cfg = replace(base, mode=Mode.TELEOPERATION, stop_after_look_away=True)
-    meter = TrialMeter()
-    session_cls(cell, OracleStop(trace[0]), floor_cfg).run(seed=args.seed, meter=meter)
-    floor = meter.distracted_motion()[0]
-    d_path = results["D"][1] if "D" in results else None
-    print("gripper path while the operator looks away (the label), this seed's link:")
+def _compare(modes: list[str], trials: list[Any], floor: float) -> None:
+    """A recording that looks away: each mode's path while away, beside the floor (an
+    oracle stopping the arm when the look away begins, in D) and D's."""
+    paths = {
+        m: float(tr.outcome.row["distracted_path_m"]) for m, tr in zip(modes, trials, strict=True)
+    }
+    d_path = paths.get("D")
+    print("  gripper path while the operator looks away (the label's first look away):")
     rows = [("floor (D, stopped when the look away begins)", floor)]
-    rows += [(f"mode {m}", r[1]) for m, r in results.items()]
+    rows += [(f"mode {m}", path) for m, path in paths.items()]
     for name, path in rows:
         ratio = f"  {path / d_path:.3f} of D's" if d_path else ""
-        print(f"  {name:<46} {path:.3f} m{ratio}")
+        print(f"    {name:<46} {path:.3f} m{ratio}")
+
+
+def _write_study(folder: Path, outcomes: list[Any]) -> None:
+    """trials.csv and samples.csv of the recordings' trials, then ``aa analyze``'s
+    summary, figures and report."""
+    from ..study.analysis import analyze
+    from ..study.runner import write_samples, write_trials
+    from .experiment import print_summary
+
+    folder.mkdir(parents=True, exist_ok=True)
+    write_trials(folder / "trials.csv", outcomes)
+    write_samples(folder / "samples.csv", outcomes)
+    summary = analyze(folder)
+    print_summary(summary)
+    print(f"wrote {folder}/: trials.csv, samples.csv, summary.json, report.html")
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -199,7 +241,9 @@ def add(sub: argparse._SubParsersAction) -> None:
             "thesis's link latency, and print the outcome. With --trace, play a recording's "
             'head and proxy poses instead, open loop (docs/sim.md, "A recorded '
             'operator"): with a --label of when the operator looked away, it also prints '
-            "each mode's gripper path while away beside teleoperation's and the floor's. "
+            "each mode's gripper path while away beside teleoperation's and the floor's, "
+            "and with --out it writes the recordings' trials and holds them to the study's "
+            "goals. "
             "Needs the [sim] extra."
         ),
     )
@@ -220,10 +264,16 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="no delay on the operator link (default: mean 140.9 ms, sd 70.2 ms)",
     )
     sm.add_argument(
-        "--trace", metavar="FILE",
-        help="a recorded operator to play instead of the scripted reach: a samples CSV or "
-        "Parquet file (aa infer's columns) or a ROS 2 bag of the /vr_rig topics, in our "
-        "frame (z up, the robot's base at the origin)",
+        "--trace", metavar="FILE", nargs="+",
+        help="recorded operators to play instead of the scripted reach, one after the "
+        "other: samples CSV or Parquet files (aa infer's columns) or ROS 2 bags of the "
+        "/vr_rig topics, in our frame (z up, the robot's base at the origin)",
+    )  # fmt: skip
+    sm.add_argument(
+        "--out", metavar="DIR",
+        help="with --trace: write the recordings' trials.csv and samples.csv to DIR, "
+        "one trial per recording and mode, and analyse them as aa analyze does (the "
+        "study's goals, report.html)",
     )  # fmt: skip
     sm.add_argument(
         "--label", metavar="COLUMN",

@@ -158,7 +158,7 @@ def read_recording(
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no such file: {path}")
-    if path.is_dir() or path.suffix == ".mcap":
+    if is_bag(path):
         if label is not None or frame is not None:
             raise ConfigError("a bag has no label column and is in our frame already: "
                               "give --label and --frame with a CSV or Parquet file")  # fmt: skip
@@ -186,6 +186,13 @@ def read_recording(
     away = read_label(path, label) if label is not None else None
     return from_arrays(samples.t, head_pos, head_wxyz, proxy_pos, proxy_wxyz, away, None,
                        str(path))  # fmt: skip
+
+
+def is_bag(path: str | Path) -> bool:
+    """Whether a recording's path is a ROS 2 bag (a folder, or an .mcap file), not a
+    samples file."""
+    path = Path(path)
+    return path.is_dir() or path.suffix == ".mcap"
 
 
 class RecordedOperator:

@@ -1,0 +1,108 @@
+"""Recordings as trials: each recording played open loop in the cell in each mode
+(``operators.recorded``), measured by the study's own meter, with the floor of an oracle
+for a recording that looks away, into trials.csv and samples.csv rows that ``aa
+analyze`` reads as it reads a study's (``aa sim --trace ... --out DIR``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from types import SimpleNamespace
+from typing import Any, cast
+
+import numpy as np
+
+from ..modes import Mode
+from ..presets import Preset
+from ..trials.meter import TrialMeter, trial_row
+from .runner import OracleStop, TrialOutcome
+
+#: The operator and kind columns of a recording's rows.
+KIND = "recorded"
+
+
+@dataclass(frozen=True)
+class _Spec:
+    """What the meter and :func:`~..trials.meter.trial_row` read of a trial's plan."""
+
+    subject: int
+    trial: int
+    distractor: bool
+    mode: Mode
+    seed: int
+    distraction: Any
+    kind: str = KIND
+
+    @property
+    def condition(self) -> str:
+        return f"{int(self.distractor)}{self.mode}"
+
+
+@dataclass(frozen=True)
+class RecordedTrial:
+    """One recording in one mode: the session's result and the trial's outcome (its
+    trials.csv row and samples)."""
+
+    result: Any
+    outcome: TrialOutcome
+
+
+def run_recording(
+    operator: Any,
+    session: Any,
+    modes: list[str],
+    behaviour: Preset,
+    variant: str,
+    subject: int,
+    seed: int,
+    name: str,
+) -> tuple[list[RecordedTrial], float | None]:
+    """Play one recorded operator (``operators.recorded.RecordedOperator``) in each mode
+    with a behaviour's inference and speed rules. ``session`` is
+    ``(cell, SessionConfig, Session class)``, the config giving the episode's length,
+    link, sample rate and cup. Returns each mode's trial and, for a recording that looks
+    away, the floor [m] (mode D with an oracle that stops the arm when the look away
+    begins), else None.
+
+    A trial's samples are labelled distracted wherever the recording's label says so
+    (every look away, for the detection figures); its path while away is the first
+    look away's, as a study trial has one."""
+    cell, base, session_cls = session
+    recording = operator.recording
+    interval = recording.interval()
+    distraction = None
+    if interval is not None:
+        distraction = SimpleNamespace(bell_s="", colour="")
+    trials = []
+    for mode in modes:
+        cfg = replace(base, mode=Mode.parse(mode), inference=behaviour.inference,
+                      policy=behaviour.shared_speed,
+                      inference_policy=behaviour.inference_speed,
+                      compare_predictors=mode == "S")  # fmt: skip
+        spec = _Spec(subject, 1, interval is not None, cfg.mode, seed, distraction)
+        meter = TrialMeter()
+        result = session_cls(cell, operator, cfg).run(seed=seed, meter=meter)
+        row = trial_row(cast(Any, spec), variant, name, subject, result.success, result.time_s,
+                        cfg.seconds, meter)  # fmt: skip
+        if interval is not None:
+            row.update(distraction_start_s=interval[0],
+                       distraction_end_s=min(interval[1], cfg.seconds))  # fmt: skip
+        samples = np.array(meter.trace().table(), dtype=np.float64).reshape(-1, 5)
+        samples[:, 4] = _labelled(recording, samples[:, 0])
+        trials.append(RecordedTrial(result, TrialOutcome(row, samples)))
+    floor = None
+    if interval is not None:
+        cfg = replace(base, mode=Mode.TELEOPERATION, stop_after_look_away=True)
+        meter = TrialMeter()
+        session_cls(cell, OracleStop(operator), cfg).run(seed=seed, meter=meter)
+        floor = meter.distracted_motion()[0]
+        for tr in trials:
+            tr.outcome.row["floor_path_m"] = floor
+    return trials, floor
+
+
+def _labelled(recording: Any, t: np.ndarray) -> np.ndarray:
+    """The label at each sample time (the recorded sample held at t), 0/1."""
+    if recording.away is None:
+        return np.zeros(t.shape)
+    i = np.clip(np.searchsorted(recording.t, t + 1e-9, side="right") - 1, 0, None)
+    return recording.away[i].astype(np.float64)
