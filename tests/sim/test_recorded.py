@@ -196,3 +196,13 @@ def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
         f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for t in (0.0, 0.02, 0.04)) + "\n")  # fmt: skip
     out = _aa("sim", "--trace", "far.csv", "--cup", "3,0", cwd=tmp_path)
     assert out.returncode == 2 and "out of the arm's reach" in out.stderr, out.stderr
+
+
+def test_a_recording_that_ends_while_away_is_pointed_out(tmp_path: Path) -> None:
+    rows = [f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0,{int(t >= 0.04)}" for t in (0.0, 0.02, 0.04)]
+    (tmp_path / "end.csv").write_text(",".join([*SAMPLE_COLUMNS, "away"]) + "\n"
+                                      + "\n".join(rows) + "\n")  # fmt: skip
+    out = _aa("sim", "--trace", "end.csv", "--label", "away", "--mode", "D", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "looks away from 0.04 s to the end" in out.stdout
+    assert "it ends while the operator looks away" in out.stdout

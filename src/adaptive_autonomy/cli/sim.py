@@ -147,11 +147,16 @@ def _cup(args: argparse.Namespace, cell: Any, recording: Any, rate: float) -> tu
     n = recording.looks_away()
     told = ""
     if away is not None:
-        end = f"{away[1]:.2f}" if math.isfinite(away[1]) else "the end"
-        told = (f", looks away {away[0]:.2f}-{end} s ('{args.label}'"
+        span = (f"{away[0]:.2f}-{away[1]:.2f} s" if math.isfinite(away[1])
+                else f"from {away[0]:.2f} s to the end")  # fmt: skip
+        told = (f", looks away {span} ('{args.label}'"
                 + (f"; the first of {n}" if n > 1 else "") + ")")  # fmt: skip
     print(f"trace {recording.source}: {len(recording.t)} samples over {recording.duration:.2f} s "
           f"at {rate:g} Hz{told}; cup at ({cup[0]:.3f}, {cup[1]:.3f}) m ({where})")  # fmt: skip
+    if away is not None and not math.isfinite(away[1]):
+        print("  (it ends while the operator looks away: the hand rests there with the head "
+              "turned, so I and S hold the arm for good, by design; a recording that goes on "
+              "until the operator has looked back says more)")  # fmt: skip
     z = float(cell.cup_pose().position[2])
     _, out = cell.controller.clamp(np.array([cup[0], cup[1], z]))
     if out:
