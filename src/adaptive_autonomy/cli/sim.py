@@ -232,6 +232,8 @@ def _write_study(folder: Path, outcomes: list[Any]) -> None:
     write_samples(folder / "samples.csv", outcomes)
     summary = analyze(folder)
     print_summary(summary)
+    print("  (open loop: read the paths while away and the confidence's figures; completion "
+          "times and success need an operator who sees this arm: docs/sim.md)")  # fmt: skip
     print(f"wrote {folder}/: trials.csv, samples.csv, summary.json, report.html")
 
 
