@@ -169,6 +169,13 @@ def test_recordings_with_out_make_a_study_that_aa_analyze_reads(tmp_path: Path) 
     again = _aa("analyze", "study", "--no-figures", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "safety goals" in again.stdout
+    # Two worker processes give the same trials, in the same order.
+    two = _aa("sim", "--trace", "away.csv", "bag", "--label", "distracted", "--mode", "D,I,S",
+              "--out", "study2", "--jobs", "2", cwd=tmp_path)  # fmt: skip
+    assert two.returncode == 0, two.stderr
+    for name in ("trials.csv", "samples.csv"):
+        assert (tmp_path / "study2" / name).read_bytes() == (tmp_path / "study" / name).read_bytes()
+    assert two.stdout.split("[recommended]")[0] == out.stdout.split("[recommended]")[0]
 
 
 def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
@@ -180,6 +187,7 @@ def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
     cases = [
         (("sim", "--label", "distracted"), 2, "are for recorded operators (--trace)"),
         (("sim", "--out", "x"), 2, "are for recorded operators (--trace)"),
+        (("sim", "--jobs", "2"), 2, "are for recorded operators (--trace)"),
         (("sim", "--trace", "back.csv", "--mode", "D,D"), 2, "valid modes"),
         (("sim", "--trace", "back.csv"), 3, "sample 3 (t = 0.01 s) does not come after"),
         (("sim", "--trace", "missing.csv"), 3, "no such file"),

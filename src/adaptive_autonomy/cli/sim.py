@@ -19,6 +19,7 @@ from .common import (
     inference_config,
     positive_float,
     positive_int,
+    progress_bar,
 )
 
 
@@ -32,8 +33,12 @@ def run(args: argparse.Namespace) -> int:
     from ..operators.latency import LatencyModel
 
     modes = _modes(args.mode)
-    if args.trace is None and (args.label or args.cup or args.frame != "ros" or args.out):
-        raise UsageError("--label, --cup, --frame and --out are for recorded operators (--trace)")
+    if args.trace is None and (
+        args.label or args.cup or args.frame != "ros" or args.out or args.jobs != 1
+    ):
+        raise UsageError(
+            "--label, --cup, --frame, --out and --jobs are for recorded operators (--trace)"
+        )
     if (args.render or args.record) and (len(modes) > 1 or args.trace is not None):
         raise UsageError("--render and --record are for one scripted episode (one --mode)")
     latency = LatencyModel() if args.latency else LatencyModel(0.0, 0.0)
@@ -42,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     base = replace(base, inference=inference_config(args))
     cell = Cell()
     if args.trace is not None:
-        _recordings(args, cell, base, modes, Session)
+        _recordings(args, cell, base, modes)
         cell.close()
         return 0
     from ..operators.scripted import ScriptedReach
@@ -86,14 +91,12 @@ def _modes(text: str) -> list[str]:
     return modes
 
 
-def _recordings(
-    args: argparse.Namespace, cell: Any, base: Any, modes: list[str], session_cls: Any
-) -> None:
+def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]) -> None:
     """Each --trace in each mode (and its floor, when it looks away); with --out, the
     trials and samples of them all into a folder that ``aa analyze`` reads."""
-    from ..operators.recorded import RecordedOperator, is_bag, read_recording
+    from ..operators.recorded import is_bag, read_recording
     from ..presets import preset
-    from ..study.recorded import run_recording
+    from ..study.recorded import run_recordings
 
     frame = None if args.frame == "ros" else args.frame
     if all(is_bag(path) for path in args.trace) and (args.label or frame):
@@ -106,23 +109,31 @@ def _recordings(
         for path in args.trace
     ]
     behaviour = replace(preset(args.preset), inference=base.inference)
-    outcomes = []
+    jobs, heads = [], []
     for i, recording in enumerate(recordings):
         rate = round(1.0 / float(np.median(np.diff(recording.t))), 6)
         if not 0.0 < rate <= 1000.0:
             raise UsageError(f"{recording.source}: its samples come at {rate:g} Hz; 1000 Hz "
                              "at the most")  # fmt: skip
-        cup = _cup(args, cell, recording, rate)
+        head, cup = _cup(args, cell, recording, rate)
         seconds = args.seconds or recording.duration + TRACE_TAIL_S
         config = replace(base, seconds=seconds, sample_rate_hz=rate, cup=cup)
-        seed = args.seed + i
-        trials, floor = run_recording(
-            RecordedOperator(recording), (cell, config, session_cls), modes, behaviour,
-            args.preset, i + 1, seed, recording.source,
-        )  # fmt: skip
+        jobs.append((recording, config, modes, behaviour, args.preset, i + 1, args.seed + i))
+        heads.append(head)
+    progress = None
+    if len(jobs) > 1:
+
+        def progress(done: int, total: int) -> None:
+            progress_bar("recordings", done, total)
+
+    results = run_recordings(jobs, args.jobs, progress)
+    outcomes = []
+    for head, job, (trials, floor) in zip(heads, jobs, results, strict=True):
+        print(head)
         for mode, tr in zip(modes, trials, strict=True):
-            _say(mode, seed, tr.result)
+            _say(mode, job[-1], tr.result)
             outcomes.append(tr.outcome)
+        recording = job[0]
         if floor is not None:
             _compare(modes, trials, floor)
         elif recording.away is not None:
@@ -132,9 +143,11 @@ def _recordings(
         _write_study(Path(args.out), outcomes)
 
 
-def _cup(args: argparse.Namespace, cell: Any, recording: Any, rate: float) -> tuple[float, float]:
-    """The recording's cup (--cup, else its own), said with the recording's header line,
-    and checked to be within the arm's reach."""
+def _cup(
+    args: argparse.Namespace, cell: Any, recording: Any, rate: float
+) -> tuple[str, tuple[float, float]]:
+    """The recording's header line and its cup (--cup, else its own), checked to be
+    within the arm's reach."""
     from ..operators.recorded import cup_from
 
     cup = args.cup if args.cup is not None else cup_from(recording)
@@ -151,12 +164,13 @@ def _cup(args: argparse.Namespace, cell: Any, recording: Any, rate: float) -> tu
                 else f"from {away[0]:.2f} s to the end")  # fmt: skip
         told = (f", looks away {span} ('{args.label}'"
                 + (f"; the first of {n}" if n > 1 else "") + ")")  # fmt: skip
-    print(f"trace {recording.source}: {len(recording.t)} samples over {recording.duration:.2f} s "
-          f"at {rate:g} Hz{told}; cup at ({cup[0]:.3f}, {cup[1]:.3f}) m ({where})")  # fmt: skip
+    head = (f"trace {recording.source}: {len(recording.t)} samples over "
+            f"{recording.duration:.2f} s at {rate:g} Hz{told}; cup at ({cup[0]:.3f}, "
+            f"{cup[1]:.3f}) m ({where})")  # fmt: skip
     if away is not None and not math.isfinite(away[1]):
-        print("  (it ends while the operator looks away: the hand rests there with the head "
-              "turned, so I and S hold the arm for good, by design; a recording that goes on "
-              "until the operator has looked back says more)")  # fmt: skip
+        head += ("\n  (it ends while the operator looks away: the hand rests there with the "
+                 "head turned, so I and S hold the arm for good, by design; a recording that "
+                 "goes on until the operator has looked back says more)")  # fmt: skip
     z = float(cell.cup_pose().position[2])
     _, out = cell.controller.clamp(np.array([cup[0], cup[1], z]))
     if out:
@@ -165,7 +179,7 @@ def _cup(args: argparse.Namespace, cell: Any, recording: Any, rate: float) -> tu
             "arm's reach: is the recording in our frame (z up, metres, the robot's base at "
             "the origin; --frame), and where is its cup (--cup X,Y)?"
         )
-    return cup
+    return head, cup
 
 
 def _say(mode: str, seed: int, result: Any) -> None:
@@ -281,6 +295,10 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="with --trace: write the recordings' trials.csv and samples.csv to DIR, "
         "one trial per recording and mode, and analyse them as aa analyze does (the "
         "study's goals, report.html)",
+    )  # fmt: skip
+    sm.add_argument(
+        "--jobs", type=positive_int, default=1,
+        help="with --trace: worker processes for the recordings (default 1)",
     )  # fmt: skip
     sm.add_argument(
         "--label", metavar="COLUMN",

@@ -5,6 +5,7 @@ analyze`` reads as it reads a study's (``aa sim --trace ... --out DIR``)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
 from typing import Any, cast
@@ -106,3 +107,32 @@ def _labelled(recording: Any, t: np.ndarray) -> np.ndarray:
         return np.zeros(t.shape)
     i = np.clip(np.searchsorted(recording.t, t + 1e-9, side="right") - 1, 0, None)
     return recording.away[i].astype(np.float64)
+
+
+def _job(job: tuple[Any, ...]) -> tuple[list[RecordedTrial], float | None]:
+    """One recording's trials in a worker (its cell made once per process)."""
+    from ..operators.recorded import RecordedOperator
+    from ..trials.session import Session
+    from .runner import cell_for
+
+    recording, config, modes, behaviour, variant, subject, seed = job
+    return run_recording(RecordedOperator(recording), (cell_for(1), config, Session), modes,
+                         behaviour, variant, subject, seed, recording.source)  # fmt: skip
+
+
+def run_recordings(
+    jobs: list[tuple[Any, ...]],
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[tuple[list[RecordedTrial], float | None]]:
+    """:func:`run_recording` for each job ``(recording, SessionConfig, modes, behaviour,
+    variant, subject, seed)``, in ``workers`` local processes; results in the jobs'
+    order (a trial is a pure function of its job: the same whatever runs it)."""
+    from .executors import LocalExecutor
+
+    out: dict[int, tuple[list[RecordedTrial], float | None]] = {}
+    for i, result in LocalExecutor(workers, chunk=1).imap(_job, jobs):
+        out[i] = result
+        if progress is not None:
+            progress(len(out), len(jobs))
+    return [out[i] for i in range(len(jobs))]
