@@ -176,6 +176,23 @@ def test_recordings_with_out_make_a_study_that_aa_analyze_reads(tmp_path: Path) 
     for name in ("trials.csv", "samples.csv"):
         assert (tmp_path / "study2" / name).read_bytes() == (tmp_path / "study" / name).read_bytes()
     assert two.stdout.split("[recommended]")[0] == out.stdout.split("[recommended]")[0]
+    # Recordings sorted into folders by kind: the goals per kind too.
+    for kind, name in (("away", "away.csv"), ("reach", "bag")):
+        (tmp_path / "kinds" / kind).mkdir(parents=True)
+        (tmp_path / name).rename(tmp_path / "kinds" / kind / name)
+    kinds = _aa("sim", "--trace", "kinds/away/away.csv", "kinds/reach/bag", "--label",
+                "distracted", "--mode", "D,I,S", "--out", "study3", "--kind-by-folder",
+                cwd=tmp_path)  # fmt: skip
+    assert kinds.returncode == 0, kinds.stderr
+    with (tmp_path / "study3" / "trials.csv").open() as fh:
+        assert [r["operator_kind"] for r in csv.DictReader(fh)] == ["away"] * 3 + ["reach"] * 3
+    assert (
+        "[recommended] kind away:" in kinds.stdout and "[recommended] kind reach:" in kinds.stdout
+    )
+    by_kind = json.loads((tmp_path / "study3" / "summary.json").read_text())["variants"][
+        "recommended"]["safety_goals_by_kind"]  # fmt: skip
+    assert by_kind["away"]["goals"]["path_I_over_D"]["value"] == pytest.approx(
+        goals["path_I_over_D"]["value"])  # fmt: skip
 
 
 def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:

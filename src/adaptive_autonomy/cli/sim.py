@@ -34,10 +34,16 @@ def run(args: argparse.Namespace) -> int:
 
     modes = _modes(args.mode)
     if args.trace is None and (
-        args.label or args.cup or args.frame != "ros" or args.out or args.jobs != 1
+        args.label
+        or args.cup
+        or args.frame != "ros"
+        or args.out
+        or args.jobs != 1
+        or args.kind_by_folder
     ):
         raise UsageError(
-            "--label, --cup, --frame, --out and --jobs are for recorded operators (--trace)"
+            "--label, --cup, --frame, --out, --jobs and --kind-by-folder are for recorded "
+            "operators (--trace)"
         )
     if (args.render or args.record) and (len(modes) > 1 or args.trace is not None):
         raise UsageError("--render and --record are for one scripted episode (one --mode)")
@@ -96,7 +102,7 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
     trials and samples of them all into a folder that ``aa analyze`` reads."""
     from ..operators.recorded import is_bag, read_recording
     from ..presets import preset
-    from ..study.recorded import run_recordings
+    from ..study.recorded import KIND, run_recordings
 
     frame = None if args.frame == "ros" else args.frame
     if all(is_bag(path) for path in args.trace) and (args.label or frame):
@@ -118,7 +124,10 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
         head, cup = _cup(args, cell, recording, rate)
         seconds = args.seconds or recording.duration + TRACE_TAIL_S
         config = replace(base, seconds=seconds, sample_rate_hz=rate, cup=cup)
-        jobs.append((recording, config, modes, behaviour, args.preset, i + 1, args.seed + i))
+        kind = KIND
+        if args.kind_by_folder:
+            kind = Path(recording.source).resolve().parent.name or KIND
+        jobs.append((recording, config, modes, behaviour, args.preset, i + 1, args.seed + i, kind))
         heads.append(head)
     progress = None
     if len(jobs) > 1:
@@ -131,7 +140,7 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
     for head, job, (trials, floor) in zip(heads, jobs, results, strict=True):
         print(head)
         for mode, tr in zip(modes, trials, strict=True):
-            _say(mode, job[-1], tr.result)
+            _say(mode, job[6], tr.result)
             outcomes.append(tr.outcome)
         recording = job[0]
         if floor is not None:
@@ -234,6 +243,10 @@ def _compare(modes: list[str], trials: list[Any], floor: float) -> None:
         print(f"    {name:<46} {path:.3f} m{ratio}")
 
 
+def _finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
 def _write_study(folder: Path, outcomes: list[Any]) -> None:
     """trials.csv and samples.csv of the recordings' trials, then ``aa analyze``'s
     summary, figures and report."""
@@ -246,6 +259,19 @@ def _write_study(folder: Path, outcomes: list[Any]) -> None:
     write_samples(folder / "samples.csv", outcomes)
     summary = analyze(folder)
     print_summary(summary)
+    for name, v in summary["variants"].items():
+        for kind, sg in v.get("safety_goals_by_kind", {}).items():
+            g = sg["goals"]
+            bits = ", ".join(
+                f"{label} {g[key]['value']:.3f}"
+                for key, label in (
+                    ("path_I_over_D", "path I / D"),
+                    ("path_S_over_D", "S / D"),
+                    ("auc", "AUC"),
+                )
+                if key in g and _finite(g[key]["value"])
+            )
+            print(f"  [{name}] kind {kind}: {sg['met']}/{sg['of']} goals met; {bits}")
     print("  (open loop: read the paths while away and the confidence's figures; completion "
           "times and success need an operator who sees this arm: docs/sim.md)")  # fmt: skip
     print(f"wrote {folder}/: trials.csv, samples.csv, summary.json, report.html")
@@ -299,6 +325,11 @@ def add(sub: argparse._SubParsersAction) -> None:
     sm.add_argument(
         "--jobs", type=positive_int, default=1,
         help="with --trace: worker processes for the recordings (default 1)",
+    )  # fmt: skip
+    sm.add_argument(
+        "--kind-by-folder", action="store_true",
+        help="with --trace --out: each recording's operator kind is its folder's name "
+        "(recordings/glance/a.csv: glance), and the goals are given per kind too",
     )  # fmt: skip
     sm.add_argument(
         "--label", metavar="COLUMN",

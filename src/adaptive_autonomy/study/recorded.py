@@ -56,13 +56,14 @@ def run_recording(
     subject: int,
     seed: int,
     name: str,
+    kind: str = KIND,
 ) -> tuple[list[RecordedTrial], float | None]:
     """Play one recorded operator (``operators.recorded.RecordedOperator``) in each mode
     with a behaviour's inference and speed rules. ``session`` is
     ``(cell, SessionConfig, Session class)``, the config giving the episode's length,
     link, sample rate and cup. Returns each mode's trial and, for a recording that looks
     away, the floor [m] (mode D with an oracle that stops the arm when the look away
-    begins), else None.
+    begins), else None. ``kind`` is the trials' operator_kind (the per-kind goals).
 
     A trial's samples are labelled distracted wherever the recording's label says so
     (every look away, for the detection figures); its path while away is the first
@@ -79,7 +80,7 @@ def run_recording(
                       policy=behaviour.shared_speed,
                       inference_policy=behaviour.inference_speed,
                       compare_predictors=mode == "S")  # fmt: skip
-        spec = _Spec(subject, 1, interval is not None, cfg.mode, seed, distraction)
+        spec = _Spec(subject, 1, interval is not None, cfg.mode, seed, distraction, kind)
         meter = TrialMeter()
         result = session_cls(cell, operator, cfg).run(seed=seed, meter=meter)
         row = trial_row(cast(Any, spec), variant, name, subject, result.success, result.time_s,
@@ -115,9 +116,9 @@ def _job(job: tuple[Any, ...]) -> tuple[list[RecordedTrial], float | None]:
     from ..trials.session import Session
     from .runner import cell_for
 
-    recording, config, modes, behaviour, variant, subject, seed = job
+    recording, config, modes, behaviour, variant, subject, seed, kind = job
     return run_recording(RecordedOperator(recording), (cell_for(1), config, Session), modes,
-                         behaviour, variant, subject, seed, recording.source)  # fmt: skip
+                         behaviour, variant, subject, seed, recording.source, kind)  # fmt: skip
 
 
 def run_recordings(
@@ -126,7 +127,7 @@ def run_recordings(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[tuple[list[RecordedTrial], float | None]]:
     """:func:`run_recording` for each job ``(recording, SessionConfig, modes, behaviour,
-    variant, subject, seed)``, in ``workers`` local processes; results in the jobs'
+    variant, subject, seed, kind)``, in ``workers`` local processes; results in the jobs'
     order (a trial is a pure function of its job: the same whatever runs it)."""
     from .executors import LocalExecutor
 
