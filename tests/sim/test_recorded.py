@@ -216,6 +216,10 @@ def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
         out = _aa(*args, cwd=tmp_path)
         assert out.returncode == code and said in out.stderr, (args, out.stderr)
         assert "Traceback" not in out.stderr
+    (tmp_path / "ms.csv").write_text(",".join(SAMPLE_COLUMNS) + "\n" + "\n".join(
+        f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for t in (0, 11, 22)) + "\n")  # fmt: skip
+    out = _aa("sim", "--trace", "ms.csv", cwd=tmp_path)
+    assert out.returncode == 2 and "a median 11 apart in t, read as seconds" in out.stderr
     far = tmp_path / "far.csv"
     far.write_text(",".join(SAMPLE_COLUMNS) + "\n" + "\n".join(
         f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for t in (0.0, 0.02, 0.04)) + "\n")  # fmt: skip

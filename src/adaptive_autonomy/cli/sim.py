@@ -117,10 +117,14 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
     behaviour = replace(preset(args.preset), inference=base.inference)
     jobs, heads = [], []
     for i, recording in enumerate(recordings):
-        rate = round(1.0 / float(np.median(np.diff(recording.t))), 6)
-        if not 0.0 < rate <= 1000.0:
-            raise UsageError(f"{recording.source}: its samples come at {rate:g} Hz; 1000 Hz "
-                             "at the most")  # fmt: skip
+        step = float(np.median(np.diff(recording.t)))
+        rate = round(1.0 / step, 6)
+        if not 1.0 <= rate <= 1000.0:
+            raise UsageError(
+                f"{recording.source}: its samples are a median {step:.3g} apart in t, read as "
+                "seconds (a tracker samples every 1 ms to 1 s): convert t to seconds if it is "
+                "in other units"
+            )
         head, cup = _cup(args, cell, recording, rate)
         seconds = args.seconds or recording.duration + TRACE_TAIL_S
         config = replace(base, seconds=seconds, sample_rate_hz=rate, cup=cup)
