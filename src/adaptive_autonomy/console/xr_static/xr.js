@@ -11,6 +11,7 @@ const aa = {
   connected: false, reconnects: 0, framesSent: 0, rtt: null, hello: null, state: null,
   bells: [], picks: [], notices: [], entered: null, session: null, ws: null,
   dropHead: false, // a test's stand-in for lost tracking
+  rejected: null, // the console's word on refused input: {count, why}
   proxy: null, // the input source that is the proxy: its handedness, a hand or not
 };
 window.__aaXr = aa;
@@ -160,7 +161,8 @@ const COLOUR_CSS = { red: "#e03131", green: "#2f9e44", blue: "#1c7ed6", yellow: 
 function buildPanel(s) {
   const e = s.exp;
   const status = `link ${aa.rtt === null ? "-" : aa.rtt.toFixed(0) + " ms"}` +
-    (s.stale ? " · STALE: arm holds" : "") + (s.tracking ? " · tracking" : "");
+    (s.stale ? " · STALE: arm holds" : "") + (s.tracking ? " · tracking" : "") +
+    (s.rejected ? ` · input refused: ${s.rejected.why}` : ""); // (its reason, not its count)
   const key = JSON.stringify([e && [e.state, e.trial, e.rung, e.answered], answers, status,
     s.alpha === undefined ? null : Math.round(s.alpha * 20)]);
   if (key === panelKey) return;
@@ -362,6 +364,10 @@ setInterval(() => send({ type: "ping", id: aa.framesSent, t: performance.now() }
 let lastRing = 0;
 function onState(s) {
   aa.state = s;
+  if (s.rejected && (!aa.rejected || aa.rejected.why !== s.rejected.why)) {
+    $("notice").textContent = `The console refused this headset's input: ${s.rejected.why}.`;
+  }
+  aa.rejected = s.rejected || null;
   cell.matrix.fromArray(s.placement);
   cell.matrixWorldNeedsUpdate = true;
   let i = 0;
