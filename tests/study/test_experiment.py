@@ -61,6 +61,14 @@ def test_files_and_schema(results):
             assert r["bell_s"] != "" and r["distracted_path_m"] != ""
     html = (out / "report.html").read_text()
     assert "completion_time.png" in html and "Average confidence" in html
+    # The safety goals come first, a column per variant, each goal's verdict in words.
+    goals_at = html.index("Safe when distracted: the goals")
+    assert goals_at < html.index("Variant: thesis")
+    table = html[goals_at : html.index("</table>", goals_at)]
+    assert "<th>recommended</th>" in table and "gripper path while distracted, I / D" in table
+    met = summary["variants"]["recommended"]["safety_goals"]["met"]
+    assert f"{met} of 9" in table
+    assert table.count("met") >= 9 and "**" not in table
     assert set(summary["variants"]) == {"thesis", "calibrated", "recommended"}
     assert summary["calibration"]["seed"] == 7
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -269,6 +270,52 @@ def _mixed(m: dict[str, Any]) -> str:
     )
 
 
+def _markdown_table(md: str) -> str:
+    """One of :mod:`.goals`' Markdown tables as HTML: ``**x**`` bold, "nan" as "-"."""
+    lines = [ln for ln in md.strip().splitlines() if ln.startswith("|")]
+    if not lines:
+        return ""
+
+    def cells(line: str) -> list[str]:
+        out = []
+        for c in line.strip().strip("|").split(" | "):
+            c = html.escape(c.strip().replace("nan", "-"))
+            out.append(re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", c))
+        return out
+
+    head = "".join(f"<th>{c}</th>" for c in cells(lines[0]))
+    body = "".join(
+        "<tr>" + "".join(f"<td>{c}</td>" for c in cells(ln)) + "</tr>" for ln in lines[2:]
+    )
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _goals_html(summary: dict[str, Any]) -> str:
+    """The safety goals of every variant (docs/study.md's table), first in the report:
+    they are what the method is for."""
+    from .goals import goals_markdown
+
+    if not any("safety_goals" in v for v in summary["variants"].values()):
+        return ""
+    return (
+        "<h2>Safe when distracted: the goals</h2><p>Each cell: the figure, in parentheses "
+        "the goal it is held to, and whether it is met. The floor is the path an oracle "
+        "that stopped the arm the instant the head began to turn away would still let the "
+        "gripper travel; the path goals are ratios to teleoperation's (D), bounded by it "
+        "(docs/study.md).</p>" + _markdown_table(goals_markdown(summary))
+    )
+
+
+def _kinds_html(summary: dict[str, Any], variant: str) -> str:
+    """A variant's goals per operator kind (bold: not met), when it has more than one."""
+    from .goals import kinds_markdown
+
+    md = kinds_markdown(summary, variant)
+    if not md:
+        return ""
+    return "<h3>The goals per operator kind (bold: not met)</h3>" + _markdown_table(md)
+
+
 def _html(summary: dict[str, Any], figs: list[Path]) -> str:
     style = (
         "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
@@ -297,9 +344,11 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
             "<p>Recommended variant: the recommended preset with "
             f"{html.escape(said)} (config.toml, [recommended_inference]).</p>"
         )
+    parts.append(_goals_html(summary))
     for name, v in summary["variants"].items():
         sa, dt = v["safety"], v["detection_time"]
         parts.append(f"<h2>Variant: {html.escape(name)}</h2>")
+        parts.append(_kinds_html(summary, name))
         parts.append(
             f"<p>{v['trials']} trials ({html.escape(_counts(v['counts']))}), success rate "
             f"{_num(v['success_rate'])}; detection AUC of per-sample alpha "
