@@ -337,8 +337,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     sm.add_argument(
         "--label", metavar="COLUMN",
-        help="with --trace: a 0/1 column saying when the operator looked away (its first "
-        "look away is measured)",
+        help="with --trace: a 0/1 column saying when the operator looked away (the path "
+        "while away is its first look away's; every one counts in the confidence's figures)",
     )  # fmt: skip
     sm.add_argument(
         "--cup", metavar="X,Y", type=_xy, default=None,
