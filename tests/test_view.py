@@ -178,3 +178,21 @@ def test_foxglove_s_reader_library_opens_the_bags(bag):
     assert [m.pose.position.x for m in head] == [m.pose.position.x for m in mine]
     alpha = [m.data for t, m in theirs if t == topics.USER_ALPHA]
     assert alpha == [m.data for t, m in ours if t == topics.USER_ALPHA]
+
+
+def test_a_folder_of_recordings_says_what_it_is(tmp_path):
+    """aa sim --trace --out writes no config.toml: the folder's trials cannot be run
+    again from a plan, and aa view says so, naming the recording."""
+    from adaptive_autonomy.errors import DataFormatError
+    from adaptive_autonomy.study.view import view_trial
+    from adaptive_autonomy.trials.meter import TRIAL_COLUMNS
+
+    with (tmp_path / "trials.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=TRIAL_COLUMNS)
+        w.writeheader()
+        w.writerow({**{c: "" for c in TRIAL_COLUMNS}, "variant": "recommended",
+                    "operator": "recordings/a.csv", "subject": 1, "trial": 1})  # fmt: skip
+    with pytest.raises(DataFormatError, match=r"operator is recordings/a\.csv: a folder of aa sim"):
+        view_trial(tmp_path, 1, 1, "recommended", tmp_path / "out.rrd")
+    with pytest.raises(DataFormatError, match=r"not a folder of aa experiment$"):
+        view_trial(tmp_path, 2, 1, "recommended", tmp_path / "out.rrd")

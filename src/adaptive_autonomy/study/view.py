@@ -141,6 +141,17 @@ def view_trial(
     from .runner import cell_for, run_trial, with_scales
 
     folder = Path(folder)
+    if not (folder / "config.toml").exists():
+        row = _recorded_row(folder, variant, subject, trial)
+        who = row.get("operator", "") if row is not None else ""
+        hint = ""
+        if who not in ("", "simulated"):
+            hint = (f" (trial {subject}-{trial}'s operator is {who}: a folder of aa sim "
+                    "--trace, whose recordings play again with aa sim --trace)")  # fmt: skip
+        raise DataFormatError(
+            f"{folder} has no config.toml, the plan a trial is run again from: it is not a "
+            "folder of aa experiment" + hint
+        )
     config = load_config(folder / "config.toml")
     specs = [s for s in plan_trials(config) if (s.subject, s.trial) == (subject, trial)]
     if not specs:
