@@ -153,8 +153,9 @@ def test_recordings_with_out_make_a_study_that_aa_analyze_reads(tmp_path: Path) 
     assert "safety goals" in out.stdout and "wrote study/" in out.stdout
     with (tmp_path / "study" / "trials.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert [(r["subject"], r["condition"]) for r in rows] == [
-        ("1", "1D"), ("1", "1I"), ("1", "1S"), ("2", "0D"), ("2", "0I"), ("2", "0S")]  # fmt: skip
+    assert [(r["subject"], r["trial"], r["condition"]) for r in rows] == [
+        ("1", "1", "1D"), ("1", "2", "1I"), ("1", "3", "1S"),
+        ("2", "1", "0D"), ("2", "2", "0I"), ("2", "3", "0S")]  # fmt: skip
     assert {r["variant"] for r in rows} == {"recommended"}
     assert {r["operator_kind"] for r in rows} == {"recorded"}
     away = [r for r in rows if r["distractor"] == "1"]

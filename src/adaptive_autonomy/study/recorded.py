@@ -65,7 +65,9 @@ def run_recording(
     away, the floor [m] (mode D with an oracle that stops the arm when the look away
     begins), else None. ``kind`` is the trials' operator_kind (the per-kind goals).
 
-    A trial's samples are labelled distracted wherever the recording's label says so
+    The trials are numbered in the order of ``modes`` (the subject is the recording), so
+    that each has samples of its own in samples.csv. A trial's samples are labelled
+    distracted wherever the recording's label says so
     (every look away, for the detection figures); its path while away is the first
     look away's, as a study trial has one."""
     cell, base, session_cls = session
@@ -75,12 +77,12 @@ def run_recording(
     if interval is not None:
         distraction = SimpleNamespace(bell_s="", colour="")
     trials = []
-    for mode in modes:
+    for number, mode in enumerate(modes, start=1):
         cfg = replace(base, mode=Mode.parse(mode), inference=behaviour.inference,
                       policy=behaviour.shared_speed,
                       inference_policy=behaviour.inference_speed,
                       compare_predictors=mode == "S")  # fmt: skip
-        spec = _Spec(subject, 1, interval is not None, cfg.mode, seed, distraction, kind)
+        spec = _Spec(subject, number, interval is not None, cfg.mode, seed, distraction, kind)
         meter = TrialMeter()
         result = session_cls(cell, operator, cfg).run(seed=seed, meter=meter)
         row = trial_row(cast(Any, spec), variant, name, subject, result.success, result.time_s,
