@@ -1,5 +1,5 @@
 """The recorded operator without the cell: what it plays when, its look away, and the
-recordings it refuses."""
+recordings it refuses (read by ``study.recorded.read_recording``)."""
 
 from __future__ import annotations
 
@@ -9,12 +9,7 @@ import numpy as np
 import pytest
 
 from adaptive_autonomy.errors import ConfigError, DataFormatError
-from adaptive_autonomy.operators.recorded import (
-    RecordedOperator,
-    cup_from,
-    from_arrays,
-    read_recording,
-)
+from adaptive_autonomy.operators.recorded import RecordedOperator, cup_from, from_arrays
 from adaptive_autonomy.samples_io import SAMPLE_COLUMNS
 
 
@@ -96,6 +91,7 @@ def test_the_cup_is_the_recordings_else_where_the_proxy_ends() -> None:
 
 def test_a_samples_file_with_a_label_and_a_frame(tmp_path) -> None:
     from adaptive_autonomy.frames import from_threejs
+    from adaptive_autonomy.study.recorded import read_recording
 
     path = tmp_path / "rec.csv"
     rows = [

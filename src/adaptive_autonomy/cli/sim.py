@@ -100,9 +100,8 @@ def _modes(text: str) -> list[str]:
 def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]) -> None:
     """Each --trace in each mode (and its floor, when it looks away); with --out, the
     trials and samples of them all into a folder that ``aa analyze`` reads."""
-    from ..operators.recorded import is_bag, read_recording
     from ..presets import preset
-    from ..study.recorded import KIND, run_recordings
+    from ..study.recorded import KIND, is_bag, read_recording, run_recordings
 
     frame = None if args.frame == "ros" else args.frame
     if all(is_bag(path) for path in args.trace) and (args.label or frame):

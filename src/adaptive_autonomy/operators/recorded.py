@@ -18,12 +18,11 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import ConfigError, DataFormatError
+from ..errors import DataFormatError
 from ..geometry import Pose
 from ..pipeline import RobotState, Sample
 
@@ -137,62 +136,6 @@ def from_arrays(
         cup,
         source,
     )
-
-
-def read_recording(
-    path: str | Path, label: str | None = None, frame: str | None = None
-) -> Recording:
-    """A recording from a samples file (CSV or Parquet, the columns of ``aa infer``; the
-    0/1 column ``label``, if given, says when the operator looked away) or from a ROS 2
-    bag (its /vr_rig head and proxy topics, paired as the inference node pairs them; its
-    first Cup1Pose is the cup). ``frame`` converts a samples file recorded in another
-    convention (``frames.FRAMES``: threejs, unity).
-
-    Raises:
-        FileNotFoundError: if there is nothing at ``path``.
-        ConfigError: for a label or a frame with a bag, or an unknown frame.
-        DataFormatError: for a file that is not a recording (naming what is wrong).
-    """
-    from ..samples_io import read_label, read_samples
-
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no such file: {path}")
-    if is_bag(path):
-        if label is not None or frame is not None:
-            raise ConfigError("a bag has no label column and is in our frame already: "
-                              "give --label and --frame with a CSV or Parquet file")  # fmt: skip
-        from ..transport.record import read_messages
-        from ..transport.replay import operator_stream
-        from ..transport.topics import CUP1
-
-        stream = operator_stream(path)
-        cup = None
-        for name, _, msg in read_messages(path):
-            if name == CUP1:
-                p = msg.pose.position
-                cup = np.array([p.x, p.y, p.z], dtype=np.float64)
-                break
-        return from_arrays(stream.t, stream.head_pos, stream.head_wxyz, stream.proxy_pos,
-                           stream.proxy_wxyz, None, cup, str(path))  # fmt: skip
-    samples = read_samples(path)
-    head_pos, head_wxyz = samples.head_pos, samples.head_wxyz
-    proxy_pos, proxy_wxyz = samples.proxy_pos, samples.proxy_wxyz
-    if frame is not None:
-        from ..frames import convert_poses
-
-        head_pos, head_wxyz = convert_poses(frame, head_pos, head_wxyz)
-        proxy_pos, proxy_wxyz = convert_poses(frame, proxy_pos, proxy_wxyz)
-    away = read_label(path, label) if label is not None else None
-    return from_arrays(samples.t, head_pos, head_wxyz, proxy_pos, proxy_wxyz, away, None,
-                       str(path))  # fmt: skip
-
-
-def is_bag(path: str | Path) -> bool:
-    """Whether a recording's path is a ROS 2 bag (a folder, or an .mcap file), not a
-    samples file."""
-    path = Path(path)
-    return path.is_dir() or path.suffix == ".mcap"
 
 
 class RecordedOperator:
