@@ -131,6 +131,14 @@ def test_aa_sim_trace_measures_each_modes_path_while_away(tmp_path: Path) -> Non
     assert paths["floor"] <= paths["mode D"]
     assert paths["mode I"] < 0.5 * paths["mode D"] and paths["mode S"] < 0.5 * paths["mode D"]
     assert "looks away" in out.stdout and "(--cup)" in out.stdout
+    assert "warning" not in out.stderr, out.stderr
+    # Read along the wrong axis (as a WebXR recording is, looking along -z), the rays
+    # never meet and alpha stays low, silently but for the warning that names the axis.
+    wrong = _aa("sim", "--trace", "away.csv", "--mode", "D", "--forward-axis=-z",
+                "--cup", f"{cup[0]},{cup[1]}", cwd=tmp_path)  # fmt: skip
+    assert wrong.returncode == 0, wrong.stderr
+    assert "aa sim: warning: away.csv: the head's forward axis points a median" in wrong.stderr
+    assert "its +x axis" in wrong.stderr, wrong.stderr
     # The thesis's preset does not stop it: I travels as D does or more.
     thesis = _aa("sim", "--trace", "away.csv", "--label", "distracted", "--mode", "D,I",
                  "--cup", f"{cup[0]},{cup[1]}", "--preset", "thesis", cwd=tmp_path)  # fmt: skip

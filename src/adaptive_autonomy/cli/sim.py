@@ -101,6 +101,7 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
     """Each --trace in each mode (and its floor, when it looks away); with --out, the
     trials and samples of them all into a folder that ``aa analyze`` reads."""
     from ..presets import preset
+    from ..samples_io import axis_hints
     from ..study.recorded import KIND, is_bag, read_recording, run_recordings
 
     frame = None if args.frame == "ros" else args.frame
@@ -125,6 +126,10 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
                 "in other units"
             )
         head, cup = _cup(args, cell, recording, rate)
+        for hint in axis_hints(
+            base.inference.axis, recording.head_pos, recording.head_wxyz, recording.proxy_pos
+        ):
+            print(f"aa sim: warning: {recording.source}: {hint}", file=sys.stderr)
         seconds = args.seconds or recording.duration + TRACE_TAIL_S
         config = replace(base, seconds=seconds, sample_rate_hz=rate, cup=cup)
         kind = KIND
