@@ -93,6 +93,20 @@ def test_a_bag_is_replayed_with_its_cup(tmp_path: Path) -> None:
     x, y = _drawn_cup(Cell(), 5)
     assert f"cup at ({x:.3f}, {y:.3f}) m (the recording's)" in out.stdout, out.stdout
     assert "mode D, seed 5: success after" in out.stdout
+    # The same bag written as ROS 1 writes it (the thesis's rig was ROS 1) plays the same.
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts1 = get_typestore(Stores.ROS1_NOETIC)
+    with AnyReader([tmp_path / "bag"]) as reader, Writer(tmp_path / "s.bag") as writer:
+        conns = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=ts1)
+                 for c in reader.connections}  # fmt: skip
+        for c, stamp, raw in reader.messages():
+            writer.write(conns[c.topic], stamp, reader.typestore.cdr_to_ros1(raw, c.msgtype))
+    ros1 = _aa("sim", "--trace", "s.bag", "--mode", "D", "--seed", "5", cwd=tmp_path)
+    assert ros1.returncode == 0, ros1.stderr
+    assert ros1.stdout.replace("trace s.bag", "trace bag") == out.stdout
 
 
 def _moving_away_trace(path: Path) -> tuple[float, float]:

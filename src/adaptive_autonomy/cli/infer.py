@@ -17,10 +17,11 @@ from .common import UsageError, add_inference_options, inference_config
 
 def run(args: argparse.Namespace) -> int:
     from ..status import REJECTED
+    from ..transport.record import is_bag as bag_path
 
     cfg = inference_config(args)
     source = Path(args.input)
-    is_bag = source.is_dir() or source.suffix in (".mcap", ".bag", ".db3")
+    is_bag = bag_path(source)
     if args.label is not None and is_bag:
         raise UsageError("--label needs a CSV or Parquet input (a bag has no label column)")
     if args.frame != "ros" and is_bag:

@@ -321,8 +321,9 @@ def add(sub: argparse._SubParsersAction) -> None:
     sm.add_argument(
         "--trace", metavar="FILE", nargs="+",
         help="recorded operators to play instead of the scripted reach, one after the "
-        "other: samples CSV or Parquet files (aa infer's columns) or ROS 2 bags of the "
-        "/vr_rig topics, in our frame (z up, the robot's base at the origin)",
+        "other: samples CSV or Parquet files (aa infer's columns) or bags of the /vr_rig "
+        "topics (ROS 2: a folder, .mcap, .db3; ROS 1: .bag), in our frame (z up, the "
+        "robot's base at the origin)",
     )  # fmt: skip
     sm.add_argument(
         "--out", metavar="DIR",

@@ -1,4 +1,4 @@
-"""Recordings as trials: a recording read from a samples file or a ROS 2 bag
+"""Recordings as trials: a recording read from a samples file or a bag (ROS 2 or ROS 1)
 (:func:`read_recording`, here in the study's room because a bag is read through the
 transport room, which the operators' room below may not import), each played open loop
 in the cell in each mode (``operators.recorded``), measured by the study's own meter,
@@ -20,6 +20,7 @@ from ..errors import ConfigError
 from ..modes import Mode
 from ..operators.recorded import Recording, from_arrays
 from ..presets import Preset
+from ..transport.record import is_bag
 from ..trials.meter import TrialMeter, trial_row
 from .runner import OracleStop, TrialOutcome
 
@@ -28,8 +29,8 @@ def read_recording(
     path: str | Path, label: str | None = None, frame: str | None = None
 ) -> Recording:
     """A recording from a samples file (CSV or Parquet, the columns of ``aa infer``; the
-    0/1 column ``label``, if given, says when the operator looked away) or from a ROS 2
-    bag (its /vr_rig head and proxy topics, paired as the inference node pairs them; its
+    0/1 column ``label``, if given, says when the operator looked away) or from a bag,
+    ROS 2 or ROS 1 (its /vr_rig head and proxy topics, paired as the inference node pairs them; its
     first Cup1Pose is the cup). ``frame`` converts a samples file recorded in another
     convention (``frames.FRAMES``: threejs, unity).
 
@@ -71,13 +72,6 @@ def read_recording(
     away = read_label(path, label) if label is not None else None
     return from_arrays(samples.t, head_pos, head_wxyz, proxy_pos, proxy_wxyz, away, None,
                        str(path))  # fmt: skip
-
-
-def is_bag(path: str | Path) -> bool:
-    """Whether a recording's path is a ROS 2 bag (a folder, or an .mcap file), not a
-    samples file."""
-    path = Path(path)
-    return path.is_dir() or path.suffix == ".mcap"
 
 
 #: The operator and kind columns of a recording's rows.

@@ -190,6 +190,18 @@ def record_step(recorder: BagRecorder, sample: Any, command: Any, robot: Any) ->
 
 
 #: The magic bytes that open and close an MCAP file.
+#: The file suffixes of bags ``read_messages`` reads: a ROS 2 MCAP or SQLite file, a
+#: ROS 1 bag. A folder is a ROS 2 bag too (its metadata.yaml and files).
+BAG_SUFFIXES = (".mcap", ".db3", ".bag")
+
+
+def is_bag(path: str | Path) -> bool:
+    """Whether a path is a bag (a folder, or a file of :data:`BAG_SUFFIXES`), not a samples
+    file."""
+    p = Path(path)
+    return p.is_dir() or p.suffix.lower() in BAG_SUFFIXES
+
+
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
