@@ -182,7 +182,7 @@ def _cup(
         told = (f", looks away {span} ('{args.label}'"
                 + (f"; the first of {n}" if n > 1 else "") + ")")  # fmt: skip
     head = (f"trace {recording.source}: {len(recording.t)} samples over "
-            f"{recording.duration:.2f} s at {rate:g} Hz{told}; cup at ({cup[0]:.3f}, "
+            f"{recording.duration:.2f} s at {rate:.5g} Hz{told}; cup at ({cup[0]:.3f}, "
             f"{cup[1]:.3f}) m ({where})")  # fmt: skip
     if away is not None and not math.isfinite(away[1]):
         head += ("\n  (it ends while the operator looks away: the hand rests there with the "
