@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..modes import Mode
-from ..operators.recorded import Recording, from_arrays
+from ..operators.recorded import RecordedOperator, Recording, from_arrays
 from ..presets import Preset
 from ..transport.record import is_bag
 from ..trials.meter import TrialMeter, trial_row
@@ -171,7 +171,6 @@ def _labelled(recording: Any, t: np.ndarray) -> np.ndarray:
 
 def _job(job: tuple[Any, ...]) -> tuple[list[RecordedTrial], float | None]:
     """One recording's trials in a worker (its cell made once per process)."""
-    from ..operators.recorded import RecordedOperator
     from ..trials.session import Session
     from .runner import cell_for
 
