@@ -206,6 +206,25 @@ def test_progress_off_a_terminal_prints_periodic_lines_with_an_eta():
     assert len(quiet.getvalue().splitlines()) == 2  # the first, and the end of the stage
 
 
+def test_progress_counts_its_rate_from_the_stage_start(monkeypatch):
+    """Trials that arrive in chunks (two at once) are not read as an instant: the rate
+    counts from the call with done 0, which ``ordered`` makes before the first job."""
+    import io
+
+    from adaptive_autonomy.cli import common
+    from adaptive_autonomy.study.executors import LocalExecutor, ordered
+
+    clock = iter([0.0, 2.0, 2.0])  # the start, then both trials of one chunk at 2 s
+    monkeypatch.setattr(common.time, "monotonic", lambda: next(clock))
+    out = io.StringIO()
+    p = common.StageProgress(every_s=0.0, stream=out)
+    got = ordered(LocalExecutor(1, chunk=2), abs, [-1, -2], lambda d, n: p("thesis", d, n))
+    assert got == [1, 2]
+    lines = out.getvalue().splitlines()
+    assert lines == ["thesis: 1/2 trials, 2 s, 0.50 trials/s, ETA 2 s",
+                     "thesis: 2/2 trials, 2 s, 1.00 trials/s"]  # fmt: skip
+
+
 def test_the_demo_line_fits_the_terminal():
     from adaptive_autonomy.demo import readout
 

@@ -389,7 +389,7 @@ def test_executors_give_results_in_order_whatever_finishes_first() -> None:
         done: list[int] = []
         progress = lambda d, n, seen=done: seen.append(d)  # noqa: E731
         assert ordered(executor, _square, jobs, progress) == [x * x for x in jobs]
-        assert done == list(range(1, 24))
+        assert done == list(range(24))  # 0 first: the clock of the rate starts
     with pytest.raises(ConfigError, match="chunk must be >= 1"):
         make_executor(2, None, chunk=0)
 

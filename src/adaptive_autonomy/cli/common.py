@@ -149,7 +149,10 @@ class StageProgress:
     elapsed time, ETA); elsewhere (a log, CI) a line every ``every_s`` seconds and one at
     the end of each stage, each with the elapsed time and the ETA.
 
-    Call it as ``progress(stage, done, total)``.
+    Call it as ``progress(stage, done, total)``; a call with ``done`` 0 starts the
+    stage's clock (the rate and the ETA count from it) and prints nothing off a
+    terminal. Without it the clock starts at the first call: after the first trial, or
+    after the first chunk of trials, whose rate would then be read too high.
     """
 
     def __init__(self, every_s: float = 10.0, stream: Any = None):
@@ -172,7 +175,7 @@ class StageProgress:
                                  file=self.stream, dynamic_ncols=True)  # fmt: skip
         if self._bar is not None:
             self._bar.update(done - self._bar.n)
-        elif done == total or now - self._last >= self.every_s:
+        elif done == total or (done and now - self._last >= self.every_s):
             self._last = now
             elapsed = now - self._t0
             eta = elapsed / done * (total - done) if done else math.nan

@@ -202,6 +202,8 @@ def ordered(
 ) -> list[Any]:
     """Every job's result, in the order of ``jobs``."""
     out: list[Any] = [None] * len(jobs)
+    if progress is not None:
+        progress(0, len(jobs))  # the clock of the rate and the ETA starts now
     for n, (i, result) in enumerate(executor.imap(fn, jobs), start=1):
         out[i] = result
         if progress is not None:

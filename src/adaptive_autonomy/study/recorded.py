@@ -190,6 +190,8 @@ def run_recordings(
     from .executors import LocalExecutor
 
     out: dict[int, tuple[list[RecordedTrial], float | None]] = {}
+    if progress is not None:
+        progress(0, len(jobs))  # the clock of the rate and the ETA starts now
     for i, result in LocalExecutor(workers, chunk=1).imap(_job, jobs):
         out[i] = result
         if progress is not None:
