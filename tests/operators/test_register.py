@@ -22,7 +22,7 @@ from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.operators import kinds, population, register_kind
 from adaptive_autonomy.pipeline import RobotState, Sample
-from adaptive_autonomy.quaternion import look_rotation
+from adaptive_autonomy.quaternion import look_rotation, quat_multiply
 from adaptive_autonomy.trials.config import StudyConfig
 from adaptive_autonomy.trials.protocol import plan_trials
 
@@ -235,3 +235,102 @@ def test_the_example_operator_written_apart_runs_its_study(tmp_path) -> None:
             assert o.row["operator_kind"] == "apart"
             assert float(o.row["distraction_start_s"]) > float(o.row["bell_s"])
         assert any(int(o.row["success"]) for o in out)
+
+
+#: A quarter turn about y that takes the body's -z axis to +x: a head looking along -z.
+MINUS_Z_FORWARD = np.array([math.cos(math.pi / 4), 0.0, -math.sin(math.pi / 4), 0.0])
+
+
+@dataclass
+class WebXRHead(Straight):
+    """Straight, with its head posed as WebXR poses it: looking along its -z axis."""
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        head = Pose(s.head.position, quat_multiply(s.head.wxyz, MINUS_Z_FORWARD))
+        return Sample(s.t, head, s.proxy, s.tracking, s.gripper_closed)
+
+
+@dataclass
+class Tuples(Straight):
+    """Returns its sample as a plain tuple, not as a Sample."""
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        return (s.t, s.head, s.proxy)  # type: ignore[return-value]
+
+
+def test_a_kind_looking_along_another_axis_is_pointed_out_before_its_study(straight) -> None:
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.study.runner import operator_hints
+
+    ours = ("standard", *sorted(kinds.KINDS))  # the built-in kinds, and straight
+    register_kind("webxr_head", WebXRHead)
+    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "webxr_head"),
+                      calibrate=False)  # fmt: skip
+    hints = operator_hints(plan_trials(cfg))
+    assert len(hints) == 1, hints
+    assert "operator kind 'webxr_head'" in hints[0] and "its -z axis" in hints[0]
+    # Every built-in kind looks along +x: none is pointed out, on the study's seeds.
+    for seed in (2020, 2021, 7, 11):
+        every = StudyConfig(seed=seed, operators=ours, subjects=12, calibrate=False)
+        assert operator_hints(plan_trials(every)) == [], seed
+
+
+def test_a_sample_that_is_no_sample_is_a_clear_error(straight) -> None:
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.errors import TrialError
+    from adaptive_autonomy.presets import preset
+    from adaptive_autonomy.study.runner import operator_hints, run_trials
+
+    register_kind("tuples", Tuples)
+    cfg = StudyConfig(subjects=1, trials=1, operators=("tuples",), calibrate=False)
+    specs = plan_trials(cfg)
+    for run in (lambda: operator_hints(specs),
+                lambda: run_trials(specs, cfg, "recommended", preset("recommended"))):  # fmt: skip
+        with pytest.raises(TrialError) as e:
+            run()
+        text = str(e.value)
+        assert "operator kind 'tuples'" in text
+        assert "Tuples.sample() returned a tuple, not an adaptive_autonomy.pipeline" in text
+
+
+WEBXR_OPS = '''
+import numpy as np
+
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.operators import register_kind
+from adaptive_autonomy.operators.kinds import GlanceOperator
+from adaptive_autonomy.pipeline import Sample
+from adaptive_autonomy.quaternion import quat_multiply
+
+MINUS_Z_FORWARD = np.array({q!r})
+
+
+class WebXRGlance(GlanceOperator):
+    """Our glance, its head posed as WebXR poses one: looking along its -z axis."""
+
+    def sample(self, t, robot):
+        s = super().sample(t, robot)
+        head = Pose(s.head.position, quat_multiply(s.head.wxyz, MINUS_Z_FORWARD))
+        return Sample(s.t, head, s.proxy, s.tracking, s.gripper_closed)
+
+
+register_kind("webxr_head", WebXRGlance)
+'''
+
+
+def test_aa_experiment_warns_of_a_kind_looking_along_another_axis(tmp_path) -> None:
+    pytest.importorskip("mujoco")
+    q = MINUS_Z_FORWARD.tolist()
+    (tmp_path / "webxr_ops.py").write_text(WEBXR_OPS.format(q=q))
+    (tmp_path / "study.toml").write_text(
+        '[study]\nsubjects = 1\ntrials = 2\nmodes = ["D"]\noperators = ["webxr_head"]\n'
+        "calibrate = false\n"
+    )
+    done = _aa("experiment", "--import", "webxr_ops.py", "--config", "study.toml", "--out",
+               "out", cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    warned = [line for line in done.stderr.splitlines() if "warning" in line]
+    assert len(warned) == 1 and "operator kind 'webxr_head'" in warned[0], done.stderr
+    assert "its -z axis" in warned[0] and "docs/conventions.md" in warned[0]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -26,7 +27,9 @@ if TYPE_CHECKING:
 
 def run(args: argparse.Namespace) -> int:
     from ..study.experiment import run_experiment
+    from ..study.runner import operator_hints
     from ..trials.config import StudyConfig, load_config
+    from ..trials.protocol import plan_trials
 
     out = Path(args.out)
     if out.exists() and any(out.iterdir()) and not args.force:
@@ -54,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
     if args.option:
         config = replace(config, recommended_inference=_with_options(config, args.option))
     t0 = time.monotonic()
+    for hint in operator_hints(plan_trials(config), config.cups):
+        print(f"aa experiment: warning: {hint}", file=sys.stderr, flush=True)
     executor = executor_from(args, 2, modules) if args.ray is not None else None
     try:
         summary = run_experiment(

@@ -67,6 +67,14 @@ def run(args: argparse.Namespace) -> int:
         for p in spec.points:
             print(f"  point {p.index}: {p.label()} ({p.config.subjects * p.config.trials} trials)")
         return 0
+    from ..study.runner import operator_hints
+
+    kinds: dict[str, tuple[Any, int]] = {}  # kind -> its first trial, and its point's cups
+    for j in jobs:
+        kinds.setdefault(j[2].kind, (j[2], j[3].cups))
+    for spec_, cups in kinds.values():
+        for hint in operator_hints([spec_], cups):
+            print(f"aa sweep: warning: {hint}", file=sys.stderr, flush=True)
     executor = executor_from(args, chunk, modules)
     t0 = time.monotonic()
     try:

@@ -6,6 +6,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ..geometry import Pose
 from ..pipeline import RobotState, Sample
 
 
@@ -25,3 +26,22 @@ class Operator(Protocol):
         """When the operator looks away in this episode, ``[start, end)`` [s], or None
         (never, or not known). Known after :meth:`reset`."""
         ...
+
+
+def not_a_sample(operator: object, sample: object) -> str | None:
+    """What is wrong with what ``operator.sample()`` returned, or None when it is a
+    :class:`~adaptive_autonomy.pipeline.Sample` whose head and proxy are
+    :class:`~adaptive_autonomy.geometry.Pose`s (an operator of one's own may return
+    something else, and the error would otherwise come from deep in the pipeline)."""
+    if isinstance(sample, Sample):
+        if isinstance(sample.head, Pose) and isinstance(sample.proxy, Pose):
+            return None
+        got = f"a Sample whose head and proxy are {type(sample.head).__name__} and "
+        got += f"{type(sample.proxy).__name__}"
+    else:
+        got = f"a {type(sample).__name__}"
+    return (
+        f"{type(operator).__name__}.sample() returned {got}, not an "
+        "adaptive_autonomy.pipeline.Sample(t, head, proxy) of adaptive_autonomy.geometry."
+        "Poses (docs/study.md, 'An operator of your own')"
+    )

@@ -66,6 +66,62 @@ def cell_for(cups: int = 1) -> Any:
     return _CELLS[cups]
 
 
+def operator_hints(
+    specs: Sequence[TrialSpec], cups: int = 1, seconds: float = 1.5, rate_hz: float = 30.0
+) -> list[str]:
+    """A check of each operator kind of a plan before its study runs: a warning for each
+    kind whose head looks along another axis than +x, the forward axis of
+    docs/conventions.md. While a person works the hand is in front of the eyes, so the
+    head's forward axis points near the proxy; a kind written in another convention
+    (three.js and WebXR look along -z) makes rays that never meet, and its study would
+    show α low throughout and say nothing of why
+    (:func:`~adaptive_autonomy.samples_io.axis_check`, as ``aa infer`` and ``aa sim
+    --trace`` check recordings). Each kind's first trial (a focused one if it has one) is
+    sampled ``seconds`` at ``rate_hz`` against the arm at rest, before its look away:
+    a few milliseconds a kind. What the kind's model raises here, or a sample that is no
+    :class:`~adaptive_autonomy.pipeline.Sample` of Poses, is raised at once as that
+    trial's :class:`~adaptive_autonomy.errors.TrialError`, not after the study's first
+    phase."""
+    from ..operators.base import not_a_sample
+    from ..samples_io import axis_check
+
+    first: dict[str, TrialSpec] = {}
+    for spec in specs:
+        if spec.kind not in first or (
+            first[spec.kind].distraction is not None and spec.distraction is None
+        ):
+            first[spec.kind] = spec
+    hints = []
+    for kind, spec in first.items():
+        robot = cell_for(cups).reset(spec.seed).robot_state()
+        rows = []
+        with trial_errors(spec, "the check before the study"):
+            operator = spec.operator()
+            operator.reset(robot, np.random.default_rng(spec.seed))
+            interval = operator.distraction_interval()
+            end = seconds if interval is None else min(seconds, interval[0])
+            for k in range(int(end * rate_hz)):
+                sample = operator.sample(k / rate_hz, robot)
+                wrong = not_a_sample(operator, sample)
+                if wrong is not None:
+                    raise TypeError(wrong)
+                head, proxy = sample.head, sample.proxy
+                rows.append((*head.position, *head.wxyz, *proxy.position))
+        m = np.array(rows, dtype=np.float64).reshape(-1, 10)
+        found = axis_check((1.0, 0.0, 0.0), m[:, :3], m[:, 3:7], m[:, 7:])
+        if found is not None:
+            ours, best, best_deg = found
+            hints.append(
+                f"operator kind {kind!r}: its head's +x axis points a median {ours:.0f}° away "
+                f"from its proxy in its first {end:.1f} s, its {best} axis {best_deg:.0f}°: "
+                "the pipeline takes +x as where the head looks (docs/conventions.md), so "
+                f"this kind's rays will not meet and alpha will stay low. If the model "
+                f"looks along {best}, turn its head poses so that +x points where the "
+                "person looks"
+            )
+    return hints
+
+
 def run_trial(
     spec: TrialSpec,
     config: StudyConfig,

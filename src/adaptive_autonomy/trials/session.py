@@ -19,7 +19,7 @@ from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
-from ..operators.base import Operator
+from ..operators.base import Operator, not_a_sample
 from ..operators.latency import LatencyModel, LinkFaults
 from ..pipeline import Command, Mode, Pipeline, Sample
 from ..presets import default_inference, default_inference_speed, default_shared_speed, preset
@@ -275,6 +275,14 @@ class Session:
                     view = views.popleft()[1]
                 while next_send < n_samples and send_at[next_send] <= now + 1e-12:
                     sample = self.operator.sample(send_at[next_send], view)
+                    if (
+                        type(sample) is not Sample
+                        or type(sample.head) is not Pose
+                        or type(sample.proxy) is not Pose
+                    ):  # the exact types first, as cheap as it gets; subclasses pass too
+                        wrong = not_a_sample(self.operator, sample)
+                        if wrong is not None:
+                            raise TypeError(wrong)
                     made.append(sample)
                     next_send += 1
                     if self.recorder is not None:
