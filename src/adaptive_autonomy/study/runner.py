@@ -67,7 +67,7 @@ def cell_for(cups: int = 1) -> Any:
 
 
 def operator_hints(
-    specs: Sequence[TrialSpec], cups: int = 1, seconds: float = 1.5, rate_hz: float = 30.0
+    specs: Sequence[TrialSpec], cups: int = 1, seconds: float = 3.0, rate_hz: float = 30.0
 ) -> list[str]:
     """A check of each operator kind of a plan before its study runs: a warning for each
     kind whose head looks along another axis than +x, the forward axis of
@@ -113,11 +113,10 @@ def operator_hints(
             ours, best, best_deg = found
             hints.append(
                 f"operator kind {kind!r}: its head's +x axis points a median {ours:.0f}° away "
-                f"from its proxy in its first {end:.1f} s, its {best} axis {best_deg:.0f}°: "
-                "the pipeline takes +x as where the head looks (docs/conventions.md), so "
-                f"this kind's rays will not meet and alpha will stay low. If the model "
-                f"looks along {best}, turn its head poses so that +x points where the "
-                "person looks"
+                f"from its proxy in its first {end:.1f} s, its {best} axis {best_deg:.0f}°; "
+                "the pipeline takes +x as where the head looks (docs/conventions.md). If "
+                f"this model's head looks along {best}, its rays will not meet and alpha "
+                "will stay low: turn its head poses so that +x points where the person looks"
             )
     return hints
 
