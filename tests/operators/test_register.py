@@ -334,3 +334,26 @@ def test_aa_experiment_warns_of_a_kind_looking_along_another_axis(tmp_path) -> N
     warned = [line for line in done.stderr.splitlines() if "warning" in line]
     assert len(warned) == 1 and "operator kind 'webxr_head'" in warned[0], done.stderr
     assert "its -z axis" in warned[0] and "docs/conventions.md" in warned[0]
+
+
+@pytest.mark.parametrize("interval", [(3.0, 1.0), (math.nan, 2.0), "soon", (1.0,)])
+def test_a_look_away_that_is_no_interval_is_a_clear_error(straight, interval) -> None:
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.errors import TrialError
+    from adaptive_autonomy.presets import preset
+    from adaptive_autonomy.study.runner import operator_hints, run_trials
+
+    @dataclass
+    class Odd(Straight):
+        def distraction_interval(self):  # type: ignore[no-untyped-def, override]
+            return interval
+
+    register_kind("odd", Odd)
+    cfg = StudyConfig(subjects=1, trials=1, operators=("odd",), calibrate=False)
+    specs = plan_trials(cfg)
+    for run in (lambda: operator_hints(specs),
+                lambda: run_trials(specs, cfg, "recommended", preset("recommended"))):  # fmt: skip
+        with pytest.raises(TrialError) as e:
+            run()
+        assert "Odd.distraction_interval() returned" in str(e.value)
+        assert "must be None (no look away) or (start, end)" in str(e.value)

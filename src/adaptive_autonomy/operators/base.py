@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
@@ -44,4 +45,25 @@ def not_a_sample(operator: object, sample: object) -> str | None:
         f"{type(operator).__name__}.sample() returned {got}, not an "
         "adaptive_autonomy.pipeline.Sample(t, head, proxy) of adaptive_autonomy.geometry."
         "Poses (docs/study.md, 'An operator of your own')"
+    )
+
+
+def not_an_interval(operator: object, interval: object) -> str | None:
+    """What is wrong with what ``operator.distraction_interval()`` returned, or None when
+    it is None or ``(start, end)``: two numbers, ``start`` finite and ``end`` not before
+    it (``end`` may be inf: a look away that does not end)."""
+    if interval is None:
+        return None
+    try:
+        start, end = (float(x) for x in interval)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        got = f"{interval!r}"[:80]
+    else:
+        if math.isfinite(start) and end >= start:
+            return None
+        got = f"({start!r}, {end!r})"
+    return (
+        f"{type(operator).__name__}.distraction_interval() returned {got}: it must be None "
+        "(no look away) or (start, end) in seconds, start finite and end not before it "
+        "(docs/study.md, 'An operator of your own')"
     )

@@ -82,7 +82,7 @@ def operator_hints(
     :class:`~adaptive_autonomy.pipeline.Sample` of Poses, is raised at once as that
     trial's :class:`~adaptive_autonomy.errors.TrialError`, not after the study's first
     phase."""
-    from ..operators.base import not_a_sample
+    from ..operators.base import not_a_sample, not_an_interval
     from ..samples_io import axis_check
 
     first: dict[str, TrialSpec] = {}
@@ -99,7 +99,10 @@ def operator_hints(
             operator = spec.operator()
             operator.reset(robot, np.random.default_rng(spec.seed))
             interval = operator.distraction_interval()
-            end = seconds if interval is None else min(seconds, interval[0])
+            wrong = not_an_interval(operator, interval)
+            if wrong is not None:
+                raise TypeError(wrong)
+            end = seconds if interval is None else min(seconds, float(interval[0]))
             for k in range(int(end * rate_hz)):
                 sample = operator.sample(k / rate_hz, robot)
                 wrong = not_a_sample(operator, sample)

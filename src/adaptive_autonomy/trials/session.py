@@ -19,7 +19,7 @@ from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
-from ..operators.base import Operator, not_a_sample
+from ..operators.base import Operator, not_a_sample, not_an_interval
 from ..operators.latency import LatencyModel, LinkFaults
 from ..pipeline import Command, Mode, Pipeline, Sample
 from ..presets import default_inference, default_inference_speed, default_shared_speed, preset
@@ -236,7 +236,10 @@ class Session:
         if meter is None and cfg.trace:
             meter = TrialMeter()
         interval = self.operator.distraction_interval()
-        start, end = interval if interval is not None else (math.inf, math.inf)
+        wrong = not_an_interval(self.operator, interval)
+        if wrong is not None:
+            raise TypeError(wrong)
+        start, end = (math.inf, math.inf) if interval is None else map(float, interval)
         stop_at = end if cfg.stop_after_look_away else math.inf
         dt = cell.dt
         ticks = round(cfg.seconds / dt)
