@@ -281,3 +281,22 @@ def test_the_zenoh_distro_and_domain_come_from_the_flags_then_the_ros_environmen
     monkeypatch.setenv("ROS_DOMAIN_ID", "999")
     with pytest.raises(ConfigError, match="ROS_DOMAIN_ID"):
         domain_of(none)
+
+
+def test_the_study_summary_names_each_kinds_goals_met(capsys):
+    """aa experiment's last lines: per variant the goals, then per operator kind how many
+    it meets, so that a kind the method fails shows without opening the report (the
+    stored seed-2020 study of docs/study.md)."""
+    import json
+    from pathlib import Path
+
+    from adaptive_autonomy.cli.experiment import print_summary
+
+    root = Path(__file__).resolve().parents[1]
+    summary = json.loads((root / "docs/results/seed-2020/summary.json").read_text())
+    print_summary(summary)
+    lines = [x for x in capsys.readouterr().out.splitlines() if "by operator kind" in x]
+    assert len(lines) == len(summary["variants"])
+    kinds = summary["variants"]["recommended"]["safety_goals_by_kind"]
+    for kind, g in kinds.items():
+        assert f"{kind} {g['met']}/{g['of']}" in lines[-1]

@@ -142,6 +142,11 @@ def print_summary(summary: dict) -> None:
                 for k, g in sg["goals"].items()
             ]
             print(f"  safety goals {sg['met']}/{sg['of']} met: " + "; ".join(bits))
+        by_kind = v.get("safety_goals_by_kind") or {}
+        if len(by_kind) > 1:
+            print("  by operator kind (goals met; report.html has the figures): " + ", ".join(
+                f"{kind} {g['met']}/{g['of']}" for kind, g in by_kind.items()
+            ))  # fmt: skip
 
 
 def counts_text(counts: dict[str, int]) -> str:
