@@ -357,3 +357,20 @@ def test_a_look_away_that_is_no_interval_is_a_clear_error(straight, interval) ->
             run()
         assert "Odd.distraction_interval() returned" in str(e.value)
         assert "must be None (no look away) or (start, end)" in str(e.value)
+
+
+def test_aa_sweep_dry_run_warns_of_a_kind_looking_along_another_axis(tmp_path) -> None:
+    """A sweep's dry run tries its kinds too: the mistake shows before hours of trials."""
+    pytest.importorskip("mujoco")
+    (tmp_path / "webxr_ops.py").write_text(WEBXR_OPS.format(q=MINUS_Z_FORWARD.tolist()))
+    (tmp_path / "spec.toml").write_text(
+        '[base.study]\nsubjects = 2\ntrials = 2\nmodes = ["D"]\n'
+        '[grid]\noperator = ["webxr_head", "glance"]\nseed = [1, 2]\n'
+    )
+    done = _aa("sweep", "spec.toml", "--out", "o", "--dry-run", "--import", "webxr_ops.py",
+               cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "4 points" in done.stdout
+    warned = [line for line in done.stderr.splitlines() if "warning" in line]
+    assert len(warned) == 1 and "aa sweep: warning: operator kind 'webxr_head'" in warned[0]
+    assert not (tmp_path / "o").exists()

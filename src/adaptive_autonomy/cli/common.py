@@ -312,3 +312,25 @@ def add_distro_option(p: argparse.ArgumentParser, prefix: str = "") -> None:
         "humble writes no type hash and rmw_zenoh 0.1's attachment, as Humble's "
         "rmw_zenoh does; subscriptions take both either way",
     )
+
+
+def warn_operator_kinds(prog: str, trials: list[tuple[Any, int]]) -> None:
+    """Try each operator kind of these ``(TrialSpec, cups)`` before they run
+    (:func:`~adaptive_autonomy.study.runner.operator_hints`: its first trial of each
+    kind) and print its warnings; a model that raises or returns no Sample raises its
+    TrialError here. Without MuJoCo, nothing: the run itself says what is missing."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return
+    from ..study.runner import operator_hints
+
+    first: dict[str, tuple[Any, int]] = {}
+    for spec, cups in trials:
+        if spec.kind not in first or (
+            first[spec.kind][0].distraction is not None and spec.distraction is None
+        ):
+            first[spec.kind] = (spec, cups)
+    for spec, cups in first.values():
+        for hint in operator_hints([spec], cups):
+            print(f"{prog}: warning: {hint}", file=sys.stderr, flush=True)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -17,6 +16,7 @@ from .common import (
     parse_params,
     positive_int,
     progress_bar,
+    warn_operator_kinds,
 )
 from .sweep import add_executor_options, executor_from
 
@@ -27,7 +27,6 @@ if TYPE_CHECKING:
 
 def run(args: argparse.Namespace) -> int:
     from ..study.experiment import run_experiment
-    from ..study.runner import operator_hints
     from ..trials.config import StudyConfig, load_config
     from ..trials.protocol import plan_trials
 
@@ -57,8 +56,7 @@ def run(args: argparse.Namespace) -> int:
     if args.option:
         config = replace(config, recommended_inference=_with_options(config, args.option))
     t0 = time.monotonic()
-    for hint in operator_hints(plan_trials(config), config.cups):
-        print(f"aa experiment: warning: {hint}", file=sys.stderr, flush=True)
+    warn_operator_kinds("aa experiment", [(s, config.cups) for s in plan_trials(config)])
     executor = executor_from(args, 2, modules) if args.ray is not None else None
     try:
         summary = run_experiment(

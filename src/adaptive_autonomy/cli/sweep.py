@@ -9,7 +9,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .common import MissingTool, add_import_option, import_modules, positive_int, progress_bar
+from .common import (
+    MissingTool,
+    add_import_option,
+    import_modules,
+    positive_int,
+    progress_bar,
+    warn_operator_kinds,
+)
 
 
 def executor_from(args: argparse.Namespace, chunk: int, modules: list[str] | None = None) -> Any:
@@ -63,18 +70,11 @@ def run(args: argparse.Namespace) -> int:
         + (f" ({reuse} already in {out}, not run again)" if reuse else ""),
         flush=True,
     )
+    warn_operator_kinds("aa sweep", [(j[2], j[3].cups) for j in jobs])
     if args.dry_run:
         for p in spec.points:
             print(f"  point {p.index}: {p.label()} ({p.config.subjects * p.config.trials} trials)")
         return 0
-    from ..study.runner import operator_hints
-
-    kinds: dict[str, tuple[Any, int]] = {}  # kind -> its first trial, and its point's cups
-    for j in jobs:
-        kinds.setdefault(j[2].kind, (j[2], j[3].cups))
-    for spec_, cups in kinds.values():
-        for hint in operator_hints([spec_], cups):
-            print(f"aa sweep: warning: {hint}", file=sys.stderr, flush=True)
     executor = executor_from(args, chunk, modules)
     t0 = time.monotonic()
     try:
