@@ -17,6 +17,7 @@ import sys
 from collections import defaultdict
 from dataclasses import replace
 
+from adaptive_autonomy.cli.common import progress_bar
 from adaptive_autonomy.presets import preset
 from adaptive_autonomy.study.runner import cell_for, run_trial
 from adaptive_autonomy.trials.config import StudyConfig
@@ -56,12 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     behaviour = preset("recommended")
     sums: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
     specs = [s for s in plan_trials(config) if s.distractor and s.mode == args.mode]
+    progress_bar("trials", 0, len(specs))
     for n, spec in enumerate(specs, start=1):
         parts = split_trial(spec, config, behaviour, config.alpha_threshold)
         for kind in (spec.kind, "all"):
             sums[kind] = [a + b for a, b in zip(sums[kind], parts, strict=True)]
-        print(f"\r{n}/{len(specs)} trials", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
+        progress_bar("trials", n, len(specs))
     print(f"seed {args.seed}, mode {args.mode}, recommended: distracted path [m] and share")
     print("| kind | " + " | ".join(PARTS) + " |")
     print("| --- |" + " --- |" * len(PARTS))

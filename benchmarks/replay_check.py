@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from adaptive_autonomy.cli.common import progress_bar
 from adaptive_autonomy.operators.recorded import RecordedOperator, from_arrays
 from adaptive_autonomy.presets import preset
 from adaptive_autonomy.sim import Cell
@@ -95,10 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     specs = plan_trials(config)[: args.limit]
     cell = Cell()
     tapes = []
+    progress_bar("taped", 0, len(specs))
     for i, spec in enumerate(specs):
         tapes.append((spec, *tape(spec, config, cell)))
-        print(f"\rtaped {i + 1}/{len(specs)}", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
+        progress_bar("taped", i + 1, len(specs))
     stored = ROOT / "docs" / "results" / f"seed-{args.seed}" / "summary.json"
     closed = json.loads(stored.read_text())["variants"] if stored.exists() else {}
     table: dict[str, dict[str, Any]] = {}
@@ -112,8 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                                       ["D", "I", "S"], behaviour, name, spec.subject * 100
                                       + spec.trial, spec.seed, rec.source)  # fmt: skip
             outcomes += [tr.outcome for tr in trials]
-            print(f"\r{name}: {k + 1}/{len(tapes)}", end="", file=sys.stderr, flush=True)
-        print(file=sys.stderr)
+            progress_bar(name, k + 1, len(tapes))
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp)
             write_trials(folder / "trials.csv", outcomes)

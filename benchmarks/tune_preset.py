@@ -34,6 +34,7 @@ from adaptive_autonomy.cli.common import (
     add_import_option,
     import_modules,
     parse_params,
+    progress_bar,
 )
 from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
@@ -49,12 +50,12 @@ def paired_times(config: StudyConfig, behaviour: Preset) -> dict[str, list[tuple
     """Every focused trial's completion time in I and in D (same trial), per kind."""
     times: dict[str, list[tuple[float, float]]] = defaultdict(list)
     specs = [s for s in plan_trials(config) if not s.distractor]
+    progress_bar("focused trials", 0, len(specs))
     for n, spec in enumerate(specs, start=1):
         rows = [run_trial(replace(spec, mode=m), config, "paired", behaviour).row for m in "ID"]
         t = [float(r["completion_time_s"]) for r in rows]
         times[spec.kind].append((t[0], t[1]))
-        print(f"\r{n}/{len(specs)} focused trials", end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
+        progress_bar("focused trials", n, len(specs))
     return times
 
 
@@ -139,11 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as scratch:
         summary = run_experiment(
             config, args.out or scratch, jobs=args.jobs, figures=False, recommended=behaviour,
-            progress=lambda name, done, total: print(
-                f"\r{name}: {done}/{total}", end="", file=sys.stderr, flush=True
-            ),
+            progress=progress_bar,
         )  # fmt: skip
-    print(file=sys.stderr)
     # The tables of docs/study.md: the goals of both variants, then the recommended per kind.
     print(goals_markdown(summary))
     print(kinds_markdown(summary, "recommended"))
