@@ -145,3 +145,34 @@ def test_a_parquet_recording_is_scored_the_same(tmp_path: Path) -> None:
     _, from_pq = _aa("infer", str(pq_path), "-o", str(tmp_path / "b.csv"), "--label",
                      "distracted")  # fmt: skip
     assert from_csv.splitlines()[-1] == from_pq.splitlines()[-1]
+
+
+def test_samples_dropped_for_a_repeated_stamp_are_not_scored(tmp_path: Path, capsys) -> None:
+    """Stamps rounded coarser than the rate repeat: the pipeline drops each repeat and
+    keeps its last command, so a repeat is no alarm. The recording scores as the same
+    recording without its repeated rows (before, each counted with alpha 0, as a false
+    alarm)."""
+    path, _ = _labelled(tmp_path)
+    lines = path.read_text().splitlines()
+    # Every fifth row takes the stamp of the one before it.
+    rows = [line.split(",") for line in lines[1:]]
+    for i in range(5, len(rows), 5):
+        rows[i][0] = rows[i - 1][0]
+    coarse = tmp_path / "coarse.csv"
+    coarse.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    kept = [r for i, r in enumerate(rows) if i == 0 or i % 5 != 0]
+    without = tmp_path / "without.csv"
+    without.write_text("\n".join([lines[0], *(",".join(r) for r in kept)]) + "\n")
+    n = len(rows) - len(kept)
+    code, text = _aa("infer", str(coarse), "-o", str(tmp_path / "c.csv"), "--label",
+                     "distracted")  # fmt: skip
+    assert code == 0
+    err = capsys.readouterr().err
+    assert f"{n} of {len(rows)} samples repeat the stamp of the one before" in err
+    line = text.splitlines()[-1]
+    assert line.endswith(f"; {n} samples dropped for their stamps are not scored")
+    code, plain = _aa("infer", str(without), "-o", str(tmp_path / "w.csv"), "--label",
+                      "distracted")  # fmt: skip
+    assert code == 0
+    figures = line.split(f"; {n} samples dropped")[0].split("samples away, ")[1]
+    assert figures == plain.splitlines()[-1].split("samples away, ")[1]

@@ -350,7 +350,16 @@ def unit_hints(t: FloatArray, head_pos: FloatArray) -> list[str]:
     dt = np.diff(ts)
     gaps = dt[dt > 0.0]
     back = int(np.count_nonzero(dt <= 0.0))
-    if back > max(1, dt.size // 100):
+    repeats = int(np.count_nonzero(dt == 0.0))
+    if back > max(1, dt.size // 100) and repeats == back:
+        least = f"{float(gaps.min()):.3g} s" if gaps.size else "-"
+        hints.append(
+            f"{repeats} of {t.size} samples repeat the stamp of the one before (the stamps are "
+            f"{least} apart at the least: a clock coarser than the samples' rate, or stamps "
+            "rounded?): each is dropped (BAD_TIME), as the pipeline drops a duplicate live, "
+            "and left out of --label's scores; stamps as fine as the samples keep them all"
+        )
+    elif back > max(1, dt.size // 100):
         hints.append(
             f"{back} of {t.size} samples do not come after the one before in t (not sorted? "
             "repeated stamps?): each is rejected (BAD_TIME)"

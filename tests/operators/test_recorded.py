@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from adaptive_autonomy.errors import ConfigError, DataFormatError
-from adaptive_autonomy.operators.recorded import RecordedOperator, cup_from, from_arrays
+from adaptive_autonomy.operators.recorded import (
+    RecordedOperator,
+    cup_from,
+    from_arrays,
+    repeated_times,
+)
 from adaptive_autonomy.samples_io import SAMPLE_COLUMNS
 
 
@@ -65,10 +70,10 @@ def test_bad_poses_are_kept_for_the_pipeline_to_reject() -> None:
     ("change", "said"),
     [
         (lambda a: a["t"].__setitem__(3, a["t"][1]), "sample 4 (t = 3.1"),
-        (lambda a: a["t"].__setitem__(2, a["t"][1]), "sample 3"),
         (lambda a: a["t"].__setitem__(slice(1, None), math.nan), "2 samples or more"),
+        (lambda a: a["t"].__setitem__(slice(None), 1.0), "at 2 times or more"),
     ],
-    ids=["back", "repeated", "one-time"],
+    ids=["back", "one-sample", "one-time"],
 )
 def test_a_recording_out_of_order_or_too_short_is_refused_with_the_row(change, said) -> None:
     a = _arrays(5)
@@ -76,6 +81,19 @@ def test_a_recording_out_of_order_or_too_short_is_refused_with_the_row(change, s
     with pytest.raises(DataFormatError) as e:
         from_arrays(**a, source="r.csv")
     assert said in str(e.value) and "r.csv" in str(e.value)
+
+
+def test_a_repeated_time_plays_its_last_sample() -> None:
+    """A recorder whose clock is coarser than its rate repeats times: sample and hold plays
+    the last row of each repeated time (before, such a recording was refused)."""
+    a = _arrays(5)
+    a["t"][2] = a["t"][1]  # rows 1 and 2 at 0.1 s
+    rec = from_arrays(**a)
+    assert repeated_times(rec) == 1 and repeated_times(from_arrays(**_arrays(5))) == 0
+    op = RecordedOperator(rec)
+    assert op.sample(0.1, None).head.position[2] == 1.6 + 2  # type: ignore[arg-type]
+    assert op.sample(0.15, None).head.position[2] == 1.6 + 2  # type: ignore[arg-type]
+    assert op.sample(0.05, None).head.position[2] == 1.6  # type: ignore[arg-type]
 
 
 def test_the_cup_is_the_recordings_else_where_the_proxy_ends() -> None:

@@ -224,7 +224,13 @@ def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
         + "\n".join(f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for t in (0.0, 0.02, 0.01))
         + "\n"
     )  # fmt: skip
+    (tmp_path / "rep.csv").write_text(  # a clock of 10 ms at 120 Hz: times repeat
+        ",".join(SAMPLE_COLUMNS) + "\n"
+        + "\n".join(f"{round(k / 120, 2)},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for k in range(60))
+        + "\n"
+    )  # fmt: skip
     cases = [
+        (("sim", "--trace", "rep.csv", "--seconds", "0.6"), 0, "10 of 60 samples repeat the time"),
         (("sim", "--label", "distracted"), 2, "are for recorded operators (--trace)"),
         (("sim", "--out", "x"), 2, "are for recorded operators (--trace)"),
         (("sim", "--jobs", "2"), 2, "are for recorded operators (--trace)"),

@@ -145,3 +145,28 @@ def test_the_faults_are_injected_as_configured():
     with pytest.raises(ConfigError):
         LinkFaults(loss=1.0)
     assert math.isclose(LinkFaults().burst_s, 0.3)
+
+
+def test_duplicates_the_pipeline_drops_are_no_false_alarms():
+    """A duplicated sample changes nothing live (the command before it stands), so a
+    study trial's figures are those of the trial without the duplicates, to the bit:
+    before, each dropped duplicate was measured with its rejected estimate's alpha of 0,
+    and 30 % duplicates read as 22-27 % false alarms and a mean alpha of 0.75."""
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.presets import preset
+    from adaptive_autonomy.study.runner import run_trials
+    from adaptive_autonomy.trials.config import StudyConfig
+    from adaptive_autonomy.trials.protocol import plan_trials
+
+    rows, tables = [], []
+    for dup in (0.0, 0.3):
+        cfg = StudyConfig(seed=7, calibrate=False, faults=LinkFaults(duplicate=dup))
+        focused = [s for s in plan_trials(cfg) if not s.distractor][:2]
+        out = run_trials(focused, cfg, "recommended", preset("recommended"))
+        rows.append([(o.row["completion_time_s"], o.row["mean_alpha"],
+                      o.row["false_alarm_share"]) for o in out])  # fmt: skip
+        tables.append([o.samples for o in out])
+    assert rows[1] == rows[0]
+    assert all(r[2] == 0.0 for r in rows[1]), rows[1]
+    for a, b in zip(*tables, strict=True):
+        assert np.array_equal(a, b)

@@ -84,9 +84,12 @@ def _number(x: float) -> str:
 def score_label(away: np.ndarray, output: Path, column: str) -> str:
     """The detection figures of the estimates in ``output`` against ``away`` (the 0/1
     column ``column`` of the input), as one line."""
+    import numpy as np
+
     from ..attention import LOW
     from ..errors import DataFormatError
     from ..samples_io import read_estimates
+    from ..status import Status
     from ..study.stats import detection
 
     est = read_estimates(output)
@@ -94,7 +97,12 @@ def score_label(away: np.ndarray, output: Path, column: str) -> str:
         raise DataFormatError(
             f"the label has {away.size} rows and the estimates {est['alpha'].size}"
         )
-    d = detection(est["t"], est["alpha"], away, LOW)
+    # A sample dropped for its stamp (a repeat, a late one) changes nothing live: the
+    # pipeline keeps the command before it. Its alpha of 0 is no alarm, so it is not
+    # scored (a sample rejected for its poses is: the arm holds then).
+    taken = (est["status"] & int(Status.BAD_TIME)) == 0
+    dropped = int(taken.size - np.count_nonzero(taken))
+    d = detection(est["t"][taken], est["alpha"][taken], away[taken], LOW)
     never = sum(1 for x in d.drop_s if x == float("inf"))
     drop = f"median {d.median_drop_s:.3f} s" if d.looks and never * 2 < d.looks else "never"
     return (
@@ -104,6 +112,7 @@ def score_label(away: np.ndarray, output: Path, column: str) -> str:
         f"{d.settle_s:g} s back from each look away, the recovery); alpha < {LOW} after a "
         f"look away starts: {drop} "
         f"(never in {never} of {d.looks})"
+        + (f"; {dropped} samples dropped for their stamps are not scored" if dropped else "")
     )
 
 

@@ -97,9 +97,17 @@ def _modes(text: str) -> list[str]:
     return modes
 
 
+def _resolution(t: Any) -> str:
+    """The least positive step between times, as text: the clock's resolution, [s]."""
+    steps = np.diff(t)
+    steps = steps[steps > 0.0]
+    return f"{float(steps.min()):.3g} s" if steps.size else "-"
+
+
 def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]) -> None:
     """Each --trace in each mode (and its floor, when it looks away); with --out, the
     trials and samples of them all into a folder that ``aa analyze`` reads."""
+    from ..operators.recorded import repeated_times
     from ..presets import preset
     from ..samples_io import axis_hints
     from ..study.recorded import KIND, is_bag, read_recording, run_recordings
@@ -118,6 +126,16 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
     jobs, heads = [], []
     for i, recording in enumerate(recordings):
         step = float(np.median(np.diff(recording.t)))
+        repeats = repeated_times(recording)
+        if repeats:  # a coarse clock: its rows' mean rate, not the clock's step
+            step = recording.duration / (recording.t.size - 1)
+            print(
+                f"aa sim: warning: {recording.source}: {repeats} of {recording.t.size} samples "
+                f"repeat the time of the one before (stamps {_resolution(recording.t)} apart "
+                f"at the least: a clock coarser than the samples' rate?): each repeated time "
+                f"plays its last sample, at the rows' mean rate, {1.0 / step:.4g} Hz",
+                file=sys.stderr,
+            )
         rate = round(1.0 / step, 6)
         if not 1.0 <= rate <= 1000.0:
             raise UsageError(

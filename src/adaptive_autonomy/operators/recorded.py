@@ -34,7 +34,7 @@ class Recording:
     """An operator's recorded samples, time from the first one.
 
     Attributes:
-        t: Shape (N,), increasing, ``t[0] == 0``, [s].
+        t: Shape (N,), not decreasing, ``t[0] == 0``, [s].
         head_pos, head_wxyz, proxy_pos, proxy_wxyz: Shapes (N, 3), (N, 4), (N, 3),
             (N, 4); quaternions (w, x, y, z). Bad poses (NaN, zeros) are kept: the
             pipeline rejects them and the arm holds, as it would live.
@@ -106,26 +106,31 @@ def from_arrays(
     source: str = "recording",
 ) -> Recording:
     """A :class:`Recording` from samples in the order they were recorded: rows without a
-    finite time are left out (with their labels); the times must then increase.
+    finite time are left out (with their labels); the times must then not go back. A
+    time may repeat (a recorder whose clock is coarser than its rate, or stamps rounded to
+    10 ms at 120 Hz): sample and hold then plays the last row of each repeated time
+    (:func:`repeated_times` counts them, for a warning).
 
     Raises:
-        DataFormatError: for times that go back or repeat (naming the row), or fewer than
-            two samples with a time.
+        DataFormatError: for times that go back (naming the row), or fewer than two
+            samples with a time.
     """
     t = np.asarray(t, dtype=np.float64)
     keep = np.isfinite(t)
     rows = np.flatnonzero(keep)
     t = t[keep]
     steps = np.diff(t)
-    if steps.size and not np.all(steps > 0.0):
-        k = int(np.argmax(steps <= 0.0)) + 1
+    if steps.size and not np.all(steps >= 0.0):
+        k = int(np.argmax(steps < 0.0)) + 1
         raise DataFormatError(
             f"{source}: sample {int(rows[k]) + 1} (t = {float(t[k])!r} s) does not come after "
             f"the one before it (t = {float(t[k - 1])!r} s): a recording plays in the order of "
             "its times"
         )
-    if t.size < 2:
-        raise DataFormatError(f"{source}: a recording needs 2 samples or more with a finite t")
+    if t.size < 2 or t[-1] == t[0]:
+        raise DataFormatError(
+            f"{source}: a recording needs 2 samples or more with a finite t, at 2 times or more"
+        )
     return Recording(
         t - t[0],
         np.asarray(head_pos, dtype=np.float64)[keep],
@@ -136,6 +141,12 @@ def from_arrays(
         cup,
         source,
     )
+
+
+def repeated_times(recording: Recording) -> int:
+    """How many samples have the same time as the one before them: only the last of each
+    repeated time is played."""
+    return int(np.count_nonzero(np.diff(recording.t) == 0.0))
 
 
 class RecordedOperator:

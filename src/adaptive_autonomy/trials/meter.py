@@ -149,7 +149,12 @@ class TrialMeter:
     def on_sample(
         self, t: float, command: Command, robot: RobotState | None, distracted: bool
     ) -> None:
-        """One pipeline step at time ``t`` [s]."""
+        """One pipeline step at time ``t`` [s]. A step whose sample the pipeline dropped
+        (a duplicate or late stamp: ``command.dropped``) is not measured: the command
+        before it stands, so its rejected estimate's alpha of 0 is no alarm, and counting
+        it would read a link's duplicates as false alarms."""
+        if command.dropped:
+            return
         u = command.user
         self._rows.append(
             (t, u.alpha, u.distance, u.sigma_n, float(distracted),

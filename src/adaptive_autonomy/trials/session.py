@@ -142,7 +142,8 @@ class SessionResult:
         time_s: Time of the first success (or the episode's end), [s].
         path_length_m: Distance the TCP travelled, [m].
         peak_speed_mps: Highest TCP speed, [m/s].
-        mean_alpha: Mean confidence over the delivered samples.
+        mean_alpha: Mean confidence over the delivered samples that the pipeline took
+            (not over those it dropped for their stamps: the command before stood).
         samples: Samples delivered to the pipeline.
         ticks: Control ticks run.
         trace: With ``SessionConfig.trace``: the per-tick and per-sample traces.
@@ -260,7 +261,7 @@ class Session:
         assert command is not None  # the hold command _rollout starts with
         made: list[Sample] = []
         shown: Sample | None = None  # the last sample delivered: the markers show it
-        next_send = next_delivery = delivered = done = 0
+        next_send = next_delivery = delivered = taken = done = 0
         alpha_sum = path = peak = 0.0
         success_t: float | None = None
         px, py, pz = cell.tcp_position().tolist()
@@ -298,8 +299,10 @@ class Session:
                     next_delivery += 1
                     sample = made[index]
                     command = rollout.deliver(sample, robot, received=arrived)
-                    alpha_sum += command.user.alpha
                     delivered += 1
+                    if not command.dropped:  # (a dropped one's command stands)
+                        alpha_sum += command.user.alpha
+                        taken += 1
                 shown = sample
             t_end = (tick + 1) * dt
             tcp = rollout.tick(t_end, now=now)
@@ -328,7 +331,7 @@ class Session:
             time_s=success_t if success_t is not None else done * dt,
             path_length_m=path,
             peak_speed_mps=peak,
-            mean_alpha=alpha_sum / delivered if delivered else 0.0,
+            mean_alpha=alpha_sum / taken if taken else 0.0,
             samples=delivered,
             ticks=done,
             trace=trace,
