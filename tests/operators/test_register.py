@@ -277,20 +277,28 @@ def test_a_kind_looking_along_another_axis_is_pointed_out_before_its_study(strai
         assert operator_hints(plan_trials(every)) == [], seed
 
 
-def test_a_sample_that_is_no_sample_is_a_clear_error(straight) -> None:
+def _errors_before_and_in_the_study(kind: str, cls: type) -> list[str]:
+    """The TrialError of a one-trial study of ``cls``: from the check before the study
+    (operator_hints), and from the trial itself (run_trials)."""
     pytest.importorskip("mujoco")
     from adaptive_autonomy.errors import TrialError
     from adaptive_autonomy.presets import preset
     from adaptive_autonomy.study.runner import operator_hints, run_trials
 
-    register_kind("tuples", Tuples)
-    cfg = StudyConfig(subjects=1, trials=1, operators=("tuples",), calibrate=False)
+    register_kind(kind, cls)
+    cfg = StudyConfig(subjects=1, trials=1, operators=(kind,), calibrate=False)
     specs = plan_trials(cfg)
+    texts = []
     for run in (lambda: operator_hints(specs),
                 lambda: run_trials(specs, cfg, "recommended", preset("recommended"))):  # fmt: skip
         with pytest.raises(TrialError) as e:
             run()
-        text = str(e.value)
+        texts.append(str(e.value))
+    return texts
+
+
+def test_a_sample_that_is_no_sample_is_a_clear_error(straight) -> None:
+    for text in _errors_before_and_in_the_study("tuples", Tuples):
         assert "operator kind 'tuples'" in text
         assert "Tuples.sample() returned a tuple, not an adaptive_autonomy.pipeline" in text
 
@@ -338,25 +346,14 @@ def test_aa_experiment_warns_of_a_kind_looking_along_another_axis(tmp_path) -> N
 
 @pytest.mark.parametrize("interval", [(3.0, 1.0), (math.nan, 2.0), "soon", (1.0,)])
 def test_a_look_away_that_is_no_interval_is_a_clear_error(straight, interval) -> None:
-    pytest.importorskip("mujoco")
-    from adaptive_autonomy.errors import TrialError
-    from adaptive_autonomy.presets import preset
-    from adaptive_autonomy.study.runner import operator_hints, run_trials
-
     @dataclass
     class Odd(Straight):
         def distraction_interval(self):  # type: ignore[no-untyped-def, override]
             return interval
 
-    register_kind("odd", Odd)
-    cfg = StudyConfig(subjects=1, trials=1, operators=("odd",), calibrate=False)
-    specs = plan_trials(cfg)
-    for run in (lambda: operator_hints(specs),
-                lambda: run_trials(specs, cfg, "recommended", preset("recommended"))):  # fmt: skip
-        with pytest.raises(TrialError) as e:
-            run()
-        assert "Odd.distraction_interval() returned" in str(e.value)
-        assert "must be None (no look away) or (start, end)" in str(e.value)
+    for text in _errors_before_and_in_the_study("odd", Odd):
+        assert "Odd.distraction_interval() returned" in text
+        assert "must be None (no look away) or (start, end)" in text
 
 
 def test_aa_sweep_dry_run_warns_of_a_kind_looking_along_another_axis(tmp_path) -> None:
