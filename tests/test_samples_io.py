@@ -449,3 +449,23 @@ def test_aa_infer_refuses_a_frame_for_a_bag(tmp_path, capsys) -> None:
     assert main(["infer", str(tmp_path / "x.mcap"), "-o", str(tmp_path / "e.csv"),
                  "--frame", "unity"]) == 2  # fmt: skip
     assert "--frame is for a CSV or Parquet input" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_aa_infer_says_why_samples_were_rejected(tmp_path, capsys, engine) -> None:
+    """The summary line counts the rejected samples by reason (before, only "720
+    rejected": a trace without the proxy's orientation said no more than that), whole or
+    chunk by chunk."""
+    if engine == "compiled" and not compiled_available():
+        pytest.skip("the compiled engine needs numba (extra [fast])")
+    from adaptive_autonomy.cli import main
+
+    m = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.0).samples.to_matrix()
+    m[5:9, 1] = np.nan  # 4 heads without a position
+    m[20:30, 11:15] = 0.0  # 10 proxies without an orientation
+    m[40, 0] = m[39, 0]  # 1 repeated stamp
+    write_samples(tmp_path / "s.csv", SampleArrays.from_matrix(m))
+    assert main(["infer", str(tmp_path / "s.csv"), "-o", str(tmp_path / "e.csv"),
+                 "--engine", engine]) == 0  # fmt: skip
+    line = capsys.readouterr().out.splitlines()[-1]
+    assert ": 15 rejected (4 for the head, 10 for the proxy, 1 for their time; a pose is " in line

@@ -37,7 +37,7 @@ from .samples_io import (
     unit_hints,
     write_estimates,
 )
-from .status import REJECTED
+from .status import REJECTED, Status
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -56,6 +56,36 @@ class InferSummary:
     mean_alpha: float
     chunked: bool
     hints: tuple[str, ...] = ()
+    #: The rejected samples by reason: (head, proxy, time), a sample counted for each of
+    #: its reasons.
+    rejected_by: tuple[int, int, int] = (0, 0, 0)
+
+
+def rejected_by(status: Any) -> tuple[int, int, int]:
+    """How many of these statuses reject their sample for its head, for its proxy and for
+    its time (``Status.INVALID_HEAD``, ``INVALID_PROXY``, ``BAD_TIME``)."""
+    st = np.asarray(status)
+    return tuple(  # type: ignore[return-value]
+        int(np.count_nonzero(st & int(flag)))
+        for flag in (Status.INVALID_HEAD, Status.INVALID_PROXY, Status.BAD_TIME)
+    )
+
+
+def rejected_text(counts: tuple[int, int, int]) -> str:
+    """The reasons of :func:`rejected_by` in words, "" when none: what a user checks."""
+    head, proxy, time = counts
+    why = [
+        *([f"{head} for the head"] if head else []),
+        *([f"{proxy} for the proxy"] if proxy else []),
+        *([f"{time} for their time"] if time else []),
+    ]
+    if not why:
+        return ""
+    text = " (" + ", ".join(why)
+    if head or proxy:
+        text += "; a pose is rejected for a position or quaternion that is not finite, or a "
+        text += "zero quaternion"
+    return text + ")"
 
 
 def surface_hints(config: InferenceConfig, target_z: FloatArray, status: Any) -> list[str]:
@@ -141,8 +171,9 @@ def infer_file(
         *surface_hints(config, est.target[:, 2], est.status),
     )
     return InferSummary(
-        len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False, hints
-    )
+        len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False, hints,
+        rejected_by(est.status),
+    )  # fmt: skip
 
 
 def _chunks(
@@ -203,6 +234,7 @@ def _chunked(
     n = t.shape[0]
     writer = _EstimatesWriter(output)
     rejected, alpha_sum, done = 0, 0.0, 0
+    why = [0, 0, 0]
     hints: list[str] = []
 
     def first_checked(
@@ -220,6 +252,7 @@ def _chunked(
             if done == 0:
                 hints.extend(surface_hints(config, est.target[:, 2], est.status))
             rejected += int(np.count_nonzero(est.status & REJECTED))
+            why = [a + b for a, b in zip(why, rejected_by(est.status), strict=True)]
             alpha_sum += float(est.alpha.sum())
             writer.add(est)
             done += len(est)
@@ -227,7 +260,9 @@ def _chunked(
                 progress(done, n)
     finally:
         writer.close()
-    return InferSummary(n, rejected, alpha_sum / n if n else 0.0, True, tuple(hints))
+    return InferSummary(
+        n, rejected, alpha_sum / n if n else 0.0, True, tuple(hints), (why[0], why[1], why[2])
+    )
 
 
 def _parquet_source(path: Path) -> tuple[FloatArray, Iterator[Any]] | None:

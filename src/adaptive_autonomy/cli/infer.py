@@ -16,6 +16,7 @@ from .common import UsageError, add_inference_options, inference_config
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..infer_io import rejected_by, rejected_text
     from ..status import REJECTED
     from ..transport.record import is_bag as bag_path
 
@@ -56,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
         write_estimates(args.output, est, progress)
         n, rejected = len(est), int(np.count_nonzero(est.status & REJECTED))
         mean_alpha = float(est.alpha.mean()) if n else 0.0
+        why = rejected_by(est.status)
     else:
         from ..infer_io import infer_file
 
@@ -63,11 +65,15 @@ def run(args: argparse.Namespace) -> int:
             source, args.output, cfg, engine=args.engine, progress=progress, frame=args.frame
         )
         n, rejected, mean_alpha = done.samples, done.rejected, done.mean_alpha
+        why = done.rejected_by
         for hint in done.hints:
             print(f"aa infer: warning: {hint}", file=sys.stderr)
     if progress is not None and n > 200_000:
         print(file=sys.stderr)
-    print(f"{n} samples -> {args.output}: {rejected} rejected, mean alpha {mean_alpha:.3f}")
+    print(
+        f"{n} samples -> {args.output}: {rejected} rejected{rejected_text(why)}, mean alpha "
+        f"{mean_alpha:.3f}"
+    )
     if away is not None:
         print(score_label(away, args.output, args.label))
     return 0
