@@ -13,6 +13,7 @@ from adaptive_autonomy.operators.recorded import (
     RecordedOperator,
     cup_from,
     from_arrays,
+    invalid_poses,
     repeated_times,
 )
 from adaptive_autonomy.samples_io import SAMPLE_COLUMNS
@@ -64,6 +65,13 @@ def test_bad_poses_are_kept_for_the_pipeline_to_reject() -> None:
     a["head_pos"][1] = math.nan
     op = RecordedOperator(from_arrays(**a))
     assert not op.sample(0.1, None).head.is_valid()  # type: ignore[arg-type]
+    a["proxy_wxyz"][:] = 0.0  # no orientation at all
+    a["proxy_wxyz"][2, 0] = math.inf
+    rec = from_arrays(**a)
+    assert invalid_poses(rec) == (1, 3)
+    ops = RecordedOperator(rec)
+    assert [ops.sample(t, None).proxy.is_valid() for t in (0.0, 0.1, 0.2)] == [False] * 3  # type: ignore[arg-type]
+    assert invalid_poses(from_arrays(**_arrays(3))) == (0, 0)
 
 
 @pytest.mark.parametrize(

@@ -229,8 +229,18 @@ def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
         + "\n".join(f"{round(k / 120, 2)},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for k in range(60))
         + "\n"
     )  # fmt: skip
+    (tmp_path / "noq.csv").write_text(  # the proxy without an orientation
+        ",".join(SAMPLE_COLUMNS) + "\n"
+        + "\n".join(f"{k / 90},0,0,1.6,1,0,0,0,0.5,0,0.2,0,0,0,0" for k in range(30))
+        + "\n"
+    )  # fmt: skip
     cases = [
         (("sim", "--trace", "rep.csv", "--seconds", "0.6"), 0, "10 of 60 samples repeat the time"),
+        (
+            ("sim", "--trace", "noq.csv", "--seconds", "0.4"),
+            0,
+            "of 30 samples, 0 have a head pose and 30 a proxy pose that the pipeline rejects",
+        ),
         (("sim", "--label", "distracted"), 2, "are for recorded operators (--trace)"),
         (("sim", "--out", "x"), 2, "are for recorded operators (--trace)"),
         (("sim", "--jobs", "2"), 2, "are for recorded operators (--trace)"),

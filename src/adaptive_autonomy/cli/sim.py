@@ -107,7 +107,7 @@ def _resolution(t: Any) -> str:
 def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]) -> None:
     """Each --trace in each mode (and its floor, when it looks away); with --out, the
     trials and samples of them all into a folder that ``aa analyze`` reads."""
-    from ..operators.recorded import repeated_times
+    from ..operators.recorded import invalid_poses, repeated_times
     from ..presets import preset
     from ..samples_io import axis_hints
     from ..study.recorded import KIND, is_bag, read_recording, run_recordings
@@ -142,6 +142,15 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
                 f"{recording.source}: its samples are a median {step:.3g} apart in t, read as "
                 "seconds (a tracker samples every 1 ms to 1 s): convert t to seconds if it is "
                 "in other units"
+            )
+        bad_head, bad_proxy = invalid_poses(recording)
+        if bad_head or bad_proxy:
+            print(
+                f"aa sim: warning: {recording.source}: of {recording.t.size} samples, "
+                f"{bad_head} have a head pose and {bad_proxy} a proxy pose that the pipeline "
+                "rejects (a position or quaternion not finite, or a zero quaternion): the "
+                "arm holds while it gets them",
+                file=sys.stderr,
             )
         head, cup = _cup(args, cell, recording, rate)
         for hint in axis_hints(

@@ -149,6 +149,20 @@ def repeated_times(recording: Recording) -> int:
     return int(np.count_nonzero(np.diff(recording.t) == 0.0))
 
 
+def invalid_poses(recording: Recording) -> tuple[int, int]:
+    """How many samples' head and proxy poses the pipeline rejects (as
+    :meth:`~adaptive_autonomy.geometry.Pose.is_valid`: a position or quaternion not
+    finite, or a zero quaternion): the arm holds while it gets them."""
+
+    def bad(pos: FloatArray, wxyz: FloatArray) -> int:
+        ok = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(wxyz), axis=1)
+        ok &= np.any(wxyz != 0.0, axis=1)
+        return int(np.count_nonzero(~ok))
+
+    r = recording
+    return bad(r.head_pos, r.head_wxyz), bad(r.proxy_pos, r.proxy_wxyz)
+
+
 class RecordedOperator:
     """Plays a :class:`Recording` as an operator (the ``Operator`` protocol): at time t
     the latest recorded sample at or before t (sample and hold: no pose is made up
