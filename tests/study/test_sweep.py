@@ -221,6 +221,42 @@ def test_the_table_has_every_trial_with_its_point(straight: tuple[Path, list[dic
             assert cell["false_alarm_share"] == ""
 
 
+#: Points that each set another parameter (examples/sweep-faults.toml, small).
+LISTED = """
+[base.study]
+subjects = 1
+trials = 2
+modes = ["D", "I"]
+[[points]]
+"faults.loss" = 0.3
+[[points]]
+"faults.duplicate" = 0.3
+[[points]]
+"inference.window_s" = 0.2
+[sweep]
+floors = false
+bootstrap = 200
+"""
+
+
+def test_points_that_set_different_parameters_keep_every_column(tmp_path: Path) -> None:
+    """Each row and summary line has every swept parameter, the point's own value or its
+    study's (before, the table took its columns from the first row and lost the others,
+    and the figures raised KeyError); the figures are drawn against the points."""
+    run_sweep(parse_spec(LISTED), tmp_path, LocalExecutor(1, chunk=2))
+    rows = _table(tmp_path)
+    cols = ("p_faults_loss", "p_faults_duplicate", "p_inference_window_s")
+    # (the recommended preset's window is 0.3 s)
+    want = {0: (0.3, 0.0, 0.3), 1: (0.0, 0.3, 0.3), 2: (0.0, 0.0, 0.2)}
+    assert {r["point"] for r in rows} == {0, 1, 2}
+    for r in rows:
+        assert tuple(r[c] for c in cols) == want[r["point"]], r
+    head = (tmp_path / "summary.csv").read_text().splitlines()[0].split(",")
+    assert all(c in head for c in cols)
+    figures = sorted(p.name for p in (tmp_path / "figures").iterdir())
+    assert figures and all(name.endswith("_vs_point.png") for name in figures), figures
+
+
 def test_each_floor_runs_once_and_every_trial_of_it_has_it(tmp_path: Path) -> None:
     """Points that differ only in the preset share their floors (the oracle runs the
     trial in D with the tracking stopped): each runs once, and every distracted trial

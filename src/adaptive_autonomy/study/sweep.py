@@ -511,12 +511,45 @@ def _write_json(path: Path, data: Any) -> None:
     tmp.replace(path)
 
 
+def point_params(spec: SweepSpec, point: Point) -> dict[str, Any]:
+    """Every swept parameter of the spec at this point, as ``p_<name>`` columns: its own
+    value where the point sets it, else its study's (a list of points that each set
+    another parameter: faults.loss at one, faults.duplicate at the next)."""
+    own = point.params
+    return {
+        f"p_{_column(k)}": _param_value(own[k] if k in own else _base_value(point, k))
+        for k in spec.swept
+    }
+
+
+def _base_value(point: Point, name: str) -> Any:
+    """The value of a parameter that ``point`` does not set: its study's, its preset's."""
+    full = _canonical(name)
+    if full == "preset":
+        return point.preset_name
+    table, _, key = full.partition(".")
+    if table == "population":
+        from ..operators.population import DEFAULT_RANGES
+
+        value = point.config.population.get(key, DEFAULT_RANGES.get(key))
+    else:
+        c = point.config
+        owner = {"study": c, "latency": c.latency, "faults": c.faults,
+                 "inference": point.behaviour.inference}[table]  # fmt: skip
+        value = getattr(owner, key, None)
+    if isinstance(value, Enum):
+        return value.value
+    return list(value) if isinstance(value, tuple) else value
+
+
 def table_rows(spec: SweepSpec, jobs: Sequence[Job], rows: dict[str, dict[str, Any]]) -> list[dict]:
-    """The table's rows in plan order: each trial's row with its point's parameters."""
+    """The table's rows in plan order: each trial's row with its point's parameters (every
+    swept one: :func:`point_params`)."""
     points = {p.index: p for p in spec.points}
+    params_of = {i: point_params(spec, p) for i, p in points.items()}
     out = []
     for key, index, *_, shares in jobs:
-        params = {f"p_{_column(k)}": _param_value(v) for k, v in points[index].params.items()}
+        params = params_of[index]
         row = rows[key]
         if shares is not None:  # the floor its first trial ran
             row = {**row, "floor_path_m": rows[shares].get("floor_path_m")}
@@ -540,8 +573,8 @@ def write_table(path: Path, rows: list[dict[str, Any]]) -> Path:
     pa = _need_arrow(path)
     import pyarrow.parquet as pq
 
-    first = [c for c in rows[0] if c not in TRIAL_COLUMNS] if rows else []
-    columns = first + list(TRIAL_COLUMNS)
+    first = list(dict.fromkeys(c for r in rows for c in r if c not in TRIAL_COLUMNS))
+    columns = first + list(TRIAL_COLUMNS)  # (every row's columns: none is left out)
     arrays = {}
     for c in columns:
         values = [r.get(c) for r in rows]
@@ -628,7 +661,7 @@ def summarize(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any
         for mode, trials in sorted(_groups(group, lambda r: r["mode"]).items()):
             rng = np.random.default_rng([point.index, ord(mode)])
             entry: dict[str, Any] = {"point": point.index}
-            entry.update({f"p_{_column(k)}": _param_value(v) for k, v in point.params.items()})
+            entry.update(point_params(spec, point))
             entry.update(mode=mode, trials=len(trials))
             for name, (m, lo, hi) in _figures(trials, d_paths, spec.options.bootstrap, rng).items():
                 entry.update({name: m, f"{name}_lo": lo, f"{name}_hi": hi})
@@ -670,10 +703,28 @@ def _line_key(by_preset: bool) -> Callable[[dict], tuple[str, str]]:
     return key
 
 
+def _axes(spec: SweepSpec) -> list[tuple[str, str, Callable[[dict], Any]]]:
+    """What the figures are drawn against: (axis label, file name part, each row's x).
+    A grid, or points that all set the same parameters: each swept parameter, the others
+    pooled. Points that set different parameters (faults.loss at one, faults.duplicate
+    at the next): the points themselves, each by what it sets (but the preset, which is
+    a line of its own), since pooling the others at one value of a parameter would mix
+    points that differ in another."""
+    if len({frozenset(p.params) for p in spec.points}) <= 1:
+        return [(n, _column(n), itemgetter(f"p_{_column(n)}")) for n in spec.swept]
+    by_preset = "preset" in spec.swept
+    names = {
+        p.index: ", ".join(f"{k}={v}" for k, v in p.params.items()
+                           if not (by_preset and k == "preset")) or "the base study"
+        for p in spec.points
+    }  # fmt: skip
+    return [("point", "point", lambda r: names[r["point"]])]
+
+
 def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> list[Path]:
-    """Each figure against each swept parameter with more than one value: one line per
-    mode (and per preset, when the preset is swept too), the trials of the other
-    parameters pooled, with bootstrap 95 % intervals."""
+    """Each figure against each swept parameter with more than one value (or against the
+    points, :func:`_axes`): one line per mode (and per preset, when the preset is swept
+    too), the trials of the other parameters pooled, with bootstrap 95 % intervals."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -681,9 +732,8 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
 
     folder.mkdir(parents=True, exist_ok=True)
     written = []
-    for name in spec.swept:
-        col = f"p_{_column(name)}"
-        values = list(dict.fromkeys(r[col] for r in rows))
+    for name, stem, x_of in _axes(spec):
+        values = list(dict.fromkeys(x_of(r) for r in rows))
         if len(values) < 2:
             continue
         numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
@@ -697,10 +747,9 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
             for (pre, mode), line_rows in sorted(lines.items()):
                 if fig_name == "path_ratio_to_D" and mode == "D":
                     continue
-                at = _groups(line_rows, itemgetter(col))
+                at = _groups(line_rows, x_of)
                 d_at = _groups([r for r in rows if r["mode"] == "D" and r["distractor"]
-                                and (not by_preset or r["p_preset"] == pre)],
-                               itemgetter(col))  # fmt: skip
+                                and (not by_preset or r["p_preset"] == pre)], x_of)  # fmt: skip
                 ys, los, his, pos = [], [], [], []
                 for k, x in enumerate(xs):
                     if x not in at:
@@ -721,12 +770,18 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
             ax.set_ylabel(fig_name)  # what it is, in words, above: too long for the axis
             ax.set_title(textwrap.fill(what, 64), fontsize=10)
             if not numeric:
-                ax.set_xticks(range(len(xs)), [tick_label(x) for x in xs])
+                ticks = [tick_label(x) for x in xs]
+                long = max(map(len, ticks)) > 12
+                ax.set_xticks(range(len(xs)), ticks)
+                if long:  # ("faults.duplicate=0.3": tilted, to fit side by side)
+                    ax.tick_params(axis="x", labelrotation=20, labelsize=8)
+                    for t in ax.get_xticklabels():
+                        t.set_horizontalalignment("right")
             if drawn:
                 ax.legend(title="preset mode" if by_preset else "mode", fontsize=8)
             ax.grid(alpha=0.3)
             fig.tight_layout()
-            path = folder / f"{fig_name}_vs_{_column(name)}.png"
+            path = folder / f"{fig_name}_vs_{stem}.png"
             fig.savefig(path, dpi=100)
             plt.close(fig)
             written.append(path)
