@@ -52,7 +52,7 @@ def test_the_study_tables_are_generated_from_the_results_they_report():
     # run, fails here (python -m adaptive_autonomy.study.doc_tables --write).
     from adaptive_autonomy.study.doc_tables import stale, tables
 
-    assert len(tables()) == 10  # the eight of the studies, the sweep over latency, the rates
+    assert len(tables()) == 11  # the studies' eight, the sweeps over latency and faults, the rates
     assert stale() == []
 
 

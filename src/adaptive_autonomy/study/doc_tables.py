@@ -233,6 +233,40 @@ def sweep_latency_table(folder: Path) -> str:
     return "\n".join(lines)
 
 
+#: The link faults of the faults sweep, in words: (summary column, name).
+_FAULTS = (("p_faults_loss", "loss"), ("p_faults_duplicate", "duplicates"),
+           ("p_faults_reorder", "reordering"), ("p_faults_burst", "outages"))  # fmt: skip
+
+
+def sweep_faults_table(folder: Path) -> str:
+    """The sweep over link faults (its summary.csv): per fault, the success rate of each
+    mode, the distracted path over D's (I, S) and the focused false alarms (I, S), with
+    the path's bootstrap 95 % interval."""
+    with (folder / "summary.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+
+    def fault(r: dict[str, str]) -> str:
+        on = [f"{name} {100 * float(r[c]):.0f} %" for c, name in _FAULTS if float(r[c]) > 0]
+        return ", ".join(on) or "none"
+
+    lines = [
+        "| link fault | success D / I / S | path over D's, I | path over D's, S "
+        "| focused samples with alpha < 0.5, I / S |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for point in dict.fromkeys(r["point"] for r in rows):
+        by = {r["mode"]: r for r in rows if r["point"] == point}
+        success = " / ".join(f"{100 * float(by[m]['success_rate']):.0f} %" for m in "DIS")
+        paths = [
+            f"{float(by[m]['path_ratio_to_D']):.2f} [{float(by[m]['path_ratio_to_D_lo']):.2f}, "
+            f"{float(by[m]['path_ratio_to_D_hi']):.2f}]"
+            for m in "IS"
+        ]
+        alarms = " / ".join(f"{100 * float(by[m]['false_alarm_share']):.1f} %" for m in "IS")
+        lines.append(f"| {fault(by['D'])} | {success} | {paths[0]} | {paths[1]} | {alarms} |")
+    return "\n".join(lines)
+
+
 def rates_table(results: Path) -> str:
     """The recommended preset's goals at three headset sample rates: 60 and 120 Hz
     (``rate-60``, ``rate-120``) beside the default 90 Hz (``seed-2020``), on the same
@@ -262,6 +296,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
         "shared": lambda: shared_table(r20),
         "three-cups": lambda: cups_table(cups),
         "sweep-latency": lambda: sweep_latency_table(results / "sweep-latency"),
+        "sweep-faults": lambda: sweep_faults_table(results / "sweep-faults"),
         "sample-rates": lambda: rates_table(results),
     }
     return {k: f() for k, f in renders.items()}
