@@ -201,6 +201,20 @@ def test_aa_experiment_runs_from_the_command_line(tmp_path):
     assert (tmp_path / "r" / "trials.csv").exists()
 
 
+def test_recording_into_an_earlier_studys_bags_is_refused_before_any_trial(tmp_path, capsys):
+    """--force writes over a study's files but keeps its recordings: --record into a
+    folder whose bags/ holds some is one clear line, before any trial runs (before, the
+    first trial failed on "a bag needs a new folder")."""
+    from adaptive_autonomy.cli import main
+
+    (tmp_path / "r" / "bags" / "thesis" / "s01_t01").mkdir(parents=True)
+    code = main(["experiment", "--out", str(tmp_path / "r"), "--record", "--force",
+                 "--subjects", "1", "--trials", "1", "--no-calibration"])  # fmt: skip
+    assert code == 2
+    assert "bags holds an earlier study's bags: move or remove it" in capsys.readouterr().err
+    assert not (tmp_path / "r" / "config.toml").exists()
+
+
 def test_the_report_speaks_in_words_and_shows_answers_when_there_are_some(results, tmp_path):
     """A results folder with questionnaire answers (as experiment mode writes them): the
     Likert box plot and tests appear; no raw field names, no dict repr."""
@@ -256,6 +270,26 @@ def test_samples_as_parquet_give_the_same_analysis(tmp_path):
     assert a["variants"]["thesis"]["auc"] == b["variants"]["thesis"]["auc"]
     with pytest.raises(Exception, match="csv or parquet"):
         run_experiment(cfg, tmp_path / "x", samples_format="xlsx", figures=False)
+
+
+def test_a_study_run_over_an_earlier_one_analyses_only_its_own_files(results, tmp_path):
+    """aa experiment --force into an earlier study's folder: that study's samples.csv and
+    calibration.json go first. Before, a parquet run over a csv one was analysed with the
+    earlier samples.csv (read before samples.parquet) and reported its calibration."""
+    pytest.importorskip("pyarrow")
+    import shutil
+
+    earlier, _ = results  # calibrated, samples.csv
+    assert (earlier / "calibration.json").exists() and (earlier / "samples.csv").exists()
+    folder = tmp_path / "over"
+    shutil.copytree(earlier, folder)
+    cfg = StudyConfig(seed=5, subjects=1, trials=2, calibrate=False, time_limit_s=10.0)
+    over = run_experiment(cfg, folder, jobs=1, figures=False, samples_format="parquet")
+    fresh = run_experiment(cfg, tmp_path / "fresh", jobs=1, figures=False,
+                           samples_format="parquet")  # fmt: skip
+    assert not (folder / "samples.csv").exists() and not (folder / "calibration.json").exists()
+    assert "calibration" not in over
+    assert over == fresh
 
 
 def test_the_study_runs_at_the_sample_rate_it_is_given():

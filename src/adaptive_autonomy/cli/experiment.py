@@ -35,6 +35,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(
             f"{out} exists and is not empty: choose another --out, or --force to overwrite it"
         )
+    if args.record and (out / "bags").exists() and any((out / "bags").iterdir()):
+        # (--force does not delete recordings, and a bag needs a new folder)
+        raise UsageError(
+            f"{out}/bags holds an earlier study's bags: move or remove it, or choose another --out"
+        )
     modules = import_modules(args.imports)
     config = load_config(args.config)
     if args.config is not None and config == StudyConfig():

@@ -21,6 +21,12 @@ from .stats import best_scales
 
 Progress = Callable[[str, int, int], None]
 
+#: What a study writes only with some options: the samples in one format or the other,
+#: the calibration, the answers' figure. A study run into the folder of an earlier one
+#: (``aa experiment --force``) removes them first; else the analysis would read an
+#: earlier run's samples (samples.csv is read before samples.parquet) or calibration.
+MAYBE_WRITTEN = ("samples.csv", "samples.parquet", "calibration.json", "likert.png")
+
 
 def run_experiment(
     config: StudyConfig,
@@ -50,6 +56,8 @@ def run_experiment(
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
+    for name in MAYBE_WRITTEN:  # an earlier study's, which this one may not write again
+        (folder / name).unlink(missing_ok=True)
     (folder / "config.toml").write_text(dump_toml(config))
 
     def step(name: str) -> Callable[[int, int], None] | None:
