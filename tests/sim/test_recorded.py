@@ -192,10 +192,15 @@ def test_recordings_with_out_make_a_study_that_aa_analyze_reads(tmp_path: Path) 
     again = _aa("analyze", "study", "--no-figures", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "safety goals" in again.stdout
-    # Two worker processes give the same trials, in the same order.
+    # Two worker processes give the same trials, in the same order. (Into a folder with an
+    # earlier study's calibration, which goes: it is not these trials'.)
+    (tmp_path / "study2").mkdir()
+    (tmp_path / "study2" / "calibration.json").write_text('{"d0": 9.0}')
     two = _aa("sim", "--trace", "away.csv", "bag", "--label", "distracted", "--mode", "D,I,S",
               "--out", "study2", "--jobs", "2", cwd=tmp_path)  # fmt: skip
     assert two.returncode == 0, two.stderr
+    assert not (tmp_path / "study2" / "calibration.json").exists()
+    assert "calibration" not in json.loads((tmp_path / "study2" / "summary.json").read_text())
     for name in ("trials.csv", "samples.csv"):
         assert (tmp_path / "study2" / name).read_bytes() == (tmp_path / "study" / name).read_bytes()
     assert two.stdout.split("[recommended]")[0] == out.stdout.split("[recommended]")[0]

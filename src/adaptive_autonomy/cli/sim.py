@@ -286,10 +286,13 @@ def _write_study(folder: Path, outcomes: list[Any]) -> None:
     """trials.csv and samples.csv of the recordings' trials, then ``aa analyze``'s
     summary, figures and report."""
     from ..study.analysis import analyze
+    from ..study.experiment import MAYBE_WRITTEN
     from ..study.runner import write_samples, write_trials
     from .experiment import print_summary
 
     folder.mkdir(parents=True, exist_ok=True)
+    for name in MAYBE_WRITTEN:  # an earlier study's here: not to be analysed with these
+        (folder / name).unlink(missing_ok=True)
     write_trials(folder / "trials.csv", outcomes)
     write_samples(folder / "samples.csv", outcomes)
     summary = analyze(folder)
