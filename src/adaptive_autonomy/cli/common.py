@@ -323,14 +323,8 @@ def warn_operator_kinds(prog: str, trials: list[tuple[Any, int]]) -> None:
         import mujoco  # noqa: F401
     except ImportError:
         return
-    from ..study.runner import operator_hints
+    from ..study.runner import first_of_each_kind, operator_hints
 
-    first: dict[str, tuple[Any, int]] = {}
-    for spec, cups in trials:
-        if spec.kind not in first or (
-            first[spec.kind][0].distraction is not None and spec.distraction is None
-        ):
-            first[spec.kind] = (spec, cups)
-    for spec, cups in first.values():
+    for spec, cups in first_of_each_kind(trials, lambda item: item[0]).values():
         for hint in operator_hints([spec], cups):
             print(f"{prog}: warning: {hint}", file=sys.stderr, flush=True)

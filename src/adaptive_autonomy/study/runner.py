@@ -66,6 +66,19 @@ def cell_for(cups: int = 1) -> Any:
     return _CELLS[cups]
 
 
+def first_of_each_kind(items: Iterable[Any], spec_of: Callable[[Any], TrialSpec]) -> dict[str, Any]:
+    """Per operator kind, the first of ``items`` whose trial (``spec_of(item)``) is of
+    it: a focused one if the kind has one (before its look away there is more to see)."""
+    first: dict[str, Any] = {}
+    for item in items:
+        spec = spec_of(item)
+        if spec.kind not in first or (
+            spec_of(first[spec.kind]).distraction is not None and spec.distraction is None
+        ):
+            first[spec.kind] = item
+    return first
+
+
 def operator_hints(
     specs: Sequence[TrialSpec], cups: int = 1, seconds: float = 3.0, rate_hz: float = 30.0
 ) -> list[str]:
@@ -85,14 +98,8 @@ def operator_hints(
     from ..operators.base import not_a_sample, not_an_interval
     from ..samples_io import axis_check
 
-    first: dict[str, TrialSpec] = {}
-    for spec in specs:
-        if spec.kind not in first or (
-            first[spec.kind].distraction is not None and spec.distraction is None
-        ):
-            first[spec.kind] = spec
     hints = []
-    for kind, spec in first.items():
+    for kind, spec in first_of_each_kind(specs, lambda s: s).items():
         robot = cell_for(cups).reset(spec.seed).robot_state()
         rows = []
         with trial_errors(spec, "the check before the study"):
