@@ -101,3 +101,45 @@ def test_the_goal_first_example_is_the_default_study_with_only_that_kind():
     assert cfg == replace(StudyConfig(), operators=("goal_first",))
     kinds = {spec.kind for spec in plan_trials(cfg)}
     assert kinds == {"goal_first"}
+
+
+def _bearings(specs):
+    from adaptive_autonomy.operators.models import HEAD_POSITION
+
+    out = []
+    for s in specs:
+        if s.distraction is not None:
+            dx, dy = (s.distraction.position[i] - HEAD_POSITION[i] for i in (0, 1))
+            out.append(np.degrees(np.arctan2(dy, dx)) % 360.0)
+    return np.array(out)
+
+
+def test_the_distractor_appears_within_its_bearing_range():
+    base = StudyConfig(subjects=10, trials=20)
+    default = _bearings(plan_trials(base))
+    assert len(default) > 50 and default.min() >= 70.0 and default.max() <= 290.0
+    near = replace(base, distractor_azimuth_deg=(35.0, 70.0))
+    specs, specs_near = plan_trials(base), plan_trials(near)
+    b = _bearings(specs_near)
+    assert b.min() >= 35.0 and b.max() <= 70.0 and b.max() - b.min() > 20.0
+    # Only where the distractor stands changes: the same draws, in the same order.
+    for s, t in zip(specs, specs_near, strict=True):
+        assert (s.seed, s.mode, s.distractor, s.params) == (t.seed, t.mode, t.distractor, t.params)
+        if s.distraction is not None:
+            assert s.distraction.bell_s == t.distraction.bell_s
+            assert s.distraction.colour == t.distraction.colour
+    # A range past 360 deg wraps: the right side near the table is (290, 325).
+    right = _bearings(plan_trials(replace(base, distractor_azimuth_deg=(-70.0, -35.0))))
+    assert right.min() >= 290.0 and right.max() <= 325.0
+
+
+def test_a_bad_distractor_bearing_range_is_one_clear_error(tmp_path):
+    for bad in ((70.0,), (80.0, 70.0), (0.0, 400.0), (0.0, float("nan")), ("a", 3.0)):
+        with pytest.raises(ConfigError, match="distractor_azimuth_deg"):
+            StudyConfig(distractor_azimuth_deg=bad)  # type: ignore[arg-type]
+    path = tmp_path / "study.toml"
+    path.write_text("[study]\ndistractor_azimuth_deg = 50\n")
+    with pytest.raises(ConfigError, match="distractor_azimuth_deg must be a list"):
+        load_config(path)
+    path.write_text("[study]\ndistractor_azimuth_deg = [35, 70]\n")
+    assert load_config(path).distractor_azimuth_deg == (35.0, 70.0)

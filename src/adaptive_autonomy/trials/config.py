@@ -40,6 +40,11 @@ class StudyConfig:
         time_limit_s: A trial ends at success or after this long, [s].
         alpha_threshold: The bell-to-detection time is until alpha first drops below this.
         bell_range_s: The bell rings at a uniform time in this range, [s].
+        distractor_azimuth_deg: Where the distractor appears around the operator: its
+            bearing from the head, counted from the direction of the table (+x) toward
+            the operator's left (+y), is drawn uniformly from this range, [deg]. By
+            default 70-290: anywhere but within 70 deg of the table. (35, 70) puts it
+            on the left near the work, where the head turns less far to see it.
         sample_rate_hz: The operators' (headset's) sample rate, [Hz]: 90 by default; the
             method's filters are in seconds, so any rate of a real rig can be studied.
         latency: The operator link.
@@ -75,6 +80,7 @@ class StudyConfig:
     time_limit_s: float = 20.0
     alpha_threshold: float = 0.5
     bell_range_s: tuple[float, float] = (0.6, 2.2)
+    distractor_azimuth_deg: tuple[float, float] = (70.0, 290.0)
     sample_rate_hz: float = 90.0
     latency: LatencyModel = field(default_factory=LatencyModel)
     faults: LinkFaults = field(default_factory=LinkFaults)
@@ -120,6 +126,18 @@ class StudyConfig:
         lo, hi = self.bell_range_s
         if not (0 <= lo <= hi < self.time_limit_s):
             raise ConfigError("bell_range_s must be 0 <= lo <= hi < time_limit_s")
+        az = self.distractor_azimuth_deg
+        if not (
+            len(az) == 2
+            and all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in az)
+            and all(math.isfinite(a) for a in az)
+            and az[0] <= az[1] <= az[0] + 360.0
+        ):
+            raise ConfigError(
+                "distractor_azimuth_deg must be two finite numbers [lo, hi] with "
+                f"lo <= hi <= lo + 360, got {list(az)!r}"
+            )
+        object.__setattr__(self, "distractor_azimuth_deg", (float(az[0]), float(az[1])))
         if self.calibrate and self.calibration_seed == self.seed:
             raise ConfigError("calibration_seed must differ from seed: calibrate on other trials")
 
@@ -133,6 +151,7 @@ class StudyConfig:
         out["modes"] = list(self.modes)
         out["operators"] = list(self.operators)
         out["bell_range_s"] = list(self.bell_range_s)
+        out["distractor_azimuth_deg"] = list(self.distractor_azimuth_deg)
         out["population"] = {k: list(v) for k, v in self.population.items()}
         return out
 

@@ -90,10 +90,13 @@ class TrialSpec:
         return FocusedOperator(subject=self.params)
 
 
-def _distractor_position(rng: np.random.Generator) -> tuple[float, float, float]:
-    """Somewhere around the operator, away from the table (which lies toward +x)."""
+def _distractor_position(
+    rng: np.random.Generator, azimuth_deg: tuple[float, float] = (70.0, 290.0)
+) -> tuple[float, float, float]:
+    """Somewhere around the operator, at a bearing from the head in ``azimuth_deg``
+    (counted from the table, which lies toward +x; by default not toward the table)."""
     head = np.asarray(HEAD_POSITION)
-    azimuth = rng.uniform(math.radians(70), math.radians(290))  # not toward the table
+    azimuth = rng.uniform(math.radians(azimuth_deg[0]), math.radians(azimuth_deg[1]))
     dist = rng.uniform(1.5, 2.5)
     height = rng.uniform(-0.3, 0.8)
     p = head + np.array([dist * math.cos(azimuth), dist * math.sin(azimuth), height])
@@ -132,7 +135,7 @@ def plan_trials(
             mode = Mode.parse(config.modes[int(rng.integers(len(config.modes)))])
             trial_seed = int(rng.integers(0, 2**31 - 1))
             bell = float(rng.uniform(*config.bell_range_s))
-            place = _distractor_position(rng)
+            place = _distractor_position(rng, config.distractor_azimuth_deg)
             colour = str(COLOURS[int(rng.integers(len(COLOURS)))])
             distraction = Distraction(bell, place, colour) if distractor else None
             spec = TrialSpec(
