@@ -113,6 +113,35 @@ def test_a_range_is_labelled_short_on_the_figures() -> None:
     assert tick_label("0.3") == "0.3"
 
 
+def test_a_figure_draws_a_line_for_each_value_of_the_other_parameters_but_the_seed() -> None:
+    from adaptive_autonomy.study.sweep import _line_key, _split_by
+
+    spec = parse_spec(
+        '[grid]\n"study.distractor_azimuth_deg" = [[70, 290], [50, 70]]\n'
+        '"inference.gaze_return_deg" = [15.0, 0.0]\nseed = [1, 2]\n'
+    )
+    rows = [
+        {"p_study_distractor_azimuth_deg": az, "p_inference_gaze_return_deg": r, "p_seed": s,
+         "mode": m}
+        for az in ("70,290", "50,70") for r in (15.0, 0.0) for s in (1, 2) for m in "DI"
+    ]  # fmt: skip
+    split = _split_by(spec, rows, "study.distractor_azimuth_deg")
+    assert split == ["inference.gaze_return_deg"]  # the seeds are replicates: pooled
+    keys = {_line_key(split)(r) for r in rows}
+    assert keys == {(f"inference.gaze_return_deg={v}", m) for v in ("15.0", "0.0") for m in "DI"}
+    assert _split_by(spec, rows, "inference.gaze_return_deg") == ["study.distractor_azimuth_deg"]
+    assert _line_key(["study.distractor_azimuth_deg"])(rows[0])[0] == (
+        "study.distractor_azimuth_deg=70-290"
+    )
+    # The preset is a line by its name, as before; a parameter of one value is no line.
+    presets = parse_spec("[grid]\npreset = ['thesis', 'recommended']\nlatency = [0.1, 0.2]\n")
+    rows = [{"p_preset": p, "p_latency": x, "mode": "I"}
+            for p in ("thesis", "recommended") for x in (0.1, 0.2)]  # fmt: skip
+    assert _split_by(presets, rows, "latency") == ["preset"]
+    assert _line_key(["preset"])(rows[0]) == ("thesis", "I")
+    assert _split_by(presets, [r for r in rows if r["p_latency"] == 0.1], "preset") == []
+
+
 @pytest.mark.parametrize(
     "path", sorted((Path(__file__).resolve().parents[2] / "examples").glob("sweep-*.toml"))
 )

@@ -696,11 +696,32 @@ def tick_label(value: Any) -> str:
     return "-".join(f"{v:.3g}" for v in numbers) if len(parts) > 1 else text
 
 
-def _line_key(by_preset: bool) -> Callable[[dict], tuple[str, str]]:
+def _line_key(split: list[str]) -> Callable[[dict], tuple[str, str]]:
+    """A row's line: the values of the swept parameters in ``split`` (the preset by its
+    name, any other as ``name=value``) and its mode."""
+
     def key(r: dict) -> tuple[str, str]:
-        return (str(r["p_preset"]) if by_preset else "", str(r["mode"]))
+        parts = [
+            str(r["p_preset"]) if n == "preset" else f"{n}={tick_label(r[f'p_{_column(n)}'])}"
+            for n in split
+        ]
+        return (" ".join(parts), str(r["mode"]))
 
     return key
+
+
+def _split_by(spec: SweepSpec, rows: list[dict[str, Any]], name: str) -> list[str]:
+    """The swept parameters that get lines of their own in a figure against ``name``:
+    every other one with more than one value, but the seed (its points are replicates,
+    pooled). Against the points, only the preset (each point names the rest)."""
+    if name == "point":
+        return ["preset"] if "preset" in spec.swept else []
+    out = []
+    for n in spec.swept:
+        column = f"p_{_column(n)}"
+        if n not in (name, "seed") and len({str(r[column]) for r in rows}) > 1:
+            out.append(n)
+    return out
 
 
 def _axes(spec: SweepSpec) -> list[tuple[str, str, Callable[[dict], Any]]]:
@@ -723,8 +744,8 @@ def _axes(spec: SweepSpec) -> list[tuple[str, str, Callable[[dict], Any]]]:
 
 def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     """Each figure against each swept parameter with more than one value (or against the
-    points, :func:`_axes`): one line per mode (and per preset, when the preset is swept
-    too), the trials of the other parameters pooled, with bootstrap 95 % intervals."""
+    points, :func:`_axes`): one line per mode and per value of each other swept
+    parameter (:func:`_split_by`; the seeds pooled), with bootstrap 95 % intervals."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -738,8 +759,8 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
             continue
         numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
         xs = sorted(values) if numeric else values
-        by_preset = "preset" in spec.swept and name != "preset"
-        line_of = _line_key(by_preset)
+        split = _split_by(spec, rows, name)
+        line_of = _line_key(split)
         lines = _groups(rows, line_of)
         for fig_name, what in FIGURES.items():
             fig, ax = plt.subplots(figsize=(6.4, 4.0))
@@ -749,7 +770,7 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
                     continue
                 at = _groups(line_rows, x_of)
                 d_at = _groups([r for r in rows if r["mode"] == "D" and r["distractor"]
-                                and (not by_preset or r["p_preset"] == pre)], x_of)  # fmt: skip
+                                and line_of(r)[0] == pre], x_of)  # fmt: skip
                 ys, los, his, pos = [], [], [], []
                 for k, x in enumerate(xs):
                     if x not in at:
@@ -778,7 +799,7 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
                     for t in ax.get_xticklabels():
                         t.set_horizontalalignment("right")
             if drawn:
-                ax.legend(title="preset mode" if by_preset else "mode", fontsize=8)
+                ax.legend(title=" ".join([*split, "mode"]), fontsize=8)
             ax.grid(alpha=0.3)
             fig.tight_layout()
             path = folder / f"{fig_name}_vs_{stem}.png"
