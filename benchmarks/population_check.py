@@ -1,8 +1,9 @@
 """The recommended preset on populations other than the one it was tuned on, on a tuning
 seed (never a reported one): the default study with one [population] range changed at a
-time (docs/study.md, "The simulated population"), its safety goals, and focused I over D
-on the same trials (``tune_preset.py --paired-focus``). A held-out operator will differ
-from ours in ways we cannot know; these are the ways we can name.
+time (docs/study.md, "The simulated population"), or the distractor placed nearer the
+work (``distractor_azimuth_deg``), its safety goals, and focused I over D on the same
+trials (``tune_preset.py --paired-focus``). A held-out operator will differ from ours in
+ways we cannot know; these are the ways we can name.
 
     .venv/bin/python benchmarks/population_check.py --seed 7 --seed 11
     .venv/bin/python benchmarks/population_check.py --seed 7 --variant "head gain 0.3-0.6"
@@ -39,6 +40,13 @@ VARIANTS: dict[str, dict[str, list[float]]] = {
         "hand_noise_m": [0.004, 0.01],
         "aim_noise_rad": [2.5 * DEG, 5 * DEG],
     },
+    "distractor 50-70 deg left": {},
+    "distractor 70-100 deg left": {},
+}
+#: The variants that change the study's other parameters: (name, [study] keys).
+STUDY_VARIANTS: dict[str, dict[str, tuple[float, float]]] = {
+    "distractor 50-70 deg left": {"distractor_azimuth_deg": (50.0, 70.0)},
+    "distractor 70-100 deg left": {"distractor_azimuth_deg": (70.0, 100.0)},
 }
 #: The columns: (goal key, heading).
 COLUMNS = (
@@ -81,7 +89,10 @@ def main(argv: list[str] | None = None) -> int:
     print("| --- | --- |" + " --- |" * len(heads))
     for name in args.variant or list(VARIANTS):
         for seed in seeds:
-            config = StudyConfig(seed=seed, calibrate=False, population=VARIANTS[name])
+            config = StudyConfig(
+                seed=seed, calibrate=False, population=VARIANTS[name],
+                **STUDY_VARIANTS.get(name, {}),  # type: ignore[arg-type]
+            )  # fmt: skip
             with tempfile.TemporaryDirectory() as out:
                 summary = run_experiment(
                     config, out, jobs=args.jobs, figures=False, recommended=behaviour

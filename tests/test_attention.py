@@ -27,10 +27,10 @@ def _min_jerk(s: float) -> float:
 
 def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
           back_at: float | None = None, seed: int = 0, reach_s: float = 3.0,
-          noise_deg: float = 0.6):  # fmt: skip
+          noise_deg: float = 0.6, yaw_deg: float = 90.0):  # fmt: skip
     """A focused reach toward the cup in ``reach_s`` (the head on the cup, with
-    ``noise_deg`` of noise); with ``turn_at``, the head yaws 90 deg away in ``turn_s``
-    (min-jerk) and, with ``back_at``, turns back the same way."""
+    ``noise_deg`` of noise); with ``turn_at``, the head yaws ``yaw_deg`` away in
+    ``turn_s`` (min-jerk) and, with ``back_at``, turns back the same way."""
     rng = np.random.default_rng(seed)
     n = round(seconds * RATE)
     t = np.arange(n) / RATE
@@ -42,9 +42,9 @@ def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
     for i, ti in enumerate(t):
         yaw = 0.0
         if turn_at is not None:
-            yaw = math.pi / 2 * _min_jerk((ti - turn_at) / turn_s)
+            yaw = math.radians(yaw_deg) * _min_jerk((ti - turn_at) / turn_s)
             if back_at is not None and ti >= back_at:
-                yaw = math.pi / 2 * (1 - _min_jerk((ti - back_at) / turn_s))
+                yaw = math.radians(yaw_deg) * (1 - _min_jerk((ti - back_at) / turn_s))
         noise = quat_from_axis_angle(rng.normal(size=3), math.radians(noise_deg) * rng.normal())
         turn = quat_from_axis_angle((0.0, 0.0, 1.0), yaw)
         head_q[i] = quat_multiply(quat_multiply(turn, look), noise)
@@ -345,3 +345,32 @@ def test_bad_attention_options_are_clear_errors():
                 {"gaze_ray_m": math.nan}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_look_at_a_distractor_near_the_work_stays_caught_until_the_head_is_back(seed):
+    """gaze_return_deg (15 deg in the recommended preset): a head that turns 35 deg
+    away, fast, and stays there (a distractor near the work: the head ends inside the
+    40 deg cone) is caught by the lead; without the option alpha then rises again while
+    the head is still away, with it alpha stays below 0.5 until the head has turned back
+    to within the option's angle of where it turned from, and then recovers on the
+    release ramp."""
+    t, *rest = reach(6.0, turn_at=1.5, back_at=3.5, seed=seed, yaw_deg=35.0, turn_s=0.25)
+    away = (t >= 1.5 + 0.15) & (t < 3.5)  # caught, until the turn back starts
+    assert RECOMMENDED.gaze_return_deg == 15.0
+    off = np.array([e.alpha for e in stream(replace(RECOMMENDED, gaze_return_deg=0.0), t, *rest)])
+    cfg = RECOMMENDED
+    on = np.array([e.alpha for e in stream(cfg, t, *rest)])
+    assert off[away].min() < 0.5 and on[away].min() < 0.5  # both catch the turn
+    assert off[away & (t > 2.5)].min() > 0.5  # without: back up while still away
+    assert on[away].max() < 0.5  # with: low all the while the head is away
+    assert on[t < 1.5].min() >= 0.9 and on[t > 5.0].min() >= 0.9  # focused, and back
+    # Back: the head is within 15 deg of where it turned from once its turn back is
+    # about (35 - 15) / 35 done; alpha then follows the hold and the release ramp.
+    back = t[np.flatnonzero((t >= 3.5) & (on >= 0.5))[0]]
+    ramp = RECOMMENDED.hold_s + math.log(2) * RECOMMENDED.release_s
+    assert 3.5 + ramp <= back <= 3.5 + 0.25 + ramp + 2 / RATE
+    # The batch forms give the same numbers.
+    for engine in ("numpy", "compiled"):
+        batch = infer_batch(t, *rest, config=cfg, engine=engine)
+        np.testing.assert_allclose(batch.alpha, on, rtol=0, atol=1e-12)

@@ -80,6 +80,7 @@ def test_streaming_equals_batch_on_a_session(engine):
         replace(InferenceConfig.preset("recommended"), forward_axis="-z", still_mps=0.0),
         replace(InferenceConfig.preset("recommended"), gaze_lead_gain=1.0),
         replace(InferenceConfig.preset("recommended"), gaze_lead_noise=2.0),
+        replace(InferenceConfig.preset("recommended"), gaze_return_deg=15.0),
         replace(InferenceConfig.preset("recommended"), gaze_ray_m=0.0),
         replace(InferenceConfig.preset("recommended"), gaze_ray_m=0.2),  # the reach binds
         replace(InferenceConfig.preset("recommended"), rays=False),  # the ray on lines

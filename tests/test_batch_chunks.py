@@ -51,6 +51,9 @@ CONFIGS = {
     "lead noise": InferenceConfig.from_dict(
         {**InferenceConfig.preset("recommended").to_dict(), "gaze_lead_noise": 2.0}
     ),
+    "return": InferenceConfig.from_dict(
+        {**InferenceConfig.preset("recommended").to_dict(), "gaze_return_deg": 15.0}
+    ),
     "both": InferenceConfig.from_dict(
         {**InferenceConfig.preset("recommended").to_dict(), "confidence": "both"}
     ),

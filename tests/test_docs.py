@@ -52,7 +52,8 @@ def test_the_study_tables_are_generated_from_the_results_they_report():
     # run, fails here (python -m adaptive_autonomy.study.doc_tables --write).
     from adaptive_autonomy.study.doc_tables import stale, tables
 
-    assert len(tables()) == 11  # the studies' eight, the sweeps over latency and faults, the rates
+    # the studies' eight, the sweeps over latency, faults and the distractor, the rates
+    assert len(tables()) == 12
     assert stale() == []
 
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.pipeline import Pipeline, RobotState, Sample
+from adaptive_autonomy.status import Status
 
 HEAD = Pose((0.0, 0.0, 1.5), (0.9659, 0.0, 0.2588, 0.0))  # looking down the table
 CUP = Pose((0.6, 0.2, 0.9))
@@ -161,4 +162,12 @@ def test_the_batch_form_never_gives_nan_on_bad_samples_and_wild_stamps(preset, e
     for name in ("point", "target", "rubber", "rubber_wxyz", "distance", "sigma_n", "alpha"):
         assert np.all(np.isfinite(getattr(est, name))), name
     assert np.all((est.alpha >= 0) & (est.alpha <= 1))
-    assert 0.5 < np.mean(est.alpha > 0) <= 1  # most samples are used: nothing latched
+    used = (est.status & Status.rejected_mask()) == 0
+    assert 0.5 < np.mean(used)  # most samples are used: the stamps latch nothing
+    # The thesis's alpha is above 0 wherever a sample is used; the recommended preset's is
+    # 0 for most of these: random head and proxy poses rarely look at the hand, and a look
+    # away (gaze_return_deg) lasts until the head is back near where it turned from.
+    if preset == "thesis":
+        assert np.all(est.alpha[used] > 0)
+    else:
+        assert 0.0 < np.mean(est.alpha[used] > 0) < 0.5

@@ -16,7 +16,10 @@ Three parts, each a named option:
   ``gaze_lead_gain`` times (a head turning away is caught before it has turned far; a
   quick shift of a few degrees between points of the work adds only those few degrees).
   With ``gaze_lead_noise`` k > 0, only what the growth exceeds k times its running RMS
-  (the tracker's jitter and the small shifts of the work) is added.
+  (the tracker's jitter and the small shifts of the work) is added. With
+  ``gaze_return_deg``, once the score has fallen below 0.5 it stays 0 until the head is
+  back within that angle of where it turned from (a distractor near the work, inside
+  the cone, stays caught).
 - **Attack and release** (``release_s > 0``): the confidence drops at once to a lower
   score, and rises toward a higher one only after the score has stayed up for
   ``hold_s``, with time constant ``release_s`` (hysteresis: a glance back does not
@@ -86,6 +89,7 @@ class AttentionParams:
     lead_noise: float = 0.0
     agree_m: float = 0.0
     surface: float = -math.inf
+    ret: float = 0.0
 
     @property
     def plain(self) -> bool:
@@ -123,8 +127,8 @@ class AttentionFilter:
     trusted target."""
 
     __slots__ = (
-        "_alpha", "_high_since", "_kept", "_last_raw", "_noise2", "_p", "_proxies", "_recent",
-        "_t", "_trusted",
+        "_alpha", "_away_from", "_high_since", "_kept", "_last_raw", "_noise2", "_p", "_proxies",
+        "_recent", "_t", "_trusted",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -142,6 +146,7 @@ class AttentionFilter:
         self._last_raw = math.nan
         self._proxies: deque[tuple[float, float, float, float]] = deque()
         self._noise2 = NOISE_FLOOR * NOISE_FLOOR  # the lead growth's mean square
+        self._away_from = math.nan  # with ``ret``: the angle the head turned away from
 
     def step(
         self,
@@ -176,7 +181,17 @@ class AttentionFilter:
             if p.lead_noise > 0.0:
                 grown = self._beyond_noise(grown, dt)
             ahead = theta + p.lead_gain * grown if grown > 0.0 else theta
-            raw *= gaze_score(ahead, p.cone, p.softness)
+            score = gaze_score(ahead, p.cone, p.softness)
+            if p.ret > 0.0:
+                base = self._away_from
+                if base == base:  # away: until the head is back near where it turned from
+                    if theta <= base + p.ret:
+                        self._away_from = math.nan
+                    else:
+                        score = 0.0
+                elif score < LOW:
+                    self._away_from = min(a for _, a in recent)
+            raw *= score
         self._t, self._last_raw = t, raw
         alpha = raw
         if p.release_s > 0.0:

@@ -197,7 +197,7 @@ def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
     rec, kept, pr, heads, ray_m, quat, along, lead_noise, noise_tau, noise_cap, noise_floor,
-    agree_m, dd, surface, fade,
+    agree_m, dd, surface, fade, ret,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
@@ -209,7 +209,9 @@ def attention_chunk(
     ``ray_m`` of the proxy, from the unit proxy quaternions ``quat`` and ``along``
     (``lines_kernel``'s). ``agree_m`` > 0: the pull is also scaled by erf(agree_m / d),
     ``dd`` the lines' distances. ``surface`` > -inf: the pull toward a target below it
-    fades linearly to nothing ``fade`` down."""
+    fades linearly to nothing ``fade`` down. ``ret`` > 0: once the score has fallen
+    below ``low``, it stays 0 until the angle is back within ``ret`` of the least angle
+    of the lead window then (``sc[12]``, NaN while on the work)."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
     prev_t, state, high_since = sc[0], sc[1], sc[2]
@@ -218,6 +220,7 @@ def attention_chunk(
     has_last = sc[7] != 0.0
     lx, ly, lz = sc[8], sc[9], sc[10]
     noise2 = sc[11]
+    away_from = sc[12]
     for i in range(n):
         if not accepted[i]:
             if has_last:
@@ -259,7 +262,18 @@ def attention_chunk(
                     noise2 = nu2 + (sq - nu2) * (1.0 - math.exp(-dt / noise_tau))
                 grown = grown - lead_noise * math.sqrt(nu2)
             xx = ((theta + lead_gain * grown if grown > 0.0 else theta) - cone) / softness
-            raw *= 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
+            score = 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
+            if ret > 0.0:
+                if away_from == away_from:
+                    if theta <= away_from + ret:
+                        away_from = np.nan
+                    else:
+                        score = 0.0
+                elif score < low:
+                    away_from = rec[rh, 1]
+                    for j in range(rh + 1, rt):
+                        away_from = min(away_from, rec[j, 1])
+            raw *= score
         prev_t = t
         alpha = raw
         if release_s > 0.0:
@@ -315,6 +329,7 @@ def attention_chunk(
     sc[7] = 1.0 if has_last else 0.0
     sc[8], sc[9], sc[10] = lx, ly, lz
     sc[11] = noise2
+    sc[12] = away_from
     heads[0], heads[1], heads[2], heads[3], heads[4], heads[5] = rh, rt, kh, kt, ph, pt
 
 
@@ -338,7 +353,7 @@ class _Stream:
         self.lastv = np.zeros(_LAST_N)
         self.has_last = np.zeros(1, dtype=np.bool_)
         self.sc = np.array(
-            [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR * NOISE_FLOOR],
+            [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR * NOISE_FLOOR, np.nan],
             dtype=np.float64,
         )
         self.rec, self.kept, self.pr = np.empty((0, 2)), np.empty((0, 4)), np.empty((0, 4))
@@ -476,7 +491,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
         accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray_m, quat, along,
         params.lead_noise, NOISE_TAU_S, NOISE_CAP, NOISE_FLOOR, params.agree_m, dist,
-        params.surface, SURFACE_FADE_M,
+        params.surface, SURFACE_FADE_M, params.ret,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
     return est

@@ -29,6 +29,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "gaze_lead_s": 0.1,
         "gaze_lead_gain": 2.0,
         "gaze_ray_m": 1.0,
+        "gaze_return_deg": 15.0,
         "release_s": 0.25,
         "hold_s": 0.15,
         "trust_alpha": 0.5,
@@ -81,6 +82,11 @@ class InferenceConfig:
             proxy, nearest the head's ray: the head counts as on the work when it looks
             at the hand or where the hand points, up to this far (the thesis's premise:
             both rays meet at the target), [m]. 0: at the proxy only.
+        gaze_return_deg: When > 0, once the gaze score has fallen below 0.5 it stays 0
+            until the gaze angle is back within this many degrees of the least angle
+            over ``gaze_lead_s`` at that moment (where the head turned from): a look
+            away ends when the head comes back, not when it stops, so a distractor
+            near the work, inside the cone, stays caught, [deg]. 0: off.
         release_s: Attack and release: alpha drops at once and rises with this time
             constant, [s]. 0 (thesis): alpha is the score itself.
         hold_s: With ``release_s``: alpha rises only after the score has stayed at or
@@ -130,6 +136,7 @@ class InferenceConfig:
     gaze_lead_gain: float = 1.0
     gaze_lead_noise: float = 0.0
     gaze_ray_m: float = 0.0
+    gaze_return_deg: float = 0.0
     release_s: float = 0.0
     hold_s: float = 0.0
     trust_alpha: float = 0.0
@@ -161,8 +168,8 @@ class InferenceConfig:
         if self.confidence not in CONFIDENCES:
             raise ConfigError(f"unknown confidence {self.confidence!r}; valid: {list(CONFIDENCES)}")
         for name in (
-            "gaze_lead_s", "gaze_lead_gain", "gaze_lead_noise", "gaze_ray_m", "release_s",
-            "hold_s", "still_mps", "agreement_m",
+            "gaze_lead_s", "gaze_lead_gain", "gaze_lead_noise", "gaze_ray_m",
+            "gaze_return_deg", "release_s", "hold_s", "still_mps", "agreement_m",
         ):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -206,6 +213,7 @@ class InferenceConfig:
             lead_gain=float(self.gaze_lead_gain),
             ray_m=float(self.gaze_ray_m),
             lead_noise=float(self.gaze_lead_noise),
+            ret=math.radians(self.gaze_return_deg),
             agree_m=float(self.agreement_m),
             surface=-math.inf if self.surface_z is None else self.surface_z,
         )

@@ -267,6 +267,34 @@ def sweep_faults_table(folder: Path) -> str:
     return "\n".join(lines)
 
 
+def sweep_distractor_table(folder: Path) -> str:
+    """The sweep over where the distractor stands (its summary.csv): per bearing range
+    and ``gaze_return_deg``, the success rate of each mode, the distracted path over D's
+    (I, S) with its bootstrap 95 % interval and the focused false alarms (I, S)."""
+    with (folder / "summary.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    lines = [
+        "| distractor's bearing from the table | return | success D / I / S "
+        "| path over D's, I | path over D's, S | focused samples with alpha < 0.5, I / S |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for point in dict.fromkeys(r["point"] for r in rows):
+        by = {r["mode"]: r for r in rows if r["point"] == point}
+        lo, hi = (float(v) for v in by["D"]["p_study_distractor_azimuth_deg"].split(","))
+        ret = float(by["D"]["p_inference_gaze_return_deg"])
+        success = " / ".join(f"{100 * float(by[m]['success_rate']):.0f} %" for m in "DIS")
+        paths = [
+            f"{float(by[m]['path_ratio_to_D']):.2f} [{float(by[m]['path_ratio_to_D_lo']):.2f}, "
+            f"{float(by[m]['path_ratio_to_D_hi']):.2f}]"
+            for m in "IS"
+        ]
+        alarms = " / ".join(f"{100 * float(by[m]['false_alarm_share']):.1f} %" for m in "IS")
+        where = f"{lo:.0f}-{hi:.0f}°" + (" (the default)" if (lo, hi) == (70.0, 290.0) else "")
+        turn = f"{ret:.0f}°" if ret > 0 else "off"
+        lines.append(f"| {where} | {turn} | {success} | {paths[0]} | {paths[1]} | {alarms} |")
+    return "\n".join(lines)
+
+
 def rates_table(results: Path) -> str:
     """The recommended preset's goals at three headset sample rates: 60 and 120 Hz
     (``rate-60``, ``rate-120``) beside the default 90 Hz (``seed-2020``), on the same
@@ -297,6 +325,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
         "three-cups": lambda: cups_table(cups),
         "sweep-latency": lambda: sweep_latency_table(results / "sweep-latency"),
         "sweep-faults": lambda: sweep_faults_table(results / "sweep-faults"),
+        "sweep-distractor": lambda: sweep_distractor_table(results / "sweep-distractor"),
         "sample-rates": lambda: rates_table(results),
     }
     return {k: f() for k, f in renders.items()}
