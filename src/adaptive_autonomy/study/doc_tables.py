@@ -238,12 +238,30 @@ _FAULTS = (("p_faults_loss", "loss"), ("p_faults_duplicate", "duplicates"),
            ("p_faults_reorder", "reordering"), ("p_faults_burst", "outages"))  # fmt: skip
 
 
+def _sweep_points(folder: Path) -> list[tuple[dict[str, dict[str, str]], list[str]]]:
+    """A sweep's summary.csv by point: (its rows by mode, the cells every sweep table
+    gives: the success rate of each mode, the distracted path over D's in I and in S
+    with its bootstrap 95 % interval, and the focused false alarms in I and S)."""
+    with (folder / "summary.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    out = []
+    for point in dict.fromkeys(r["point"] for r in rows):
+        by = {r["mode"]: r for r in rows if r["point"] == point}
+        success = " / ".join(f"{100 * float(by[m]['success_rate']):.0f} %" for m in "DIS")
+        paths = [
+            f"{float(by[m]['path_ratio_to_D']):.2f} [{float(by[m]['path_ratio_to_D_lo']):.2f}, "
+            f"{float(by[m]['path_ratio_to_D_hi']):.2f}]"
+            for m in "IS"
+        ]
+        alarms = " / ".join(f"{100 * float(by[m]['false_alarm_share']):.1f} %" for m in "IS")
+        out.append((by, [success, *paths, alarms]))
+    return out
+
+
 def sweep_faults_table(folder: Path) -> str:
     """The sweep over link faults (its summary.csv): per fault, the success rate of each
     mode, the distracted path over D's (I, S) and the focused false alarms (I, S), with
     the path's bootstrap 95 % interval."""
-    with (folder / "summary.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
 
     def fault(r: dict[str, str]) -> str:
         on = [f"{name} {100 * float(r[c]):.0f} %" for c, name in _FAULTS if float(r[c]) > 0]
@@ -254,16 +272,8 @@ def sweep_faults_table(folder: Path) -> str:
         "| focused samples with alpha < 0.5, I / S |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for point in dict.fromkeys(r["point"] for r in rows):
-        by = {r["mode"]: r for r in rows if r["point"] == point}
-        success = " / ".join(f"{100 * float(by[m]['success_rate']):.0f} %" for m in "DIS")
-        paths = [
-            f"{float(by[m]['path_ratio_to_D']):.2f} [{float(by[m]['path_ratio_to_D_lo']):.2f}, "
-            f"{float(by[m]['path_ratio_to_D_hi']):.2f}]"
-            for m in "IS"
-        ]
-        alarms = " / ".join(f"{100 * float(by[m]['false_alarm_share']):.1f} %" for m in "IS")
-        lines.append(f"| {fault(by['D'])} | {success} | {paths[0]} | {paths[1]} | {alarms} |")
+    for by, cells in _sweep_points(folder):
+        lines.append(f"| {fault(by['D'])} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -271,27 +281,17 @@ def sweep_distractor_table(folder: Path) -> str:
     """The sweep over where the distractor stands (its summary.csv): per bearing range
     and ``gaze_return_deg``, the success rate of each mode, the distracted path over D's
     (I, S) with its bootstrap 95 % interval and the focused false alarms (I, S)."""
-    with (folder / "summary.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
     lines = [
         "| distractor's bearing from the table | return | success D / I / S "
         "| path over D's, I | path over D's, S | focused samples with alpha < 0.5, I / S |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    for point in dict.fromkeys(r["point"] for r in rows):
-        by = {r["mode"]: r for r in rows if r["point"] == point}
+    for by, cells in _sweep_points(folder):
         lo, hi = (float(v) for v in by["D"]["p_study_distractor_azimuth_deg"].split(","))
         ret = float(by["D"]["p_inference_gaze_return_deg"])
-        success = " / ".join(f"{100 * float(by[m]['success_rate']):.0f} %" for m in "DIS")
-        paths = [
-            f"{float(by[m]['path_ratio_to_D']):.2f} [{float(by[m]['path_ratio_to_D_lo']):.2f}, "
-            f"{float(by[m]['path_ratio_to_D_hi']):.2f}]"
-            for m in "IS"
-        ]
-        alarms = " / ".join(f"{100 * float(by[m]['false_alarm_share']):.1f} %" for m in "IS")
         where = f"{lo:.0f}-{hi:.0f}°" + (" (the default)" if (lo, hi) == (70.0, 290.0) else "")
         turn = f"{ret:.0f}°" if ret > 0 else "off"
-        lines.append(f"| {where} | {turn} | {success} | {paths[0]} | {paths[1]} | {alarms} |")
+        lines.append(f"| {where} | {turn} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
