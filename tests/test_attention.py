@@ -27,10 +27,11 @@ def _min_jerk(s: float) -> float:
 
 def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
           back_at: float | None = None, seed: int = 0, reach_s: float = 3.0,
-          noise_deg: float = 0.6, yaw_deg: float = 90.0):  # fmt: skip
+          noise_deg: float = 0.6, yaw_deg: float = 90.0, yaw_of=None):  # fmt: skip
     """A focused reach toward the cup in ``reach_s`` (the head on the cup, with
     ``noise_deg`` of noise); with ``turn_at``, the head yaws ``yaw_deg`` away in
-    ``turn_s`` (min-jerk) and, with ``back_at``, turns back the same way."""
+    ``turn_s`` (min-jerk) and, with ``back_at``, turns back the same way; ``yaw_of(t)``
+    [deg], if given, is the head's yaw away from the cup instead."""
     rng = np.random.default_rng(seed)
     n = round(seconds * RATE)
     t = np.arange(n) / RATE
@@ -45,6 +46,8 @@ def reach(seconds: float, turn_at: float | None = None, turn_s: float = 0.3,
             yaw = math.radians(yaw_deg) * _min_jerk((ti - turn_at) / turn_s)
             if back_at is not None and ti >= back_at:
                 yaw = math.radians(yaw_deg) * (1 - _min_jerk((ti - back_at) / turn_s))
+        if yaw_of is not None:
+            yaw = math.radians(yaw_of(ti))
         noise = quat_from_axis_angle(rng.normal(size=3), math.radians(noise_deg) * rng.normal())
         turn = quat_from_axis_angle((0.0, 0.0, 1.0), yaw)
         head_q[i] = quat_multiply(quat_multiply(turn, look), noise)
@@ -348,29 +351,58 @@ def test_bad_attention_options_are_clear_errors():
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_a_look_at_a_distractor_near_the_work_stays_caught_until_the_head_is_back(seed):
-    """gaze_return_deg (15 deg in the recommended preset): a head that turns 35 deg
-    away, fast, and stays there (a distractor near the work: the head ends inside the
-    40 deg cone) is caught by the lead; without the option alpha then rises again while
-    the head is still away, with it alpha stays below 0.5 until the head has turned back
-    to within the option's angle of where it turned from, and then recovers on the
-    release ramp."""
-    t, *rest = reach(6.0, turn_at=1.5, back_at=3.5, seed=seed, yaw_deg=35.0, turn_s=0.25)
-    away = (t >= 1.5 + 0.15) & (t < 3.5)  # caught, until the turn back starts
+@pytest.mark.parametrize(("yaw", "turn_s"), [(35.0, 0.25), (25.0, 0.3)])
+def test_a_look_at_a_distractor_near_the_work_stays_caught_until_the_head_is_back(
+    seed, yaw, turn_s
+):
+    """gaze_return_deg (15 deg in the recommended preset): a head that turns 25-35 deg
+    away and stays there (a distractor near the work: the head ends inside the 40 deg
+    cone) is caught by the lead; without the option alpha then rises again while the
+    head is still away, with it alpha stays below 0.5 until the head has turned back to
+    within the option's angle of where it turned from, and then recovers on the release
+    ramp. The 25 deg turn is caught mid-turn, with the head still within 15 deg of where
+    it started: the state must not end there."""
+    t, *rest = reach(6.0, turn_at=1.5, back_at=3.5, seed=seed, yaw_deg=yaw, turn_s=turn_s)
     assert RECOMMENDED.gaze_return_deg == 15.0
     off = np.array([e.alpha for e in stream(replace(RECOMMENDED, gaze_return_deg=0.0), t, *rest)])
     cfg = RECOMMENDED
     on = np.array([e.alpha for e in stream(cfg, t, *rest)])
-    assert off[away].min() < 0.5 and on[away].min() < 0.5  # both catch the turn
-    assert off[away & (t > 2.5)].min() > 0.5  # without: back up while still away
-    assert on[away].max() < 0.5  # with: low all the while the head is away
+    turning = (t >= 1.5) & (t < 2.0)
+    assert off[turning].min() < 0.5 and on[turning].min() < 0.5  # both catch the turn
+    assert off[(t > 2.5) & (t < 3.5)].min() > 0.5  # without: back up while still away
+    assert on[(t >= 2.0) & (t < 3.5)].max() < 0.5  # with: low all the while it is away
     assert on[t < 1.5].min() >= 0.9 and on[t > 5.0].min() >= 0.9  # focused, and back
     # Back: the head is within 15 deg of where it turned from once its turn back is
-    # about (35 - 15) / 35 done; alpha then follows the hold and the release ramp.
+    # (yaw - 15) / yaw done; alpha then follows the hold and the release ramp.
     back = t[np.flatnonzero((t >= 3.5) & (on >= 0.5))[0]]
     ramp = RECOMMENDED.hold_s + math.log(2) * RECOMMENDED.release_s
-    assert 3.5 + ramp <= back <= 3.5 + 0.25 + ramp + 2 / RATE
+    assert 3.5 + ramp <= back <= 3.5 + turn_s + ramp + 2 / RATE
     # The batch forms give the same numbers.
     for engine in ("numpy", "compiled"):
         batch = infer_batch(t, *rest, config=cfg, engine=engine)
         np.testing.assert_allclose(batch.alpha, on, rtol=0, atol=1e-12)
+
+
+def test_a_small_quick_shift_leaves_no_look_away_behind():
+    """gaze_return_deg: a quick shift of the head that the lead scores as a turn, but that
+    leaves the gaze angle under the option's 15 deg (about 14 deg here), ends as it does
+    without the option, once its score is back and the head has stopped; a later slow
+    drift to about 22 deg, inside the cone, is then scored as it is without the option,
+    not held at 0 by the shift's alarm."""
+
+    def yaw(ti: float) -> float:
+        if ti < 1.5:
+            return 0.0
+        if ti < 3.0:
+            return 16.0 * _min_jerk((ti - 1.5) / 0.05)
+        return 16.0 + 9.0 * _min_jerk((ti - 3.0) / 1.5)
+
+    t, *rest = reach(6.0, seed=1, yaw_of=yaw)
+    off = np.array([e.alpha for e in stream(replace(RECOMMENDED, gaze_return_deg=0.0), t, *rest)])
+    on = np.array([e.alpha for e in stream(RECOMMENDED, t, *rest)])
+    assert on[(t >= 1.5) & (t < 1.7)].min() < 0.5  # the lead reads the shift as a turn
+    late = t >= 3.0
+    assert off[late].min() > 0.5  # without the option: back up, and on through the drift
+    # With it the same, but for the ramp's start, a few samples later (once the head has
+    # stopped): not held at 0.
+    assert on[late].min() > 0.5 and np.abs(on[late] - off[late]).max() < 0.01

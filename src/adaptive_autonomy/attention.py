@@ -17,9 +17,9 @@ Three parts, each a named option:
   quick shift of a few degrees between points of the work adds only those few degrees).
   With ``gaze_lead_noise`` k > 0, only what the growth exceeds k times its running RMS
   (the tracker's jitter and the small shifts of the work) is added. With
-  ``gaze_return_deg``, once the score has fallen below 0.5 it stays 0 until the head is
-  back within that angle of where it turned from (a distractor near the work, inside
-  the cone, stays caught).
+  ``gaze_return_deg``, once the score has fallen below 0.5 it is 0 while the head is
+  further than that angle from where it turned from, until it is back (a distractor
+  near the work, inside the cone, stays caught).
 - **Attack and release** (``release_s > 0``): the confidence drops at once to a lower
   score, and rises toward a higher one only after the score has stayed up for
   ``hold_s``, with time constant ``release_s`` (hysteresis: a glance back does not
@@ -127,8 +127,8 @@ class AttentionFilter:
     trusted target."""
 
     __slots__ = (
-        "_alpha", "_away_from", "_high_since", "_kept", "_last_raw", "_noise2", "_p", "_proxies",
-        "_recent", "_t", "_trusted",
+        "_alpha", "_away_from", "_high_since", "_kept", "_last_raw", "_noise2", "_out", "_p",
+        "_proxies", "_recent", "_t", "_trusted",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -147,6 +147,7 @@ class AttentionFilter:
         self._proxies: deque[tuple[float, float, float, float]] = deque()
         self._noise2 = NOISE_FLOOR * NOISE_FLOOR  # the lead growth's mean square
         self._away_from = math.nan  # with ``ret``: the angle the head turned away from
+        self._out = False  # ... and whether it has been further from it than ``ret`` since
 
     def step(
         self,
@@ -176,7 +177,7 @@ class AttentionFilter:
             recent = self._recent
             while recent and recent[0][0] < t - p.lead_s:
                 recent.popleft()
-            grown = theta - recent[0][1] if recent else 0.0
+            grown = moving = theta - recent[0][1] if recent else 0.0
             recent.append((t, theta))
             if p.lead_noise > 0.0:
                 grown = self._beyond_noise(grown, dt)
@@ -185,10 +186,11 @@ class AttentionFilter:
             if p.ret > 0.0:
                 base = self._away_from
                 if base == base:  # away: until the head is back near where it turned from
-                    if theta <= base + p.ret:
-                        self._away_from = math.nan
-                    else:
-                        score = 0.0
+                    if theta > base + p.ret:
+                        self._out, score = True, 0.0
+                    elif self._out or (score >= LOW and moving <= 0.0):
+                        # back; or a shift too small to go that far, over
+                        self._away_from, self._out = math.nan, False
                 elif score < LOW:
                     self._away_from = min(a for _, a in recent)
             raw *= score

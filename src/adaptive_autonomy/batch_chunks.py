@@ -210,8 +210,10 @@ def attention_chunk(
     (``lines_kernel``'s). ``agree_m`` > 0: the pull is also scaled by erf(agree_m / d),
     ``dd`` the lines' distances. ``surface`` > -inf: the pull toward a target below it
     fades linearly to nothing ``fade`` down. ``ret`` > 0: once the score has fallen
-    below ``low``, it stays 0 until the angle is back within ``ret`` of the least angle
-    of the lead window then (``sc[12]``, NaN while on the work)."""
+    below ``low``, it is 0 while the angle is more than ``ret`` past the least angle of
+    the lead window then (``sc[12]``, NaN while on the work), until it is back within
+    it after having been past it (``sc[13]``), or, if it never was, once the score is
+    back at ``low`` and the angle no longer grows."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
     prev_t, state, high_since = sc[0], sc[1], sc[2]
@@ -221,6 +223,7 @@ def attention_chunk(
     lx, ly, lz = sc[8], sc[9], sc[10]
     noise2 = sc[11]
     away_from = sc[12]
+    out = sc[13] != 0.0
     for i in range(n):
         if not accepted[i]:
             if has_last:
@@ -251,6 +254,7 @@ def attention_chunk(
             while rh < rt and rec[rh, 0] < t - lead_s:
                 rh += 1
             grown = theta - rec[rh, 1] if rh < rt else 0.0
+            moving = grown
             rec[rt, 0], rec[rt, 1] = t, theta
             rt += 1
             if lead_noise > 0.0:
@@ -265,10 +269,12 @@ def attention_chunk(
             score = 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
             if ret > 0.0:
                 if away_from == away_from:
-                    if theta <= away_from + ret:
-                        away_from = np.nan
-                    else:
+                    if theta > away_from + ret:
+                        out = True
                         score = 0.0
+                    elif out or (score >= low and moving <= 0.0):
+                        away_from = np.nan
+                        out = False
                 elif score < low:
                     away_from = rec[rh, 1]
                     for j in range(rh + 1, rt):
@@ -330,6 +336,7 @@ def attention_chunk(
     sc[8], sc[9], sc[10] = lx, ly, lz
     sc[11] = noise2
     sc[12] = away_from
+    sc[13] = 1.0 if out else 0.0
     heads[0], heads[1], heads[2], heads[3], heads[4], heads[5] = rh, rt, kh, kt, ph, pt
 
 
@@ -353,7 +360,7 @@ class _Stream:
         self.lastv = np.zeros(_LAST_N)
         self.has_last = np.zeros(1, dtype=np.bool_)
         self.sc = np.array(
-            [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR * NOISE_FLOOR, np.nan],
+            [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR**2, np.nan, 0],
             dtype=np.float64,
         )
         self.rec, self.kept, self.pr = np.empty((0, 2)), np.empty((0, 4)), np.empty((0, 4))

@@ -82,11 +82,13 @@ class InferenceConfig:
             proxy, nearest the head's ray: the head counts as on the work when it looks
             at the hand or where the hand points, up to this far (the thesis's premise:
             both rays meet at the target), [m]. 0: at the proxy only.
-        gaze_return_deg: When > 0, once the gaze score has fallen below 0.5 it stays 0
-            until the gaze angle is back within this many degrees of the least angle
-            over ``gaze_lead_s`` at that moment (where the head turned from): a look
-            away ends when the head comes back, not when it stops, so a distractor
-            near the work, inside the cone, stays caught, [deg]. 0: off.
+        gaze_return_deg: When > 0, once the gaze score has fallen below 0.5 it is 0
+            while the gaze angle is more than this many degrees past the least angle
+            over ``gaze_lead_s`` at that moment (where the head turned from), until the
+            head is back within it (a shift that never goes that far ends once its
+            score is back at 0.5 and the angle no longer grows): a look away ends when
+            the head comes back, not when it stops, so a distractor near the work,
+            inside the cone, stays caught, [deg]. 0: off.
         release_s: Attack and release: alpha drops at once and rises with this time
             constant, [s]. 0 (thesis): alpha is the score itself.
         hold_s: With ``release_s``: alpha rises only after the score has stayed at or
