@@ -762,6 +762,12 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
         split = _split_by(spec, rows, name)
         line_of = _line_key(split)
         lines = _groups(rows, line_of)
+        # Teleoperation's distracted trials, by the lines' other parameters: each line's
+        # path ratio is to D's at the same values.
+        d_of: dict[str, list[dict]] = {}
+        for r in rows:
+            if r["mode"] == "D" and r["distractor"]:
+                d_of.setdefault(line_of(r)[0], []).append(r)
         for fig_name, what in FIGURES.items():
             fig, ax = plt.subplots(figsize=(6.4, 4.0))
             drawn = False
@@ -769,8 +775,7 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
                 if fig_name == "path_ratio_to_D" and mode == "D":
                     continue
                 at = _groups(line_rows, x_of)
-                d_at = _groups([r for r in rows if r["mode"] == "D" and r["distractor"]
-                                and line_of(r)[0] == pre], x_of)  # fmt: skip
+                d_at = _groups(d_of.get(pre, []), x_of)
                 ys, los, his, pos = [], [], [], []
                 for k, x in enumerate(xs):
                     if x not in at:

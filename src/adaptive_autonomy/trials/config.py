@@ -43,8 +43,9 @@ class StudyConfig:
         distractor_azimuth_deg: Where the distractor appears around the operator: its
             bearing from the head, counted from the direction of the table (+x) toward
             the operator's left (+y), is drawn uniformly from this range, [deg]. By
-            default 70-290: anywhere but within 70 deg of the table. (35, 70) puts it
-            on the left near the work, where the head turns less far to see it.
+            default 70-290: anywhere but within 70 deg of the table. (50, 70) puts it
+            on the left near the work (a median 48 deg from the cup as the head sees
+            them), where the head turns less far to see it.
         sample_rate_hz: The operators' (headset's) sample rate, [Hz]: 90 by default; the
             method's filters are in seconds, so any rate of a real rig can be studied.
         latency: The operator link.

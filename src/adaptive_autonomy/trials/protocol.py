@@ -91,10 +91,10 @@ class TrialSpec:
 
 
 def _distractor_position(
-    rng: np.random.Generator, azimuth_deg: tuple[float, float] = (70.0, 290.0)
+    rng: np.random.Generator, azimuth_deg: tuple[float, float]
 ) -> tuple[float, float, float]:
     """Somewhere around the operator, at a bearing from the head in ``azimuth_deg``
-    (counted from the table, which lies toward +x; by default not toward the table)."""
+    (counted from the table, which lies toward +x: ``StudyConfig.distractor_azimuth_deg``)."""
     head = np.asarray(HEAD_POSITION)
     azimuth = rng.uniform(math.radians(azimuth_deg[0]), math.radians(azimuth_deg[1]))
     dist = rng.uniform(1.5, 2.5)
