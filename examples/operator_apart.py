@@ -18,7 +18,12 @@ What it assumes, where ours assume otherwise:
 - it closes the gripper once the gripper it sees is within 2.5 cm of the cup, and opens
   it again after 0.3 s of missing by more than 3.5 cm.
 
+The kind ``apart_above`` is the same operator mirrored: the head points above where the
+eyes look, and the proxy is held toward a point 0.15 m above the cup, pitched
+``above_tilt_deg`` further up (its parameters are the ``above_`` ones, drawn alike).
+
     aa experiment --import examples/operator_apart.py --config examples/operator-apart.toml
+    aa experiment --import examples/operator_apart.py --config examples/operator-apart-above.toml
 """
 
 from __future__ import annotations
@@ -68,6 +73,8 @@ def _smooth(u: float) -> float:
 class ApartOperator:
     """The operator described above (the ``Operator`` protocol of operators/base.py)."""
 
+    above = False  # the mirror (AboveOperator): head and proxy above, not below
+
     def __init__(
         self,
         subject: object = None,
@@ -87,9 +94,12 @@ class ApartOperator:
         dist = float(np.linalg.norm(self.cup - self.start))
         self.reach_s = 0.9 + 0.25 * math.log2(2 * dist / 0.04) + rng.normal(0.0, 0.15)
         off = math.radians(self.offset_deg)
-        self.offset = (rng.normal(0.0, off), -abs(rng.normal(0.0, off)))
-        self.aim = _turned(self.cup - self.start + np.array([0.0, 0.0, -0.15]), 0.0,
-                           -math.radians(self.tilt_deg))  # fmt: skip
+        yaw, pitch = rng.normal(0.0, off), abs(rng.normal(0.0, off))
+        tilt, low = math.radians(self.tilt_deg), 0.15
+        if not self.above:  # the head below where the eyes look, the proxy held low
+            pitch, tilt, low = -pitch, -tilt, -low
+        self.offset = (yaw, pitch)
+        self.aim = _turned(self.cup - self.start + np.array([0.0, 0.0, low]), 0.0, tilt)
         self.wander = np.zeros(2)
         self.last_t, self.progress = 0.0, 0.0
         self.closed, self.missing_since = False, None
@@ -154,7 +164,24 @@ class ApartOperator:
         return Sample(t, Pose(head, _look(look)), Pose(hand, _look(aim)), True, self.closed)
 
 
-register_kind(
-    "apart", ApartOperator,
-    {"pace_away": (0.0, 1.0), "offset_deg": (4.0, 12.0), "tilt_deg": (10.0, 25.0)},
-)  # fmt: skip
+class AboveOperator(ApartOperator):
+    """The same operator mirrored: the head points above where the eyes look and the
+    proxy is held above its aim (its parameters named ``above_``, one kind's names being
+    another's)."""
+
+    above = True
+
+    def __init__(
+        self,
+        subject: object = None,
+        distraction: object = None,
+        above_pace_away: float = 0.5,
+        above_offset_deg: float = 8.0,
+        above_tilt_deg: float = 15.0,
+    ):
+        super().__init__(subject, distraction, above_pace_away, above_offset_deg, above_tilt_deg)
+
+
+RANGES = {"pace_away": (0.0, 1.0), "offset_deg": (4.0, 12.0), "tilt_deg": (10.0, 25.0)}
+register_kind("apart", ApartOperator, RANGES)
+register_kind("apart_above", AboveOperator, {f"above_{k}": v for k, v in RANGES.items()})

@@ -224,6 +224,7 @@ def test_the_example_operator_written_apart_runs_its_study(tmp_path) -> None:
 
     root = Path(__file__).resolve().parents[2]
     with registry_restored():
+        sys.modules.pop("operator_apart", None)  # imported anew: it registers its kinds
         import_modules([str(root / "examples" / "operator_apart.py")])
         cfg = load_config(root / "examples" / "operator-apart.toml")
         specs = plan_trials(cfg)
@@ -235,6 +236,40 @@ def test_the_example_operator_written_apart_runs_its_study(tmp_path) -> None:
             assert o.row["operator_kind"] == "apart"
             assert float(o.row["distraction_start_s"]) > float(o.row["bell_s"])
         assert any(int(o.row["success"]) for o in out)
+
+
+def test_the_example_operator_mirrored_points_head_and_proxy_above() -> None:
+    """examples/operator_apart.py's apart_above (docs/study.md, "An operator written
+    apart"): drawn from the above_ ranges of its TOML, and the same operator as apart
+    but for the signs: on the same draws its head points above where apart's does and
+    its proxy is held above, while apart's are below."""
+    from adaptive_autonomy.cli.common import import_modules
+    from adaptive_autonomy.geometry import forward_scalar
+    from adaptive_autonomy.trials.config import load_config
+
+    root = Path(__file__).resolve().parents[2]
+    with registry_restored():
+        sys.modules.pop("operator_apart", None)  # imported anew: it registers its kinds
+        import_modules([str(root / "examples" / "operator_apart.py")])
+        cfg = load_config(root / "examples" / "operator-apart-above.toml")
+        specs = plan_trials(cfg)
+        assert {s.kind for s in specs} == {"apart_above"}
+        params = dict(specs[0].kind_params)
+        assert set(params) == {"above_pace_away", "above_offset_deg", "above_tilt_deg"}
+        assert 10.0 <= params["above_tilt_deg"] <= 25.0
+        own = {k.removeprefix("above_"): v for k, v in params.items()}
+        robot = RobotState(0.0, Pose((0.5, 0.0, 0.35)), (Pose((0.75, 0.2, 0.06)),))
+        ups = {}
+        for name, kw in (("apart", own), ("apart_above", params)):
+            op = kinds.KINDS[name](**kw)
+            op.reset(robot, np.random.default_rng(5))
+            s = op.sample(0.5, robot)
+            head = forward_scalar(*s.head.wxyz.tolist(), (1.0, 0.0, 0.0))
+            proxy = forward_scalar(*s.proxy.wxyz.tolist(), (1.0, 0.0, 0.0))
+            ups[name] = (op.offset[1], head[2], proxy[2])
+        (pitch_a, head_a, proxy_a), (pitch_b, head_b, proxy_b) = ups["apart"], ups["apart_above"]
+        assert pitch_a < 0.0 < pitch_b and pitch_a == -pitch_b  # the same draw, mirrored
+        assert head_b > head_a and proxy_b > proxy_a
 
 
 #: A quarter turn about y that takes the body's -z axis to +x: a head looking along -z.
