@@ -6,6 +6,8 @@ it rose again (the operator still away or turning back). Per operator kind.
 
     .venv/bin/python benchmarks/path_split.py --seed 7
     .venv/bin/python benchmarks/path_split.py --seed 11 --mode S
+    .venv/bin/python benchmarks/path_split.py --seed 7 --mode S \
+        --config examples/distractor-near.toml
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ from collections import defaultdict
 from dataclasses import replace
 
 from adaptive_autonomy.cli.common import progress_bar
+from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.presets import preset
 from adaptive_autonomy.study.runner import cell_for, run_trial
-from adaptive_autonomy.trials.config import StudyConfig
+from adaptive_autonomy.trials.config import load_config
 from adaptive_autonomy.trials.protocol import plan_trials
 
 PARTS = ("before alpha < 0.5", "while below", "after it rose")
@@ -50,10 +53,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=7, help="the plan's seed (default 7)")
     ap.add_argument("--mode", default="I", choices=("I", "S"), help="the mode (default I)")
+    ap.add_argument("--config", help="a study TOML (default: the default study)")
     args = ap.parse_args(argv)
     if args.seed in (2020, 2021):
         ap.error("2020 and 2021 are the reported seeds: measure on others")
-    config = replace(StudyConfig(), seed=args.seed, calibrate=False)
+    try:
+        config = replace(load_config(args.config), seed=args.seed, calibrate=False)
+    except (ConfigError, OSError) as exc:
+        ap.error(str(exc))
     behaviour = preset("recommended")
     sums: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
     specs = [s for s in plan_trials(config) if s.distractor and s.mode == args.mode]
