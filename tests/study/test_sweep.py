@@ -21,6 +21,7 @@ from adaptive_autonomy.cli import main
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.study.executors import LocalExecutor
 from adaptive_autonomy.study.sweep import (
+    axis_label,
     bootstrap_mean,
     bootstrap_ratio,
     parse_spec,
@@ -111,6 +112,18 @@ def test_a_range_is_labelled_short_on_the_figures() -> None:
     assert tick_label("glance") == "glance"
     assert tick_label("D,I") == "D,I"
     assert tick_label("0.3") == "0.3"
+
+
+def test_a_swept_parameter_is_labelled_with_the_unit_its_name_gives() -> None:
+    assert axis_label("latency") == "latency [s]"  # latency.mean_s
+    assert axis_label("latency.sd_s") == "latency.sd_s [s]"
+    assert axis_label("study.distractor_azimuth_deg") == "study.distractor_azimuth_deg [deg]"
+    assert axis_label("study.sample_rate_hz") == "study.sample_rate_hz [Hz]"
+    assert axis_label("population.drift_mps") == "population.drift_mps [m/s]"
+    assert axis_label("population.endpoint_sd_m") == "population.endpoint_sd_m [m]"
+    assert axis_label("population.head_noise_rad") == "population.head_noise_rad [rad]"
+    for bare in ("faults.loss", "preset", "cups", "operator", "point", "inference.rays"):
+        assert axis_label(bare) == bare
 
 
 def test_a_figure_draws_a_line_for_each_value_of_the_other_parameters_but_the_seed() -> None:

@@ -696,6 +696,21 @@ def tick_label(value: Any) -> str:
     return "-".join(f"{v:.3g}" for v in numbers) if len(parts) > 1 else text
 
 
+#: A parameter's unit from how its name ends (the project's names carry their units).
+_UNITS = (("_s", "s"), ("_m", "m"), ("_mps", "m/s"), ("_deg", "deg"), ("_rad", "rad"),
+          ("_hz", "Hz"))  # fmt: skip
+#: Short names that stand for a longer one (docs/sweep.md, "Parameters").
+_ALIASES = {"latency": "latency.mean_s"}
+
+
+def axis_label(name: str) -> str:
+    """A swept parameter's axis label: its name, with its unit where the name gives one
+    ("latency [s]", "study.distractor_azimuth_deg [deg]", "faults.loss")."""
+    leaf = _ALIASES.get(name, name).rsplit(".", 1)[-1]
+    unit = next((u for end, u in _UNITS if leaf.endswith(end)), None)
+    return f"{name} [{unit}]" if unit else name
+
+
 def _line_key(split: list[str]) -> Callable[[dict], tuple[str, str]]:
     """A row's line: the values of the swept parameters in ``split`` (the preset by its
     name, any other as ``name=value``) and its mode."""
@@ -792,7 +807,7 @@ def draw_figures(spec: SweepSpec, rows: list[dict[str, Any]], folder: Path) -> l
                     label = f"{pre} {mode}".strip()
                     ax.errorbar(pos, ys, yerr=[los, his], marker="o", capsize=3, label=label)
                     drawn = True
-            ax.set_xlabel(name)
+            ax.set_xlabel(axis_label(name))
             ax.set_ylabel(fig_name)  # what it is, in words, above: too long for the axis
             ax.set_title(textwrap.fill(what, 64), fontsize=10)
             if not numeric:
