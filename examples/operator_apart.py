@@ -166,20 +166,15 @@ class ApartOperator:
 
 class AboveOperator(ApartOperator):
     """The same operator mirrored: the head points above where the eyes look and the
-    proxy is held above its aim (its parameters named ``above_``, one kind's names being
-    another's)."""
+    proxy is held above its aim. Its parameters are apart's, named ``above_`` (two kinds
+    may not share a parameter's name)."""
 
     above = True
 
-    def __init__(
-        self,
-        subject: object = None,
-        distraction: object = None,
-        above_pace_away: float = 0.5,
-        above_offset_deg: float = 8.0,
-        above_tilt_deg: float = 15.0,
-    ):
-        super().__init__(subject, distraction, above_pace_away, above_offset_deg, above_tilt_deg)
+    def __init__(self, subject: object = None, distraction: object = None, **params: float):
+        super().__init__(
+            subject, distraction, **{k.removeprefix("above_"): v for k, v in params.items()}
+        )
 
 
 RANGES = {"pace_away": (0.0, 1.0), "offset_deg": (4.0, 12.0), "tilt_deg": (10.0, 25.0)}

@@ -212,21 +212,28 @@ def test_an_operator_that_raises_is_named_with_its_trial(straight, tmp_path) -> 
     assert "ValueError: my operator broke at test_register.py:" in text
 
 
+def _apart_example(toml: str) -> StudyConfig:
+    """examples/operator_apart.py imported anew (it registers its kinds in the registry
+    of the moment), and the study of ``examples/<toml>``."""
+    from adaptive_autonomy.cli.common import import_modules
+    from adaptive_autonomy.trials.config import load_config
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    sys.modules.pop("operator_apart", None)
+    import_modules([str(examples / "operator_apart.py")])
+    return load_config(examples / toml)
+
+
 def test_the_example_operator_written_apart_runs_its_study(tmp_path) -> None:
     """examples/operator_apart.py with examples/operator-apart.toml, as docs/study.md
     runs them (a few trials of each mode): its kind registers, its parameters are drawn
     from the TOML's ranges, and its trials run to their end in the cell."""
     pytest.importorskip("mujoco")
-    from adaptive_autonomy.cli.common import import_modules
     from adaptive_autonomy.presets import preset
     from adaptive_autonomy.study.runner import run_trials
-    from adaptive_autonomy.trials.config import load_config
 
-    root = Path(__file__).resolve().parents[2]
     with registry_restored():
-        sys.modules.pop("operator_apart", None)  # imported anew: it registers its kinds
-        import_modules([str(root / "examples" / "operator_apart.py")])
-        cfg = load_config(root / "examples" / "operator-apart.toml")
+        cfg = _apart_example("operator-apart.toml")
         specs = plan_trials(cfg)
         assert {s.kind for s in specs} == {"apart"} and len(specs) == 240
         assert all(10.0 <= dict(s.kind_params)["tilt_deg"] <= 25.0 for s in specs)
@@ -243,15 +250,10 @@ def test_the_example_operator_mirrored_points_head_and_proxy_above() -> None:
     apart"): drawn from the above_ ranges of its TOML, and the same operator as apart
     but for the signs: on the same draws its head points above where apart's does and
     its proxy is held above, while apart's are below."""
-    from adaptive_autonomy.cli.common import import_modules
     from adaptive_autonomy.geometry import forward_scalar
-    from adaptive_autonomy.trials.config import load_config
 
-    root = Path(__file__).resolve().parents[2]
     with registry_restored():
-        sys.modules.pop("operator_apart", None)  # imported anew: it registers its kinds
-        import_modules([str(root / "examples" / "operator_apart.py")])
-        cfg = load_config(root / "examples" / "operator-apart-above.toml")
+        cfg = _apart_example("operator-apart-above.toml")
         specs = plan_trials(cfg)
         assert {s.kind for s in specs} == {"apart_above"}
         params = dict(specs[0].kind_params)
