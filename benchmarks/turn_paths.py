@@ -11,6 +11,11 @@ can fall sooner. Per operator kind.
         --config examples/operator-apart-above.toml
     .venv/bin/python benchmarks/turn_paths.py --seed 7 --import examples/operator_apart.py \\
         --config examples/operator-apart-above.toml --param gaze_ray_m=0
+    .venv/bin/python benchmarks/turn_paths.py --seed 7 --import examples/operator_apart.py \\
+        --config examples/operator-apart-above.toml --trial 2-10
+
+``--trial SUBJECT-TRIAL`` prints that distracted trial's samples from its turn's start
+to alpha's fall instead: the time since the turn began, alpha and the gaze angle.
 """
 
 from __future__ import annotations
@@ -56,6 +61,25 @@ def angle_of(cfg: InferenceConfig, head, proxy) -> float:  # type: ignore[no-unt
     return math.degrees(theta)
 
 
+def turn_of(spec, config, behaviour, cell):  # type: ignore[no-untyped-def]
+    """A distracted trial's samples from its turn's start to alpha's first fall below
+    0.5: (time since the turn began [s], alpha, gaze angle [deg]) each; None if alpha
+    never fell while the operator looked away, or the trial ended before."""
+    seen: list[tuple[float, float, float]] = []
+
+    def listen(sample, command, robot) -> None:  # type: ignore[no-untyped-def]
+        theta = angle_of(behaviour.inference, sample.head, sample.proxy)
+        seen.append((sample.t, command.user.alpha, theta))
+
+    row = run_trial(spec, config, "turns", behaviour, cell=cell, listeners=[listen]).row
+    if row.get("distraction_start_s", "") == "":
+        return None
+    start = float(row["distraction_start_s"])
+    after = [(t - start, a, th) for t, a, th in seen if t >= start]
+    low = next((i for i, s in enumerate(after) if s[1] < 0.5), None)
+    return None if low is None else after[: low + 1]
+
+
 def turns(config, behaviour):  # type: ignore[no-untyped-def]
     """Per distracted trial that alpha caught: (kind, drop [s], how far the gaze angle
     fell below its value at the turn's start before alpha fell [deg])."""
@@ -64,23 +88,12 @@ def turns(config, behaviour):  # type: ignore[no-untyped-def]
     out = []
     progress_bar("distracted trials", 0, len(specs))
     for n, spec in enumerate(specs, start=1):
-        seen: list[tuple[float, float, float]] = []
-
-        def listen(sample, command, robot, seen=seen):  # type: ignore[no-untyped-def]
-            theta = angle_of(behaviour.inference, sample.head, sample.proxy)
-            seen.append((sample.t, command.user.alpha, theta))
-
-        row = run_trial(spec, config, "turns", behaviour, cell=cell, listeners=[listen]).row
+        samples = turn_of(spec, config, behaviour, cell)
         progress_bar("distracted trials", n, len(specs))
-        if row.get("distraction_start_s", "") == "":
+        if samples is None:  # never caught, or over before the look away (as the goals count)
             continue
-        start = float(row["distraction_start_s"])
-        after = [s for s in seen if s[0] >= start]
-        low = next((i for i, s in enumerate(after) if s[1] < 0.5), None)
-        if low is None:  # never caught, or over before the look away (as the goals count)
-            continue
-        angles = [s[2] for s in after[: low + 1]]
-        out.append((spec.kind, after[low][0] - start, angles[0] - min(angles)))
+        angles = [s[2] for s in samples]
+        out.append((spec.kind, samples[-1][0], angles[0] - min(angles)))
     return out
 
 
@@ -119,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="an InferenceConfig option over the recommended preset's")  # fmt: skip
     ap.add_argument("--dip", type=float, default=3.0,
                     help="degrees the angle must fall to count as nearer (default 3)")  # fmt: skip
+    ap.add_argument("--trial", metavar="SUBJECT-TRIAL",
+                    help="print one distracted trial's samples through its turn")  # fmt: skip
     add_import_option(ap)
     args = ap.parse_args(argv)
     if args.seed in (2020, 2021):
@@ -134,7 +149,21 @@ def main(argv: list[str] | None = None) -> int:
     behaviour = replace(behaviour, inference=inference)
     extra = f" with {', '.join(args.param)}" if args.param else ""
     print(f"seed {args.seed}, {args.config or 'the default study'}, recommended{extra}")
-    print(table(turns(config, behaviour), args.dip))
+    if args.trial is None:
+        print(table(turns(config, behaviour), args.dip))
+        return 0
+    spec = next((s for s in plan_trials(config) if f"{s.subject}-{s.trial}" == args.trial), None)
+    if spec is None or not spec.distractor:
+        ap.error(f"--trial {args.trial}: no distracted trial of that subject and number")
+    samples = turn_of(spec, config, behaviour, cell_for(config.cups))
+    print(f"subject {spec.subject}, trial {spec.trial} ({spec.kind}, mode {spec.mode.value})")
+    if samples is None:
+        print("alpha did not fall while the operator looked away")
+        return 0
+    print("| since the turn began [s] | alpha | gaze angle [deg] |")
+    print("| --- | --- | --- |")
+    for t, a, th in samples:
+        print(f"| {t:.3f} | {a:.3f} | {th:.1f} |")
     return 0
 
 
