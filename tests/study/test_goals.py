@@ -145,3 +145,26 @@ def test_the_kinds_table_has_a_row_per_kind_and_bolds_what_is_not_met():
     assert rows[2].startswith("| a | 0.25 | 0.25 |") and rows[3].startswith(
         "| b | 0.25 | **1.00** |"
     )
+
+
+def test_the_report_keeps_every_cell_of_the_goals_table_in_its_column():
+    """report.html draws goals_markdown's tables: rows whose goal cell is empty (the
+    floor, the diagnostics, the count) keep their figures under their variants (split on
+    " | " an empty cell merged with the next, and every figure moved one column left)."""
+    from adaptive_autonomy.study.report import _markdown_table
+
+    rows = [_row("1D", "0.4", "0.2"), _row("1I", "0.1", "0.2"), _row("1S", "0.15", "0.2"),
+            _row("0D"), _row("0I"), _row("0S")]  # fmt: skip
+    g = goals(rows, None)
+    text = goals_markdown({"variants": {"x": {"safety_goals": g}, "y": {"safety_goals": g}}})
+    table = _markdown_table(text)
+    lines = table.split("</tr>")[:-1]
+    assert lines[0].count("<th>") == 4  # figure, goal, x, y
+    assert all(line.count("<td>") == 4 for line in lines[1:]), lines
+    floor = next(line for line in lines if "floor / D" in line)
+    assert "<td></td><td>0.50</td><td>0.50</td>" in floor  # 0.2 m over 0.4 m
+    last = lines[-1]
+    assert "<td>goals met</td><td></td>" in last and "|" not in last
+    assert _markdown_table("| a | b |\n| --- | --- |\n| x \\| y | |") == (
+        "<table><tr><th>a</th><th>b</th></tr><tr><td>x | y</td><td></td></tr></table>"
+    )

@@ -278,7 +278,10 @@ def _markdown_table(md: str) -> str:
 
     def cells(line: str) -> list[str]:
         out = []
-        for c in line.strip().strip("|").split(" | "):
+        # Between the outer pipes, each pipe ends a cell: an empty cell ("| |") is one
+        # cell too (split on " | " it merged with the next, shifting the row).
+        for c in re.split(r"(?<!\\)\|", line.strip()[1:-1]):
+            c = c.replace("\\|", "|")
             c = html.escape(c.strip().replace("nan", "-"))
             out.append(re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", c))
         return out
@@ -320,7 +323,8 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
     style = (
         "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
         "table{border-collapse:collapse;font-size:13px;margin:0.5em 0 1.5em}"
-        "td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}img{max-width:100%}"
+        "td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}"
+        "td:first-child,th:first-child{text-align:left}img{max-width:100%}"
     )
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
