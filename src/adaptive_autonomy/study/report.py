@@ -122,13 +122,17 @@ def _likert_figure(plt: Any, rows: list[dict[str, str]], variants: list[str]) ->
 
 
 def _confidence_figure(plt: Any, rows: list[dict[str, str]], variants: list[str]) -> Any:
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig, ax = plt.subplots(figsize=(max(6.0, 2.0 * len(variants)), 3.8))
     data, labels = [], []
     for v in variants:
         for c in ("0I", "1I"):
             data.append(_values(rows, v, "mean_alpha", c))
-            labels.append(f"{v}\n{c}")
+            labels.append(c)
     thesis_box(ax, data, labels)
+    # Each variant's name once, under its pair of boxes (under each box they overlapped).
+    for k, v in enumerate(variants):
+        ax.text(2 * k + 1.5, -0.14, v, transform=ax.get_xaxis_transform(), ha="center",
+                va="top")  # fmt: skip
     ax.set_ylabel("average alpha")
     ax.set_ylim(-0.05, 1.05)
     ax.set_title("Average confidence, no distractor (0I) vs distractor (1I)")
