@@ -699,14 +699,12 @@ def tick_label(value: Any) -> str:
 #: A parameter's unit from how its name ends (the project's names carry their units).
 _UNITS = (("_s", "s"), ("_m", "m"), ("_mps", "m/s"), ("_deg", "deg"), ("_rad", "rad"),
           ("_hz", "Hz"))  # fmt: skip
-#: Short names that stand for a longer one (docs/sweep.md, "Parameters").
-_ALIASES = {"latency": "latency.mean_s"}
 
 
 def axis_label(name: str) -> str:
     """A swept parameter's axis label: its name, with its unit where the name gives one
     ("latency [s]", "study.distractor_azimuth_deg [deg]", "faults.loss")."""
-    leaf = _ALIASES.get(name, name).rsplit(".", 1)[-1]
+    leaf = ALIASES.get(name, name).rsplit(".", 1)[-1]
     unit = next((u for end, u in _UNITS if leaf.endswith(end)), None)
     return f"{name} [{unit}]" if unit else name
 
