@@ -27,7 +27,7 @@ import sys
 from collections import defaultdict
 from dataclasses import replace
 
-from adaptive_autonomy.attention import gaze_angle
+from adaptive_autonomy.attention import work_angle
 from adaptive_autonomy.cli.common import (
     UsageError,
     add_import_option,
@@ -53,12 +53,8 @@ def angle_of(cfg: InferenceConfig, head, proxy) -> float:  # type: ignore[no-unt
     assert hq is not None and pq is not None  # the study's operators send valid poses
     hp, pp = tuple(head.position.tolist()), tuple(proxy.position.tolist())
     vh, vp = forward_scalar(*hq, axis), forward_scalar(*pq, axis)
-    theta = gaze_angle(*hp, vh, *pp)
-    if cfg.gaze_ray_m > 0.0:
-        u = closest_scalar(hp, vh, pp, vp, cfg.rays, cfg.parallel_tol)[1]
-        u = min(max(u, -cfg.gaze_ray_m), cfg.gaze_ray_m)
-        theta = min(theta, gaze_angle(*hp, vh, *(pp[i] + u * vp[i] for i in range(3))))
-    return math.degrees(theta)
+    u = closest_scalar(hp, vh, pp, vp, cfg.rays, cfg.parallel_tol)[1]
+    return math.degrees(work_angle(*hp, vh, *pp, vp, u, cfg.gaze_ray_m))
 
 
 def turn_of(spec, config, behaviour, cell):  # type: ignore[no-untyped-def]

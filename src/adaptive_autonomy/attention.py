@@ -113,6 +113,22 @@ def gaze_angle(
     return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vh[0] * ux + vh[1] * uy + vh[2] * uz)
 
 
+def work_angle(
+    hx: float, hy: float, hz: float, vh: tuple[float, float, float], px: float, py: float,
+    pz: float, vp: tuple[float, float, float], along: float, ray_m: float,
+) -> float:  # fmt: skip
+    """The gaze angle the attention filter scores, [rad]: to the proxy (px, py, pz),
+    or, with ``ray_m`` > 0, the smaller of that and the angle to the point of the
+    proxy's unit forward ray ``vp`` at ``along`` (the closest points' parameter on it,
+    clamped to within ``ray_m`` of the proxy)."""
+    theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
+    if ray_m > 0.0:
+        u = min(max(along, -ray_m), ray_m)
+        qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
+        theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
+    return theta
+
+
 def gaze_score(theta: float, cone: float, softness: float) -> float:
     """The logistic score of a gaze angle: 1 well inside the cone, 0 well outside, 0.5 on
     its edge [rad]."""
@@ -315,15 +331,14 @@ def filter_batch(
         assert q is not None  # an accepted sample has a valid head
         vh = forward_scalar(q[0], q[1], q[2], q[3], axis)
         (hx, hy, hz), (px, py, pz) = hp[i], pp[i]
-        theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
         if pq is not None:
             qp = unit_quaternion(*pq[i])
             assert qp is not None  # an accepted sample has a valid proxy
             vp = forward_scalar(qp[0], qp[1], qp[2], qp[3], axis)
             u = closest_scalar((hx, hy, hz), vh, (px, py, pz), vp, rays, parallel_tol)[1]
-            u = min(max(u, -ray_m), ray_m)
-            qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
-            theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
+            theta = work_angle(hx, hy, hz, vh, px, py, pz, vp, u, ray_m)
+        else:
+            theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
         a, _, (gx, gy, gz) = f.step(
             ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz),
             dd[i] if dd is not None else 0.0,

@@ -19,7 +19,7 @@ from numbers import Real
 import numpy as np
 import numpy.typing as npt
 
-from .attention import AttentionFilter, gaze_angle
+from .attention import AttentionFilter, work_angle
 from .config import WINDOW_BLOCK, InferenceConfig
 from .geometry import Pose, closest_scalar, forward_scalar
 from .quaternion import unit_quaternion
@@ -302,11 +302,7 @@ class HeadHandInference:
         alpha = a_d * a_s
         gx, gy, gz = cx, cy, cz  # where the rubber target heads
         if self._attention is not None:
-            theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
-            if self._ray_m > 0.0:
-                u = min(max(u_p, -self._ray_m), self._ray_m)
-                qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
-                theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
+            theta = work_angle(hx, hy, hz, vh, px, py, pz, vp, u_p, self._ray_m)
             alpha, _, (gx, gy, gz) = self._attention.step(
                 t, theta, alpha, (cx, cy, cz), (px, py, pz), dist
             )
