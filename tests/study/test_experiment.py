@@ -395,3 +395,34 @@ def test_analyze_reads_a_folder_whose_config_toml_it_does_not_know(results, tmp_
     again = analyze(other, figures=False)
     assert "recommended_options" not in again
     assert again["variants"] == summary["variants"]
+
+
+def test_analyze_without_the_samples_keeps_the_figures_read_from_them(results, tmp_path, capsys):
+    """A results folder stored without samples.csv (as docs/results keeps them): aa
+    analyze would write a summary without the AUC, the drop and the false alarms over
+    the one that has them. It refuses (exit 3, the summary untouched) unless --force,
+    and says what is left out whenever it runs without samples."""
+    import shutil
+
+    from adaptive_autonomy.cli import main
+
+    out, _ = results
+    folder = tmp_path / "stored"
+    folder.mkdir()
+    for name in ("trials.csv", "summary.json"):
+        shutil.copy(out / name, folder / name)
+    before = (folder / "summary.json").read_text()
+    assert main(["analyze", str(folder), "--no-figures"]) == 3
+    err = capsys.readouterr().err
+    assert "has no samples.csv or samples.parquet" in err and "--force" in err
+    assert (folder / "summary.json").read_text() == before
+    assert main(["analyze", str(folder), "--no-figures", "--force"]) == 0
+    said = capsys.readouterr().out
+    assert "the figures read from per-sample alpha" in said and "are left out" in said
+    after = json.loads((folder / "summary.json").read_text())
+    assert after["variants"]["recommended"].get("auc") is None
+    # With the samples there, nothing is refused or said.
+    shutil.copy(out / "samples.csv", folder / "samples.csv")
+    assert main(["analyze", str(folder), "--no-figures"]) == 0
+    assert "left out" not in capsys.readouterr().out
+    assert json.loads((folder / "summary.json").read_text())["variants"]["recommended"]["auc"]

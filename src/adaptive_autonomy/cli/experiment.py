@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -98,6 +99,20 @@ def run_analyze(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     if not (folder / "trials.csv").exists():
         raise MissingData(f"{folder} has no trials.csv (run aa experiment first)")
+    sampled = (folder / "samples.csv").exists() or (folder / "samples.parquet").exists()
+    if not sampled:
+        if _read_from_samples(folder / "summary.json") and not args.force:
+            raise MissingData(
+                f"{folder} has no samples.csv or samples.parquet, and its summary.json holds "
+                "figures read from them (detection AUC, the drop after the head turns, "
+                "false alarms) that this analysis could not recompute: put the samples "
+                "back, or give --force to replace it with a summary without them"
+            )
+        print(
+            f"{folder} has no samples.csv or samples.parquet: the figures read from "
+            "per-sample alpha (detection AUC, the drop after the head turns, false "
+            "alarms) are left out"
+        )
     summary = analyze(folder, figures=not args.no_figures)
     if summary.get("lacking_columns"):
         print(
@@ -107,6 +122,16 @@ def run_analyze(args: argparse.Namespace) -> int:
     print_summary(summary)
     print(f"wrote {folder}/summary.json" + ("" if args.no_figures else " and report.html"))
     return 0
+
+
+def _read_from_samples(path: Path) -> bool:
+    """Whether a summary.json holds figures that were read from per-sample alpha (a
+    variant's detection AUC); False for no file, or one that is not a summary."""
+    try:
+        variants = json.loads(path.read_text()).get("variants", {})
+        return any(isinstance(v, dict) and v.get("auc") is not None for v in variants.values())
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def _f(x: object, fmt: str) -> str:
@@ -215,4 +240,10 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     an.add_argument("folder", help="results folder with trials.csv")
     an.add_argument("--no-figures", action="store_true", help="statistics only (no matplotlib)")
+    an.add_argument(
+        "--force",
+        action="store_true",
+        help="without samples.csv, replace a summary.json that holds figures read from "
+        "the samples (by default the command refuses, so that they are not lost)",
+    )
     an.set_defaults(func=run_analyze)
