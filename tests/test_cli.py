@@ -206,6 +206,25 @@ def test_progress_off_a_terminal_prints_periodic_lines_with_an_eta():
     assert len(quiet.getvalue().splitlines()) == 2  # the first, and the end of the stage
 
 
+def test_progress_writes_to_stderr_as_it_is_when_it_prints(monkeypatch):
+    """The CLI's one progress object outlives any replacement of sys.stderr (pytest's
+    capture, a notebook's): it writes to the stderr of the moment, not to the one it
+    was made with, which may be closed by then ("I/O operation on closed file")."""
+    import io
+    import sys
+
+    from adaptive_autonomy.cli.common import StageProgress
+
+    first = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", first)
+    p = StageProgress(every_s=0.0)
+    first.close()
+    second = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", second)
+    p("thesis", 1, 1)
+    assert second.getvalue().startswith("thesis: 1/1 trials")
+
+
 def test_progress_counts_its_rate_from_the_stage_start(monkeypatch):
     """Trials that arrive in chunks (two at once) are not read as an instant: the rate
     counts from the call with done 0, which ``ordered`` makes before the first job."""

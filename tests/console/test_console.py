@@ -601,6 +601,9 @@ def test_a_simulated_subject_runs_the_protocol_and_aa_analyze_reads_it(
         else:
             assert all(r[k] == "" for k in shared)
     assert main(["analyze", str(tmp_path), "--no-figures"]) == 0
+    from adaptive_autonomy.study.report import heading
+
+    assert heading(rows)[0] == "The thesis's study at the console, with its simulated operator"
 
 
 # -- pieces ------------------------------------------------------------------------------

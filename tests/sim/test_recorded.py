@@ -189,6 +189,9 @@ def test_recordings_with_out_make_a_study_that_aa_analyze_reads(tmp_path: Path) 
     assert goals["path_I_over_D"]["value"] == pytest.approx(
         float(away[1]["distracted_path_m"]) / float(away[0]["distracted_path_m"]))  # fmt: skip
     assert 0.5 < goals["auc"]["value"] <= 1.0
+    report = (tmp_path / "study" / "report.html").read_text()
+    assert "<h1>Recorded operators, played in the simulated cell</h1>" in report
+    assert "in silico" not in report and "open loop" in report
     again = _aa("analyze", "study", "--no-figures", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "safety goals" in again.stdout

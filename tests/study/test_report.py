@@ -34,3 +34,18 @@ def test_the_confidence_figure_names_each_variant_once_under_its_pair_of_boxes()
     boxes = [names[v].get_window_extent() for v in variants]
     assert all(a.x1 < b.x0 for a, b in itertools.pairwise(boxes))  # no overlap
     plt.close(fig)
+
+
+def test_the_report_says_whose_trials_it_reports() -> None:
+    """Not "in silico" for people at the console, nor for recordings played open loop."""
+    from adaptive_autonomy.study.report import IN_SILICO, heading
+
+    study = [{"variant": "thesis", "operator": "simulated"}] * 2
+    assert heading(study) == IN_SILICO
+    people = [{"variant": "console", "operator": "human"}]
+    assert "people at the console" in heading(people)[0] and "Real subjects" in heading(people)[1]
+    console_sim = [{"variant": "console", "operator": "simulated"}]
+    assert "simulated operator" in heading(console_sim)[0]
+    recorded = [{"variant": "recommended", "operator": "recs/a.csv"}]
+    title, line = heading(recorded)
+    assert title.startswith("Recorded operators") and "open loop" in line

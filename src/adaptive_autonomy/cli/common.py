@@ -157,11 +157,17 @@ class StageProgress:
 
     def __init__(self, every_s: float = 10.0, stream: Any = None):
         self.every_s = every_s
-        self.stream = stream if stream is not None else sys.stderr
+        self._stream = stream
         self._stage: str | None = None
         self._bar: Any = None
         self._t0 = 0.0
         self._last = 0.0
+
+    @property
+    def stream(self) -> Any:
+        """The stream given, else sys.stderr as it is now (the CLI's one progress object
+        lives as long as the process, and whoever runs it may replace sys.stderr)."""
+        return self._stream if self._stream is not None else sys.stderr
 
     def __call__(self, stage: str, done: int, total: int) -> None:
         now = time.monotonic()

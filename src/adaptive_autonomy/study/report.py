@@ -73,7 +73,7 @@ def write_report(
     ]
     if _has_answers(rows):
         figs.append(_save(_likert_figure(plt, rows, variants), folder / "likert.png", plt))
-    (folder / "report.html").write_text(_html(summary, figs))
+    (folder / "report.html").write_text(_html(summary, figs, heading(rows)))
     return figs
 
 
@@ -323,7 +323,36 @@ def _kinds_html(summary: dict[str, Any], variant: str) -> str:
     return "<h3>The goals per operator kind (bold: not met)</h3>" + _markdown_table(md)
 
 
-def _html(summary: dict[str, Any], figs: list[Path]) -> str:
+#: The report's title and line for the study's own trials.
+IN_SILICO = ("The thesis's study, in silico", "")
+
+
+def heading(rows: list[dict[str, str]]) -> tuple[str, str]:
+    """The report's title, and a line on what its trials are, from who ran them: the
+    study's simulated operators, the console's experiment mode (people, or its simulated
+    operator), or recordings played in the cell (``aa sim --trace --out``: each trial's
+    operator is its file)."""
+    who = {r.get("operator", "") for r in rows}
+    if any(r.get("variant") == "console" for r in rows):
+        if who <= {"simulated"}:
+            return ("The thesis's study at the console, with its simulated operator",
+                    "")  # fmt: skip
+        return (
+            "The thesis's study, with people at the console",
+            "Real subjects, in the console's experiment mode (docs/console.md).",
+        )
+    if who <= {"simulated"}:
+        return IN_SILICO
+    return (
+        "Recorded operators, played in the simulated cell",
+        "Each recording played open loop in each mode (aa sim --trace, docs/sim.md): the "
+        "person did not see this arm, so the completion times and the successes say less "
+        "than a study's; the paths while the operator looks away and the confidence's "
+        "figures mean the same.",
+    )
+
+
+def _html(summary: dict[str, Any], figs: list[Path], title: tuple[str, str] = IN_SILICO) -> str:
     style = (
         "body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
         "table{border-collapse:collapse;font-size:13px;margin:0.5em 0 1.5em}"
@@ -333,7 +362,8 @@ def _html(summary: dict[str, Any], figs: list[Path]) -> str:
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
         f"<title>adaptive-autonomy study</title><style>{style}</style></head><body>",
-        "<h1>The thesis's study, in silico</h1>",
+        f"<h1>{html.escape(title[0])}</h1>",
+        f"<p>{html.escape(title[1])}</p>" if title[1] else "",
         "<p>Two-tailed t-tests over the thesis's six pairs (Student, as the thesis; Welch; "
         "Holm over the six Welch p-values; Cohen's d). The thesis judged significance at "
         f"p &lt; {summary['threshold']}.</p>",
