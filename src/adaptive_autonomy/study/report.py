@@ -423,7 +423,7 @@ def _html(summary: dict[str, Any], figs: list[Path], title: tuple[str, str] = IN
                     "says t-tests do not suit them).</p>" + _table(v[q], RANK_COLUMNS)
                 )
     for f in figs:
-        title = html.escape(FIGURE_TITLES.get(f.stem, f.stem.replace("_", " ")))
-        parts.append(f"<h2>{title}</h2><img src='{html.escape(f.name)}'>")
+        name = html.escape(FIGURE_TITLES.get(f.stem, f.stem.replace("_", " ")))
+        parts.append(f"<h2>{name}</h2><img src='{html.escape(f.name)}'>")
     parts.append("</body></html>")
     return "\n".join(parts)
