@@ -192,6 +192,7 @@ def test_recordings_with_out_make_a_study_that_aa_analyze_reads(tmp_path: Path) 
     report = (tmp_path / "study" / "report.html").read_text()
     assert "<h1>Recorded operators, played in the simulated cell</h1>" in report
     assert "in silico" not in report and "open loop" in report
+    assert "after the bell" not in report and "1I trials had no bell" in report
     again = _aa("analyze", "study", "--no-figures", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert "safety goals" in again.stdout

@@ -62,6 +62,7 @@ def test_files_and_schema(results):
     html = (out / "report.html").read_text()
     assert "completion_time.png" in html and "Average confidence" in html
     assert "<h1>The thesis&#x27;s study, in silico</h1>" in html
+    assert "after the bell in" in html and "had no bell" not in html
     # The safety goals come first, a column per variant, each goal's verdict in words.
     goals_at = html.index("Safe when distracted: the goals")
     assert goals_at < html.index("Variant: thesis")

@@ -226,10 +226,12 @@ def analyze_variant(
                 t, p = sps.ttest_ind(a, b, equal_var=False)
             safety.update({f"t_welch{name}": float(t), f"p_welch{name}": float(p)})
     out["safety"] = safety
-    drops = [r["bell_to_alpha_drop_s"] for r in rows if r["distractor"] == "1" and r["mode"] == "I"]
+    away_i = [r for r in rows if r["distractor"] == "1" and r["mode"] == "I"]
+    drops = [r["bell_to_alpha_drop_s"] for r in away_i]
     got = [float(v) for v in drops if v != ""]
     out["detection_time"] = {
         "trials": len(drops),
+        "with_bell": sum(r.get("bell_s", "") != "" for r in away_i),  # (a recording has none)
         "detected": len(got),
         "median_s": float(np.median(got)) if got else math.nan,
     }

@@ -387,14 +387,22 @@ def _html(summary: dict[str, Any], figs: list[Path], title: tuple[str, str] = IN
         sa, dt = v["safety"], v["detection_time"]
         parts.append(f"<h2>Variant: {html.escape(name)}</h2>")
         parts.append(_kinds_html(summary, name))
+        if dt["trials"] and dt.get("with_bell", dt["trials"]) == 0:
+            bell = (
+                f"the {dt['trials']} 1I trials had no bell (their look aways are the "
+                "recordings' own): the drop after the head turns is in the goals table"
+            )
+        else:
+            bell = (
+                f"alpha fell below the threshold after the bell in {dt['detected']} of "
+                f"{dt['trials']} 1I trials (median {_num(dt['median_s'])} s)"
+            )
         parts.append(
             f"<p>{v['trials']} trials ({html.escape(_counts(v['counts']))}), success rate "
             f"{_num(v['success_rate'])}; detection AUC of per-sample alpha "
             f"{_num(v.get('auc'))}; gripper path while distracted: 1I "
             f"{_num(sa['path_1I_mean_m'])} m vs 1D {_num(sa['path_1D_mean_m'])} m (Welch p "
-            f"{_num(sa.get('p_welch'))}); alpha fell below the threshold after the bell in "
-            f"{dt['detected']} of {dt['trials']} 1I trials (median "
-            f"{_num(dt['median_s'])} s).</p>"
+            f"{_num(sa.get('p_welch'))}); {bell}.</p>"
         )
         if "shared" in v:
             sh = v["shared"]
