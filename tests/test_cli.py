@@ -124,6 +124,32 @@ def test_a_study_of_no_subjects_or_trials_is_refused_not_run_as_the_default(tmp_
     assert not (tmp_path / "r").exists()
 
 
+def test_a_negative_seed_is_one_line_not_numpys_traceback(tmp_path):
+    for argv in (["demo", "--seed", "-1"], ["sim", "--seed", "-1"]):
+        out = _aa(*argv)
+        assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr
+        assert "argument --seed: a seed is a whole number >= 0, got -1" in out.stderr
+    config = tmp_path / "study.toml"
+    config.write_text("[study]\nseed = -3\n")
+    out = _aa("experiment", "--config", str(config), "--out", str(tmp_path / "r"))
+    assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr
+    assert "seed must be an int >= 0, got -3" in out.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_sim_refuses_an_image_too_large_before_it_runs_the_episode(tmp_path):
+    import importlib.util
+
+    from .conftest import require_or_skip
+
+    require_or_skip(
+        importlib.util.find_spec("mujoco") is not None, "MuJoCo is not installed ([sim])"
+    )
+    out = _aa("sim", "--render", str(tmp_path / "x.png"), "--width", "100000")
+    assert out.returncode == 2 and "image size must be within 1280x960" in out.stderr
+    assert "success after" not in out.stdout and not (tmp_path / "x.png").exists()
+
+
 def test_demo_shows_the_readout_and_separates_focus_from_distraction():
     buf = io.StringIO()
     with redirect_stdout(buf):

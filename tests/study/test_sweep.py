@@ -176,6 +176,8 @@ def test_the_example_specs_parse(path: Path) -> None:
         ("[sweep]\nchunk = 0", "chunk must be a whole number >= 1"),
         ("[sweep]\nbootstraps = 9", "valid keys: floors, chunk, bootstrap, figures"),
         ("[grid\n", "not valid TOML"),
+        ("", "the spec sweeps nothing"),
+        ("[base]\npreset = 'thesis'\n[grid]\n", "the spec sweeps nothing"),
         ("[grid]\n'population.head_noise' = [0.01]", "unknown [population] parameters"),
         ("[grid]\n'population.reaction_s' = [[0.6, 0.2]]", "finite low <= high"),
         ("[grid]\nseed = [1, 2, 1]", "[grid] seed lists 1 twice"),

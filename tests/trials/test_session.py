@@ -105,6 +105,7 @@ class _LookingAway(ScriptedReach):
     [
         ({"mode": "Q"}, "valid modes"),
         ({"seconds": 0}, "seconds"),
+        ({"seconds": 1e9}, r"seconds must be in \(0, 86400\] \(a day"),  # (once ~17 GB per 1e6 s)
         ({"sample_rate_hz": -1}, "sample_rate"),
     ],
 )

@@ -12,6 +12,7 @@ from .common import (
     domain_id,
     domain_of,
     inference_config,
+    seed_number,
 )
 
 
@@ -125,7 +126,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         choices=("human", "simulated"),
         help="who drives: the browser (default) or a simulated operator while you watch",
     )
-    co.add_argument("--seed", type=int, default=0, help="seed of the cups and the protocol")
+    co.add_argument("--seed", type=seed_number, default=0, help="seed of the cups and the protocol")
     co.add_argument(
         "--input-timeout",
         type=float,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import positive_float
+from .common import positive_float, seed_number
 
 
 def run(args: argparse.Namespace) -> int:
@@ -23,7 +23,7 @@ def add(sub: argparse._SubParsersAction) -> None:
             "distracted stretch) through the inference and print alpha, d and sigma_n live."
         ),
     )
-    d.add_argument("--seed", type=int, default=0, help="seed of the synthetic session")
+    d.add_argument("--seed", type=seed_number, default=0, help="seed of the synthetic session")
     d.add_argument(
         "--speed", type=positive_float, default=1.0, help="playback speed (1 = real time; > 0)"
     )

@@ -17,6 +17,7 @@ from .common import (
     parse_params,
     positive_int,
     progress_bar,
+    seed_number,
     warn_operator_kinds,
 )
 from .sweep import add_executor_options, executor_from
@@ -204,7 +205,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--force", action="store_true", help="overwrite the results folder if it exists"
     )
     add_executor_options(ex)
-    ex.add_argument("--seed", type=int, help="override the study's seed (default 2020)")
+    ex.add_argument("--seed", type=seed_number, help="override the study's seed (default 2020)")
     ex.add_argument("--subjects", type=positive_int, help="override the number of subjects")
     ex.add_argument("--trials", type=positive_int, help="override the trials per subject")
     ex.add_argument("--no-calibration", action="store_true", help="skip the calibrated variant")

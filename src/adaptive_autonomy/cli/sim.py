@@ -20,12 +20,14 @@ from .common import (
     positive_float,
     positive_int,
     progress_bar,
+    seed_number,
 )
 
 
 def run(args: argparse.Namespace) -> int:
     try:
         from ..sim import Cell, write_png
+        from ..sim.cell import MAX_RENDER, render_size_error
         from ..trials.session import Session, SessionConfig
     except ImportError as exc:
         raise MissingTool(f"{exc}: pip install 'adaptive-autonomy[sim]'") from None
@@ -47,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if (args.render or args.record) and (len(modes) > 1 or args.trace is not None):
         raise UsageError("--render and --record are for one scripted episode (one --mode)")
+    if args.render and not (args.width <= MAX_RENDER[0] and args.height <= MAX_RENDER[1]):
+        raise UsageError(render_size_error(args.width, args.height))  # (before the episode)
     latency = LatencyModel() if args.latency else LatencyModel(0.0, 0.0)
     base = SessionConfig.from_preset(args.preset, seconds=args.seconds or 10.0,
                                      latency=latency)  # fmt: skip
@@ -341,7 +345,9 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--seconds", type=positive_float, default=None,
         help="episode length [s] (default 10; with --trace the recording's length and 1 s)",
     )  # fmt: skip
-    sm.add_argument("--seed", type=int, default=0, help="seed of the cup pose, noise, latency")
+    sm.add_argument(
+        "--seed", type=seed_number, default=0, help="seed of the cup pose, noise, latency"
+    )
     sm.add_argument(
         "--no-latency",
         dest="latency",

@@ -21,6 +21,16 @@ from .ur10 import JOINTS
 FloatArray = npt.NDArray[np.float64]
 
 
+#: The largest image :meth:`Cell.render` makes, (width, height): the scene's offscreen
+#: buffer.
+MAX_RENDER = (1280, 960)
+
+
+def render_size_error(width: int, height: int) -> str:
+    """What is wrong with an image size beyond :data:`MAX_RENDER`."""
+    return f"image size must be within {MAX_RENDER[0]}x{MAX_RENDER[1]}, got {width}x{height}"
+
+
 @dataclass(frozen=True)
 class CellConfig:
     """Options of the cell.
@@ -352,8 +362,8 @@ class Cell:
 
         if camera not in CAMERAS:
             raise ConfigError(f"unknown camera {camera!r}; available cameras: {list(CAMERAS)}")
-        if not (0 < width <= 1280 and 0 < height <= 960):
-            raise ConfigError(f"image size must be within 1280x960, got {width}x{height}")
+        if not (0 < width <= MAX_RENDER[0] and 0 < height <= MAX_RENDER[1]):
+            raise ConfigError(render_size_error(width, height))
         key = (width, height)
         if key not in self._renderers:
             self._renderers[key] = mujoco.Renderer(self.model, height, width)

@@ -222,6 +222,11 @@ def parse_spec(text: str) -> SweepSpec:
         options = SweepOptions(**data.get("sweep", {}))
     except TypeError as e:
         raise ConfigError(f"[sweep]: {e}; valid keys: floors, chunk, bootstrap, figures") from None
+    if not grid and not data.get("points"):  # (an empty file, or the wrong one)
+        raise ConfigError(
+            "the spec sweeps nothing: give [grid] parameter = [values] or [[points]]"
+            " (one study alone: aa experiment --config)"
+        )
     names = list(grid)
     combos = [dict(zip(names, vs, strict=True)) for vs in itertools.product(*grid.values())]
     params = [{**p, **c} for p in listed for c in combos]

@@ -106,6 +106,10 @@ class StudyConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"{name} must be an int >= 1, got {v!r}")
+        for name in ("seed", "calibration_seed"):  # (numpy's seeds are whole numbers >= 0)
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ConfigError(f"{name} must be an int >= 0, got {v!r}")
         if not self.operators:
             raise ConfigError("operators must name at least one kind")
         kinds = operator_kinds()

@@ -34,13 +34,19 @@ from .rollout import Rollout
 FloatArray = npt.NDArray[np.float64]
 
 
+#: The longest episode, [s]: a day (its link's schedule, made up front, takes ~1.7 GB).
+MAX_EPISODE_S = 86400.0
+
+
 @dataclass(frozen=True)
 class SessionConfig:
     """Options of a :class:`Session`.
 
     Attributes:
         mode: "D" (teleoperation), "I" (inference) or "S" (shared).
-        seconds: Length of the episode, [s].
+        seconds: Length of the episode, [s], at most ``MAX_EPISODE_S`` (a day): the
+            episode makes its link's schedule (send times, delays, faults) for the whole
+            length before it starts, about 20 kB a simulated second.
         sample_rate_hz: The operator's (VR) sample rate, [Hz].
         latency: Delay of the operator link.
         inference: Options of the head-hand inference (default: the recommended
@@ -97,8 +103,11 @@ class SessionConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode.parse(self.mode))
-        if not (math.isfinite(self.seconds) and self.seconds > 0):
-            raise ConfigError(f"seconds must be > 0, got {self.seconds!r}")
+        if not (math.isfinite(self.seconds) and 0 < self.seconds <= MAX_EPISODE_S):
+            raise ConfigError(
+                f"seconds must be in (0, {MAX_EPISODE_S:.0f}] (a day: an episode plans its"
+                f" link up front, about 20 kB a simulated second), got {self.seconds!r}"
+            )
         if not (math.isfinite(self.sample_rate_hz) and 0 < self.sample_rate_hz <= 1000):
             raise ConfigError(f"sample_rate_hz must be in (0, 1000], got {self.sample_rate_hz!r}")
         if self.cup is not None:
