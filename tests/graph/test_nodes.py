@@ -264,3 +264,73 @@ def test_the_axis_watch_names_the_axis_a_stream_looks_along():
         assert (said[89] is None) == (named is None)
         if named is not None:
             assert f"its {named} axis" in said[89]
+
+
+@pytest.mark.parametrize("sync", ["auto", "exact", None])
+def test_a_rig_that_stamps_head_and_proxy_apart_is_told_and_auto_pairs_it_anyway(caplog, sync):
+    """A rig no one here wrote may stamp its head and proxy each with its own clock
+    reading: with equal stamps required nothing would ever be inferred, without a word.
+    Sync auto (the default) says so after a second of each and pairs each proxy with the
+    latest head from then on; exact says so and goes on waiting; equal stamps, no word."""
+    from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
+    from adaptive_autonomy.stages import UserStage
+
+    options = NodeOptions() if sync is None else NodeOptions(sync=sync)
+    bus, nodes = _graph(True, options)
+    user = nodes[0]
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    got: list[float] = []
+    bus.subscribe(topics.USER_ALPHA, lambda _, v: got.append(v))
+    apart = 0.0 if sync is None else 0.003  # the proxy read 3 ms after the head
+    run = steps(200)
+    stage = UserStage(options.inference)  # what the node should give, pairing as latest
+    expected = []
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for k, (s, _) in enumerate(run):
+            h = (*s.head.position.tolist(), *s.head.wxyz.tolist())
+            p = (*s.proxy.position.tolist(), *s.proxy.wxyz.tolist())
+            head.pose(h, s.t)
+            proxy.pose(p, s.t + apart)
+            if k + 1 >= UNPAIRED_LIMIT:
+                est = stage.step(s.t + apart, h, p)
+                expected.append(est.alpha)
+    said = [r.getMessage() for r in caplog.records if "stamps them apart" in r.getMessage()]
+    alphas = bus.sent.get(topics.USER_ALPHA, 0)
+    if sync is None:
+        assert said == [] and user.pairing == "equal" and alphas == len(run)
+        return
+    assert len(said) == 1, said
+    assert said[0].startswith(
+        f"aa_user_inference: {UNPAIRED_LIMIT} head and {UNPAIRED_LIMIT} proxy messages"
+        " without one pair of equal stamps"
+    )
+    if sync == "exact":
+        assert "nothing is inferred" in said[0] and alphas == 0
+        return
+    assert "pairing each proxy with the latest head from now on" in said[0]
+    assert user.pairing == "latest"
+    # From the proxy that completed the second on, one estimate each, as the stage gives
+    # them for that head and proxy (its window starts there).
+    assert alphas == len(run) - UNPAIRED_LIMIT + 1
+    assert got == pytest.approx(expected, abs=1e-12)
+
+
+def test_a_rig_that_leaves_its_stamps_unset_is_told_once(caplog):
+    """Every sample stamped 0 (a header left as it was made): the first is inferred and
+    the rest are duplicates, dropped as the method says; after a second of them the node
+    says why nothing comes, once."""
+    from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
+
+    bus, nodes = _graph(True)
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for s, _ in steps(3 * UNPAIRED_LIMIT):
+            head.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), 0.0)
+            proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 0.0)
+    said = [r.getMessage() for r in caplog.records if "dropped for their stamps" in r.getMessage()]
+    assert said == [
+        f"aa_user_inference: {UNPAIRED_LIMIT} samples in a row dropped for their stamps (the"
+        " last 0.000000, the newest taken 0.000000): a stamp must increase from one sample"
+        " to the next; does the rig fill in header.stamp? (an unset one stays 0)"
+    ]
+    assert bus.sent.get(topics.USER_ALPHA, 0) == 1 and nodes[0].dropped == 3 * UNPAIRED_LIMIT - 1

@@ -178,3 +178,70 @@ def test_an_independent_ros2_client_drives_the_graph_and_hears_it(sdk: Any, tmp_
     assert counts == dict.fromkeys(counts, n), counts
     assert f"recorded {len(msgs)} messages" in out
     assert os.path.isdir(bag)
+
+
+def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard(
+    sdk: Any, caplog: Any
+) -> None:
+    """The SDK's rig stamps each proxy 3 ms after its head (two clock readings, as a rig
+    written without our vr_rig in mind may): the inference node, with its defaults, says
+    so after a second and answers every proxy from then on."""
+    from adaptive_autonomy.graph import NodeOptions, registry
+    from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
+    from adaptive_autonomy.graph.run import owners_of
+    from adaptive_autonomy.transport import topics
+    from adaptive_autonomy.transport.zenoh_link import ZenohNode
+
+    port = _port()
+    names = ["aa_user_inference"]
+    bus = ZenohNode(names[0], listen=[f"tcp/127.0.0.1:{port}"], mode="router", nodes=names,
+                    owners=owners_of(names))  # fmt: skip
+    nodes = registry.start(bus, names, NodeOptions())
+    got: list[float] = []
+    entities: list[Any] = []
+    try:
+        entities.append(sdk.ROS2Subscriber(
+            topics.USER_ALPHA, "std_msgs/msg/Float64", callback=lambda m: got.append(m.data),
+            router_port=port, node_name="sdk_listener",
+        ))  # fmt: skip
+        head = sdk.ROS2Publisher(topics.HEAD, "geometry_msgs/msg/PoseStamped",
+                                 router_port=port, node_name="sdk_rig")  # fmt: skip
+        proxy = sdk.ROS2Publisher(topics.PROXY, "geometry_msgs/msg/PoseStamped",
+                                  router_port=port, node_name="sdk_rig2")  # fmt: skip
+        entities += [head, proxy]
+        time.sleep(1.0)  # the subscriptions, both ways
+        Header = sdk.get_message_class("std_msgs/msg/Header")
+        Time = sdk.get_message_class("builtin_interfaces/msg/Time")
+        Pose = sdk.get_message_class("geometry_msgs/msg/Pose")
+        Point = sdk.get_message_class("geometry_msgs/msg/Point")
+        Quat = sdk.get_message_class("geometry_msgs/msg/Quaternion")
+        n = UNPAIRED_LIMIT + 60
+        with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+            for k in range(n):
+                ns = k * 11_000_000
+                head.publish(
+                    header=Header(stamp=Time(sec=100, nanosec=ns), frame_id="world"),
+                    pose=Pose(position=Point(x=0.0, y=0.0, z=1.6),
+                              orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)),
+                )  # fmt: skip
+                proxy.publish(
+                    header=Header(stamp=Time(sec=100, nanosec=ns + 3_000_000), frame_id="world"),
+                    pose=Pose(position=Point(x=0.4, y=-0.3 + 0.001 * k, z=1.0),
+                              orientation=Quat(x=0.0, y=0.0, z=0.3826834, w=0.9238795)),
+                )  # fmt: skip
+                time.sleep(0.01)
+            deadline = time.time() + 15
+            while time.time() < deadline and len(got) < n - UNPAIRED_LIMIT:
+                time.sleep(0.05)
+        said = [r.getMessage() for r in caplog.records if "stamps them apart" in r.getMessage()]
+        assert len(said) == 1 and "pairing each proxy with the latest head" in said[0], said
+        assert nodes[0].pairing == "latest"
+        # Every proxy from the message that completed the second on was answered: that
+        # proxy too if it was the one (the node's two threads decide which came last; a
+        # proxy that overtook its head is paired with the head before: still answered).
+        assert n - UNPAIRED_LIMIT <= len(got) <= n - UNPAIRED_LIMIT + 1, len(got)
+        assert all(0.0 <= a <= 1.0 for a in got)
+    finally:
+        for e in entities:
+            e.close()
+        bus.close()

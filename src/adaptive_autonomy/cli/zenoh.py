@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..graph.options import SYNCS
 from ..graph.registry import node_names
 from .common import (
     MissingTool,
@@ -15,6 +16,7 @@ from .common import (
     inference_values,
     parse_params,
     positive_float,
+    seed_number,
 )
 
 
@@ -115,12 +117,15 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     zr.add_argument(
         "--sync",
-        choices=("exact", "latest"),
-        help="aa_user_inference: pair head and proxy by equal stamps (exact, the default) "
-        "or each proxy with the latest head (latest)",
+        choices=SYNCS,
+        help="aa_user_inference: pair head and proxy by equal stamps (exact), each proxy "
+        "with the latest head (latest), or by equal stamps until a second of each has come "
+        "without one pair, then as latest, with a warning (auto, the default)",
     )
     zr.add_argument("--cups", type=int, help="sim_ros_interface: cups in the scene, 1-3")
-    zr.add_argument("--seed", type=int, help="sim_ros_interface, vr_rig: first episode's seed")
+    zr.add_argument(
+        "--seed", type=seed_number, help="sim_ros_interface, vr_rig: first episode's seed"
+    )
     zr.add_argument(
         "--input-timeout",
         dest="input_timeout_s",

@@ -28,7 +28,7 @@ from ..status import Status
 from ..transport import topics
 from ..transport.bus import Bus
 from .join import Join
-from .options import NodeOptions
+from .options import UNPAIRED_LIMIT, NodeOptions
 
 SYNCS = ("exact", "latest")
 log = logging.getLogger("adaptive_autonomy.graph")
@@ -109,17 +109,64 @@ class UserInferenceNode(_Node):
         self._target, self._inferred, self._alpha = (
             pub(topics.USER_TARGET), pub(topics.INFERRED_TARGET), pub(topics.USER_ALPHA)
         )  # fmt: skip
-        if self.options.sync == "exact":
-            self.join = Join(("head", "proxy"), self._on_pair)
-            self.bus.subscribe(topics.HEAD, lambda st, v: self.join.offer("head", st, v))
-            self.bus.subscribe(topics.PROXY, lambda st, v: self.join.offer("proxy", st, v))
-        else:
-            self._head: Any = None
-            self.bus.subscribe(topics.HEAD, self._on_latest_head)
-            self.bus.subscribe(topics.PROXY, self._on_latest_proxy)
+        self._head: Any = None  # the latest head (sync latest)
+        self.join = Join(("head", "proxy"), self._on_pair)
+        # "latest"; "equal" once a pair of equal stamps has formed; "waiting" until then
+        # (sync auto and exact), counting the head and proxy messages that came.
+        self.pairing = "latest" if self.options.sync == "latest" else "waiting"
+        self._counts = [0, 0]
+        self._bad_stamps = 0  # samples dropped for their stamps, in a row
+        self.bus.subscribe(topics.HEAD, self._on_head)
+        self.bus.subscribe(topics.PROXY, self._on_proxy)
 
-    def _on_latest_head(self, _: float | None, head: Any) -> None:
+    def _on_head(self, stamp: float | None, head: Any) -> None:
+        pairing = self.pairing
+        if pairing == "equal":
+            self.join.offer("head", stamp, head)
+            return
         self._head = head
+        if pairing == "waiting":
+            counts = self._counts
+            counts[0] += 1
+            self.join.offer("head", stamp, head)
+            if self.pairing == "waiting" and min(counts) >= UNPAIRED_LIMIT:
+                self._stamped_apart()
+
+    def _on_proxy(self, stamp: float | None, proxy: Any) -> None:
+        pairing = self.pairing
+        if pairing == "equal":
+            self.join.offer("proxy", stamp, proxy)
+        elif pairing == "latest":
+            self._on_latest_proxy(stamp, proxy)
+        else:
+            counts = self._counts
+            counts[1] += 1
+            self.join.offer("proxy", stamp, proxy)
+            if self.pairing == "waiting" and min(counts) >= UNPAIRED_LIMIT:
+                self._stamped_apart()
+                if self.pairing == "latest":  # (this proxy too, with the latest head)
+                    self._on_latest_proxy(stamp, proxy)
+
+    def _stamped_apart(self) -> None:
+        """The rig's head and proxy have not shared a stamp yet: say so, once, and (sync
+        auto) pair each proxy with the latest head from now on."""
+        heads, proxies = self._counts
+        said = (
+            f"{self.name}: {heads} head and {proxies} proxy messages without one pair of"
+            " equal stamps: the rig stamps them apart"
+        )
+        if self.options.sync == "auto":
+            log.warning(
+                "%s; pairing each proxy with the latest head from now on (set sync to"
+                " latest to say so, or to exact to wait for equal stamps)", said,
+            )  # fmt: skip
+            self.pairing = "latest"
+        else:
+            log.warning(
+                "%s; sync is exact, so nothing is inferred until two do (sync latest"
+                " pairs each proxy with the latest head)", said,
+            )  # fmt: skip
+            self.pairing = "equal"
 
     def _on_latest_proxy(self, stamp: float | None, proxy: Any) -> None:
         head = self._head
@@ -127,6 +174,8 @@ class UserInferenceNode(_Node):
             self._on_pair(stamp, {"head": head, "proxy": proxy})
 
     def _on_pair(self, stamp: Hashable, parts: dict[str, Any]) -> None:
+        if self.pairing == "waiting":
+            self.pairing = "equal"  # (equal stamps: the join is right for this rig)
         head, proxy = parts["head"], parts["proxy"]
         if not self._finite(head + proxy):
             return
@@ -150,7 +199,16 @@ class UserInferenceNode(_Node):
             # A duplicate, late or far-future stamp: dropped, and nothing published, so
             # that the last command stands (as Pipeline.step leaves it).
             self.dropped += 1
+            self._bad_stamps += 1
+            if self._bad_stamps == UNPAIRED_LIMIT:  # (once a streak: a rig's bug, not noise)
+                log.warning(
+                    "%s: %d samples in a row dropped for their stamps (the last %.6f, the"
+                    " newest taken %.6f): a stamp must increase from one sample to the"
+                    " next; does the rig fill in header.stamp? (an unset one stays 0)",
+                    self.name, self._bad_stamps, t, self.stage.inference.stamps.last,
+                )  # fmt: skip
             return
+        self._bad_stamps = 0
         f = est.floats
         self._target.pose(f[6:], t)
         self._alpha.value(est.alpha, t)
@@ -161,8 +219,9 @@ class UserInferenceNode(_Node):
 
     def new_episode(self, mode: Mode) -> None:
         self.stage.reset()
-        if self.options.sync == "exact":
-            self.join.clear()
+        self.join.clear()
+        if self.pairing == "equal":  # (another rig may stamp otherwise; "latest" stays)
+            self.pairing, self._counts = "waiting", [0, 0]
 
 
 class RobotView:

@@ -22,7 +22,12 @@ from ..presets import (
 from ..transport import topics
 from ..watchdog import MAX_AGE_S, STOP_S, WatchdogConfig
 
-SYNCS = ("exact", "latest")
+SYNCS = ("auto", "exact", "latest")
+
+#: sync "auto" (and "exact", which only says so): how many messages of each of head and
+#: proxy may come without one pair of equal stamps before the node takes the rig to stamp
+#: them apart (a second at a headset's 90 Hz).
+UNPAIRED_LIMIT = 90
 
 
 @dataclass(frozen=True)
@@ -35,8 +40,11 @@ class NodeOptions:
         policy: aa_shared: the speed policy of mode S.
         inference_policy: aa_shared: mode I's speed rule (None: speed = alpha).
         mode: aa_shared: the mode until a /aa_shared/mode message sets another.
-        sync: aa_user_inference: pair head and proxy by equal stamps ("exact") or each
-            proxy with the latest head ("latest", for a rig that stamps them apart).
+        sync: aa_user_inference: pair head and proxy by equal stamps ("exact"), each
+            proxy with the latest head ("latest", for a rig that stamps them apart), or
+            ("auto", the default) by equal stamps until ``UNPAIRED_LIMIT`` messages of
+            each have come without one pair, then as "latest", with a warning ("exact"
+            warns and goes on waiting for equal stamps).
         cups: sim_ros_interface: cups in the scene (1-3).
         seed: sim_ros_interface and vr_rig: the first episode's seed (each new episode
             takes the next).
@@ -52,7 +60,7 @@ class NodeOptions:
     policy: SpeedPolicy = field(default_factory=default_shared_speed)
     inference_policy: SpeedPolicy | None = field(default_factory=default_inference_speed)
     mode: Mode = Mode.INFERENCE
-    sync: str = "exact"
+    sync: str = "auto"
     cups: int = 1
     seed: int = 0
     state_rate_hz: float = 50.0
