@@ -408,3 +408,39 @@ def test_aa_sweep_dry_run_warns_of_a_kind_looking_along_another_axis(tmp_path) -
     warned = [line for line in done.stderr.splitlines() if "warning" in line]
     assert len(warned) == 1 and "aa sweep: warning: operator kind 'webxr_head'" in warned[0]
     assert not (tmp_path / "o").exists()
+
+
+@dataclass
+class NumpyScalars(Straight):
+    """Straight, stamping its samples and its look away with numpy's floats and its
+    buttons with numpy's bools, as an operator written with numpy throughout does."""
+
+    def distraction_interval(self):  # type: ignore[no-untyped-def, override]
+        away = super().distraction_interval()
+        return None if away is None else (np.float64(away[0]), np.float64(away[1]))
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        return Sample(np.float64(t), s.head, s.proxy, np.bool_(s.tracking),  # type: ignore[arg-type]
+                      np.bool_(s.gripper_closed))  # fmt: skip
+
+
+def test_numpy_scalars_from_an_operator_reach_the_tables_as_numbers(tmp_path) -> None:
+    """numpy 2 writes np.float64(1.5) as its text: once in trials.csv's look away and
+    detection time, and the study could not read its own table back."""
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.study.experiment import run_experiment
+    from adaptive_autonomy.textfiles import csv_dicts, read_text
+
+    with registry_restored():
+        register_kind("numpy_scalars", NumpyScalars)
+        cfg = StudyConfig(subjects=1, trials=4, operators=("numpy_scalars",), calibrate=False,
+                          recommended=False, seed=3, distractor_probability=1.0)  # fmt: skip
+        run_experiment(cfg, tmp_path, jobs=1, figures=False)
+    rows = [r for _, r in csv_dicts(read_text(tmp_path / "trials.csv"))[1]]
+    assert rows and all(r["distraction_start_s"] for r in rows)
+    for r in rows:
+        for name in ("distraction_start_s", "distraction_end_s", "bell_to_alpha_drop_s"):
+            assert "np." not in r[name]
+            if r[name]:
+                float(r[name])

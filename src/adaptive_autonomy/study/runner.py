@@ -184,7 +184,8 @@ def run_trial(
     )  # fmt: skip
     interval = operator.distraction_interval()
     if spec.distraction is not None and interval is not None:
-        row.update(distraction_start_s=interval[0], distraction_end_s=interval[1])
+        # (floats: an operator of one's own may give numpy's, whose text is np.float64(..))
+        row.update(distraction_start_s=float(interval[0]), distraction_end_s=float(interval[1]))
     return TrialOutcome(row, meter.trace().table())
 
 

@@ -155,6 +155,7 @@ class TrialMeter:
         it would read a link's duplicates as false alarms."""
         if command.dropped:
             return
+        t = float(t)  # (an operator of one's own may stamp with numpy's floats)
         u = command.user
         self._rows.append(
             (t, u.alpha, u.distance, u.sigma_n, float(distracted),
