@@ -49,3 +49,59 @@ def test_the_report_says_whose_trials_it_reports() -> None:
     recorded = [{"variant": "recommended", "operator": "recs/a.csv"}]
     title, line = heading(recorded)
     assert title.startswith("Recorded operators") and "open loop" in line
+
+
+def _pyplot():  # type: ignore[no-untyped-def]
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def test_the_completion_figure_puts_every_variant_on_one_time_axis() -> None:
+    """Each variant on a scale of its own: the recommended preset's panel (to 10 s) read
+    as if it were as slow as the thesis's (to 20 s)."""
+    from adaptive_autonomy.study.report import CONDITIONS, _completion_figure
+
+    plt = _pyplot()
+    variants = ["thesis", "recommended"]
+    rows = [
+        {"variant": v, "condition": c, "completion_time_s": str(t)}
+        for v, slow in (("thesis", 20.0), ("recommended", 8.0))
+        for c in CONDITIONS
+        for t in (2.0, slow)
+    ]
+    fig = _completion_figure(plt, rows, variants)
+    limits = {ax.get_ylim() for ax in fig.axes}
+    assert len(limits) == 1 and limits.pop()[1] >= 20.0
+    plt.close(fig)
+
+
+def test_each_trials_look_away_is_shaded_in_its_lines_colour() -> None:
+    import numpy as np
+    from matplotlib.colors import to_rgb
+
+    from adaptive_autonomy.study.report import _traces_figure
+
+    plt = _pyplot()
+    rows = [
+        {"variant": "recommended", "distractor": "1", "subject": "1", "trial": str(k),
+         "mode": "I", "distraction_start_s": str(1.0 + k), "distraction_end_s": str(2.0 + k)}
+        for k in (1, 2)
+    ]  # fmt: skip
+    t = np.linspace(0.0, 5.0, 50)
+    samples = {"recommended": {
+        "key": np.repeat(["1-1", "1-2"], 50), "t": np.tile(t, 2), "alpha": np.ones(100),
+    }}  # fmt: skip
+    fig = _traces_figure(plt, rows, samples, ["recommended"])
+    ax = fig.axes[0]
+    lines = [to_rgb(line.get_color()) for line in ax.get_lines()]
+    spans = [p for p in ax.patches]
+    assert len(lines) == 2 and len(spans) == 2 and lines[0] != lines[1]
+    for line, span, k in zip(lines, spans, (1, 2), strict=True):
+        assert to_rgb(span.get_facecolor()) == line
+        assert span.get_x() == pytest.approx(1.0 + k) and span.get_width() == pytest.approx(1.0)
+    plt.close(fig)

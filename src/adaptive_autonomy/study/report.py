@@ -78,17 +78,19 @@ def write_report(
 
 
 def _completion_figure(plt: Any, rows: list[dict[str, str]], variants: list[str]) -> Any:
-    fig, axes = plt.subplots(len(variants), 2, figsize=(10, 3.6 * len(variants)), squeeze=False)
+    # One time axis for every panel: the variants run the same trials, and each variant
+    # on a scale of its own read as if one were as slow as another.
+    fig, axes = plt.subplots(len(variants), 2, figsize=(10, 3.6 * len(variants)), squeeze=False,
+                             sharey=True)  # fmt: skip
     for r, v in enumerate(variants):
         data = [_values(rows, v, "completion_time_s", c) for c in CONDITIONS]
         thesis_box(axes[r][0], data, list(CONDITIONS))
-        axes[r][0].set_title(f"{v}: completion time (thesis style: mean ± sd, min–max)")
+        axes[r][0].set_title(f"{v}: mean ± sd, min–max (the thesis's style)")
         axes[r][1].boxplot(
             [d if d.size else np.array([np.nan]) for d in data], tick_labels=list(CONDITIONS)
         )
-        axes[r][1].set_title(f"{v}: completion time (standard box plot)")
-        for ax in axes[r]:
-            ax.set_ylabel("s")
+        axes[r][1].set_title(f"{v}: box plot (median, quartiles, 1.5 IQR)")
+        axes[r][0].set_ylabel("completion time [s]")
     fig.tight_layout()
     return fig
 
@@ -146,7 +148,11 @@ def _traces_figure(
     samples: dict[str, dict[str, np.ndarray]],
     variants: list[str],
 ) -> Any:
-    fig, axes = plt.subplots(len(variants), 1, figsize=(9, 2.8 * len(variants)), squeeze=False)
+    # The same trials in every variant, on one time axis; each trial's look away shaded
+    # in its line's colour (in one red, three overlapping looks away could not be told
+    # apart).
+    fig, axes = plt.subplots(len(variants), 1, figsize=(9, 2.8 * len(variants)), squeeze=False,
+                             sharex=True)  # fmt: skip
     for r, v in enumerate(variants):
         ax = axes[r][0]
         s = samples.get(v, {})
@@ -154,17 +160,18 @@ def _traces_figure(
         for row in picks if s else []:
             m = s["key"] == f"{row['subject']}-{row['trial']}"
             label = f"subject {row['subject']} trial {row['trial']} ({row['mode']})"
-            ax.plot(s["t"][m], s["alpha"][m], lw=1.2, label=label)
+            (line,) = ax.plot(s["t"][m], s["alpha"][m], lw=1.2, label=label)
             if row["distraction_start_s"]:
                 start, end = float(row["distraction_start_s"]), float(row["distraction_end_s"])
-                ax.axvspan(start, end, color="tab:red", alpha=0.08)
+                ax.axvspan(start, end, color=line.get_color(), alpha=0.12, lw=0)
         ax.set_ylim(-0.05, 1.05)
-        ax.set_xlabel("t [s]")
         ax.set_ylabel("alpha")
-        ax.set_title(f"{v}: alpha over distractor trials (shaded: the operator looks away)")
+        ax.set_title(f"{v}: alpha over distractor trials (shaded in its colour: each"
+                     " trial's look away)")  # fmt: skip
         if picks:
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7, loc="lower left")
+    axes[-1][0].set_xlabel("t [s]")
     fig.tight_layout()
     return fig
 
