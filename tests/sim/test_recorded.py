@@ -273,6 +273,13 @@ def test_bad_trace_arguments_get_one_clear_line(tmp_path: Path) -> None:
         f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0" for t in (0.0, 0.02, 0.04)) + "\n")  # fmt: skip
     out = _aa("sim", "--trace", "far.csv", "--cup", "3,0", cwd=tmp_path)
     assert out.returncode == 2 and "out of the arm's reach" in out.stderr, out.stderr
+    day = tmp_path / "day.csv"  # a day at 1 Hz: its episode would plan its link up front
+    day.write_text(",".join(SAMPLE_COLUMNS) + "\n" + "".join(
+        f"{t},0,0,1.6,1,0,0,0,0.5,0,0.2,1,0,0,0\n" for t in range(86401)))  # fmt: skip
+    out = _aa("sim", "--trace", "day.csv", cwd=tmp_path)
+    assert out.returncode == 2 and "Traceback" not in out.stderr, out.stderr
+    assert "day.csv: 86401 s to play (the recording's 86400 s and 1 s)" in out.stderr
+    assert "over an episode's 86400 s (a day): split the recording" in out.stderr
 
 
 def test_a_recording_that_ends_while_away_is_pointed_out(tmp_path: Path) -> None:

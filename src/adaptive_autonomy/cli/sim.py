@@ -115,6 +115,7 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
     from ..presets import preset
     from ..samples_io import axis_hints
     from ..study.recorded import KIND, is_bag, read_recording, run_recordings
+    from ..trials.session import MAX_EPISODE_S
 
     frame = None if args.frame == "ros" else args.frame
     if all(is_bag(path) for path in args.trace) and (args.label or frame):
@@ -162,6 +163,12 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
         ):
             print(f"aa sim: warning: {recording.source}: {hint}", file=sys.stderr)
         seconds = args.seconds or recording.duration + TRACE_TAIL_S
+        if seconds > MAX_EPISODE_S:
+            raise UsageError(
+                f"{recording.source}: {seconds:.0f} s to play (the recording's"
+                f" {recording.duration:.0f} s and {TRACE_TAIL_S:g} s), over an episode's"
+                f" {MAX_EPISODE_S:.0f} s (a day): split the recording, or give --seconds"
+            )
         config = replace(base, seconds=seconds, sample_rate_hz=rate, cup=cup)
         kind = KIND
         if args.kind_by_folder:
