@@ -180,68 +180,93 @@ def test_an_independent_ros2_client_drives_the_graph_and_hears_it(sdk: Any, tmp_
     assert os.path.isdir(bag)
 
 
+#: A rig of zenoh-ros2-sdk in a process of its own (the SDK keeps one Zenoh session per
+#: process, connected to the router of the first test that made one): it stamps each
+#: proxy 3 ms after its head, listens to user_alpha, and prints how many answers came.
+APART_RIG = """
+import json, sys, time
+from zenoh_ros2_sdk.message_registry import get_registry
+get_registry(sys.argv[1])
+import zenoh_ros2_sdk as sdk
+port, n = int(sys.argv[2]), int(sys.argv[3])
+got = []
+sub = sdk.ROS2Subscriber("/aa_user_inference/user_alpha", "std_msgs/msg/Float64",
+                         callback=lambda m: got.append(m.data), router_port=port,
+                         node_name="sdk_listener")
+head = sdk.ROS2Publisher("/vr_rig/head_pose", "geometry_msgs/msg/PoseStamped",
+                         router_port=port, node_name="sdk_rig")
+proxy = sdk.ROS2Publisher("/vr_rig/interaction_proxy_pose", "geometry_msgs/msg/PoseStamped",
+                          router_port=port, node_name="sdk_rig2")
+deadline = time.time() + 20
+while time.time() < deadline:  # the graph's tokens, as ros2 topic list sees them
+    if "/aa_user_inference/user_alpha" in dict(sdk.get_topic_names_and_types(
+            router_port=port, timeout=1.0)):
+        break
+time.sleep(1.0)
+Header = sdk.get_message_class("std_msgs/msg/Header")
+Time = sdk.get_message_class("builtin_interfaces/msg/Time")
+Pose = sdk.get_message_class("geometry_msgs/msg/Pose")
+Point = sdk.get_message_class("geometry_msgs/msg/Point")
+Quat = sdk.get_message_class("geometry_msgs/msg/Quaternion")
+for k in range(n):
+    ns = k * 11_000_000
+    head.publish(header=Header(stamp=Time(sec=100, nanosec=ns), frame_id="world"),
+                 pose=Pose(position=Point(x=0.0, y=0.0, z=1.6),
+                           orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)))
+    proxy.publish(header=Header(stamp=Time(sec=100, nanosec=ns + 3_000_000), frame_id="world"),
+                  pose=Pose(position=Point(x=0.4, y=-0.3 + 0.001 * k, z=1.0),
+                            orientation=Quat(x=0.0, y=0.0, z=0.3826834, w=0.9238795)))
+    time.sleep(0.01)
+last, deadline = -1, time.time() + 15
+while time.time() < deadline and len(got) != last:  # until the answers stop coming
+    last = len(got)
+    time.sleep(1.0)
+for e in (sub, head, proxy):
+    e.close()
+print(json.dumps({"got": len(got), "in_range": all(0.0 <= a <= 1.0 for a in got)}))
+"""
+
+
 def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard(
-    sdk: Any, caplog: Any
+    sdk: Any, tmp_path: Path, caplog: Any
 ) -> None:
     """The SDK's rig stamps each proxy 3 ms after its head (two clock readings, as a rig
     written without our vr_rig in mind may): the inference node, with its defaults, says
-    so after a second and answers every proxy from then on."""
+    so after a second of each and answers every proxy from then on."""
+    import json
+
     from adaptive_autonomy.graph import NodeOptions, registry
     from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
     from adaptive_autonomy.graph.run import owners_of
-    from adaptive_autonomy.transport import topics
     from adaptive_autonomy.transport.zenoh_link import ZenohNode
 
+    for name, text in MSGS.items():
+        pkg, _, typ = name.split("/")
+        (tmp_path / pkg / "msg").mkdir(parents=True, exist_ok=True)
+        (tmp_path / pkg / "msg" / f"{typ}.msg").write_text(text)
     port = _port()
     names = ["aa_user_inference"]
     bus = ZenohNode(names[0], listen=[f"tcp/127.0.0.1:{port}"], mode="router", nodes=names,
                     owners=owners_of(names))  # fmt: skip
     nodes = registry.start(bus, names, NodeOptions())
-    got: list[float] = []
-    entities: list[Any] = []
+    n = UNPAIRED_LIMIT + 60
     try:
-        entities.append(sdk.ROS2Subscriber(
-            topics.USER_ALPHA, "std_msgs/msg/Float64", callback=lambda m: got.append(m.data),
-            router_port=port, node_name="sdk_listener",
-        ))  # fmt: skip
-        head = sdk.ROS2Publisher(topics.HEAD, "geometry_msgs/msg/PoseStamped",
-                                 router_port=port, node_name="sdk_rig")  # fmt: skip
-        proxy = sdk.ROS2Publisher(topics.PROXY, "geometry_msgs/msg/PoseStamped",
-                                  router_port=port, node_name="sdk_rig2")  # fmt: skip
-        entities += [head, proxy]
-        time.sleep(1.0)  # the subscriptions, both ways
-        Header = sdk.get_message_class("std_msgs/msg/Header")
-        Time = sdk.get_message_class("builtin_interfaces/msg/Time")
-        Pose = sdk.get_message_class("geometry_msgs/msg/Pose")
-        Point = sdk.get_message_class("geometry_msgs/msg/Point")
-        Quat = sdk.get_message_class("geometry_msgs/msg/Quaternion")
-        n = UNPAIRED_LIMIT + 60
         with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
-            for k in range(n):
-                ns = k * 11_000_000
-                head.publish(
-                    header=Header(stamp=Time(sec=100, nanosec=ns), frame_id="world"),
-                    pose=Pose(position=Point(x=0.0, y=0.0, z=1.6),
-                              orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)),
-                )  # fmt: skip
-                proxy.publish(
-                    header=Header(stamp=Time(sec=100, nanosec=ns + 3_000_000), frame_id="world"),
-                    pose=Pose(position=Point(x=0.4, y=-0.3 + 0.001 * k, z=1.0),
-                              orientation=Quat(x=0.0, y=0.0, z=0.3826834, w=0.9238795)),
-                )  # fmt: skip
-                time.sleep(0.01)
-            deadline = time.time() + 15
-            while time.time() < deadline and len(got) < n - UNPAIRED_LIMIT:
-                time.sleep(0.05)
-        said = [r.getMessage() for r in caplog.records if "stamps them apart" in r.getMessage()]
-        assert len(said) == 1 and "pairing each proxy with the latest head" in said[0], said
-        assert nodes[0].pairing == "latest"
-        # Every proxy from the message that completed the second on was answered: that
-        # proxy too if it was the one (the node's two threads decide which came last; a
-        # proxy that overtook its head is paired with the head before: still answered).
-        assert n - UNPAIRED_LIMIT <= len(got) <= n - UNPAIRED_LIMIT + 1, len(got)
-        assert all(0.0 <= a <= 1.0 for a in got)
+            rig = subprocess.run(
+                [sys.executable, "-c", APART_RIG, str(tmp_path), str(port), str(n)],
+                capture_output=True, text=True, timeout=120,
+            )  # fmt: skip
     finally:
-        for e in entities:
-            e.close()
         bus.close()
+    assert rig.returncode == 0, rig.stderr
+    out = json.loads(rig.stdout.strip().splitlines()[-1])
+    user = nodes[0]
+    said = [r.getMessage() for r in caplog.records if "stamps them apart" in r.getMessage()]
+    why = (said, user.pairing, user._counts, out)
+    assert len(said) == 1 and "pairing each proxy with the latest head" in said[0], why
+    assert user.pairing == "latest"
+    # Every proxy from the message that completed the second on was answered: that proxy
+    # too if it was the one (the node's two threads decide which came last; a proxy that
+    # overtook its head is paired with the head before: still answered).
+    assert n - UNPAIRED_LIMIT <= out["got"] <= n - UNPAIRED_LIMIT + 1, (out, user._counts)
+    assert out["in_range"]
