@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from adaptive_autonomy import Pose, RobotState, Sample
 from adaptive_autonomy.errors import ConfigError
@@ -334,3 +336,25 @@ def test_a_rig_that_leaves_its_stamps_unset_is_told_once(caplog):
         " to the next; does the rig fill in header.stamp? (an unset one stays 0)"
     ]
     assert bus.sent.get(topics.USER_ALPHA, 0) == 1 and nodes[0].dropped == 3 * UNPAIRED_LIMIT - 1
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(0, 3), min_size=2 * 120, max_size=2 * 120))
+def test_equal_stamps_in_any_arrival_order_never_look_apart(shifts: list[int]) -> None:
+    """A rig of equal stamps whose messages the middleware delivers out of order (each
+    held back by up to three places, a proxy before its head too): sync auto pairs them
+    by their stamps and never takes the rig to stamp apart."""
+    from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
+
+    bus, nodes = _graph(True)
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    messages = []
+    for s, _ in steps(120):
+        messages.append((head, (*s.head.position.tolist(), *s.head.wxyz.tolist()), s.t))
+        messages.append((proxy, (*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), s.t))
+    order = sorted(range(len(messages)), key=lambda i: i + shifts[i])
+    for i in order:
+        pub, values, t = messages[i]
+        pub.pose(values, t)
+    assert nodes[0].pairing == "equal"
+    assert 120 >= bus.sent.get(topics.USER_ALPHA, 0) > 120 - UNPAIRED_LIMIT
