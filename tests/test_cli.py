@@ -345,3 +345,17 @@ def test_the_study_summary_names_each_kinds_goals_met(capsys):
     kinds = summary["variants"]["recommended"]["safety_goals_by_kind"]
     for kind, g in kinds.items():
         assert f"{kind} {g['met']}/{g['of']}" in lines[-1]
+
+
+def test_a_folder_that_is_no_bag_is_named_as_such_by_every_command_that_reads_bags(tmp_path):
+    """rosbags said "Expected metadata file ... does not exist" of any folder."""
+    folder = tmp_path / "notes"
+    folder.mkdir()
+    (folder / "a.txt").write_text("not a bag")
+    for argv in (["infer", str(folder), "-o", str(tmp_path / "o.csv")],
+                 ["replay", str(folder)], ["sim", "--trace", str(folder)]):  # fmt: skip
+        out = _aa(*argv)
+        assert out.returncode == 3 and "Traceback" not in out.stderr, (argv, out.stderr)
+        assert f"{folder}: a folder that is no bag: a ROS 2 bag is a folder with metadata.yaml" in (
+            out.stderr
+        ), (argv, out.stderr)

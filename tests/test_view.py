@@ -196,3 +196,13 @@ def test_a_folder_of_recordings_says_what_it_is(tmp_path):
         view_trial(tmp_path, 1, 1, "recommended", tmp_path / "out.rrd")
     with pytest.raises(DataFormatError, match=r"not a folder of aa experiment$"):
         view_trial(tmp_path, 2, 1, "recommended", tmp_path / "out.rrd")
+
+
+def test_a_folder_that_is_neither_a_bag_nor_results_says_so(tmp_path, capsys):
+    from adaptive_autonomy.cli import main
+
+    (tmp_path / "notes.txt").write_text("not a bag")
+    assert main(["view", str(tmp_path), "-o", str(tmp_path / "x.rrd")]) == 3
+    err = capsys.readouterr().err
+    assert "is neither a bag (a ROS 2 bag folder holds metadata.yaml" in err
+    assert "nor a results folder (trials.csv)" in err and not (tmp_path / "x.rrd").exists()

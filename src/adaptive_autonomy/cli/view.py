@@ -6,7 +6,7 @@ import argparse
 import re
 from pathlib import Path
 
-from .common import UsageError
+from .common import MissingData, UsageError
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,6 +29,15 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.trial is not None:
         raise UsageError(f"{source} is not a results folder (no trials.csv): --trial is for one")
+    if source.is_dir() and not (
+        (source / "metadata.yaml").exists()
+        or any(source.glob("*.mcap"))
+        or any(source.glob("*.db3"))
+    ):  # (an unfinished bag has its .mcap or .db3 without the metadata: it is read)
+        raise MissingData(
+            f"{source} is neither a bag (a ROS 2 bag folder holds metadata.yaml and its .mcap or"
+            " .db3) nor a results folder (trials.csv)"
+        )
     n = view_bag(source, out)
     print(f"{n} messages of {source} -> {out}")
     return 0

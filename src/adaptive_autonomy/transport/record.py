@@ -204,6 +204,12 @@ def is_bag(path: str | Path) -> bool:
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
+#: What a folder that is no bag lacks.
+NOT_A_BAG = (
+    "a folder that is no bag: a ROS 2 bag is a folder with metadata.yaml and its .mcap or"
+    " .db3 files (or one .mcap, .db3 or ROS 1 .bag file)"
+)
+
 
 @dataclass
 class ReadReport:
@@ -285,6 +291,8 @@ def read_messages(
             return
     else:
         rep.path = p
+        if p.is_dir() and not ((p / "metadata.yaml").exists() or any(p.glob("*.db3"))):
+            raise DataFormatError(f"{p}: {NOT_A_BAG}")
     from rosbags.highlevel import AnyReader
 
     ts = typestore()
