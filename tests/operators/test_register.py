@@ -444,3 +444,32 @@ def test_numpy_scalars_from_an_operator_reach_the_tables_as_numbers(tmp_path) ->
             assert "np." not in r[name]
             if r[name]:
                 float(r[name])
+
+
+@dataclass
+class NeverBack(Straight):
+    """Straight, but once it looks away it never looks back (the protocol allows an
+    end of inf)."""
+
+    def distraction_interval(self):  # type: ignore[no-untyped-def, override]
+        away = super().distraction_interval()
+        return None if away is None else (away[0], math.inf)
+
+
+def test_a_look_away_that_never_ends_reaches_the_report(tmp_path) -> None:
+    """trials.csv writes its end, inf, as an empty cell: the report's figure of alpha
+    over time read it as a number and crashed after every trial had run."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("matplotlib")
+    from adaptive_autonomy.study.experiment import run_experiment
+    from adaptive_autonomy.textfiles import csv_dicts, read_text
+
+    with registry_restored():
+        register_kind("never_back", NeverBack)
+        cfg = StudyConfig(subjects=1, trials=4, operators=("never_back",), calibrate=False,
+                          recommended=False, seed=3, distractor_probability=1.0)  # fmt: skip
+        run_experiment(cfg, tmp_path, jobs=1, figures=True)
+    rows = [r for _, r in csv_dicts(read_text(tmp_path / "trials.csv"))[1]]
+    assert rows and all(r["distraction_start_s"] and r["distraction_end_s"] == "" for r in rows)
+    assert (tmp_path / "alpha_traces.png").stat().st_size > 0
+    assert "alpha_traces.png" in (tmp_path / "report.html").read_text()

@@ -162,7 +162,11 @@ def _traces_figure(
             label = f"subject {row['subject']} trial {row['trial']} ({row['mode']})"
             (line,) = ax.plot(s["t"][m], s["alpha"][m], lw=1.2, label=label)
             if row["distraction_start_s"]:
-                start, end = float(row["distraction_start_s"]), float(row["distraction_end_s"])
+                # (no end: a look away that never ends, written as an empty cell, lasts
+                # to the trial's end)
+                end_cell = row.get("distraction_end_s", "")
+                end = float(end_cell) if end_cell else float(row["completion_time_s"])
+                start = float(row["distraction_start_s"])
                 ax.axvspan(start, end, color=line.get_color(), alpha=0.12, lw=0)
         ax.set_ylim(-0.05, 1.05)
         ax.set_ylabel("alpha")
