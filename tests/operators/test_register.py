@@ -314,6 +314,30 @@ def test_a_kind_looking_along_another_axis_is_pointed_out_before_its_study(strai
         assert operator_hints(plan_trials(every)) == [], seed
 
 
+@dataclass
+class Millimetres(Straight):
+    """Straight, written in millimetres."""
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        head = Pose(1000.0 * s.head.position, s.head.wxyz)
+        proxy = Pose(1000.0 * s.proxy.position, s.proxy.wxyz)
+        return Sample(s.t, head, proxy, s.tracking, s.gripper_closed)
+
+
+def test_a_kind_written_in_millimetres_is_pointed_out_before_its_study(straight) -> None:
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.study.runner import operator_hints
+
+    register_kind("millimetres", Millimetres)
+    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "millimetres"),
+                      calibrate=False)  # fmt: skip
+    hints = operator_hints(plan_trials(cfg))
+    assert len(hints) == 1, hints
+    assert hints[0].startswith("operator kind 'millimetres': the head is a median")
+    assert "convert millimetres or centimetres to metres" in hints[0]
+
+
 def _errors_before_and_in_the_study(kind: str, cls: type) -> list[str]:
     """The TrialError of a one-trial study of ``cls``: from the check before the study
     (operator_hints), and from the trial itself (run_trials)."""

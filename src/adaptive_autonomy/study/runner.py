@@ -83,7 +83,8 @@ def operator_hints(
     specs: Sequence[TrialSpec], cups: int = 1, seconds: float = 3.0, rate_hz: float = 30.0
 ) -> list[str]:
     """A check of each operator kind of a plan before its study runs: a warning for each
-    kind whose head looks along another axis than +x, the forward axis of
+    kind whose positions look like millimetres or centimetres (as ``aa infer`` warns of a
+    file's), and for each whose head looks along another axis than +x, the forward axis of
     docs/conventions.md. While a person works the hand is in front of the eyes, so the
     head's forward axis points near the proxy; a kind written in another convention
     (three.js and WebXR look along -z) makes rays that never meet, and its study would
@@ -96,7 +97,7 @@ def operator_hints(
     trial's :class:`~adaptive_autonomy.errors.TrialError`, not after the study's first
     phase."""
     from ..operators.base import not_a_sample, not_an_interval
-    from ..samples_io import axis_check
+    from ..samples_io import axis_check, unit_hints
 
     hints = []
     for kind, spec in first_of_each_kind(specs, lambda s: s).items():
@@ -118,6 +119,9 @@ def operator_hints(
                 head, proxy = sample.head, sample.proxy
                 rows.append((*head.position, *head.wxyz, *proxy.position))
         m = np.array(rows, dtype=np.float64).reshape(-1, 10)
+        # (a model written in millimetres: the arm would chase targets kilometres away)
+        for hint in unit_hints(np.arange(m.shape[0]) / rate_hz, m[:, :3]):
+            hints.append(f"operator kind {kind!r}: {hint}")
         found = axis_check((1.0, 0.0, 0.0), m[:, :3], m[:, 3:7], m[:, 7:])
         if found is not None:
             ours, best, best_deg = found
