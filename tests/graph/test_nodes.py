@@ -358,3 +358,15 @@ def test_equal_stamps_in_any_arrival_order_never_look_apart(shifts: list[int]) -
         pub.pose(values, t)
     assert nodes[0].pairing == "equal"
     assert 120 >= bus.sent.get(topics.USER_ALPHA, 0) > 120 - UNPAIRED_LIMIT
+
+
+def test_a_mode_message_of_no_mode_is_ignored_and_said_once(caplog):
+    bus, nodes = _graph(True)
+    mode = bus.publisher(topics.MODE)
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for text in ("auto", "auto", "S"):
+            mode.text(text)
+    said = [r.getMessage() for r in caplog.records if "/aa_shared/mode" in r.getMessage()]
+    assert len(said) == len(nodes)  # each node once, for the first "auto"
+    assert all("unknown mode 'auto'" in m and "ignored, the episode goes on" in m for m in said)
+    assert all(n.episodes == 1 and n.dropped == 2 for n in nodes)

@@ -53,6 +53,7 @@ class _Node:
         self.lock = threading.Lock()
         self.dropped = 0
         self.episodes = 0
+        self._bad_modes: set[str] = set()
 
     def start(self) -> None:
         """Subscribe to the node's inputs (and to /aa_shared/mode)."""
@@ -61,8 +62,12 @@ class _Node:
     def _on_mode(self, _: float | None, text: Any) -> None:
         try:
             mode = Mode.parse(text)
-        except ConfigError:
+        except ConfigError as e:
             self.dropped += 1
+            said = str(text)[:40]
+            if said not in self._bad_modes:  # (once a text: a publisher repeats itself)
+                self._bad_modes.add(said)
+                log.warning("%s: %s on %s: ignored, the episode goes on", self.name, e, topics.MODE)
             return
         with self.lock:
             self.episodes += 1
