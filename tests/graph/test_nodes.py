@@ -88,12 +88,21 @@ def test_each_mode_message_starts_a_new_episode_in_every_node():
     assert shared.mode.value == "D" and shared.dropped == 1
 
 
-def test_a_non_finite_message_is_dropped_and_counted():
+def test_a_non_finite_message_is_dropped_counted_and_said(caplog):
     bus, nodes = _graph(True)
     user = nodes[0]
-    bus.publisher(topics.HEAD).pose((float("nan"), 0, 1.6, 1, 0, 0, 0), 1.0)
-    bus.publisher(topics.PROXY).pose((0.4, 0, 1.0, 1, 0, 0, 0), 1.0)
-    assert user.dropped == 1 and bus.sent.get(topics.USER_ALPHA, 0) == 0
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for k in range(12):  # (a rig whose tracking is lost sends such poses on and on)
+            bus.publisher(topics.HEAD).pose((float("nan"), 0, 1.6, 1, 0, 0, 0), 1.0 + k)
+            bus.publisher(topics.PROXY).pose((0.4, 0, 1.0, 1, 0, 0, 0), 1.0 + k)
+    assert user.dropped == 12 and bus.sent.get(topics.USER_ALPHA, 0) == 0
+    said = [r.getMessage() for r in caplog.records if "not a finite number" in r.getMessage()]
+    assert said == [
+        "aa_user_inference: 1 message with a value that is not a finite number dropped so far"
+        " (tracking lost?)",
+        "aa_user_inference: 10 messages with a value that is not a finite number dropped so"
+        " far (tracking lost?)",
+    ]
 
 
 def test_the_registry_the_cli_and_the_docs_list_the_same_nodes():

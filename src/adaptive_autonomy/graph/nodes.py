@@ -54,6 +54,7 @@ class _Node:
         self.dropped = 0
         self.episodes = 0
         self._bad_modes: set[str] = set()
+        self._not_finite = 0
 
     def start(self) -> None:
         """Subscribe to the node's inputs (and to /aa_shared/mode)."""
@@ -80,6 +81,11 @@ class _Node:
         if _is_finite(values):
             return True
         self.dropped += 1
+        self._not_finite += 1
+        n = self._not_finite
+        if n in (1, 10, 100) or n % 1000 == 0:  # (said, not flooded: a rig that lost tracking)
+            log.warning("%s: %d message%s with a value that is not a finite number dropped so"
+                        " far (tracking lost?)", self.name, n, "" if n == 1 else "s")  # fmt: skip
         return False
 
 
