@@ -434,6 +434,21 @@ def test_aa_sweep_dry_run_warns_of_a_kind_looking_along_another_axis(tmp_path) -
     assert not (tmp_path / "o").exists()
 
 
+def _study_of_one_kind(kind: str, cls: type, folder: Path, figures: bool) -> list[dict]:
+    """The rows of trials.csv of a study of four distracted trials of ``cls`` alone,
+    thesis preset, written to ``folder``."""
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.study.experiment import run_experiment
+    from adaptive_autonomy.textfiles import csv_dicts, read_text
+
+    with registry_restored():
+        register_kind(kind, cls)
+        cfg = StudyConfig(subjects=1, trials=4, operators=(kind,), calibrate=False,
+                          recommended=False, seed=3, distractor_probability=1.0)  # fmt: skip
+        run_experiment(cfg, folder, jobs=1, figures=figures)
+    return [r for _, r in csv_dicts(read_text(folder / "trials.csv"))[1]]
+
+
 @dataclass
 class NumpyScalars(Straight):
     """Straight, stamping its samples and its look away with numpy's floats and its
@@ -452,16 +467,7 @@ class NumpyScalars(Straight):
 def test_numpy_scalars_from_an_operator_reach_the_tables_as_numbers(tmp_path) -> None:
     """numpy 2 writes np.float64(1.5) as its text: once in trials.csv's look away and
     detection time, and the study could not read its own table back."""
-    pytest.importorskip("mujoco")
-    from adaptive_autonomy.study.experiment import run_experiment
-    from adaptive_autonomy.textfiles import csv_dicts, read_text
-
-    with registry_restored():
-        register_kind("numpy_scalars", NumpyScalars)
-        cfg = StudyConfig(subjects=1, trials=4, operators=("numpy_scalars",), calibrate=False,
-                          recommended=False, seed=3, distractor_probability=1.0)  # fmt: skip
-        run_experiment(cfg, tmp_path, jobs=1, figures=False)
-    rows = [r for _, r in csv_dicts(read_text(tmp_path / "trials.csv"))[1]]
+    rows = _study_of_one_kind("numpy_scalars", NumpyScalars, tmp_path, figures=False)
     assert rows and all(r["distraction_start_s"] for r in rows)
     for r in rows:
         for name in ("distraction_start_s", "distraction_end_s", "bell_to_alpha_drop_s"):
@@ -483,17 +489,8 @@ class NeverBack(Straight):
 def test_a_look_away_that_never_ends_reaches_the_report(tmp_path) -> None:
     """trials.csv writes its end, inf, as an empty cell: the report's figure of alpha
     over time read it as a number and crashed after every trial had run."""
-    pytest.importorskip("mujoco")
     pytest.importorskip("matplotlib")
-    from adaptive_autonomy.study.experiment import run_experiment
-    from adaptive_autonomy.textfiles import csv_dicts, read_text
-
-    with registry_restored():
-        register_kind("never_back", NeverBack)
-        cfg = StudyConfig(subjects=1, trials=4, operators=("never_back",), calibrate=False,
-                          recommended=False, seed=3, distractor_probability=1.0)  # fmt: skip
-        run_experiment(cfg, tmp_path, jobs=1, figures=True)
-    rows = [r for _, r in csv_dicts(read_text(tmp_path / "trials.csv"))[1]]
+    rows = _study_of_one_kind("never_back", NeverBack, tmp_path, figures=True)
     assert rows and all(r["distraction_start_s"] and r["distraction_end_s"] == "" for r in rows)
     assert (tmp_path / "alpha_traces.png").stat().st_size > 0
     assert "alpha_traces.png" in (tmp_path / "report.html").read_text()
