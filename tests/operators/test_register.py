@@ -325,6 +325,32 @@ class Millimetres(Straight):
         return Sample(s.t, head, proxy, s.tracking, s.gripper_closed)
 
 
+@dataclass
+class OwnClock(Straight):
+    """Straight, stamping its samples with a clock of its own (1000 s ahead)."""
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        return Sample(t + 1000.0, s.head, s.proxy, s.tracking, s.gripper_closed)
+
+
+def test_a_kind_that_stamps_with_a_clock_of_its_own_is_pointed_out(straight) -> None:
+    """The session labels the look away and times the bell in the t it asks for: a
+    sample stamped otherwise would be measured against the wrong instants."""
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.study.runner import operator_hints
+
+    register_kind("own_clock", OwnClock)
+    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "own_clock"),
+                      calibrate=False)  # fmt: skip
+    hints = operator_hints(plan_trials(cfg))
+    assert hints == [
+        "operator kind 'own_clock': its samples' t is up to 1e+03 s from the t sample() is"
+        " called with: the study measures the look away, the bell and the link in that"
+        " time, so stamp each sample with the t it is asked for"
+    ]
+
+
 def test_a_kind_written_in_millimetres_is_pointed_out_before_its_study(straight) -> None:
     pytest.importorskip("mujoco")
     from adaptive_autonomy.study.runner import operator_hints

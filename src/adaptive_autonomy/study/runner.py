@@ -83,8 +83,9 @@ def operator_hints(
     specs: Sequence[TrialSpec], cups: int = 1, seconds: float = 3.0, rate_hz: float = 30.0
 ) -> list[str]:
     """A check of each operator kind of a plan before its study runs: a warning for each
-    kind whose positions look like millimetres or centimetres (as ``aa infer`` warns of a
-    file's), and for each whose head looks along another axis than +x, the forward axis of
+    kind whose samples' time is not the time it is asked for, for each whose positions
+    look like millimetres or centimetres (as ``aa infer`` warns of a file's), and for each
+    whose head looks along another axis than +x, the forward axis of
     docs/conventions.md. While a person works the hand is in front of the eyes, so the
     head's forward axis points near the proxy; a kind written in another convention
     (three.js and WebXR look along -z) makes rays that never meet, and its study would
@@ -111,13 +112,21 @@ def operator_hints(
             if wrong is not None:
                 raise TypeError(wrong)
             end = seconds if interval is None else min(seconds, float(interval[0]))
+            off = 0.0  # how far the samples' t stray from the t they were asked at
             for k in range(int(end * rate_hz)):
                 sample = operator.sample(k / rate_hz, robot)
                 wrong = not_a_sample(operator, sample)
                 if wrong is not None:
                     raise TypeError(wrong)
+                off = max(off, abs(float(sample.t) - k / rate_hz))
                 head, proxy = sample.head, sample.proxy
                 rows.append((*head.position, *head.wxyz, *proxy.position))
+        if not off <= 1e-6:  # (NaN too)
+            hints.append(
+                f"operator kind {kind!r}: its samples' t is up to {off:.3g} s from the t"
+                " sample() is called with: the study measures the look away, the bell and"
+                " the link in that time, so stamp each sample with the t it is asked for"
+            )
         m = np.array(rows, dtype=np.float64).reshape(-1, 10)
         # (a model written in millimetres: the arm would chase targets kilometres away)
         for hint in unit_hints(np.arange(m.shape[0]) / rate_hz, m[:, :3]):
