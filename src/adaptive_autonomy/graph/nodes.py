@@ -30,7 +30,6 @@ from ..transport.bus import Bus
 from .join import Join
 from .options import UNPAIRED_LIMIT, NodeOptions
 
-SYNCS = ("exact", "latest")
 log = logging.getLogger("adaptive_autonomy.graph")
 
 
