@@ -460,9 +460,11 @@ def test_aa_sweep_dry_run_warns_of_a_kind_looking_along_another_axis(tmp_path) -
     assert not (tmp_path / "o").exists()
 
 
-def _study_of_one_kind(kind: str, cls: type, folder: Path, figures: bool) -> list[dict]:
-    """The rows of trials.csv of a study of four distracted trials of ``cls`` alone,
-    thesis preset, written to ``folder``."""
+def _study_of_one_kind(
+    kind: str, cls: type, folder: Path, figures: bool, distractor_probability: float = 1.0
+) -> list[dict]:
+    """The rows of trials.csv of a study of four trials of ``cls`` alone (distracted, by
+    default), thesis preset, written to ``folder``."""
     pytest.importorskip("mujoco")
     from adaptive_autonomy.study.experiment import run_experiment
     from adaptive_autonomy.textfiles import csv_dicts, read_text
@@ -470,7 +472,8 @@ def _study_of_one_kind(kind: str, cls: type, folder: Path, figures: bool) -> lis
     with registry_restored():
         register_kind(kind, cls)
         cfg = StudyConfig(subjects=1, trials=4, operators=(kind,), calibrate=False,
-                          recommended=False, seed=3, distractor_probability=1.0)  # fmt: skip
+                          recommended=False, seed=3,
+                          distractor_probability=distractor_probability)  # fmt: skip
         run_experiment(cfg, folder, jobs=1, figures=figures)
     return [r for _, r in csv_dicts(read_text(folder / "trials.csv"))[1]]
 
@@ -520,3 +523,32 @@ def test_a_look_away_that_never_ends_reaches_the_report(tmp_path) -> None:
     assert rows and all(r["distraction_start_s"] and r["distraction_end_s"] == "" for r in rows)
     assert (tmp_path / "alpha_traces.png").stat().st_size > 0
     assert "alpha_traces.png" in (tmp_path / "report.html").read_text()
+
+
+@dataclass
+class OnItsOwn(Straight):
+    """Straight, and it looks away on its own for half a second in every trial, bell or
+    none (it looks at the hand all the same: the times are what is tested)."""
+
+    def distraction_interval(self):  # type: ignore[no-untyped-def, override]
+        return (1.0, 1.5)
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        hand = self._start + min(t / self.straight_s, 1.0) * (self._cup - self._start)
+        head = Pose(HEAD, look_rotation(hand - HEAD))
+        proxy = Pose(hand, look_rotation(self._cup - self._start + 1e-9))
+        return Sample(t, head, proxy, True, t >= self.straight_s)
+
+
+def test_a_look_away_without_the_bell_is_in_its_row_as_its_samples_say(tmp_path) -> None:
+    """The samples of a trial without the bell were labelled away while the operator
+    said it looked away, and its row kept no interval: the two disagreed."""
+    import numpy as np
+
+    rows = _study_of_one_kind("on_its_own", OnItsOwn, tmp_path, figures=False,
+                              distractor_probability=0.0)  # fmt: skip
+    assert rows and all(r["distractor"] == "0" for r in rows)
+    assert all((r["distraction_start_s"], r["distraction_end_s"]) == ("1.0", "1.5") for r in rows)
+    text = (tmp_path / "samples.csv").read_text().splitlines()
+    t, away = (np.array([float(line.split(",")[k]) for line in text[1:]]) for k in (4, 8))
+    assert np.array_equal(away == 1, (t >= 1.0) & (t < 1.5))

@@ -196,8 +196,9 @@ def run_trial(
         config.time_limit_s, meter,
     )  # fmt: skip
     interval = operator.distraction_interval()
-    if spec.distraction is not None and interval is not None:
-        # (floats: an operator of one's own may give numpy's, whose text is np.float64(..))
+    if interval is not None:  # (a trial without the bell too: an operator of one's own
+        # may look away on its own; its samples are labelled away, and so is its row.
+        # Floats: such an operator may give numpy's, whose text is np.float64(..).)
         row.update(distraction_start_s=float(interval[0]), distraction_end_s=float(interval[1]))
     return TrialOutcome(row, meter.trace().table())
 
