@@ -11,6 +11,7 @@ from .common import MissingData, UsageError
 
 def run(args: argparse.Namespace) -> int:
     from ..study.view import view_bag, view_trial
+    from ..transport.record import holds_a_bag
 
     source = Path(args.source)
     out = Path(args.output)
@@ -29,11 +30,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.trial is not None:
         raise UsageError(f"{source} is not a results folder (no trials.csv): --trial is for one")
-    if source.is_dir() and not (
-        (source / "metadata.yaml").exists()
-        or any(source.glob("*.mcap"))
-        or any(source.glob("*.db3"))
-    ):  # (an unfinished bag has its .mcap or .db3 without the metadata: it is read)
+    if source.is_dir() and not holds_a_bag(source):
         raise MissingData(
             f"{source} is neither a bag (a ROS 2 bag folder holds metadata.yaml and its .mcap or"
             " .db3) nor a results folder (trials.csv)"

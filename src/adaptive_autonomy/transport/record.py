@@ -204,6 +204,15 @@ def is_bag(path: str | Path) -> bool:
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
+
+def holds_a_bag(folder: Path) -> bool:
+    """Whether a folder holds a ROS 2 bag: its metadata.yaml, or (an unfinished bag,
+    whose writer died before the metadata) a .mcap or .db3 file."""
+    return (folder / "metadata.yaml").exists() or any(
+        f.suffix in (".mcap", ".db3") for f in folder.iterdir()
+    )
+
+
 #: What a folder that is no bag lacks.
 NOT_A_BAG = (
     "a folder that is no bag: a ROS 2 bag is a folder with metadata.yaml and its .mcap or"
@@ -291,7 +300,7 @@ def read_messages(
             return
     else:
         rep.path = p
-        if p.is_dir() and not ((p / "metadata.yaml").exists() or any(p.glob("*.db3"))):
+        if p.is_dir() and not holds_a_bag(p):
             raise DataFormatError(f"{p}: {NOT_A_BAG}")
     from rosbags.highlevel import AnyReader
 
