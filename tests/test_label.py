@@ -131,6 +131,27 @@ def test_a_bad_label_is_a_clear_error_before_any_output(tmp_path: Path, capsys) 
     assert "--label needs a CSV or Parquet input" in capsys.readouterr().err
 
 
+def test_labels_written_as_floats_read_as_0_and_1(tmp_path: Path, capsys) -> None:
+    """A label column that a tool wrote as floats (0.000000, 1.0, 1e0) is the same label;
+    a number that is neither 0 nor 1 is an error."""
+    path, s = _labelled(tmp_path)
+    _, want = _aa("infer", str(path), "-o", str(tmp_path / "a.csv"), "--label", "distracted")
+    cells = [("1e0" if i % 2 else "1.000000") if v else "0.000000"
+             for i, v in enumerate(s.distracted)]  # fmt: skip
+    (tmp_path / "f").mkdir()
+    floats, _ = _labelled(tmp_path / "f", cells)
+    code, got = _aa("infer", str(floats), "-o", str(tmp_path / "b.csv"), "--label", "distracted")
+    assert code == 0 and got.splitlines()[-1] == want.splitlines()[-1]
+    for cell in ("0.5", "2", "nan"):
+        cells[7] = cell
+        (tmp_path / cell).mkdir()
+        bad, _ = _labelled(tmp_path / cell, cells)
+        args = ["infer", str(bad), "-o", str(tmp_path / "c.csv"), "--label", "distracted"]
+        assert main(args) == 3
+        err = capsys.readouterr().err
+        assert f"line 9, column 'distracted': label '{cell}' is not 0 or 1" in err
+
+
 def test_a_parquet_recording_is_scored_the_same(tmp_path: Path) -> None:
     pa = pytest.importorskip("pyarrow")
     import pyarrow.parquet as pq

@@ -681,5 +681,16 @@ def read_label(path: str | Path, column: str) -> npt.NDArray[np.bool_]:
         if cell in _TRUE:
             out[i] = True
         elif cell not in _FALSE:
-            raise DataFormatError(f"label {cell!r} is not 0 or 1", line=line, column=column)
+            value = _number(cell)  # written as floats: 0.000000, 1e0
+            if value not in (0.0, 1.0):
+                raise DataFormatError(f"label {cell!r} is not 0 or 1", line=line, column=column)
+            out[i] = value == 1.0
     return out
+
+
+def _number(cell: str) -> float | None:
+    """The number a label's cell writes, or None for one that is not a number."""
+    try:
+        return float(cell)
+    except ValueError:
+        return None
