@@ -469,3 +469,66 @@ def test_aa_infer_says_why_samples_were_rejected(tmp_path, capsys, engine) -> No
                  "--engine", engine]) == 0  # fmt: skip
     line = capsys.readouterr().out.splitlines()[-1]
     assert ": 15 rejected (4 for the head, 10 for the proxy, 1 for their time; a pose is " in line
+
+
+def _jittered(m: np.ndarray, sd_deg: float, seed: int = 0) -> np.ndarray:
+    """The samples with white noise of ``sd_deg`` a sample on the head's yaw and pitch."""
+    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+
+    rng = np.random.default_rng(seed)
+    out = m.copy()
+    for i in range(m.shape[0]):
+        yaw = quat_from_axis_angle((0.0, 0.0, 1.0), np.radians(sd_deg) * rng.normal())
+        pitch = quat_from_axis_angle((0.0, 1.0, 0.0), np.radians(sd_deg) * rng.normal())
+        out[i, 4:8] = quat_multiply(quat_multiply(yaw, m[i, 4:8]), pitch)
+    return out
+
+
+def test_head_jitter_reads_the_trackers_noise_and_not_the_heads_movement() -> None:
+    """The second differences of the forward direction: white noise of sd s a sample
+    reads as s, and the synthetic session's head, which looks at the cup, away at 90°
+    and back, reads as its own small noise (a smooth movement adds little; the median
+    ignores the turns); noise added to it adds in quadrature."""
+    from adaptive_autonomy.samples_io import head_jitter_deg
+
+    m = synthetic_session(seed=2).samples.to_matrix()
+    own = head_jitter_deg((1.0, 0.0, 0.0), m[:, 4:8])
+    assert 0.1 < own < 0.6
+    for sd in (0.5, 1.0, 3.0, 6.0):
+        got = head_jitter_deg((1.0, 0.0, 0.0), _jittered(m, sd)[:, 4:8])
+        want = np.hypot(own, sd)
+        assert abs(got - want) <= 0.15 * want, (sd, got, want)
+    q = _jittered(m, 3.0)[:, 4:8]
+    q[::3] = np.nan  # a third lost: the rest still tells
+    assert 2.4 <= head_jitter_deg((1.0, 0.0, 0.0), q) <= 3.6
+    assert np.isnan(head_jitter_deg((1.0, 0.0, 0.0), q[:8]))  # too few to tell
+    assert np.isnan(head_jitter_deg((1.0, 0.0, 0.0), np.zeros((50, 4))))
+
+
+def test_aa_infer_warns_of_a_head_that_jitters_where_the_gaze_lead_reads_it(
+    tmp_path, capsys
+) -> None:
+    """3° a sample: the recommended preset's lead, counted whole, reads it as turns (the
+    warning names gaze_lead_noise=2, which copes); 5°: that lead does not cope either
+    (the warning names gaze_lead_gain=0). No lead, no warning."""
+    from adaptive_autonomy.cli import main
+
+    m = synthetic_session(seed=2).samples.to_matrix()
+    for sd in (0.5, 3.0, 5.0):
+        write_samples(tmp_path / f"{sd}.csv", SampleArrays.from_matrix(_jittered(m, sd)))
+    out = str(tmp_path / "est.csv")
+
+    def warned(sd: float, *more: str) -> str:
+        assert main(["infer", str(tmp_path / f"{sd}.csv"), "-o", out, *more]) == 0
+        return capsys.readouterr().err
+
+    beyond = ("--option", "gaze_lead_noise=2")
+    assert "warning" not in warned(0.5) + warned(0.5, *beyond) + warned(3.0, *beyond)
+    err = warned(3.0)
+    assert "aa infer: warning: the head's direction jitters by about" in err
+    assert "give --option gaze_lead_noise=2 (docs/method.md" in err
+    err = warned(5.0, *beyond)
+    assert "even counted beyond twice its own noise" in err
+    assert "give --option gaze_lead_gain=0 (no lead" in err
+    for more in (("--preset", "thesis"), ("--option", "gaze_lead_gain=0")):
+        assert "jitters" not in warned(5.0, *more), more

@@ -458,6 +458,81 @@ def axis_check(
     return ours, best, tried[best]
 
 
+#: The head's tracker noise, [deg a sample], from which :func:`jitter_hints` warns of a
+#: gaze lead counted whole (``gaze_lead_noise`` 0): it reads white noise of about this
+#: much as turns (docs/method.md, "The lead beyond the tracker's noise"). A headset's is
+#: well under 1°.
+JITTER_WARN_DEG = 2.0
+#: The same with ``gaze_lead_noise`` > 0 (such as 2, which that warning names): from about this
+#: much its jitter outruns twice its running RMS often enough to raise false alarms
+#: (benchmarks/independent_traces.py: 3.0 % of focused samples at 4°, 9.4 % at 5°).
+JITTER_LEAD_DEG = 4.0
+#: The median length of the second difference of 2-D white noise of unit sd per axis:
+#: sqrt(6) times the Rayleigh median sqrt(2 ln 2).
+_SECOND_DIFF_MEDIAN = math.sqrt(6.0) * math.sqrt(2.0 * math.log(2.0))
+
+
+def head_jitter_deg(axis: tuple[float, float, float], head_wxyz: FloatArray) -> float:
+    """The head tracker's noise, as white noise of this sd per axis a sample, [deg],
+    estimated from the second differences of the head's forward direction over its
+    consecutive valid poses (a smooth movement adds almost nothing to them; the median
+    ignores the turns). NaN for fewer than 12 valid poses."""
+    q = np.asarray(head_wxyz, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 4:
+        return math.nan
+    qn = np.sqrt(np.sum(q * q, axis=1))
+    keep = np.isfinite(qn) & (qn > 0.0)  # the poses a tracker gave, in their order
+    if np.count_nonzero(keep) < 12:
+        return math.nan
+    w, x, y, z = (q[keep] / qn[keep, None]).T
+    a, b, c = axis
+    # R(q) applied to the axis: the rotation's columns weighted by it.
+    cx = np.stack((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)), 1)
+    cy = np.stack((2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)), 1)
+    cz = np.stack((2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)), 1)
+    v = a * cx + b * cy + c * cz
+    d2 = v[2:] - 2.0 * v[1:-1] + v[:-2]
+    size = np.sqrt(np.sum(d2 * d2, axis=1))
+    return math.degrees(float(np.median(size)) / _SECOND_DIFF_MEDIAN)
+
+
+def jitter_fix(config: Any, sd: float) -> str | None:
+    """What to give for a head whose direction jitters by ``sd`` [deg a sample] under
+    ``config`` (an InferenceConfig), as option names and values; None when its gaze lead
+    (if any) copes with that much."""
+    if config.confidence == "thesis" or config.gaze_lead_s <= 0.0 or config.gaze_lead_gain <= 0.0:
+        return None
+    if config.gaze_lead_noise <= 0.0:
+        return "gaze_lead_noise=2" if sd >= JITTER_WARN_DEG else None
+    return "gaze_lead_gain=0" if sd >= JITTER_LEAD_DEG else None
+
+
+def jitter_hints(config: Any, head_wxyz: FloatArray) -> list[str]:
+    """A warning when the head's poses jitter enough that the configured gaze lead reads
+    the jitter as turns away (false alarms: the arm slows while the operator works):
+    :data:`JITTER_WARN_DEG` with the lead counted whole, :data:`JITTER_LEAD_DEG` beyond
+    the tracker's noise. ``config`` is an InferenceConfig; ``head_wxyz`` may be the first
+    rows only."""
+    sd = head_jitter_deg(config.axis, head_wxyz)
+    fix = jitter_fix(config, sd) if sd == sd else None  # (NaN: too few samples to tell)
+    if fix is None:
+        return []
+    why = (
+        f"the gaze lead reads jitter of {JITTER_WARN_DEG:g}° and more as the start of turns "
+        "away" if fix == "gaze_lead_noise=2" else
+        f"even counted beyond twice its own noise (gaze_lead_noise), the gaze lead reads "
+        f"jitter of {JITTER_LEAD_DEG:g}° and more as the start of turns away"
+    )  # fmt: skip
+    cost = "" if fix == "gaze_lead_noise=2" else " (no lead: alpha falls about 70 ms later)"
+    return [
+        f"the head's direction jitters by about {sd:.1f}° a sample (white tracker noise, from "
+        f"its second differences; a headset's is well under 1°): {why}, and alpha falls "
+        f"while the operator works. For such a tracker give --option {fix}{cost} "
+        "(docs/method.md, \"The lead beyond the tracker's noise\"), or smooth the head's "
+        "poses before they come in"
+    ]
+
+
 class AxisWatch:
     """:func:`axis_check` for a live stream (the inference node): keeps the first ``n``
     pairs' head and proxy poses, as seven floats each (position, then w, x, y, z), and at
@@ -487,6 +562,40 @@ class AxisWatch:
             f"may send poses that look along {best} (WebXR and three.js look along -z, Unity "
             f"along +z), and with the wrong axis alpha stays low. Convert them at the rig "
             f"(docs/conventions.md), or set the node's forward_axis to {best}"
+        )
+
+
+class JitterWatch:
+    """:func:`jitter_fix` for a live stream (the inference node): keeps the first ``n``
+    head quaternions (w, x, y, z) and at the ``n``-th gives its warning once, if the
+    head jitters more than ``config``'s gaze lead copes with; then it keeps nothing
+    (``done``)."""
+
+    def __init__(self, config: Any, n: int = 180):
+        self.config, self.n = config, n
+        self.done = False
+        self._rows: list[tuple[float, ...]] = []
+
+    def add(self, head: Sequence[float]) -> str | None:
+        """Take one head pose (position, then w, x, y, z); the warning when it is the
+        ``n``-th and the head jitters too much for the lead."""
+        if self.done:
+            return None
+        self._rows.append(tuple(head[3:7]))
+        if len(self._rows) < self.n:
+            return None
+        q = np.array(self._rows, dtype=np.float64)
+        self.done, self._rows = True, []
+        sd = head_jitter_deg(self.config.axis, q)
+        fix = jitter_fix(self.config, sd) if sd == sd else None
+        if fix is None:
+            return None
+        return (
+            f"over the first {self.n} samples the head's direction jitters by about {sd:.1f}° "
+            "a sample (white tracker noise; a headset's is well under 1°), which the gaze "
+            "lead reads as the start of turns away: alpha falls while the operator works. "
+            f"Smooth the head's poses at the rig, or give the node the inference option {fix} "
+            '(docs/method.md, "The lead beyond the tracker\'s noise")'
         )
 
 

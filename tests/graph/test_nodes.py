@@ -260,6 +260,33 @@ def test_a_rig_whose_poses_look_along_another_axis_is_logged_once(caplog, axis):
     assert bus.sent.get(topics.USER_ALPHA, 0) == 240
 
 
+@pytest.mark.parametrize("sd", [0.5, 5.0])
+def test_a_rig_whose_head_jitters_past_the_gaze_lead_is_logged_once(caplog, sd):
+    """A head with 5° of white noise a sample (a camera's head-pose estimate, not a
+    headset's): after its first 180 samples the node says so once, naming the option,
+    and the estimates go on; 0.5° (a headset), nothing."""
+    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+
+    bus, _ = _graph(True)
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    rng = np.random.default_rng(0)
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for s, _ in steps(300):
+            yaw = quat_from_axis_angle((0.0, 0.0, 1.0), np.radians(sd) * rng.normal())
+            pitch = quat_from_axis_angle((0.0, 1.0, 0.0), np.radians(sd) * rng.normal())
+            hq = quat_multiply(quat_multiply(yaw, s.head.wxyz), pitch)
+            head.pose((*s.head.position.tolist(), *hq.tolist()), s.t)
+            proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), s.t)
+    said = [r.getMessage() for r in caplog.records if "jitters" in r.getMessage()]
+    if sd < 1.0:
+        assert said == []
+    else:
+        assert len(said) == 1, said
+        assert said[0].startswith("aa_user_inference: over the first 180 samples the head's")
+        assert "the inference option gaze_lead_noise=2" in said[0]
+    assert bus.sent.get(topics.USER_ALPHA, 0) == 300
+
+
 def test_the_axis_watch_names_the_axis_a_stream_looks_along():
     from adaptive_autonomy.quaternion import parse_axis, quat_from_axis_angle, quat_multiply
     from adaptive_autonomy.samples_io import AxisWatch

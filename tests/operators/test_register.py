@@ -11,7 +11,7 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.geometry import Pose
 from adaptive_autonomy.operators import kinds, population, register_kind
 from adaptive_autonomy.pipeline import RobotState, Sample
-from adaptive_autonomy.quaternion import look_rotation, quat_multiply
+from adaptive_autonomy.quaternion import look_rotation, quat_from_axis_angle, quat_multiply
 from adaptive_autonomy.trials.config import StudyConfig
 from adaptive_autonomy.trials.protocol import plan_trials
 
@@ -362,6 +362,48 @@ def test_a_kind_written_in_millimetres_is_pointed_out_before_its_study(straight)
     assert len(hints) == 1, hints
     assert hints[0].startswith("operator kind 'millimetres': the head is a median")
     assert "convert millimetres or centimetres to metres" in hints[0]
+
+
+@dataclass
+class Jittery(Straight):
+    """Straight, its head's direction with 3° of white noise a sample on each axis (a
+    camera's head-pose estimate, not a headset's)."""
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        rng = np.random.default_rng(round(t * 1000.0))
+        turn = quat_from_axis_angle((0.0, 1.0, 0.0), float(rng.normal(scale=math.radians(3))))
+        yaw = quat_from_axis_angle((0.0, 0.0, 1.0), float(rng.normal(scale=math.radians(3))))
+        head = Pose(s.head.position, quat_multiply(quat_multiply(yaw, s.head.wxyz), turn))
+        return Sample(s.t, head, s.proxy, s.tracking, s.gripper_closed)
+
+
+def test_a_kind_whose_head_jitters_is_pointed_out_before_its_study(straight) -> None:
+    """The recommended preset's gaze lead reads several degrees of tracker noise a sample
+    as turns away; the check says so and names the option that is made for it. (The
+    built-in kinds are silent on the study's seeds: the test above.)"""
+    pytest.importorskip("mujoco")
+    from adaptive_autonomy.study.runner import operator_hints
+
+    register_kind("jittery", Jittery)
+    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "jittery"),
+                      calibrate=False)  # fmt: skip
+    hints = operator_hints(plan_trials(cfg))
+    assert len(hints) == 1, hints
+    assert hints[0].startswith("operator kind 'jittery': its head's direction jitters by about")
+    sd = float(hints[0].split("about ")[1].split("°")[0])
+    assert 2.4 <= sd <= 3.6
+    assert (
+        "give the inference option gaze_lead_noise = 2 (a study's [recommended_inference]"
+        in (hints[0])
+    )
+    # With the lead counted beyond the noise (as the study's TOML may set it), or without a
+    # lead (the thesis's preset), nothing to point out.
+    from adaptive_autonomy.presets import preset
+
+    beyond = replace(preset("recommended").inference, gaze_lead_noise=2.0)
+    for inference in (beyond, preset("thesis").inference):
+        assert operator_hints(plan_trials(cfg), inference=inference) == []
 
 
 def _errors_before_and_in_the_study(kind: str, cls: type) -> list[str]:

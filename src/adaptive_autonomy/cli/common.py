@@ -331,17 +331,18 @@ def add_distro_option(p: argparse.ArgumentParser, prefix: str = "") -> None:
     )
 
 
-def warn_operator_kinds(prog: str, trials: list[tuple[Any, int]]) -> None:
-    """Try each operator kind of these ``(TrialSpec, cups)`` before they run
-    (:func:`~adaptive_autonomy.study.runner.operator_hints`: its first trial of each
-    kind) and print its warnings; a model that raises or returns no Sample raises its
-    TrialError here. Without MuJoCo, nothing: the run itself says what is missing."""
+def warn_operator_kinds(prog: str, trials: list[tuple[Any, int, Any]]) -> None:
+    """Try each operator kind of these ``(TrialSpec, cups, InferenceConfig)`` before they
+    run (:func:`~adaptive_autonomy.study.runner.operator_hints`: its first trial of each
+    kind, with the inference that will take it) and print its warnings; a model that
+    raises or returns no Sample raises its TrialError here. Without MuJoCo, nothing: the
+    run itself says what is missing."""
     try:
         import mujoco  # noqa: F401
     except ImportError:
         return
     from ..study.runner import first_of_each_kind, operator_hints
 
-    for spec, cups in first_of_each_kind(trials, lambda item: item[0]).values():
-        for hint in operator_hints([spec], cups):
+    for spec, cups, inference in first_of_each_kind(trials, lambda item: item[0]).values():
+        for hint in operator_hints([spec], cups, inference=inference):
             print(f"{prog}: warning: {hint}", file=sys.stderr, flush=True)

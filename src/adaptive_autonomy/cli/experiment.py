@@ -63,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     if args.option:
         config = replace(config, recommended_inference=_with_options(config, args.option))
     t0 = time.monotonic()
-    warn_operator_kinds("aa experiment", [(s, config.cups) for s in plan_trials(config)])
+    lead = config.recommended_inference  # (the variant whose gaze lead a jitter fools)
+    warn_operator_kinds("aa experiment", [(s, config.cups, lead) for s in plan_trials(config)])
     executor = executor_from(args, 2, modules) if args.ray is not None else None
     try:
         summary = run_experiment(

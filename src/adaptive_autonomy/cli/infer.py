@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         import numpy as np
 
         from ..infer_io import surface_hints
-        from ..samples_io import axis_hints, write_estimates
+        from ..samples_io import axis_hints, jitter_hints, write_estimates
         from ..transport.record import ReadReport
         from ..transport.replay import infer_bag
 
@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
         if bag.recovered:
             print(f"aa infer: warning: {bag.text()}", file=sys.stderr)
         axes = axis_hints(cfg.axis, stream.head_pos, stream.head_wxyz, stream.proxy_pos)
-        for hint in (*axes, *surface_hints(cfg, est.target[:, 2], est.status)):
+        jitter = jitter_hints(cfg, stream.head_wxyz)
+        for hint in (*axes, *jitter, *surface_hints(cfg, est.target[:, 2], est.status)):
             print(f"aa infer: warning: {hint}", file=sys.stderr)
         write_estimates(args.output, est, progress)
         n, rejected = len(est), int(np.count_nonzero(est.status & REJECTED))

@@ -113,7 +113,7 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
     trials and samples of them all into a folder that ``aa analyze`` reads."""
     from ..operators.recorded import invalid_poses, repeated_times
     from ..presets import preset
-    from ..samples_io import axis_hints
+    from ..samples_io import axis_hints, jitter_hints
     from ..study.recorded import KIND, is_bag, read_recording, run_recordings
     from ..trials.session import MAX_EPISODE_S
 
@@ -158,8 +158,11 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
                 file=sys.stderr,
             )
         head, cup = _cup(args, cell, recording, rate)
-        for hint in axis_hints(
-            base.inference.axis, recording.head_pos, recording.head_wxyz, recording.proxy_pos
+        for hint in (
+            *axis_hints(
+                base.inference.axis, recording.head_pos, recording.head_wxyz, recording.proxy_pos
+            ),
+            *jitter_hints(base.inference, recording.head_wxyz),
         ):
             print(f"aa sim: warning: {recording.source}: {hint}", file=sys.stderr)
         seconds = args.seconds or recording.duration + TRACE_TAIL_S

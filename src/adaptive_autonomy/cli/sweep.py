@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         + (f" ({reuse} already in {out}, not run again)" if reuse else ""),
         flush=True,
     )
-    warn_operator_kinds("aa sweep", [(j[2], j[3].cups) for j in jobs])
+    warn_operator_kinds("aa sweep", [(j[2], j[3].cups, j[5].inference) for j in jobs])
     if args.dry_run:
         for p in spec.points:
             print(f"  point {p.index}: {p.label()} ({p.config.subjects * p.config.trials} trials)")

@@ -22,7 +22,7 @@ from ..errors import ConfigError
 from ..geometry import Pose
 from ..modes import Mode
 from ..pipeline import RobotState
-from ..samples_io import AxisWatch
+from ..samples_io import AxisWatch, JitterWatch
 from ..stages import ArbitrationStage, AutonomyStage, UserStage
 from ..status import Status
 from ..transport import topics
@@ -115,6 +115,9 @@ class UserInferenceNode(_Node):
         # The first pairs tell whether the poses look along the configured axis: a rig in
         # another convention (WebXR's -z) would keep alpha low without a word.
         self._axes: AxisWatch | None = AxisWatch(self.options.inference.axis)
+        # And whether the head jitters more than the gaze lead copes with (a camera's
+        # head-pose estimate would raise false alarms).
+        self._jitter: JitterWatch | None = JitterWatch(self.options.inference)
         pub = self.bus.publisher
         self._target, self._inferred, self._alpha = (
             pub(topics.USER_TARGET), pub(topics.INFERRED_TARGET), pub(topics.USER_ALPHA)
@@ -196,6 +199,12 @@ class UserInferenceNode(_Node):
                 log.warning("%s: %s", self.name, said)
             if self._axes.done:
                 self._axes = None
+        if self._jitter is not None:
+            said = self._jitter.add(head)
+            if said is not None:
+                log.warning("%s: %s", self.name, said)
+            if self._jitter.done:
+                self._jitter = None
         with self.lock:
             gate = self.stage.inference.stamps
             newest, resyncs = gate.last, gate.resyncs

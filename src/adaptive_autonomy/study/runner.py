@@ -80,11 +80,18 @@ def first_of_each_kind(items: Iterable[Any], spec_of: Callable[[Any], TrialSpec]
 
 
 def operator_hints(
-    specs: Sequence[TrialSpec], cups: int = 1, seconds: float = 3.0, rate_hz: float = 30.0
+    specs: Sequence[TrialSpec],
+    cups: int = 1,
+    seconds: float = 3.0,
+    rate_hz: float = 30.0,
+    inference: Any = None,
 ) -> list[str]:
     """A check of each operator kind of a plan before its study runs: a warning for each
     kind whose samples' time is not the time it is asked for, for each whose positions
-    look like millimetres or centimetres (as ``aa infer`` warns of a file's), and for each
+    look like millimetres or centimetres (as ``aa infer`` warns of a file's), for each
+    whose head jitters so much that the gaze lead of ``inference`` (an InferenceConfig;
+    None: the recommended preset's) reads it as turns
+    (:func:`~adaptive_autonomy.samples_io.head_jitter_deg`), and for each
     whose head looks along another axis than +x, the forward axis of
     docs/conventions.md. While a person works the hand is in front of the eyes, so the
     head's forward axis points near the proxy; a kind written in another convention
@@ -98,7 +105,8 @@ def operator_hints(
     trial's :class:`~adaptive_autonomy.errors.TrialError`, not after the study's first
     phase."""
     from ..operators.base import not_a_sample, not_an_interval
-    from ..samples_io import axis_check, unit_hints
+    from ..presets import preset
+    from ..samples_io import axis_check, head_jitter_deg, jitter_fix, unit_hints
 
     hints = []
     for kind, spec in first_of_each_kind(specs, lambda s: s).items():
@@ -131,6 +139,19 @@ def operator_hints(
         # (a model written in millimetres: the arm would chase targets kilometres away)
         for hint in unit_hints(np.arange(m.shape[0]) / rate_hz, m[:, :3]):
             hints.append(f"operator kind {kind!r}: {hint}")
+        jitter = head_jitter_deg((1.0, 0.0, 0.0), m[:, 3:7])
+        lead = inference if inference is not None else preset("recommended").inference
+        fix = jitter_fix(lead, jitter) if jitter == jitter else None
+        if fix is not None:
+            name, value = fix.split("=")
+            hints.append(
+                f"operator kind {kind!r}: its head's direction jitters by about {jitter:.1f}° "
+                "a sample (white tracker noise; a headset's is well under 1°), which the "
+                "gaze lead reads as the start of turns away: alpha falls while it works. For"
+                f" such a kind give the inference option {name} = {value} (a study's"
+                f" [recommended_inference]; a sweep's inference.{name}; docs/method.md, "
+                '"The lead beyond the tracker\'s noise")'
+            )
         found = axis_check((1.0, 0.0, 0.0), m[:, :3], m[:, 3:7], m[:, 7:])
         if found is not None:
             ours, best, best_deg = found
