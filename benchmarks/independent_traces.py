@@ -14,9 +14,11 @@ the turn's start to the end of the turn back. Trials are 3 s apart in time (a ne
 episode by the stamps' jump). The conditions vary one thing at a time from the base
 (90 Hz, 1° of noise, the proxy's ray on its goal): the rate, the noise, the proxy's
 orientation (on the goal, pointing down as a gripper, fixed), and stamps jittered by up
-to 0.3 of a sample's step. Each with the recommended preset's lead counted whole
-(``gaze_lead_noise`` 0, the preset's), beyond twice the tracker's noise (2), and with no
-lead (``gaze_lead_gain`` 0).
+to 0.3 of a sample's step, the head 1 m further from the work or 0.4 m nearer, looks
+away of only 30-60° or 45-70°, and 5 % of the head's poses lost (NaN: each is rejected,
+so the arm holds and it scores as a sample below 0.5). Each with the recommended
+preset's lead counted whole (``gaze_lead_noise`` 0, the preset's), beyond twice the
+tracker's noise (2), and with no lead (``gaze_lead_gain`` 0).
 
     .venv/bin/python benchmarks/independent_traces.py [--seed 1] [--trials 30]
 """
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -90,13 +93,17 @@ def _gaze(eye: np.ndarray, points: list[np.ndarray], starts: list[float], leads:
 
 
 def trial(rng: np.random.Generator, rate: float, noise_deg: float, proxy: str, jitter: bool,
-          runs_on: bool, t0: float) -> list[list[float]]:  # fmt: skip
-    """One trial's rows: t, head pose (7), proxy pose (7), away (0/1)."""
+          runs_on: bool, t0: float, back: float = 0.0, turn: tuple[float, float] = (60.0, 140.0),
+          lost: float = 0.0) -> list[list[float]]:  # fmt: skip
+    """One trial's rows: t, head pose (7), proxy pose (7), away (0/1). ``back`` moves the
+    head that far further from the work [m], ``turn`` is the look away's range [deg],
+    ``lost`` the share of samples whose head pose the tracker loses (NaN)."""
     n = int(8.0 * rate)
     t = np.arange(n) / rate
     if jitter:
         t = np.sort(t + rng.uniform(-0.3, 0.3, n) / rate)
-    eye = np.array([-0.3, -0.7, 0.5]) + rng.normal(0.0, 0.03, 3)
+    away_from = np.array([-0.3, -0.7, 0.0]) / math.hypot(0.3, 0.7)  # (the work is at +x+y)
+    eye = np.array([-0.3, -0.7, 0.5]) + back * away_from + rng.normal(0.0, 0.03, 3)
     cups = [np.array([rng.uniform(0.35, 0.75), rng.uniform(-0.3, 0.3), 0.05]) for _ in range(3)]
     points = [np.array([0.05, -0.35, 0.25]), *cups]
     durations = [rng.uniform(0.9, 1.6) for _ in cups]
@@ -108,7 +115,7 @@ def trial(rng: np.random.Generator, rate: float, noise_deg: float, proxy: str, j
     shift_s = rng.uniform(0.2, 0.3)
     turn_at, turn_s = rng.uniform(1.0, 4.5), rng.uniform(0.25, 0.5)
     back_at = turn_at + turn_s + rng.uniform(0.4, 2.0)
-    yaw = math.radians(rng.uniform(60.0, 140.0)) * rng.choice([-1.0, 1.0])
+    yaw = math.radians(rng.uniform(*turn)) * rng.choice([-1.0, 1.0])
     lift = math.radians(rng.uniform(-15.0, 15.0))
     sd = math.radians(noise_deg)
     drift = np.zeros(2)
@@ -152,17 +159,21 @@ def trial(rng: np.random.Generator, rate: float, noise_deg: float, proxy: str, j
         v = _rot(v, UP, drift[0] + rng.normal(0.0, sd))
         v = _rot(v, np.cross(v, UP), drift[1] + rng.normal(0.0, sd))
         head_p = eye + rng.normal(0.0, 0.002, 3)
-        rows.append([t0 + ti, *head_p, *_look(v), *proxy_p, *proxy_q, float(away)])
+        row = [t0 + ti, *head_p, *_look(v), *proxy_p, *proxy_q, float(away)]
+        if lost and rng.random() < lost:
+            row[1:8] = [math.nan] * 7  # (the pipeline rejects it: the arm holds, alpha 0)
+        rows.append(row)
     return rows
 
 
 def trace(seed: int, trials: int, rate: float = 90.0, noise_deg: float = 1.0,
-          proxy: str = "goal", jitter: bool = False) -> np.ndarray:  # fmt: skip
+          proxy: str = "goal", jitter: bool = False, **more: Any) -> np.ndarray:  # fmt: skip
+    """``trials`` trials of :func:`trial` in a row, 3 s apart; ``more`` goes to each."""
     rng = np.random.default_rng(seed)
     rows: list[list[float]] = []
     t0 = 0.0
     for _ in range(trials):
-        rows += trial(rng, rate, noise_deg, proxy, jitter, bool(rng.random() < 0.5), t0)
+        rows += trial(rng, rate, noise_deg, proxy, jitter, bool(rng.random() < 0.5), t0, **more)
         t0 = rows[-1][0] + 3.0
     return np.array(rows)
 
@@ -174,6 +185,11 @@ CONDITIONS: tuple[tuple[str, dict[str, object]], ...] = (
     ("the proxy pointing down", {"proxy": "down"}),
     ("the proxy at a fixed heading", {"proxy": "fixed"}),
     *((f"{s:g}° of head noise", {"noise_deg": s}) for s in (0.3, 2.0, 2.5, 3.0, 4.0, 5.0)),
+    ("the head 1 m further from the work", {"back": 1.0}),
+    ("the head 0.4 m nearer the work", {"back": -0.4}),
+    ("looks away of 30-60°", {"turn": (30.0, 60.0)}),
+    ("looks away of 45-70°", {"turn": (45.0, 70.0)}),
+    ("5 % of head poses lost (NaN)", {"lost": 0.05}),
 )
 
 
