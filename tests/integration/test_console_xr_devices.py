@@ -1,5 +1,6 @@
-"""The headset page with runtimes other than test_console_xr.py's Quest 3: an older Meta
-headset (its own controller model in iwer), a runtime that rejects the question whether
+"""The headset page with runtimes other than test_console_xr.py's Quest 3: every other
+headset iwer emulates (Quest 1, 2 and Pro, each with its own controller model, and the
+VR glasses), a runtime that rejects the question whether
 it supports VR instead of answering it, and a runtime without the "local-floor"
 reference space. There the page falls back to "local" (origin at the eyes) and lifts its
 poses by the eye height it assumes, 1.6 m; iwer puts its local origin at its default
@@ -35,8 +36,14 @@ WITHOUT_FLOOR = (
 
 @pytest.mark.parametrize(
     ("device", "space"),
-    [("IWER.oculusQuest1", "local-floor"), (WITHOUT_FLOOR, "local")],
-    ids=["quest-1", "no-local-floor"],
+    [
+        ("IWER.oculusQuest1", "local-floor"),
+        ("IWER.metaQuest2", "local-floor"),
+        ("IWER.metaQuestPro", "local-floor"),
+        ("IWER.metaVRGlasses", "local-floor"),  # (Quest 3's input, a narrower view mask)
+        (WITHOUT_FLOOR, "local"),
+    ],
+    ids=["quest-1", "quest-2", "quest-pro", "vr-glasses", "no-local-floor"],
 )
 def test_another_runtime_enters_and_its_head_and_controller_reach_the_pipeline(
     chromium: Any, device: str, space: str
