@@ -297,15 +297,22 @@ class Tuples(Straight):
         return (s.t, s.head, s.proxy)  # type: ignore[return-value]
 
 
-def test_a_kind_looking_along_another_axis_is_pointed_out_before_its_study(straight) -> None:
+def _hints_beside_straight(name: str, cls: type, **kw: object) -> list[str]:
+    """The check before the study (operator_hints) of a small study of straight and
+    ``cls`` registered as ``name``; ``kw`` goes to operator_hints."""
     pytest.importorskip("mujoco")
     from adaptive_autonomy.study.runner import operator_hints
 
+    register_kind(name, cls, replace=True)
+    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", name), calibrate=False)
+    return operator_hints(plan_trials(cfg), **kw)  # type: ignore[arg-type]
+
+
+def test_a_kind_looking_along_another_axis_is_pointed_out_before_its_study(straight) -> None:
+    from adaptive_autonomy.study.runner import operator_hints
+
     ours = ("standard", *sorted(kinds.KINDS))  # the built-in kinds, and straight
-    register_kind("webxr_head", WebXRHead)
-    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "webxr_head"),
-                      calibrate=False)  # fmt: skip
-    hints = operator_hints(plan_trials(cfg))
+    hints = _hints_beside_straight("webxr_head", WebXRHead)
     assert len(hints) == 1, hints
     assert "operator kind 'webxr_head'" in hints[0] and "its -z axis" in hints[0]
     # Every built-in kind looks along +x: none is pointed out, on the study's seeds.
@@ -337,13 +344,7 @@ class OwnClock(Straight):
 def test_a_kind_that_stamps_with_a_clock_of_its_own_is_pointed_out(straight) -> None:
     """The session labels the look away and times the bell in the t it asks for: a
     sample stamped otherwise would be measured against the wrong instants."""
-    pytest.importorskip("mujoco")
-    from adaptive_autonomy.study.runner import operator_hints
-
-    register_kind("own_clock", OwnClock)
-    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "own_clock"),
-                      calibrate=False)  # fmt: skip
-    hints = operator_hints(plan_trials(cfg))
+    hints = _hints_beside_straight("own_clock", OwnClock)
     assert hints == [
         "operator kind 'own_clock': its samples' t is up to 1e+03 s from the t sample() is"
         " called with: the study measures the look away, the bell and the link in that"
@@ -352,13 +353,7 @@ def test_a_kind_that_stamps_with_a_clock_of_its_own_is_pointed_out(straight) -> 
 
 
 def test_a_kind_written_in_millimetres_is_pointed_out_before_its_study(straight) -> None:
-    pytest.importorskip("mujoco")
-    from adaptive_autonomy.study.runner import operator_hints
-
-    register_kind("millimetres", Millimetres)
-    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "millimetres"),
-                      calibrate=False)  # fmt: skip
-    hints = operator_hints(plan_trials(cfg))
+    hints = _hints_beside_straight("millimetres", Millimetres)
     assert len(hints) == 1, hints
     assert hints[0].startswith("operator kind 'millimetres': the head is a median")
     assert "convert millimetres or centimetres to metres" in hints[0]
@@ -382,13 +377,7 @@ def test_a_kind_whose_head_jitters_is_pointed_out_before_its_study(straight) -> 
     """The recommended preset's gaze lead reads several degrees of tracker noise a sample
     as turns away; the check says so and names the option that is made for it. (The
     built-in kinds are silent on the study's seeds: the test above.)"""
-    pytest.importorskip("mujoco")
-    from adaptive_autonomy.study.runner import operator_hints
-
-    register_kind("jittery", Jittery)
-    cfg = StudyConfig(subjects=2, trials=2, operators=("straight", "jittery"),
-                      calibrate=False)  # fmt: skip
-    hints = operator_hints(plan_trials(cfg))
+    hints = _hints_beside_straight("jittery", Jittery)
     assert len(hints) == 1, hints
     assert hints[0].startswith("operator kind 'jittery': its head's direction jitters by about")
     sd = float(hints[0].split("about ")[1].split("°")[0])
@@ -403,7 +392,7 @@ def test_a_kind_whose_head_jitters_is_pointed_out_before_its_study(straight) -> 
 
     beyond = replace(preset("recommended").inference, gaze_lead_noise=2.0)
     for inference in (beyond, preset("thesis").inference):
-        assert operator_hints(plan_trials(cfg), inference=inference) == []
+        assert _hints_beside_straight("jittery", Jittery, inference=inference) == []
 
 
 def _errors_before_and_in_the_study(kind: str, cls: type) -> list[str]:
