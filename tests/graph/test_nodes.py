@@ -308,7 +308,7 @@ def test_the_axis_watch_names_the_axis_a_stream_looks_along():
 def test_a_rig_that_stamps_head_and_proxy_apart_is_told_and_auto_pairs_it_anyway(caplog, sync):
     """A rig no one here wrote may stamp its head and proxy each with its own clock
     reading: with equal stamps required nothing would ever be inferred, without a word.
-    Sync auto (the default) says so after a second of each and pairs each proxy with the
+    Sync auto (the default) says so after ten of each and pairs each proxy with the
     latest head from then on; exact says so and goes on waiting; equal stamps, no word."""
     from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
     from adaptive_autonomy.stages import UserStage
@@ -357,21 +357,21 @@ def test_a_rig_that_leaves_its_stamps_unset_is_told_once(caplog):
     """Every sample stamped 0 (a header left as it was made): the first is inferred and
     the rest are duplicates, dropped as the method says; after a second of them the node
     says why nothing comes, once."""
-    from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
+    from adaptive_autonomy.graph.options import BAD_STAMP_STREAK
 
     bus, nodes = _graph(True)
     head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
     with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
-        for s, _ in steps(3 * UNPAIRED_LIMIT):
+        for s, _ in steps(3 * BAD_STAMP_STREAK):
             head.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), 0.0)
             proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 0.0)
     said = [r.getMessage() for r in caplog.records if "dropped for their stamps" in r.getMessage()]
     assert said == [
-        f"aa_user_inference: {UNPAIRED_LIMIT} samples in a row dropped for their stamps (the"
+        f"aa_user_inference: {BAD_STAMP_STREAK} samples in a row dropped for their stamps (the"
         " last 0.000000, the newest taken 0.000000): a stamp must increase from one sample"
         " to the next; does the rig fill in header.stamp? (an unset one stays 0)"
     ]
-    assert bus.sent.get(topics.USER_ALPHA, 0) == 1 and nodes[0].dropped == 3 * UNPAIRED_LIMIT - 1
+    assert bus.sent.get(topics.USER_ALPHA, 0) == 1 and nodes[0].dropped == 3 * BAD_STAMP_STREAK - 1
 
 
 @settings(max_examples=25, deadline=None)
@@ -380,8 +380,6 @@ def test_equal_stamps_in_any_arrival_order_never_look_apart(shifts: list[int]) -
     """A rig of equal stamps whose messages the middleware delivers out of order (each
     held back by up to three places, a proxy before its head too): sync auto pairs them
     by their stamps and never takes the rig to stamp apart."""
-    from adaptive_autonomy.graph.options import UNPAIRED_LIMIT
-
     bus, nodes = _graph(True)
     head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
     messages = []
@@ -393,7 +391,9 @@ def test_equal_stamps_in_any_arrival_order_never_look_apart(shifts: list[int]) -
         pub, values, t = messages[i]
         pub.pose(values, t)
     assert nodes[0].pairing == "equal"
-    assert 120 >= bus.sent.get(topics.USER_ALPHA, 0) > 120 - UNPAIRED_LIMIT
+    # A pair completed after a later one is late, and dropped as the method says: with
+    # every fourth message held back three places, every other pair (the worst found).
+    assert 120 >= bus.sent.get(topics.USER_ALPHA, 0) >= 120 // 2
 
 
 def test_a_mode_message_of_no_mode_is_ignored_and_said_once(caplog):

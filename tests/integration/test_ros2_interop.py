@@ -232,7 +232,7 @@ def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard
 ) -> None:
     """The SDK's rig stamps each proxy 3 ms after its head (two clock readings, as a rig
     written without our vr_rig in mind may): the inference node, with its defaults, says
-    so after a second of each and answers every proxy from then on."""
+    so after ten of each and answers every proxy from then on."""
     import json
 
     from adaptive_autonomy.graph import NodeOptions, registry

@@ -119,7 +119,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--sync",
         choices=SYNCS,
         help="aa_user_inference: pair head and proxy by equal stamps (exact), each proxy "
-        "with the latest head (latest), or by equal stamps until a second of each has come "
+        "with the latest head (latest), or by equal stamps until 10 of each have come "
         "without one pair, then as latest, with a warning (auto, the default)",
     )
     zr.add_argument("--cups", type=int, help="sim_ros_interface: cups in the scene, 1-3")

@@ -28,7 +28,7 @@ from ..status import Status
 from ..transport import topics
 from ..transport.bus import Bus
 from .join import Join
-from .options import UNPAIRED_LIMIT, NodeOptions
+from .options import BAD_STAMP_STREAK, UNPAIRED_LIMIT, NodeOptions
 
 log = logging.getLogger("adaptive_autonomy.graph")
 
@@ -219,7 +219,7 @@ class UserInferenceNode(_Node):
             # that the last command stands (as Pipeline.step leaves it).
             self.dropped += 1
             self._bad_stamps += 1
-            if self._bad_stamps == UNPAIRED_LIMIT:  # (once a streak: a rig's bug, not noise)
+            if self._bad_stamps == BAD_STAMP_STREAK:  # (once a streak: a rig's bug, not noise)
                 log.warning(
                     "%s: %d samples in a row dropped for their stamps (the last %.6f, the"
                     " newest taken %.6f): a stamp must increase from one sample to the"

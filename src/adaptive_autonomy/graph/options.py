@@ -26,8 +26,14 @@ SYNCS = ("auto", "exact", "latest")
 
 #: sync "auto" (and "exact", which only says so): how many messages of each of head and
 #: proxy may come without one pair of equal stamps before the node takes the rig to stamp
-#: them apart (a second at a headset's 90 Hz).
-UNPAIRED_LIMIT = 90
+#: them apart (0.11 s at a headset's 90 Hz). A rig of equal stamps pairs within its first
+#: few messages even when the middleware reorders them (tests/graph/test_nodes.py holds
+#: each back by up to three places), so ten is conclusive, and a rig that stamps apart
+#: loses only its first ten before it is answered.
+UNPAIRED_LIMIT = 10
+#: How many samples in a row dropped for their stamps make the node say that the rig's
+#: stamps do not increase (an unset header.stamp stays 0): a second at 90 Hz.
+BAD_STAMP_STREAK = 90
 
 
 @dataclass(frozen=True)
