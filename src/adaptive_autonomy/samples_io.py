@@ -419,6 +419,17 @@ def axis_hints(
     ]
 
 
+def _body_axes(wxyz: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Where the body's x, y and z axes point for each unit quaternion (w, x, y, z) of
+    ``wxyz``, shape (N, 4): the rotations' columns, each shape (N, 3)."""
+    w, x, y, z = wxyz.T
+    return (
+        np.stack((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)), 1),
+        np.stack((2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)), 1),
+        np.stack((2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)), 1),
+    )
+
+
 def axis_check(
     axis: tuple[float, float, float],
     head_pos: FloatArray,
@@ -437,13 +448,7 @@ def axis_check(
     if np.count_nonzero(ok) < 10:
         return None
     u = d[ok] / dist[ok, None]
-    w, x, y, z = (head_wxyz[ok] / qn[ok, None]).T
-    # The rotation's columns: where the body's x, y and z axes point.
-    cols = (
-        np.stack((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)), 1),
-        np.stack((2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)), 1),
-        np.stack((2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)), 1),
-    )
+    cols = _body_axes(head_wxyz[ok] / qn[ok, None])
     along = [np.sum(c * u, axis=1) for c in cols]  # cosines of each body axis to the proxy
 
     def median_deg(cos: FloatArray) -> float:
@@ -484,13 +489,8 @@ def head_jitter_deg(axis: tuple[float, float, float], head_wxyz: FloatArray) -> 
     keep = np.isfinite(qn) & (qn > 0.0)  # the poses a tracker gave, in their order
     if np.count_nonzero(keep) < 12:
         return math.nan
-    w, x, y, z = (q[keep] / qn[keep, None]).T
-    a, b, c = axis
-    # R(q) applied to the axis: the rotation's columns weighted by it.
-    cx = np.stack((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)), 1)
-    cy = np.stack((2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)), 1)
-    cz = np.stack((2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)), 1)
-    v = a * cx + b * cy + c * cz
+    cx, cy, cz = _body_axes(q[keep] / qn[keep, None])
+    v = axis[0] * cx + axis[1] * cy + axis[2] * cz  # R(q) applied to the axis
     d2 = v[2:] - 2.0 * v[1:-1] + v[:-2]
     size = np.sqrt(np.sum(d2 * d2, axis=1))
     return math.degrees(float(np.median(size)) / _SECOND_DIFF_MEDIAN)
@@ -499,7 +499,7 @@ def head_jitter_deg(axis: tuple[float, float, float], head_wxyz: FloatArray) -> 
 def jitter_fix(config: Any, sd: float) -> str | None:
     """What to give for a head whose direction jitters by ``sd`` [deg a sample] under
     ``config`` (an InferenceConfig), as option names and values; None when its gaze lead
-    (if any) copes with that much."""
+    (if any) copes with that much, or ``sd`` is NaN (too few poses to tell)."""
     if config.confidence == "thesis" or config.gaze_lead_s <= 0.0 or config.gaze_lead_gain <= 0.0:
         return None
     if config.gaze_lead_noise <= 0.0:
@@ -514,16 +514,17 @@ def jitter_hints(config: Any, head_wxyz: FloatArray) -> list[str]:
     the tracker's noise. ``config`` is an InferenceConfig; ``head_wxyz`` may be the first
     rows only."""
     sd = head_jitter_deg(config.axis, head_wxyz)
-    fix = jitter_fix(config, sd) if sd == sd else None  # (NaN: too few samples to tell)
+    fix = jitter_fix(config, sd)
     if fix is None:
         return []
+    whole = config.gaze_lead_noise <= 0.0
     why = (
         f"the gaze lead reads jitter of {JITTER_WARN_DEG:g}° and more as the start of turns "
-        "away" if fix == "gaze_lead_noise=2" else
+        "away" if whole else
         f"even counted beyond twice its own noise (gaze_lead_noise), the gaze lead reads "
         f"jitter of {JITTER_LEAD_DEG:g}° and more as the start of turns away"
     )  # fmt: skip
-    cost = "" if fix == "gaze_lead_noise=2" else " (no lead: alpha falls about 70 ms later)"
+    cost = "" if whole else " (no lead: alpha falls about 70 ms later)"
     return [
         f"the head's direction jitters by about {sd:.1f}° a sample (white tracker noise, from "
         f"its second differences; a headset's is well under 1°): {why}, and alpha falls "
@@ -587,7 +588,7 @@ class JitterWatch:
         q = np.array(self._rows, dtype=np.float64)
         self.done, self._rows = True, []
         sd = head_jitter_deg(self.config.axis, q)
-        fix = jitter_fix(self.config, sd) if sd == sd else None
+        fix = jitter_fix(self.config, sd)
         if fix is None:
             return None
         return (

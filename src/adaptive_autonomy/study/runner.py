@@ -141,7 +141,7 @@ def operator_hints(
             hints.append(f"operator kind {kind!r}: {hint}")
         jitter = head_jitter_deg((1.0, 0.0, 0.0), m[:, 3:7])
         lead = inference if inference is not None else preset("recommended").inference
-        fix = jitter_fix(lead, jitter) if jitter == jitter else None
+        fix = jitter_fix(lead, jitter)
         if fix is not None:
             name, value = fix.split("=")
             hints.append(
