@@ -17,8 +17,9 @@ orientation (on the goal, pointing down as a gripper, fixed), and stamps jittere
 to 0.3 of a sample's step, the head 1 m further from the work or 0.4 m nearer, looks
 away of only 30-60° or 45-70°, and 5 % of the head's poses lost (NaN: each is rejected,
 so the arm holds and it scores as a sample below 0.5). Each with the recommended
-preset's lead counted whole (``gaze_lead_noise`` 0, the preset's), beyond twice the
-tracker's noise (2), and with no lead (``gaze_lead_gain`` 0).
+preset's lead as it is, following the tracker's jitter (``gaze_lead_adapt``), and, with
+that option off, counted whole (``gaze_lead_noise`` 0), beyond twice the tracker's noise
+(2), and with no lead (``gaze_lead_gain`` 0).
 
     .venv/bin/python benchmarks/independent_traces.py [--seed 1] [--trials 30]
 """
@@ -205,10 +206,12 @@ def main() -> None:
     for label, kw in CONDITIONS:
         m = trace(args.seed, args.trials, **kw)  # type: ignore[arg-type]
         read = head_jitter_deg((1.0, 0.0, 0.0), m[:, 4:8])
+        fixed = replace(base, gaze_lead_adapt=False)
         for lead, cfg in (
-            ("whole", replace(base, gaze_lead_noise=0.0)),
-            ("beyond 2x the noise", replace(base, gaze_lead_noise=2.0)),
-            ("none", replace(base, gaze_lead_gain=0.0)),
+            ("following the jitter (the preset)", base),
+            ("whole", fixed),
+            ("beyond 2x the noise", replace(fixed, gaze_lead_noise=2.0)),
+            ("none", replace(fixed, gaze_lead_gain=0.0)),
         ):
             est = infer_batch(m[:, 0], m[:, 1:4], m[:, 4:8], m[:, 8:11], m[:, 11:15], cfg)
             taken = (est.status & int(Status.BAD_TIME)) == 0  # as aa infer --label scores

@@ -56,6 +56,20 @@ def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
+def jittered_heads(head_wxyz: np.ndarray, sd_deg: float, seed: int = 0) -> np.ndarray:
+    """Head quaternions (w, x, y, z), each turned by white noise of ``sd_deg`` a sample
+    on its yaw and pitch: a camera's head-pose estimate rather than a headset's."""
+    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+
+    rng = np.random.default_rng(seed)
+    out = np.array(head_wxyz, dtype=np.float64)
+    for i in range(out.shape[0]):
+        yaw = quat_from_axis_angle((0.0, 0.0, 1.0), np.radians(sd_deg) * rng.normal())
+        pitch = quat_from_axis_angle((0.0, 1.0, 0.0), np.radians(sd_deg) * rng.normal())
+        out[i] = quat_multiply(quat_multiply(yaw, out[i]), pitch)
+    return out
+
+
 def assert_same_but_libm(got, want) -> None:  # type: ignore[no-untyped-def]
     """``got`` (a plain-float form: Python's math, sums left to right) equals ``want`` (its
     numpy array form) but for the last bits that the libraries round differently.

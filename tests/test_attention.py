@@ -93,18 +93,75 @@ def test_the_lead_beyond_the_trackers_noise_still_catches_a_turn_at_once(seed):
     assert alpha[t < 1.5].min() >= 0.9
 
 
+WHOLE = replace(RECOMMENDED, gaze_lead_adapt=False)  # the lead counted whole, always
+
+
 def test_the_lead_beyond_the_trackers_noise_is_not_fooled_by_its_jitter():
     """A head tracker with 6 deg of noise a sample: the whole lead reads its jitter as
     turns and alarms on a focused reach; counting only what exceeds twice its running
     RMS, it (almost) never does."""
-    cfg = replace(RECOMMENDED, gaze_lead_noise=2.0)
+    cfg = replace(WHOLE, gaze_lead_noise=2.0)
     plain, spared = [], []
     for seed in range(5):
         args = reach(8.0, seed=seed, noise_deg=6.0)
-        plain.append(np.mean([e.alpha < 0.5 for e in stream(RECOMMENDED, *args)]))
+        plain.append(np.mean([e.alpha < 0.5 for e in stream(WHOLE, *args)]))
         spared.append(np.mean([e.alpha < 0.5 for e in stream(cfg, *args)]))
     assert np.mean(plain) > 0.05  # the jitter alone sets off the whole lead
     assert np.mean(spared) < 0.02 and np.mean(spared) < np.mean(plain) / 5
+
+
+def _jitter_read(cfg, *args) -> float:
+    inf = HeadHandInference(cfg)
+    for i in range(len(args[0])):
+        inf.update(args[0][i], Pose(args[1][i], args[2][i]), Pose(args[3][i], args[4][i]))
+    return math.degrees(inf._attention.jitter)
+
+
+@pytest.mark.parametrize("sd", [0.3, 1.0, 2.0, 4.0, 6.0])
+def test_the_lead_reads_the_trackers_jitter_as_it_streams(sd):
+    """``gaze_lead_adapt``'s running estimate: white noise of sd a sample on the head's
+    yaw and pitch reads as sd within 15 %, with a 90 deg look away and back in the
+    stream (its turns' own curvature barely counts)."""
+    from .conftest import jittered_heads
+
+    t, hp, hq, pp, pq = reach(8.0, turn_at=3.0, back_at=5.0, noise_deg=0.0)
+    got = _jitter_read(RECOMMENDED, t, hp, jittered_heads(hq, sd, seed=3), pp, pq)
+    assert abs(got - sd) <= 0.15 * sd, (sd, got)
+    assert _jitter_read(RECOMMENDED, t, hp, hq, pp, pq) < 0.05  # a smooth head: ~0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_quiet_trackers_lead_is_counted_whole_bit_for_bit(seed):
+    """Below 1.5 deg a sample the adapting lead is the whole lead exactly: the same alpha,
+    to the bit, as without the option (a headset's turns caught a sample sooner than
+    beyond twice the noise)."""
+    args = reach(4.0, turn_at=1.5, back_at=2.8, seed=seed)
+    assert 0.0 < _jitter_read(RECOMMENDED, *args) < 1.5
+    assert [e.floats for e in stream(RECOMMENDED, *args)] == [
+        e.floats for e in stream(WHOLE, *args)
+    ]
+
+
+@pytest.mark.parametrize("sd", [4.0, 5.0, 6.0])
+def test_a_noisy_trackers_lead_follows_its_jitter_and_still_catches_a_turn(sd):
+    """4, 5 and 6 deg a sample (the lead's gain fading, then none): the whole lead's
+    false alarms on focused work, after the first 0.5 s the estimate takes to settle, are
+    gone, and a 90 deg turn in 0.3 s still drops alpha below 0.5 within 0.2 s."""
+    from .conftest import jittered_heads
+
+    whole, adapted, drops = [], [], []
+    for seed in range(4):
+        t, hp, hq, pp, pq = reach(6.0, turn_at=4.0, noise_deg=0.0, seed=seed)
+        args = (t, hp, jittered_heads(hq, sd, seed=seed), pp, pq)
+        focused = t < 4.0
+        a = np.array([e.alpha for e in stream(RECOMMENDED, *args)])
+        w = np.array([e.alpha for e in stream(WHOLE, *args)])
+        whole.append(np.mean(w[focused & (t > 0.5)] < 0.5))
+        adapted.append(np.mean(a[focused & (t > 0.5)] < 0.5))
+        drops.append(t[np.flatnonzero((t >= 4.0) & (a < 0.5))[0]] - 4.0)
+    assert np.mean(whole) > 0.01, whole  # the jitter sets off the whole lead
+    assert np.mean(adapted) <= 0.01 and np.mean(adapted) < np.mean(whole) / 3, adapted
+    assert max(drops) <= 0.2 + 1e-9, drops
 
 
 def test_recovery_follows_the_documented_ramp():
@@ -345,7 +402,8 @@ def test_bad_attention_options_are_clear_errors():
                 {"gaze_cone_deg": 0.0}, {"gaze_lead_gain": -1.0},
                 {"gaze_lead_gain": math.inf}, {"gaze_lead_noise": -1.0},
                 {"gaze_lead_noise": math.nan}, {"gaze_ray_m": -1.0},
-                {"gaze_ray_m": math.nan}):  # fmt: skip
+                {"gaze_ray_m": math.nan}, {"gaze_lead_adapt": 1},
+                {"gaze_lead_adapt": "yes"}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)
 

@@ -98,6 +98,23 @@ def test_streaming_equals_batch_on_a_session(engine):
         assert_same(_stream(*args, config=cfg), batch, exact=engine == "compiled")
 
 
+@pytest.mark.parametrize("sd", [2.0, 4.0, 6.0])
+def test_streaming_equals_batch_with_a_lead_that_follows_the_heads_jitter(engine, sd):
+    """``gaze_lead_adapt`` where it acts: a head jittering by 2, 4 and 6 deg a sample
+    (k ramping up; the gain fading; no lead), rejected heads in between."""
+    from .conftest import jittered_heads
+
+    s = synthetic_session(seed=5).samples
+    hq = jittered_heads(s.head_wxyz, sd, seed=1)
+    hq[::37] = 0.0  # rejected: the jitter reads over the accepted ones
+    args = (s.t, s.head_pos, hq, s.proxy_pos, s.proxy_wxyz)
+    cfg = InferenceConfig.preset("recommended")
+    batch = infer_batch(*args, config=cfg, engine=engine)
+    assert_same(_stream(*args, config=cfg), batch, exact=engine == "compiled")
+    whole = infer_batch(*args, config=replace(cfg, gaze_lead_adapt=False), engine=engine)
+    assert not np.array_equal(whole.alpha, batch.alpha)  # it acted
+
+
 def test_streaming_equals_batch_across_many_blocks(engine):
     # 4000 Hz: a 0.5 s window holds 2000 samples, spanning up to 5 blocks of 512.
     s = synthetic_session(seed=4, focused_s=1.0, distracted_s=1.0, rate_hz=4000.0).samples

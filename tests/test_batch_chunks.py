@@ -17,10 +17,14 @@ from adaptive_autonomy.stamps import stamp_mask
 from adaptive_autonomy.synthetic import synthetic_session
 
 
-def _arrays(seed: int, faults: bool) -> tuple[np.ndarray, ...]:
+def _arrays(seed: int, faults: bool, jitter_deg: float = 0.0) -> tuple[np.ndarray, ...]:
     s = synthetic_session(seed=seed, focused_s=20.0, distracted_s=20.0).samples
     t, hp, hq, pp, pq = (np.array(a, dtype=np.float64) for a in
                          (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz))  # fmt: skip
+    if jitter_deg:  # a head tracker's white noise: gaze_lead_adapt acts
+        from .conftest import jittered_heads
+
+        hq = jittered_heads(hq, jitter_deg, seed)
     if faults:
         rng = np.random.default_rng(seed)
         n = len(t)
@@ -61,10 +65,11 @@ CONFIGS = {
 
 
 @pytest.mark.parametrize("faults", [False, True])
-@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("name", [*CONFIGS, "recommended, a head jittering 2.2°", "4°"])
 def test_chunks_give_infer_batchs_numbers_bit_for_bit(name: str, faults: bool) -> None:
-    cfg = CONFIGS[name]
-    arrays = _arrays(3, faults)
+    cfg = CONFIGS.get(name, CONFIGS["recommended"])
+    jitter = {"recommended, a head jittering 2.2°": 2.2, "4°": 4.0}.get(name, 0.0)
+    arrays = _arrays(3, faults, jitter)
     whole = infer_batch(*arrays, config=cfg, engine="compiled")
     if faults:  # the faults are there: rejected samples, and a resync
         assert (whole.status & 56).astype(bool).sum() > 50

@@ -473,14 +473,10 @@ def test_aa_infer_says_why_samples_were_rejected(tmp_path, capsys, engine) -> No
 
 def _jittered(m: np.ndarray, sd_deg: float, seed: int = 0) -> np.ndarray:
     """The samples with white noise of ``sd_deg`` a sample on the head's yaw and pitch."""
-    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+    from .conftest import jittered_heads
 
-    rng = np.random.default_rng(seed)
     out = m.copy()
-    for i in range(m.shape[0]):
-        yaw = quat_from_axis_angle((0.0, 0.0, 1.0), np.radians(sd_deg) * rng.normal())
-        pitch = quat_from_axis_angle((0.0, 1.0, 0.0), np.radians(sd_deg) * rng.normal())
-        out[i, 4:8] = quat_multiply(quat_multiply(yaw, m[i, 4:8]), pitch)
+    out[:, 4:8] = jittered_heads(m[:, 4:8], sd_deg, seed)
     return out
 
 
@@ -508,9 +504,11 @@ def test_head_jitter_reads_the_trackers_noise_and_not_the_heads_movement() -> No
 def test_aa_infer_warns_of_a_head_that_jitters_where_the_gaze_lead_reads_it(
     tmp_path, capsys
 ) -> None:
-    """3° a sample: the recommended preset's lead, counted whole, reads it as turns (the
-    warning names gaze_lead_noise=2, which copes); 5°: that lead does not cope either
-    (the warning names gaze_lead_gain=0). No lead, no warning."""
+    """3° a sample: the recommended preset's lead counted whole (without its
+    ``gaze_lead_adapt``) reads it as turns (the warning names gaze_lead_adapt=true, which
+    copes, as gaze_lead_noise=2 does); 5°: the lead beyond twice the noise does not cope
+    (the warning names gaze_lead_gain=0). No lead, or the preset's lead that follows the
+    jitter, no warning."""
     from adaptive_autonomy.cli import main
 
     m = synthetic_session(seed=2).samples.to_matrix()
@@ -518,17 +516,21 @@ def test_aa_infer_warns_of_a_head_that_jitters_where_the_gaze_lead_reads_it(
         write_samples(tmp_path / f"{sd}.csv", SampleArrays.from_matrix(_jittered(m, sd)))
     out = str(tmp_path / "est.csv")
 
+    whole = ("--option", "gaze_lead_adapt=false")
+
     def warned(sd: float, *more: str) -> str:
-        assert main(["infer", str(tmp_path / f"{sd}.csv"), "-o", out, *more]) == 0
+        assert main(["infer", str(tmp_path / f"{sd}.csv"), "-o", out, *whole, *more]) == 0
         return capsys.readouterr().err
 
     beyond = ("--option", "gaze_lead_noise=2")
     assert "warning" not in warned(0.5) + warned(0.5, *beyond) + warned(3.0, *beyond)
     err = warned(3.0)
     assert "aa infer: warning: the head's direction jitters by about" in err
-    assert "give --option gaze_lead_noise=2 (docs/method.md" in err
+    assert "give --option gaze_lead_adapt=true (docs/method.md" in err
     err = warned(5.0, *beyond)
     assert "even counted beyond twice its own noise" in err
     assert "give --option gaze_lead_gain=0 (no lead" in err
     for more in (("--preset", "thesis"), ("--option", "gaze_lead_gain=0")):
         assert "jitters" not in warned(5.0, *more), more
+    assert main(["infer", str(tmp_path / "5.0.csv"), "-o", out]) == 0  # the preset's lead
+    assert "jitters" not in capsys.readouterr().err

@@ -17,6 +17,9 @@ Three parts, each a named option:
   quick shift of a few degrees between points of the work adds only those few degrees).
   With ``gaze_lead_noise`` k > 0, only what the growth exceeds k times its running RMS
   (the tracker's jitter and the small shifts of the work) is added. With
+  ``gaze_lead_adapt``, the lead follows the head tracker's own jitter, read from the
+  second differences of the head's direction as it streams: counted whole on a quiet
+  tracker, beyond twice the RMS on a noisy one, and not at all on a very noisy one. With
   ``gaze_return_deg``, once the score has fallen below 0.5 it is 0 while the head is
   further than that angle from where it turned from, until it is back (a distractor
   near the work, inside the cone, stays caught).
@@ -64,6 +67,26 @@ LOW = 0.5
 NOISE_TAU_S = 2.0
 NOISE_CAP = 3.0
 NOISE_FLOOR = math.radians(1.0)
+#: ``gaze_lead_adapt``: the head's jitter is read from the second differences of its
+#: forward direction over consecutive accepted samples, whose length for white noise of
+#: sd s per axis is Rayleigh with scale sqrt(6) s, so of mean sqrt(6) sqrt(pi / 2) s
+#: (``JITTER_MEAN``); a running mean with ``NOISE_TAU_S``'s time constant (the mean of
+#: all so far while they are fewer than that), each sample counting at most
+#: ``JITTER_CAP`` times the estimate (or ``JITTER_FLOOR``, if that is more), so that a
+#: turn's own curvature moves it little. Then k is ``ADAPT_K`` times the estimate's ramp
+#: over ``ADAPT_K_DEG`` (below it, 0: the whole lead, as without the option), and the
+#: lead's gain is scaled by 1 minus its ramp over ``ADAPT_OFF_DEG`` [deg a sample].
+JITTER_MEAN = math.sqrt(6.0) * math.sqrt(math.pi / 2.0)
+JITTER_CAP = 3.0
+JITTER_FLOOR = math.radians(1.0)
+ADAPT_K = 2.0
+ADAPT_K_DEG = (1.5, 2.5)
+ADAPT_OFF_DEG = (3.5, 4.5)
+_K_LO, _K_HI = math.radians(ADAPT_K_DEG[0]), math.radians(ADAPT_K_DEG[1])
+_OFF_LO, _OFF_HI = math.radians(ADAPT_OFF_DEG[0]), math.radians(ADAPT_OFF_DEG[1])
+#: The same constants in one array, for the compiled engine: JITTER_MEAN, JITTER_CAP,
+#: JITTER_FLOOR, ADAPT_K and the two ramps' ends in radians.
+ADAPT_CONSTANTS = (JITTER_MEAN, JITTER_CAP, JITTER_FLOOR, ADAPT_K, _K_LO, _K_HI, _OFF_LO, _OFF_HI)
 #: ``surface``: how far below the work surface an inferred target still pulls the arm at
 #: all, [m] (the pull fades linearly from the surface down to here). A cup's centre
 #: stands a few centimetres over the table, and the inferred target scatters by about as
@@ -90,6 +113,7 @@ class AttentionParams:
     agree_m: float = 0.0
     surface: float = -math.inf
     ret: float = 0.0
+    adapt: bool = False
 
     @property
     def plain(self) -> bool:
@@ -129,6 +153,22 @@ def work_angle(
     return theta
 
 
+def ramp(x: float, lo: float, hi: float) -> float:
+    """0 at or below ``lo``, 1 at or above ``hi``, linear between."""
+    return 0.0 if x <= lo else 1.0 if x >= hi else (x - lo) / (hi - lo)
+
+
+def adapted_lead(jitter: float, lead_noise: float, lead_gain: float) -> tuple[float, float]:
+    """``gaze_lead_adapt``'s (k, gain) for a head jitter ``jitter`` [rad a sample]: k at
+    least ``lead_noise``, ``ADAPT_K`` over ``ADAPT_K_DEG``; the gain ``lead_gain``, fading
+    to 0 over ``ADAPT_OFF_DEG``."""
+    k = ADAPT_K * ramp(jitter, _K_LO, _K_HI)
+    off = ramp(jitter, _OFF_LO, _OFF_HI)
+    return (k if k > lead_noise else lead_noise), (
+        lead_gain * (1.0 - off) if off > 0.0 else lead_gain
+    )
+
+
 def gaze_score(theta: float, cone: float, softness: float) -> float:
     """The logistic score of a gaze angle: 1 well inside the cone, 0 well outside, 0.5 on
     its edge [rad]."""
@@ -143,8 +183,8 @@ class AttentionFilter:
     trusted target."""
 
     __slots__ = (
-        "_alpha", "_away_from", "_high_since", "_kept", "_last_raw", "_noise2", "_out", "_p",
-        "_proxies", "_recent", "_t", "_trusted",
+        "_alpha", "_away_from", "_high_since", "_jitter", "_jitter_n", "_kept", "_last_raw",
+        "_noise2", "_out", "_p", "_proxies", "_recent", "_t", "_trusted", "_v1", "_v2",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -164,6 +204,16 @@ class AttentionFilter:
         self._noise2 = NOISE_FLOOR * NOISE_FLOOR  # the lead growth's mean square
         self._away_from = math.nan  # with ``ret``: the angle the head turned away from
         self._out = False  # ... and whether it has been further from it than ``ret`` since
+        self._jitter = 0.0  # with ``adapt``: the head's jitter, [rad a sample]
+        self._jitter_n = 0  # ... from this many second differences
+        self._v1: tuple[float, float, float] | None = None  # the last two head directions
+        self._v2: tuple[float, float, float] | None = None
+
+    @property
+    def jitter(self) -> float:
+        """With ``gaze_lead_adapt``: the head tracker's jitter read so far, [rad a
+        sample] (0 before three accepted samples)."""
+        return self._jitter
 
     def step(
         self,
@@ -173,6 +223,7 @@ class AttentionFilter:
         target: tuple[float, float, float],
         proxy: tuple[float, float, float] = (0.0, 0.0, 0.0),
         distance: float = 0.0,
+        head: tuple[float, float, float] | None = None,
     ) -> tuple[float, float, tuple[float, float, float]]:
         """One accepted sample: (alpha, the raw score before filtering, the target the
         rubber target heads for).
@@ -185,6 +236,7 @@ class AttentionFilter:
             proxy: The proxy's position, [m] (used with ``still_mps``).
             distance: The distance between the head's and the proxy's lines, [m] (used
                 with ``agree_m``; 0 counts as meeting).
+            head: The head's unit forward direction (used with ``adapt``).
         """
         p = self._p
         dt = t - self._t
@@ -195,9 +247,16 @@ class AttentionFilter:
                 recent.popleft()
             grown = moving = theta - recent[0][1] if recent else 0.0
             recent.append((t, theta))
-            if p.lead_noise > 0.0:
-                grown = self._beyond_noise(grown, dt)
-            ahead = theta + p.lead_gain * grown if grown > 0.0 else theta
+            k, gain = p.lead_noise, p.lead_gain
+            if k > 0.0 or p.adapt:
+                decay = 1.0 - math.exp(-dt / NOISE_TAU_S)  # (both running means' weight)
+                if p.adapt:
+                    if head is not None:
+                        self._read_jitter(head, decay)
+                    if self._jitter > _K_LO:  # (below, the lead as set)
+                        k, gain = adapted_lead(self._jitter, k, gain)
+                grown = self._beyond_noise(grown, dt, k, decay)
+            ahead = theta + gain * grown if grown > 0.0 else theta
             score = gaze_score(ahead, p.cone, p.softness)
             if p.ret > 0.0:
                 base = self._away_from
@@ -248,16 +307,40 @@ class AttentionFilter:
             return alpha, raw, self._trusted
         return alpha, raw, target
 
-    def _beyond_noise(self, grown: float, dt: float) -> float:
-        """What the lead's growth exceeds ``lead_noise`` times its running RMS (the RMS
-        before this sample); then this sample's growth, capped, joins the RMS."""
+    def _beyond_noise(self, grown: float, dt: float, k: float, decay: float) -> float:
+        """What the lead's growth exceeds ``k`` times its running RMS (the RMS before
+        this sample; with k 0, the growth itself); then this sample's growth, capped,
+        joins the RMS with weight ``decay``."""
         nu2 = self._noise2
         if dt < math.inf:  # (the first sample has no growth)
             floor2 = NOISE_FLOOR * NOISE_FLOOR
             cap = NOISE_CAP * NOISE_CAP * nu2
             sq = min(grown * grown, cap if cap > floor2 else floor2)
-            self._noise2 = nu2 + (sq - nu2) * (1.0 - math.exp(-dt / NOISE_TAU_S))
-        return grown - self._p.lead_noise * math.sqrt(nu2)
+            self._noise2 = nu2 + (sq - nu2) * decay
+        return grown - k * math.sqrt(nu2) if k > 0.0 else grown
+
+    def _read_jitter(self, v: tuple[float, float, float], decay: float) -> None:
+        """``adapt``: the second difference of the head's direction joins the jitter's
+        running mean (capped; weight ``decay``, or 1/n while that is more); ``v``
+        becomes the last direction."""
+        v1, v2 = self._v1, self._v2
+        if v2 is not None:  # (and so v1)
+            x, y, z = v
+            x1, y1, z1 = v1  # type: ignore[misc]
+            x2, y2, z2 = v2
+            dx = (x - 2.0 * x1) + x2
+            dy = (y - 2.0 * y1) + y2
+            dz = (z - 2.0 * z1) + z2
+            s = math.sqrt(dx * dx + dy * dy + dz * dz) / JITTER_MEAN
+            j = self._jitter
+            cap = JITTER_CAP * j
+            if cap < JITTER_FLOOR:
+                cap = JITTER_FLOOR
+            n = self._jitter_n + 1
+            first = 1.0 / n
+            self._jitter = j + ((s if s < cap else cap) - j) * (decay if decay > first else first)
+            self._jitter_n = n
+        self._v2, self._v1 = v1, v
 
     def _motion(self, t: float, proxy: tuple[float, float, float]) -> float:
         """How much the proxy moves: its speed over ``gaze_lead_s`` over ``still_mps``,
@@ -341,7 +424,7 @@ def filter_batch(
             theta = gaze_angle(hx, hy, hz, vh, px, py, pz)
         a, _, (gx, gy, gz) = f.step(
             ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz),
-            dd[i] if dd is not None else 0.0,
+            dd[i] if dd is not None else 0.0, vh,
         )  # fmt: skip
         rx, ry, rz = gx - px, gy - py, gz - pz
         d_i = math.sqrt(rx * rx + ry * ry + rz * rz)

@@ -22,7 +22,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from .attention import LOW, NOISE_CAP, NOISE_FLOOR, NOISE_TAU_S, SURFACE_FADE_M
+from .attention import ADAPT_CONSTANTS, LOW, NOISE_CAP, NOISE_FLOOR, NOISE_TAU_S, SURFACE_FADE_M
 from .batch import BatchEstimate
 from .batch_compiled import _JIT, _forward, _largest_window, _unit, finish_kernel, lines_kernel
 from .config import WINDOW_BLOCK, InferenceConfig
@@ -37,6 +37,7 @@ _CUR, _COUNT, _FIRST, _K, _PREV = 0, 1, 2, 3, 4
 # The last accepted sample's values (the carry of rejected samples): t, point, target,
 # rubber, quat, dist, sigma, count.
 _LAST_N = 1 + 3 + 3 + 3 + 4 + 3
+_ADAPT = np.array(ADAPT_CONSTANTS, dtype=np.float64)
 
 
 @numba.njit(**_JIT)
@@ -197,7 +198,7 @@ def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
     rec, kept, pr, heads, ray_m, quat, along, lead_noise, noise_tau, noise_cap, noise_floor,
-    agree_m, dd, surface, fade, ret,
+    agree_m, dd, surface, fade, ret, adapt, ac,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
@@ -213,7 +214,10 @@ def attention_chunk(
     below ``low``, it is 0 while the angle is more than ``ret`` past the least angle of
     the lead window then (``sc[12]``, NaN while on the work), until it is back within
     it after having been past it (``sc[13]``), or, if it never was, once the score is
-    back at ``low`` and the angle no longer grows."""
+    back at ``low`` and the angle no longer grows. ``adapt``: the lead follows the head's
+    jitter (``attention.AttentionFilter._read_jitter`` and ``adapted_lead``, the
+    constants ``ac`` = ``attention.ADAPT_CONSTANTS``), its running mean, count and the
+    last two head directions in ``sc[14:23]``."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
     prev_t, state, high_since = sc[0], sc[1], sc[2]
@@ -224,6 +228,10 @@ def attention_chunk(
     noise2 = sc[11]
     away_from = sc[12]
     out = sc[13] != 0.0
+    jitter, jitter_n = sc[14], sc[15]
+    v1x, v1y, v1z, v2x, v2y, v2z, nv = sc[16], sc[17], sc[18], sc[19], sc[20], sc[21], sc[22]
+    j_mean, j_cap, j_floor, a_k = ac[0], ac[1], ac[2], ac[3]
+    k_lo, k_hi, off_lo, off_hi = ac[4], ac[5], ac[6], ac[7]
     for i in range(n):
         if not accepted[i]:
             if has_last:
@@ -257,15 +265,40 @@ def attention_chunk(
             moving = grown
             rec[rt, 0], rec[rt, 1] = t, theta
             rt += 1
-            if lead_noise > 0.0:
+            kk, gain = lead_noise, lead_gain
+            if lead_noise > 0.0 or adapt:
+                decay = 1.0 - math.exp(-dt / noise_tau)
+                if adapt:
+                    if nv >= 2.0:
+                        dx = (vx - 2.0 * v1x) + v2x
+                        dy = (vy - 2.0 * v1y) + v2y
+                        dz = (vz - 2.0 * v1z) + v2z
+                        s2 = math.sqrt(dx * dx + dy * dy + dz * dz) / j_mean
+                        jcap = j_cap * jitter
+                        if jcap < j_floor:
+                            jcap = j_floor
+                        jitter_n += 1.0
+                        wj = decay if decay > 1.0 / jitter_n else 1.0 / jitter_n
+                        jitter = jitter + ((s2 if s2 < jcap else jcap) - jitter) * wj
+                    v2x, v2y, v2z, v1x, v1y, v1z = v1x, v1y, v1z, vx, vy, vz
+                    nv = nv + 1.0 if nv < 2.0 else 2.0
+                    if jitter > k_lo:  # (below, the lead as set)
+                        r = 1.0 if jitter >= k_hi else (jitter - k_lo) / (k_hi - k_lo)
+                        ka = a_k * r
+                        if ka > kk:
+                            kk = ka
+                        if jitter > off_lo:
+                            off = 1.0 if jitter >= off_hi else (jitter - off_lo) / (off_hi - off_lo)
+                            gain = lead_gain * (1.0 - off)
                 nu2 = noise2
                 if dt < np.inf:
                     floor2 = noise_floor * noise_floor
                     cap = noise_cap * noise_cap * nu2
                     sq = min(grown * grown, cap if cap > floor2 else floor2)
-                    noise2 = nu2 + (sq - nu2) * (1.0 - math.exp(-dt / noise_tau))
-                grown = grown - lead_noise * math.sqrt(nu2)
-            xx = ((theta + lead_gain * grown if grown > 0.0 else theta) - cone) / softness
+                    noise2 = nu2 + (sq - nu2) * decay
+                if kk > 0.0:
+                    grown = grown - kk * math.sqrt(nu2)
+            xx = ((theta + gain * grown if grown > 0.0 else theta) - cone) / softness
             score = 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
             if ret > 0.0:
                 if away_from == away_from:
@@ -337,6 +370,8 @@ def attention_chunk(
     sc[11] = noise2
     sc[12] = away_from
     sc[13] = 1.0 if out else 0.0
+    sc[14], sc[15] = jitter, jitter_n
+    sc[16], sc[17], sc[18], sc[19], sc[20], sc[21], sc[22] = v1x, v1y, v1z, v2x, v2y, v2z, nv
     heads[0], heads[1], heads[2], heads[3], heads[4], heads[5] = rh, rt, kh, kt, ph, pt
 
 
@@ -360,7 +395,8 @@ class _Stream:
         self.lastv = np.zeros(_LAST_N)
         self.has_last = np.zeros(1, dtype=np.bool_)
         self.sc = np.array(
-            [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR**2, np.nan, 0],
+            [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR**2, np.nan, 0]
+            + [0.0] * 9,
             dtype=np.float64,
         )
         self.rec, self.kept, self.pr = np.empty((0, 2)), np.empty((0, 4)), np.empty((0, 4))
@@ -498,7 +534,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         float(axis[0]), float(axis[1]), float(axis[2]), ts, hp, hq, pp, target, alpha,
         accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray_m, quat, along,
         params.lead_noise, NOISE_TAU_S, NOISE_CAP, NOISE_FLOOR, params.agree_m, dist,
-        params.surface, SURFACE_FADE_M, params.ret,
+        params.surface, SURFACE_FADE_M, params.ret, params.adapt, _ADAPT,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
     return est

@@ -28,6 +28,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "gaze_softness_deg": 6.0,
         "gaze_lead_s": 0.1,
         "gaze_lead_gain": 2.0,
+        "gaze_lead_adapt": True,
         "gaze_ray_m": 1.0,
         "gaze_return_deg": 15.0,
         "release_s": 0.25,
@@ -77,6 +78,14 @@ class InferenceConfig:
             (time constant 2 s, starting at 1 deg; each sample's growth counts in it at
             most as 3 times the RMS, or 1 deg if that is more), so that a noisy head
             tracker's jitter is not read as a turn. 0: the whole growth.
+        gaze_lead_adapt: The lead follows the head tracker's jitter, read as the samples
+            stream from the second differences of the head's forward direction (a
+            running mean over 2 s, each sample counting at most 3 times the estimate):
+            below 1.5 deg a sample the whole growth (a headset's tracker, where each
+            sample of a turn counts), beyond ``2 * ramp`` times its RMS as above from
+            1.5 to 2.5 deg, and from 3.5 to 4.5 deg the gain ``gaze_lead_gain`` fades to
+            0 (a tracker that noisy has no lead worth reading). ``gaze_lead_noise``,
+            when set, is the least k. False (thesis): the lead as set.
         gaze_ray_m: When > 0, the gaze angle is the smaller of the angles to the proxy
             and to the point of the proxy's forward ray, within this distance of the
             proxy, nearest the head's ray: the head counts as on the work when it looks
@@ -137,6 +146,7 @@ class InferenceConfig:
     gaze_lead_s: float = 0.1
     gaze_lead_gain: float = 1.0
     gaze_lead_noise: float = 0.0
+    gaze_lead_adapt: bool = False
     gaze_ray_m: float = 0.0
     gaze_return_deg: float = 0.0
     release_s: float = 0.0
@@ -191,8 +201,9 @@ class InferenceConfig:
             or self.max_samples < 1
         ):
             raise ConfigError(f"max_samples must be None or an int >= 1, got {self.max_samples!r}")
-        if not isinstance(self.rays, bool):
-            raise ConfigError(f"rays must be True or False, got {self.rays!r}")
+        for name in ("rays", "gaze_lead_adapt"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (0.0 <= self.parallel_tol < 1.0):
             raise ConfigError(f"parallel_tol must be in [0, 1), got {self.parallel_tol!r}")
         axis = parse_axis(self.forward_axis)
@@ -215,6 +226,7 @@ class InferenceConfig:
             lead_gain=float(self.gaze_lead_gain),
             ray_m=float(self.gaze_ray_m),
             lead_noise=float(self.gaze_lead_noise),
+            adapt=self.gaze_lead_adapt,
             ret=math.radians(self.gaze_return_deg),
             agree_m=float(self.agreement_m),
             surface=-math.inf if self.surface_z is None else self.surface_z,

@@ -304,7 +304,7 @@ class HeadHandInference:
         if self._attention is not None:
             theta = work_angle(hx, hy, hz, vh, px, py, pz, vp, u_p, self._ray_m)
             alpha, _, (gx, gy, gz) = self._attention.step(
-                t, theta, alpha, (cx, cy, cz), (px, py, pz), dist
+                t, theta, alpha, (cx, cy, cz), (px, py, pz), dist, vh
             )
 
         # Rubber target: atan(d_i)/pi from the proxy toward the inferred target.

@@ -464,11 +464,11 @@ def axis_check(
 
 
 #: The head's tracker noise, [deg a sample], from which :func:`jitter_hints` warns of a
-#: gaze lead counted whole (``gaze_lead_noise`` 0): it reads white noise of about this
-#: much as turns (docs/method.md, "The lead beyond the tracker's noise"). A headset's is
-#: well under 1°.
+#: gaze lead counted whole (``gaze_lead_noise`` 0, without ``gaze_lead_adapt``): it reads
+#: white noise of about this much as turns (docs/method.md, "The lead beyond the
+#: tracker's noise"). A headset's is well under 1°.
 JITTER_WARN_DEG = 2.0
-#: The same with ``gaze_lead_noise`` > 0 (such as 2, which that warning names): from about this
+#: The same with ``gaze_lead_noise`` > 0 (without ``gaze_lead_adapt``): from about this
 #: much its jitter outruns twice its running RMS often enough to raise false alarms
 #: (benchmarks/independent_traces.py: 3.0 % of focused samples at 4°, 9.4 % at 5°).
 JITTER_LEAD_DEG = 4.0
@@ -499,11 +499,14 @@ def head_jitter_deg(axis: tuple[float, float, float], head_wxyz: FloatArray) -> 
 def jitter_fix(config: Any, sd: float) -> str | None:
     """What to give for a head whose direction jitters by ``sd`` [deg a sample] under
     ``config`` (an InferenceConfig), as option names and values; None when its gaze lead
-    (if any) copes with that much, or ``sd`` is NaN (too few poses to tell)."""
+    (if any) copes with that much (``gaze_lead_adapt`` follows the jitter itself), or
+    ``sd`` is NaN (too few poses to tell)."""
     if config.confidence == "thesis" or config.gaze_lead_s <= 0.0 or config.gaze_lead_gain <= 0.0:
         return None
+    if config.gaze_lead_adapt:
+        return None
     if config.gaze_lead_noise <= 0.0:
-        return "gaze_lead_noise=2" if sd >= JITTER_WARN_DEG else None
+        return "gaze_lead_adapt=true" if sd >= JITTER_WARN_DEG else None
     return "gaze_lead_gain=0" if sd >= JITTER_LEAD_DEG else None
 
 

@@ -260,14 +260,15 @@ def test_a_rig_whose_poses_look_along_another_axis_is_logged_once(caplog, axis):
     assert bus.sent.get(topics.USER_ALPHA, 0) == 240
 
 
-@pytest.mark.parametrize("sd", [0.5, 5.0])
-def test_a_rig_whose_head_jitters_past_the_gaze_lead_is_logged_once(caplog, sd):
+@pytest.mark.parametrize(("sd", "adapt"), [(0.5, False), (5.0, False), (5.0, True)])
+def test_a_rig_whose_head_jitters_past_the_gaze_lead_is_logged_once(caplog, sd, adapt):
     """A head with 5° of white noise a sample (a camera's head-pose estimate, not a
-    headset's): after its first 180 samples the node says so once, naming the option,
-    and the estimates go on; 0.5° (a headset), nothing."""
+    headset's): with the lead counted whole, after its first 180 samples the node says
+    so once, naming the option, and the estimates go on; 0.5° (a headset), nothing; and
+    nothing with the recommended preset's ``gaze_lead_adapt``, which follows the jitter."""
     from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
 
-    bus, _ = _graph(True)
+    bus, _ = _graph(True, NodeOptions.from_params({"gaze_lead_adapt": adapt}))
     head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
     rng = np.random.default_rng(0)
     with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
@@ -278,12 +279,12 @@ def test_a_rig_whose_head_jitters_past_the_gaze_lead_is_logged_once(caplog, sd):
             head.pose((*s.head.position.tolist(), *hq.tolist()), s.t)
             proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), s.t)
     said = [r.getMessage() for r in caplog.records if "jitters" in r.getMessage()]
-    if sd < 1.0:
+    if sd < 1.0 or adapt:
         assert said == []
     else:
         assert len(said) == 1, said
         assert said[0].startswith("aa_user_inference: over the first 180 samples the head's")
-        assert "the inference option gaze_lead_noise=2" in said[0]
+        assert "the inference option gaze_lead_adapt=true" in said[0]
     assert bus.sent.get(topics.USER_ALPHA, 0) == 300
 
 

@@ -374,24 +374,25 @@ class Jittery(Straight):
 
 
 def test_a_kind_whose_head_jitters_is_pointed_out_before_its_study(straight) -> None:
-    """The recommended preset's gaze lead reads several degrees of tracker noise a sample
-    as turns away; the check says so and names the option that is made for it. (The
-    built-in kinds are silent on the study's seeds: the test above.)"""
-    hints = _hints_beside_straight("jittery", Jittery)
+    """A gaze lead counted whole reads several degrees of tracker noise a sample as turns
+    away; with it, the check says so and names the option that is made for it. The
+    recommended preset's lead follows the jitter (``gaze_lead_adapt``), and the thesis's
+    preset has none: nothing to point out. (The built-in kinds are silent on the
+    study's seeds: the test above.)"""
+    from adaptive_autonomy.presets import preset
+
+    whole = replace(preset("recommended").inference, gaze_lead_adapt=False)
+    hints = _hints_beside_straight("jittery", Jittery, inference=whole)
     assert len(hints) == 1, hints
     assert hints[0].startswith("operator kind 'jittery': its head's direction jitters by about")
     sd = float(hints[0].split("about ")[1].split("°")[0])
     assert 2.4 <= sd <= 3.6
     assert (
-        "give the inference option gaze_lead_noise = 2 (a study's [recommended_inference]"
+        "give the inference option gaze_lead_adapt = true (a study's [recommended_inference]"
         in (hints[0])
     )
-    # With the lead counted beyond the noise (as the study's TOML may set it), or without a
-    # lead (the thesis's preset), nothing to point out.
-    from adaptive_autonomy.presets import preset
-
-    beyond = replace(preset("recommended").inference, gaze_lead_noise=2.0)
-    for inference in (beyond, preset("thesis").inference):
+    beyond = replace(whole, gaze_lead_noise=2.0)  # copes with 3°, as the study's TOML may set
+    for inference in (None, beyond, preset("thesis").inference):
         assert _hints_beside_straight("jittery", Jittery, inference=inference) == []
 
 

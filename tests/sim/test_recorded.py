@@ -294,21 +294,22 @@ def test_a_recording_that_ends_while_away_is_pointed_out(tmp_path: Path) -> None
 
 def test_aa_sim_trace_warns_of_a_head_that_jitters(tmp_path: Path) -> None:
     """The same recording with 3° of white noise a sample on the head's yaw and pitch
-    (a camera's head-pose estimate): the recommended preset's lead would read it as
-    turns away, and aa sim says so, naming the option made for it."""
-    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+    (a camera's head-pose estimate): a lead counted whole would read it as turns away,
+    and aa sim says so, naming the option made for it; the recommended preset's lead,
+    which follows the jitter, gets no warning."""
     from adaptive_autonomy.samples_io import read_samples, write_samples
+
+    from ..conftest import jittered_heads
 
     cup = _moving_away_trace(tmp_path / "away.csv")
     s = read_samples(tmp_path / "away.csv")
-    rng = np.random.default_rng(1)
-    for i in range(s.t.size):
-        yaw = quat_from_axis_angle((0.0, 0.0, 1.0), np.radians(3.0) * rng.normal())
-        pitch = quat_from_axis_angle((0.0, 1.0, 0.0), np.radians(3.0) * rng.normal())
-        s.head_wxyz[i] = quat_multiply(quat_multiply(yaw, s.head_wxyz[i]), pitch)
+    s.head_wxyz[:] = jittered_heads(s.head_wxyz, 3.0, seed=1)
     write_samples(tmp_path / "jittery.csv", s)
-    out = _aa("sim", "--trace", "jittery.csv", "--mode", "D", "--cup", f"{cup[0]},{cup[1]}",
-              cwd=tmp_path)  # fmt: skip
+    run = ("sim", "--trace", "jittery.csv", "--mode", "D", "--cup", f"{cup[0]},{cup[1]}")
+    out = _aa(*run, "--option", "gaze_lead_adapt=false", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "aa sim: warning: jittery.csv: the head's direction jitters by about" in out.stderr
-    assert "--option gaze_lead_noise=2" in out.stderr
+    assert "--option gaze_lead_adapt=true" in out.stderr
+    out = _aa(*run, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "jitters" not in out.stderr
