@@ -136,6 +136,25 @@ def bench_streaming(n: int, n_base: int) -> dict[str, float]:
     }
 
 
+def bench_recommended(n: int) -> dict[str, float]:
+    """The recommended preset's streaming update with and without ``gaze_lead_adapt``
+    (the lead that reads the head's jitter), interleaved in 5 rounds: medians [us]."""
+    from dataclasses import replace
+
+    from adaptive_autonomy.config import InferenceConfig
+
+    items = poses(session_of(n))
+    on = InferenceConfig.preset("recommended")
+    off = replace(on, gaze_lead_adapt=False)
+    lat: dict[str, list[int]] = {"on": [], "off": []}
+    per = n // 5
+    for r in range(5):
+        chunk = items[r * per : (r + 1) * per]
+        for name, cfg in (("off", off), ("on", on)):
+            lat[name] += latencies(HeadHandInference(cfg).update, chunk)
+    return {name: pct(v, 50) for name, v in lat.items()}
+
+
 def bench_batch(n: int, repeats: int, engine: str) -> dict[str, float]:
     s = session_of(n)
     args = (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz)
@@ -195,6 +214,16 @@ def main(argv: list[str] | None = None) -> int:
             "met" if speedup >= 5 else "NOT met",
         ),
         ("Streaming loop throughput", f"{st['loop_rate'] / 1e3:.0f} k samples/s", "", ""),
+    ]
+    rec = bench_recommended(args.updates // 2)
+    rows += [
+        ("Streaming update, recommended preset, median", f"{rec['on']:.2f} µs", "", ""),
+        (
+            "The same without gaze_lead_adapt (its cost)",
+            f"{rec['off']:.2f} µs ({rec['on'] - rec['off']:+.2f} µs)",
+            "",
+            "",
+        ),
     ]
     engines = ["numpy"] + (["compiled"] if compiled_available() else [])
     bt: dict[str, float] = {}

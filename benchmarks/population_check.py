@@ -8,6 +8,8 @@ ways we cannot know; these are the ways we can name.
     .venv/bin/python benchmarks/population_check.py --seed 7 --seed 11
     .venv/bin/python benchmarks/population_check.py --seed 7 --variant "head gain 0.3-0.6"
     .venv/bin/python benchmarks/population_check.py --seed 7 --param still_mps=0.8
+    .venv/bin/python benchmarks/population_check.py --seed 7 --white-jitter 3 \
+        --variant "the default population"
 """
 
 from __future__ import annotations
@@ -70,7 +72,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param", action="append", default=[], metavar="OPTION=VALUE",
                     help="an InferenceConfig option over the recommended preset's")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--white-jitter", type=float, metavar="DEG",
+                    help="every kind's head with white noise of DEG a sample on its yaw and "
+                    "pitch (benchmarks/white_jitter.py; the kinds' own parameters at their "
+                    "defaults)")  # fmt: skip
     args = ap.parse_args(argv)
+    kinds: dict[str, tuple[str, ...]] = {}
+    if args.white_jitter is not None:
+        from white_jitter import register
+
+        kinds["operators"] = register(args.white_jitter)
+        print(f"every kind's head with {args.white_jitter:g}° of white jitter a sample")
     seeds = args.seed or [7]
     if {2020, 2021} & set(seeds):
         ap.error("2020 and 2021 are the reported seeds: check on others")
@@ -91,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         for seed in seeds:
             config = StudyConfig(
                 seed=seed, calibrate=False, population=VARIANTS[name],
-                **STUDY_VARIANTS.get(name, {}),  # type: ignore[arg-type]
+                **STUDY_VARIANTS.get(name, {}), **kinds,  # type: ignore[arg-type]
             )  # fmt: skip
             with tempfile.TemporaryDirectory() as out:
                 summary = run_experiment(
