@@ -82,10 +82,11 @@ class InferenceConfig:
             stream from the second differences of the head's forward direction (a
             running mean over 2 s, each sample counting at most 3 times the estimate):
             below 1.5 deg a sample the whole growth (a headset's tracker, where each
-            sample of a turn counts), beyond ``2 * ramp`` times its RMS as above from
-            1.5 to 2.5 deg, and from 3.5 to 4.5 deg the gain ``gaze_lead_gain`` fades to
-            0 (a tracker that noisy has no lead worth reading). ``gaze_lead_noise``,
-            when set, is the least k. False (thesis): the lead as set.
+            sample of a turn counts); from 1.5 to 2.5 deg, the growth beyond k times its
+            RMS as for ``gaze_lead_noise``, k rising from 0 to 2; and from 3.5 to 4.5
+            deg the gain ``gaze_lead_gain`` fades to 0 (a tracker that noisy has no lead
+            worth reading). ``gaze_lead_noise``, when set, is the least k. False
+            (thesis): the lead as set.
         gaze_ray_m: When > 0, the gaze angle is the smaller of the angles to the proxy
             and to the point of the proxy's forward ray, within this distance of the
             proxy, nearest the head's ray: the head counts as on the work when it looks
