@@ -354,9 +354,9 @@ def test_a_rig_that_stamps_head_and_proxy_apart_is_told_and_auto_pairs_it_anyway
     assert got == pytest.approx(expected, abs=1e-12)
 
 
-def test_a_rig_that_leaves_its_stamps_unset_is_told_once(caplog):
-    """Every sample stamped 0 (a header left as it was made): the first is inferred and
-    the rest are duplicates, dropped as the method says; after a second of them the node
+def test_a_rig_whose_stamps_stick_is_told_once(caplog):
+    """Every sample stamped 5 s (a stamp that never moves): the first is inferred and the
+    rest are duplicates, dropped as the method says; after a second of them the node
     says why nothing comes, once."""
     from adaptive_autonomy.graph.options import BAD_STAMP_STREAK
 
@@ -364,15 +364,51 @@ def test_a_rig_that_leaves_its_stamps_unset_is_told_once(caplog):
     head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
     with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
         for s, _ in steps(3 * BAD_STAMP_STREAK):
-            head.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), 0.0)
-            proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 0.0)
+            head.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), 5.0)
+            proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 5.0)
     said = [r.getMessage() for r in caplog.records if "dropped for their stamps" in r.getMessage()]
     assert said == [
         f"aa_user_inference: {BAD_STAMP_STREAK} samples in a row dropped for their stamps (the"
-        " last 0.000000, the newest taken 0.000000): a stamp must increase from one sample"
-        " to the next; does the rig fill in header.stamp? (an unset one stays 0)"
+        " last 5.000000, the newest taken 5.000000): a stamp must increase from one sample"
+        " to the next; does the rig fill in header.stamp?"
     ]
     assert bus.sent.get(topics.USER_ALPHA, 0) == 1 and nodes[0].dropped == 3 * BAD_STAMP_STREAK - 1
+
+
+def test_a_rig_that_leaves_its_stamps_unset_is_answered_on_their_arrival(caplog):
+    """Every pose stamped 0 (a header left as it was made, as a hastily written client
+    sends it): each is stamped with its arrival on the bus's clock, said once per topic,
+    and every pair is answered with the numbers of the same poses stamped so; none is
+    dropped."""
+    bus, nodes = _graph(True)
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    got: list[tuple[float | None, float]] = []
+    bus.subscribe(topics.USER_ALPHA, lambda st, v: got.append((st, v)))
+    run = steps(200)
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for s, _ in run:
+            bus.clock = 1000.0 + s.t  # the bus's clock as each pair arrives
+            head.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), 0.0)
+            proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 0.0)
+    said = [r.getMessage() for r in caplog.records]
+    assert [m for m in said if "header.stamp 0" in m] == [
+        f"aa_user_inference: a {which} pose came with header.stamp 0 (unset): such poses are"
+        " stamped with their arrival on this node's clock (the rig should fill in"
+        " header.stamp; a stamp at the pose's capture is better than its arrival)"
+        for which in ("head", "proxy")
+    ]
+    assert not [m for m in said if "dropped for their stamps" in m]
+    assert bus.sent.get(topics.USER_ALPHA, 0) == len(run) and nodes[0].dropped == 0
+    # The same as the poses stamped with those times by the rig itself.
+    ref, _ = _graph(True)
+    want: list[tuple[float | None, float]] = []
+    ref.subscribe(topics.USER_ALPHA, lambda st, v: want.append((st, v)))
+    rh, rp = ref.publisher(topics.HEAD), ref.publisher(topics.PROXY)
+    for s, _ in run:
+        rh.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), 1000.0 + s.t)
+        rp.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 1000.0 + s.t)
+    assert got == want and len(got) == len(run)
+    assert len({st for st, _ in got}) == len(run)  # each answer at its own arrival
 
 
 @settings(max_examples=25, deadline=None)

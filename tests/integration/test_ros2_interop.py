@@ -182,13 +182,14 @@ def test_an_independent_ros2_client_drives_the_graph_and_hears_it(sdk: Any, tmp_
 
 #: A rig of zenoh-ros2-sdk in a process of its own (the SDK keeps one Zenoh session per
 #: process, connected to the router of the first test that made one): it stamps each
-#: proxy 3 ms after its head, listens to user_alpha, and prints how many answers came.
+#: proxy 3 ms after its head ("apart"), or leaves every header.stamp unset ("unset"),
+#: listens to user_alpha, and prints how many answers came.
 APART_RIG = """
 import json, sys, time
 from zenoh_ros2_sdk.message_registry import get_registry
 get_registry(sys.argv[1])
 import zenoh_ros2_sdk as sdk
-port, n = int(sys.argv[2]), int(sys.argv[3])
+port, n, unset = int(sys.argv[2]), int(sys.argv[3]), sys.argv[4] == "unset"
 got = []
 sub = sdk.ROS2Subscriber("/aa_user_inference/user_alpha", "std_msgs/msg/Float64",
                          callback=lambda m: got.append(m.data), router_port=port,
@@ -210,10 +211,12 @@ Point = sdk.get_message_class("geometry_msgs/msg/Point")
 Quat = sdk.get_message_class("geometry_msgs/msg/Quaternion")
 for k in range(n):
     ns = k * 11_000_000
-    head.publish(header=Header(stamp=Time(sec=100, nanosec=ns), frame_id="world"),
+    stamped = (lambda d: Header(stamp=Time(sec=0, nanosec=0), frame_id="world")) if unset else (
+        lambda d: Header(stamp=Time(sec=100, nanosec=ns + d), frame_id="world"))
+    head.publish(header=stamped(0),
                  pose=Pose(position=Point(x=0.0, y=0.0, z=1.6),
                            orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0)))
-    proxy.publish(header=Header(stamp=Time(sec=100, nanosec=ns + 3_000_000), frame_id="world"),
+    proxy.publish(header=stamped(3_000_000),
                   pose=Pose(position=Point(x=0.4, y=-0.3 + 0.001 * k, z=1.0),
                             orientation=Quat(x=0.0, y=0.0, z=0.3826834, w=0.9238795)))
     time.sleep(0.01)
@@ -227,12 +230,15 @@ print(json.dumps({"got": len(got), "in_range": all(0.0 <= a <= 1.0 for a in got)
 """
 
 
+@pytest.mark.parametrize("stamps", ["apart", "unset"])
 def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard(
-    sdk: Any, tmp_path: Path, caplog: Any
+    sdk: Any, tmp_path: Path, caplog: Any, stamps: str
 ) -> None:
     """The SDK's rig stamps each proxy 3 ms after its head (two clock readings, as a rig
-    written without our vr_rig in mind may): the inference node, with its defaults, says
-    so after ten of each and answers every proxy from then on."""
+    written without our vr_rig in mind may), or leaves every header.stamp unset (0): the
+    inference node, with its defaults, takes unset stamps at their arrival (said once a
+    topic), says that head and proxy come stamped apart after ten of each and answers
+    every proxy from then on."""
     import json
 
     from adaptive_autonomy.graph import NodeOptions, registry
@@ -253,7 +259,7 @@ def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard
     try:
         with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
             rig = subprocess.run(
-                [sys.executable, "-c", APART_RIG, str(tmp_path), str(port), str(n)],
+                [sys.executable, "-c", APART_RIG, str(tmp_path), str(port), str(n), stamps],
                 capture_output=True, text=True, timeout=120,
             )  # fmt: skip
     finally:
@@ -265,6 +271,8 @@ def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard
     why = (said, user.pairing, user._counts, out)
     assert len(said) == 1 and "pairing each proxy with the latest head" in said[0], why
     assert user.pairing == "latest"
+    unset = [r.getMessage() for r in caplog.records if "header.stamp 0 (unset)" in r.getMessage()]
+    assert len(unset) == (2 if stamps == "unset" else 0), unset
     # Every proxy from the message that completed the second on was answered: that proxy
     # too if it was the one (the node's two threads decide which came last; a proxy that
     # overtook its head is paired with the head before: still answered).

@@ -221,3 +221,34 @@ def test_a_bag_cut_anywhere_is_read_up_to_the_cut_or_refused_clearly(session_bag
     out = subprocess.run([str(AA), "replay", str(half)], capture_output=True, text=True,
                          timeout=120)  # fmt: skip
     assert out.returncode == 0 and "recovered" in out.stderr  # no longer silent
+
+
+def test_a_bag_whose_poses_have_unset_stamps_is_read_at_their_log_times(tmp_path, caplog):
+    """A rig that never fills in header.stamp: its recorded poses all say 0. Each is taken
+    at the time the recorder got it (as the inference node takes it at its arrival),
+    said once per topic, so the bag is inferred instead of all but its first sample being
+    dropped as repeated stamps."""
+    import numpy as np
+
+    from adaptive_autonomy.geometry import Pose
+    from adaptive_autonomy.transport.messages import pose_to_msg, typestore
+    from adaptive_autonomy.transport.replay import infer_bag, operator_stream
+    from adaptive_autonomy.transport.topics import HEAD, PROXY
+
+    ts = typestore()
+    bag = tmp_path / "unset"
+    logged = 50.0 + np.arange(120) / 90.0
+    with BagRecorder(bag) as rec:
+        for k, t in enumerate(logged):
+            head = Pose((-0.3, -0.7, 0.85), (0.92, 0.0, 0.0, 0.38))
+            proxy = Pose((0.5, 0.01 * k, 0.35))
+            rec.write(HEAD, float(t), pose_to_msg(ts, head, 0.0, "world"))
+            rec.write(PROXY, float(t) + 0.002, pose_to_msg(ts, proxy, 0.0, "world"))
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.transport"):
+        stream = operator_stream(bag)
+    np.testing.assert_allclose(stream.t, logged + 0.002, atol=1e-9)
+    said = [r.getMessage() for r in caplog.records]
+    assert len(said) == 2 and all("120 of 120 messages" in m for m in said), said
+    assert "header.stamp 0 (unset)" in said[0]
+    _, est = infer_bag(bag)
+    assert len(est.alpha) == 120 and int((est.status & 32).astype(bool).sum()) == 0

@@ -129,10 +129,29 @@ class UserInferenceNode(_Node):
         self.pairing = "latest" if self.options.sync == "latest" else "waiting"
         self._counts = [0, 0]
         self._bad_stamps = 0  # samples dropped for their stamps, in a row
+        self._unset = [False, False]  # whether a head, a proxy, came with header.stamp 0
         self.bus.subscribe(topics.HEAD, self._on_head)
         self.bus.subscribe(topics.PROXY, self._on_proxy)
 
+    def _stamped(self, stamp: float | None, which: int) -> float | None:
+        """The message's stamp; for a header.stamp of exactly 0 (unset: a rig that never
+        fills it in), the bus's clock now, as it arrives (said once per topic), so that
+        such a rig is answered instead of every message after its first being dropped
+        as a repeated stamp."""
+        if stamp != 0.0:
+            return stamp
+        if not self._unset[which]:
+            self._unset[which] = True
+            log.warning(
+                "%s: a %s pose came with header.stamp 0 (unset): such poses are stamped with"
+                " their arrival on this node's clock (the rig should fill in header.stamp;"
+                " a stamp at the pose's capture is better than its arrival)",
+                self.name, ("head", "proxy")[which],
+            )  # fmt: skip
+        return self.bus.now()
+
     def _on_head(self, stamp: float | None, head: Any) -> None:
+        stamp = self._stamped(stamp, 0)
         pairing = self.pairing
         if pairing == "equal":
             self.join.offer("head", stamp, head)
@@ -146,6 +165,7 @@ class UserInferenceNode(_Node):
                 self._stamped_apart()
 
     def _on_proxy(self, stamp: float | None, proxy: Any) -> None:
+        stamp = self._stamped(stamp, 1)
         pairing = self.pairing
         if pairing == "equal":
             self.join.offer("proxy", stamp, proxy)
@@ -223,7 +243,7 @@ class UserInferenceNode(_Node):
                 log.warning(
                     "%s: %d samples in a row dropped for their stamps (the last %.6f, the"
                     " newest taken %.6f): a stamp must increase from one sample to the"
-                    " next; does the rig fill in header.stamp? (an unset one stays 0)",
+                    " next; does the rig fill in header.stamp?",
                     self.name, self._bad_stamps, t, self.stage.inference.stamps.last,
                 )  # fmt: skip
             return

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,8 @@ from ..stages import UserStage
 from .messages import msg_to_pose, pose_arrays
 from .record import ReadReport, read_messages
 from .topics import HEAD, PROXY, USER_ALPHA, USER_TARGET
+
+log = logging.getLogger("adaptive_autonomy.transport")
 
 
 @dataclass(frozen=True)
@@ -52,13 +55,16 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
     """
     heads: list[Any] = []
     proxies: list[Any] = []
+    logged_at: dict[str, list[float]] = {HEAD: [], PROXY: []}  # when the recorder got each
     alphas: list[tuple[float, float]] = []  # (log time, value): Float64 has no stamp
     targets: list[tuple[float, float, tuple[float, float, float]]] = []  # log time, stamp
     for name, logged, msg in read_messages(path, report):
         if name == HEAD:
             heads.append(msg)
+            logged_at[HEAD].append(logged)
         elif name == PROXY:
             proxies.append(msg)
+            logged_at[PROXY].append(logged)
         elif name == USER_ALPHA:
             alphas.append((logged, float(msg.data)))
         elif name == USER_TARGET:
@@ -80,6 +86,8 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
         )
     th, hp, hq = pose_arrays(heads)
     tp, pp, pq = pose_arrays(proxies)
+    th = _unset_stamps(path, HEAD, th, logged_at[HEAD])
+    tp = _unset_stamps(path, PROXY, tp, logged_at[PROXY])
     order = np.argsort(th, kind="stable")
     th, hp, hq = th[order], hp[order], hq[order]
     idx = np.searchsorted(th, tp, side="right") - 1
@@ -91,6 +99,21 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
         -1, 3
     )
     return OperatorStream(tp, hp[idx], hq[idx], pp, pq, rec_alpha, rec_target)
+
+
+def _unset_stamps(path: str | Path, name: str, t: np.ndarray, logged: list[float]) -> np.ndarray:
+    """``t`` with each header stamp of exactly 0 (unset: a rig that never fills it in)
+    replaced by the time the recorder got the message, as the inference node stamps such
+    a message with its arrival (said once per topic)."""
+    unset = t == 0.0
+    if not unset.any():
+        return t
+    log.warning(
+        "%s: %d of %d messages on %s have header.stamp 0 (unset): each is taken at the time"
+        " the recorder got it, as the inference node takes such a message at its arrival",
+        path, int(unset.sum()), t.shape[0], name,
+    )  # fmt: skip
+    return np.where(unset, np.asarray(logged, dtype=np.float64), t)
 
 
 def infer_bag(
