@@ -377,9 +377,11 @@ def test_a_rig_whose_stamps_stick_is_told_once(caplog):
 
 def test_a_rig_that_leaves_its_stamps_unset_is_answered_on_their_arrival(caplog):
     """Every pose stamped 0 (a header left as it was made, as a hastily written client
-    sends it): each is stamped with its arrival on the bus's clock, said once per topic,
-    and every pair is answered with the numbers of the same poses stamped so; none is
-    dropped."""
+    sends it): the first pair is taken at 0 (a clock may start there), and once another
+    comes each is taken at its arrival on the bus's clock, counted from the first, said
+    once; every pair is answered with the numbers of the same poses stamped so, and none
+    is dropped. A stream whose first stamp is 0 and whose next ones are not is not
+    touched (the test above, and every test whose session starts at t = 0)."""
     bus, nodes = _graph(True)
     head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
     got: list[tuple[float | None, float]] = []
@@ -392,21 +394,21 @@ def test_a_rig_that_leaves_its_stamps_unset_is_answered_on_their_arrival(caplog)
             proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 0.0)
     said = [r.getMessage() for r in caplog.records]
     assert [m for m in said if "header.stamp 0" in m] == [
-        f"aa_user_inference: a {which} pose came with header.stamp 0 (unset): such poses are"
-        " stamped with their arrival on this node's clock (the rig should fill in"
-        " header.stamp; a stamp at the pose's capture is better than its arrival)"
-        for which in ("head", "proxy")
+        "aa_user_inference: head and proxy poses keep coming with header.stamp 0 (unset):"
+        " each pair is taken at its arrival on this node's clock, from the first one on (the"
+        " rig should fill in header.stamp; a stamp at the poses' capture is better than"
+        " their arrival)"
     ]
     assert not [m for m in said if "dropped for their stamps" in m]
     assert bus.sent.get(topics.USER_ALPHA, 0) == len(run) and nodes[0].dropped == 0
-    # The same as the poses stamped with those times by the rig itself.
+    # The same as the poses stamped with those times (the session's own) by the rig.
     ref, _ = _graph(True)
     want: list[tuple[float | None, float]] = []
     ref.subscribe(topics.USER_ALPHA, lambda st, v: want.append((st, v)))
     rh, rp = ref.publisher(topics.HEAD), ref.publisher(topics.PROXY)
     for s, _ in run:
-        rh.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), 1000.0 + s.t)
-        rp.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), 1000.0 + s.t)
+        rh.pose((*s.head.position.tolist(), *s.head.wxyz.tolist()), (1000.0 + s.t) - 1000.0)
+        rp.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), (1000.0 + s.t) - 1000.0)
     assert got == want and len(got) == len(run)
     assert len({st for st, _ in got}) == len(run)  # each answer at its own arrival
 

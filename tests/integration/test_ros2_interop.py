@@ -235,10 +235,10 @@ def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard
     sdk: Any, tmp_path: Path, caplog: Any, stamps: str
 ) -> None:
     """The SDK's rig stamps each proxy 3 ms after its head (two clock readings, as a rig
-    written without our vr_rig in mind may), or leaves every header.stamp unset (0): the
-    inference node, with its defaults, takes unset stamps at their arrival (said once a
-    topic), says that head and proxy come stamped apart after ten of each and answers
-    every proxy from then on."""
+    written without our vr_rig in mind may): the inference node, with its defaults, says
+    so after ten of each and answers every proxy from then on. Or it leaves every
+    header.stamp unset (0): head and proxy pair at 0, and the node takes each pair at its
+    arrival (said once), and answers every one."""
     import json
 
     from adaptive_autonomy.graph import NodeOptions, registry
@@ -268,11 +268,17 @@ def test_an_independent_ros2_rig_that_stamps_head_and_proxy_apart_is_still_heard
     out = json.loads(rig.stdout.strip().splitlines()[-1])
     user = nodes[0]
     said = [r.getMessage() for r in caplog.records if "stamps them apart" in r.getMessage()]
-    why = (said, user.pairing, user._counts, out)
+    unset = [r.getMessage() for r in caplog.records if "header.stamp 0 (unset)" in r.getMessage()]
+    why = (said, unset, user.pairing, user._counts, out)
+    if stamps == "unset":
+        assert len(unset) == 1 and not said and user.pairing == "equal", why
+        # Every pair answered (two completed in the same microsecond would share a stamp).
+        assert n - 2 <= out["got"] <= n and user.dropped <= 2, why
+        assert out["in_range"]
+        return
+    assert not unset
     assert len(said) == 1 and "pairing each proxy with the latest head" in said[0], why
     assert user.pairing == "latest"
-    unset = [r.getMessage() for r in caplog.records if "header.stamp 0 (unset)" in r.getMessage()]
-    assert len(unset) == (2 if stamps == "unset" else 0), unset
     # Every proxy from the message that completed the second on was answered: that proxy
     # too if it was the one (the node's two threads decide which came last; a proxy that
     # overtook its head is paired with the head before: still answered).

@@ -225,9 +225,10 @@ def test_a_bag_cut_anywhere_is_read_up_to_the_cut_or_refused_clearly(session_bag
 
 def test_a_bag_whose_poses_have_unset_stamps_is_read_at_their_log_times(tmp_path, caplog):
     """A rig that never fills in header.stamp: its recorded poses all say 0. Each is taken
-    at the time the recorder got it (as the inference node takes it at its arrival),
-    said once per topic, so the bag is inferred instead of all but its first sample being
-    dropped as repeated stamps."""
+    at the time the recorder got it, counted from the first (as the inference node takes
+    such pairs at their arrival), said once per topic, so the bag is inferred instead of
+    all but its first sample being dropped as repeated stamps. A single 0, where a clock
+    starts, is left as it is."""
     import numpy as np
 
     from adaptive_autonomy.geometry import Pose
@@ -246,9 +247,19 @@ def test_a_bag_whose_poses_have_unset_stamps_is_read_at_their_log_times(tmp_path
             rec.write(PROXY, float(t) + 0.002, pose_to_msg(ts, proxy, 0.0, "world"))
     with caplog.at_level("WARNING", logger="adaptive_autonomy.transport"):
         stream = operator_stream(bag)
-    np.testing.assert_allclose(stream.t, logged + 0.002, atol=1e-9)
+    np.testing.assert_allclose(stream.t, logged - 50.0 + 0.002, atol=1e-9)
     said = [r.getMessage() for r in caplog.records]
     assert len(said) == 2 and all("120 of 120 messages" in m for m in said), said
     assert "header.stamp 0 (unset)" in said[0]
     _, est = infer_bag(bag)
     assert len(est.alpha) == 120 and int((est.status & 32).astype(bool).sum()) == 0
+    started = tmp_path / "started"  # a clock that starts at 0: nothing changed
+    with BagRecorder(started) as rec:
+        for k, t in enumerate(logged):
+            stamp = k / 90.0
+            rec.write(HEAD, float(t), pose_to_msg(ts, head, stamp, "world"))
+            rec.write(PROXY, float(t), pose_to_msg(ts, Pose((0.5, 0.01 * k, 0.35)), stamp, "world"))
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.transport"):
+        np.testing.assert_allclose(operator_stream(started).t, np.arange(120) / 90.0, atol=1e-9)
+    assert not caplog.records

@@ -120,8 +120,8 @@ def add(sub: argparse._SubParsersAction) -> None:
         choices=SYNCS,
         help="aa_user_inference: pair head and proxy by equal stamps (exact), each proxy "
         "with the latest head (latest), or by equal stamps until 10 of each have come "
-        "without one pair, then as latest, with a warning (auto, the default); a pose "
-        "stamped 0 (header.stamp unset) is taken at its arrival",
+        "without one pair, then as latest, with a warning (auto, the default); poses "
+        "that keep coming stamped 0 (header.stamp unset) are taken at their arrival",
     )
     zr.add_argument("--cups", type=int, help="sim_ros_interface: cups in the scene, 1-3")
     zr.add_argument(

@@ -129,29 +129,33 @@ class UserInferenceNode(_Node):
         self.pairing = "latest" if self.options.sync == "latest" else "waiting"
         self._counts = [0, 0]
         self._bad_stamps = 0  # samples dropped for their stamps, in a row
-        self._unset = [False, False]  # whether a head, a proxy, came with header.stamp 0
+        self._zero_at: float | None = None  # when the first pair stamped 0 came
+        self._unset_said = False
         self.bus.subscribe(topics.HEAD, self._on_head)
         self.bus.subscribe(topics.PROXY, self._on_proxy)
 
-    def _stamped(self, stamp: float | None, which: int) -> float | None:
-        """The message's stamp; for a header.stamp of exactly 0 (unset: a rig that never
-        fills it in), the bus's clock now, as it arrives (said once per topic), so that
-        such a rig is answered instead of every message after its first being dropped
-        as a repeated stamp."""
-        if stamp != 0.0:
-            return stamp
-        if not self._unset[which]:
-            self._unset[which] = True
+    def _unset_time(self) -> float:
+        """The time of a pair stamped 0. The first of an episode is taken at 0 (a clock
+        may start there); once another comes, the rig leaves header.stamp unset, and
+        each such pair is taken at its arrival on the bus's clock, as the time since the
+        first (said once), so that the rig is answered instead of every pair after its
+        first being dropped as a repeated stamp."""
+        now = self.bus.now()
+        if self._zero_at is None:
+            self._zero_at = now
+            return 0.0
+        if not self._unset_said:
+            self._unset_said = True
             log.warning(
-                "%s: a %s pose came with header.stamp 0 (unset): such poses are stamped with"
-                " their arrival on this node's clock (the rig should fill in header.stamp;"
-                " a stamp at the pose's capture is better than its arrival)",
-                self.name, ("head", "proxy")[which],
+                "%s: head and proxy poses keep coming with header.stamp 0 (unset): each"
+                " pair is taken at its arrival on this node's clock, from the first one on"
+                " (the rig should fill in header.stamp; a stamp at the poses' capture is"
+                " better than their arrival)",
+                self.name,
             )  # fmt: skip
-        return self.bus.now()
+        return now - self._zero_at
 
     def _on_head(self, stamp: float | None, head: Any) -> None:
-        stamp = self._stamped(stamp, 0)
         pairing = self.pairing
         if pairing == "equal":
             self.join.offer("head", stamp, head)
@@ -165,7 +169,6 @@ class UserInferenceNode(_Node):
                 self._stamped_apart()
 
     def _on_proxy(self, stamp: float | None, proxy: Any) -> None:
-        stamp = self._stamped(stamp, 1)
         pairing = self.pairing
         if pairing == "equal":
             self.join.offer("proxy", stamp, proxy)
@@ -213,6 +216,8 @@ class UserInferenceNode(_Node):
         if not self._finite(head + proxy):
             return
         t = float(stamp)  # type: ignore[arg-type]
+        if t == 0.0:
+            t = self._unset_time()
         if self._axes is not None:
             said = self._axes.add(head, proxy)
             if said is not None:
@@ -259,6 +264,7 @@ class UserInferenceNode(_Node):
     def new_episode(self, mode: Mode) -> None:
         self.stage.reset()
         self.join.clear()
+        self._zero_at = None  # (a new episode's clock may start at 0 again)
         if self.pairing == "equal":  # (another rig may stamp otherwise; "latest" stays)
             self.pairing, self._counts = "waiting", [0, 0]
 

@@ -86,8 +86,8 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
         )
     th, hp, hq = pose_arrays(heads)
     tp, pp, pq = pose_arrays(proxies)
-    th = _unset_stamps(path, HEAD, th, logged_at[HEAD])
-    tp = _unset_stamps(path, PROXY, tp, logged_at[PROXY])
+    fixed = _unset_stamps(path, {HEAD: th, PROXY: tp}, logged_at)
+    th, tp = fixed[HEAD], fixed[PROXY]
     order = np.argsort(th, kind="stable")
     th, hp, hq = th[order], hp[order], hq[order]
     idx = np.searchsorted(th, tp, side="right") - 1
@@ -101,19 +101,30 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
     return OperatorStream(tp, hp[idx], hq[idx], pp, pq, rec_alpha, rec_target)
 
 
-def _unset_stamps(path: str | Path, name: str, t: np.ndarray, logged: list[float]) -> np.ndarray:
-    """``t`` with each header stamp of exactly 0 (unset: a rig that never fills it in)
-    replaced by the time the recorder got the message, as the inference node stamps such
-    a message with its arrival (said once per topic)."""
-    unset = t == 0.0
-    if not unset.any():
-        return t
-    log.warning(
-        "%s: %d of %d messages on %s have header.stamp 0 (unset): each is taken at the time"
-        " the recorder got it, as the inference node takes such a message at its arrival",
-        path, int(unset.sum()), t.shape[0], name,
-    )  # fmt: skip
-    return np.where(unset, np.asarray(logged, dtype=np.float64), t)
+def _unset_stamps(
+    path: str | Path, stamps: dict[str, np.ndarray], logged: dict[str, list[float]]
+) -> dict[str, np.ndarray]:
+    """The head's and the proxy's stamps, where a topic has more than one header stamp of
+    exactly 0 (unset: a rig that never fills it in; one alone may be a clock that starts
+    there) each of its zeros taken at the time the recorder got the message, counted from
+    the first such message of either topic, as the inference node takes such pairs at
+    their arrival (said once per topic)."""
+    unset = {name: t == 0.0 for name, t in stamps.items()}
+    unset = {name: z for name, z in unset.items() if int(z.sum()) > 1}
+    if not unset:
+        return stamps
+    at = {name: np.asarray(logged[name], dtype=np.float64) for name in unset}
+    origin = min(float(at[name][z][0]) for name, z in unset.items())
+    out = dict(stamps)
+    for name, z in unset.items():
+        log.warning(
+            "%s: %d of %d messages on %s have header.stamp 0 (unset): each is taken at the"
+            " time the recorder got it, from the first one on, as the inference node takes"
+            " such poses at their arrival",
+            path, int(z.sum()), z.shape[0], name,
+        )  # fmt: skip
+        out[name] = np.where(z, at[name] - origin, stamps[name])
+    return out
 
 
 def infer_bag(
