@@ -253,13 +253,14 @@ def test_a_bag_whose_poses_have_unset_stamps_is_read_at_their_log_times(tmp_path
     assert "header.stamp 0 (unset)" in said[0]
     _, est = infer_bag(bag)
     assert len(est.alpha) == 120 and int((est.status & 32).astype(bool).sum()) == 0
-    started = tmp_path / "started"  # a clock that starts at 0: nothing changed
+    started = tmp_path / "started"  # a clock that starts at 0, twice: nothing changed
     with BagRecorder(started) as rec:
         for k, t in enumerate(logged):
-            stamp = k / 90.0
+            stamp = (k % 60) / 90.0  # (two episodes of 60 samples)
             rec.write(HEAD, float(t), pose_to_msg(ts, head, stamp, "world"))
             rec.write(PROXY, float(t), pose_to_msg(ts, Pose((0.5, 0.01 * k, 0.35)), stamp, "world"))
     caplog.clear()
     with caplog.at_level("WARNING", logger="adaptive_autonomy.transport"):
-        np.testing.assert_allclose(operator_stream(started).t, np.arange(120) / 90.0, atol=1e-9)
+        again = operator_stream(started).t
+    np.testing.assert_allclose(np.sort(again), np.sort(np.arange(120) % 60 / 90.0), atol=1e-9)
     assert not caplog.records

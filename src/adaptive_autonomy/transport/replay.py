@@ -104,13 +104,18 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
 def _unset_stamps(
     path: str | Path, stamps: dict[str, np.ndarray], logged: dict[str, list[float]]
 ) -> dict[str, np.ndarray]:
-    """The head's and the proxy's stamps, where a topic has more than one header stamp of
-    exactly 0 (unset: a rig that never fills it in; one alone may be a clock that starts
-    there) each of its zeros taken at the time the recorder got the message, counted from
-    the first such message of either topic, as the inference node takes such pairs at
-    their arrival (said once per topic)."""
-    unset = {name: t == 0.0 for name, t in stamps.items()}
-    unset = {name: z for name, z in unset.items() if int(z.sum()) > 1}
+    """The head's and the proxy's stamps, each header stamp of exactly 0 that comes in a
+    run of them on its topic (unset: a rig that never fills it in; a 0 alone, followed
+    by later stamps, is a clock that starts there, as each episode of a recording may)
+    taken at the time the recorder got the message, counted from the first such message
+    of either topic, as the inference node takes such pairs at their arrival (said once
+    per topic)."""
+    unset = {}
+    for name, t in stamps.items():
+        z = t == 0.0
+        run = z & (np.r_[False, z[:-1]] | np.r_[z[1:], False])  # (a zero beside a zero)
+        if run.any():
+            unset[name] = run
     if not unset:
         return stamps
     at = {name: np.asarray(logged[name], dtype=np.float64) for name in unset}
