@@ -15,13 +15,16 @@ episode by the stamps' jump). The conditions vary one thing at a time from the b
 (90 Hz, 1° of noise, the proxy's ray on its goal): the rate, the noise, the proxy's
 orientation (on the goal, pointing down as a gripper, fixed), and stamps jittered by up
 to 0.3 of a sample's step, the head 1 m further from the work or 0.4 m nearer, looks
-away of only 30-60° or 45-70°, and 5 % of the head's poses lost (NaN: each is rejected,
-so the arm holds and it scores as a sample below 0.5). Each with the recommended
+away of only 30-60° or 45-70°, 5 % of the head's poses lost (NaN: each is rejected,
+so the arm holds and it scores as a sample below 0.5), and the head's noise smoothed, as
+a camera's head-pose filter smooths it (a first-order low-pass of 0.1 s, the noise's own
+size kept: each sample's noise is then nearly the last one's, and the tracker reads
+quiet though the head's ray wanders by degrees over a tenth of a second). Each with the recommended
 preset's lead as it is, following the tracker's jitter (``gaze_lead_adapt``), and, with
 that option off, counted whole (``gaze_lead_noise`` 0), beyond twice the tracker's noise
 (2), and with no lead (``gaze_lead_gain`` 0).
 
-    .venv/bin/python benchmarks/independent_traces.py [--seed 1] [--trials 30]
+    .venv/bin/python benchmarks/independent_traces.py [--seed 1] [--trials 30] [--only TEXT]
 """
 
 from __future__ import annotations
@@ -95,10 +98,12 @@ def _gaze(eye: np.ndarray, points: list[np.ndarray], starts: list[float], leads:
 
 def trial(rng: np.random.Generator, rate: float, noise_deg: float, proxy: str, jitter: bool,
           runs_on: bool, t0: float, back: float = 0.0, turn: tuple[float, float] = (60.0, 140.0),
-          lost: float = 0.0) -> list[list[float]]:  # fmt: skip
+          lost: float = 0.0, smooth_s: float = 0.0) -> list[list[float]]:  # fmt: skip
     """One trial's rows: t, head pose (7), proxy pose (7), away (0/1). ``back`` moves the
     head that far further from the work [m], ``turn`` is the look away's range [deg],
-    ``lost`` the share of samples whose head pose the tracker loses (NaN)."""
+    ``lost`` the share of samples whose head pose the tracker loses (NaN), ``smooth_s``
+    the time constant of a first-order low-pass on the head's noise (0: white) [s], its
+    standard deviation kept."""
     n = int(8.0 * rate)
     t = np.arange(n) / rate
     if jitter:
@@ -120,7 +125,11 @@ def trial(rng: np.random.Generator, rate: float, noise_deg: float, proxy: str, j
     lift = math.radians(rng.uniform(-15.0, 15.0))
     sd = math.radians(noise_deg)
     drift = np.zeros(2)
+    # Smoothed: the low-pass's state, started stationary (drawn only then, so that the
+    # white conditions' draws are what they were).
+    noise = rng.normal(0.0, sd, 2) if smooth_s > 0.0 else np.zeros(2)
     rows, hand_clock, last = [], t[0], t[0]
+    last_noise = t[0]
     for ti in t:
         away = turn_at <= ti < back_at + turn_s
         if runs_on or not away:
@@ -157,8 +166,14 @@ def trial(rng: np.random.Generator, rate: float, noise_deg: float, proxy: str, j
         v = _rot(v, UP, yaw * f)
         v = _rot(v, np.cross(v, UP), lift * f)
         drift = 0.98 * drift + rng.normal(0.0, 0.2 * sd, 2)
-        v = _rot(v, UP, drift[0] + rng.normal(0.0, sd))
-        v = _rot(v, np.cross(v, UP), drift[1] + rng.normal(0.0, sd))
+        if smooth_s > 0.0:
+            a = math.exp(-(ti - last_noise) / smooth_s) if ti > last_noise else 1.0
+            noise = a * noise + math.sqrt(1.0 - a * a) * rng.normal(0.0, sd, 2)
+        else:
+            noise = rng.normal(0.0, sd, 2)
+        last_noise = ti
+        v = _rot(v, UP, drift[0] + noise[0])
+        v = _rot(v, np.cross(v, UP), drift[1] + noise[1])
         head_p = eye + rng.normal(0.0, 0.002, 3)
         row = [t0 + ti, *head_p, *_look(v), *proxy_p, *proxy_q, float(away)]
         if lost and rng.random() < lost:
@@ -191,6 +206,10 @@ CONDITIONS: tuple[tuple[str, dict[str, object]], ...] = (
     ("looks away of 30-60°", {"turn": (30.0, 60.0)}),
     ("looks away of 45-70°", {"turn": (45.0, 70.0)}),
     ("5 % of head poses lost (NaN)", {"lost": 0.05}),
+    *(
+        (f"{s:g}° of head noise, smoothed over 0.1 s", {"noise_deg": s, "smooth_s": 0.1})
+        for s in (2.0, 3.0, 5.0)
+    ),
 )
 
 
@@ -198,12 +217,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--only", metavar="TEXT", help="only the conditions whose label has TEXT")
     args = ap.parse_args()
     base = preset("recommended").inference
     print("| traces | noise read [deg] | the lead | AUC | focused below 0.5 "
           "| of them after the recovery | drop, median [s] | looks never caught |")  # fmt: skip
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for label, kw in CONDITIONS:
+        if args.only and args.only not in label:
+            continue
         m = trace(args.seed, args.trials, **kw)  # type: ignore[arg-type]
         read = head_jitter_deg((1.0, 0.0, 0.0), m[:, 4:8])
         fixed = replace(base, gaze_lead_adapt=False)
