@@ -70,6 +70,28 @@ def jittered_heads(head_wxyz: np.ndarray, sd_deg: float, seed: int = 0) -> np.nd
     return out
 
 
+def smoothed_heads(
+    head_wxyz: np.ndarray, t: np.ndarray, sd_deg: float, tau_s: float = 0.1, seed: int = 0
+) -> np.ndarray:
+    """Head quaternions turned on their yaw and pitch by noise of ``sd_deg`` through a
+    first-order low-pass of ``tau_s`` (its sd kept): a tracker that smooths a noisy
+    head-pose estimate, whose samples each lie near the last."""
+    from adaptive_autonomy.quaternion import quat_from_axis_angle, quat_multiply
+
+    rng = np.random.default_rng(seed)
+    sd = np.radians(sd_deg)
+    out = np.array(head_wxyz, dtype=np.float64)
+    e = rng.normal(0.0, sd, 2)
+    for i in range(out.shape[0]):
+        if i:
+            a = np.exp(-(t[i] - t[i - 1]) / tau_s)
+            e = a * e + np.sqrt(1.0 - a * a) * rng.normal(0.0, sd, 2)
+        yaw = quat_from_axis_angle((0.0, 0.0, 1.0), e[0])
+        pitch = quat_from_axis_angle((0.0, 1.0, 0.0), e[1])
+        out[i] = quat_multiply(quat_multiply(yaw, out[i]), pitch)
+    return out
+
+
 def assert_same_but_libm(got, want) -> None:  # type: ignore[no-untyped-def]
     """``got`` (a plain-float form: Python's math, sums left to right) equals ``want`` (its
     numpy array form) but for the last bits that the libraries round differently.

@@ -501,6 +501,84 @@ def test_head_jitter_reads_the_trackers_noise_and_not_the_heads_movement() -> No
     assert np.isnan(head_jitter_deg((1.0, 0.0, 0.0), np.zeros((50, 4))))
 
 
+def test_head_wander_reads_a_smoothing_trackers_noise_that_the_jitter_misses() -> None:
+    """Second differences 45 ms apart: white noise reads as at one sample apart (the
+    ratio near 1, at 1° and 5°), but noise through a low-pass of 0.1 s reads about twice
+    its one-sample jitter, and 5° of it reads over the warning's 2°; the session's own
+    head (smooth movement, a turn away and back) reads under a degree. Too few poses,
+    times that never increase or of another length: NaN."""
+    from adaptive_autonomy.samples_io import (
+        WANDER_RATIO,
+        WANDER_WARN_DEG,
+        head_jitter_deg,
+        head_wander_deg,
+    )
+
+    from .conftest import smoothed_heads
+
+    m = synthetic_session(seed=2).samples.to_matrix()
+    t, q, x = m[:, 0], m[:, 4:8], (1.0, 0.0, 0.0)
+    assert head_wander_deg(x, t, q) < 1.0
+    for sd in (1.0, 5.0):
+        white = _jittered(m, sd)[:, 4:8]
+        ratio = head_wander_deg(x, t, white) / head_jitter_deg(x, white)
+        assert 0.85 < ratio < 1.25, (sd, ratio)
+    smooth = smoothed_heads(q, t, 5.0)
+    wander, jitter = head_wander_deg(x, t, smooth), head_jitter_deg(x, smooth)
+    assert wander >= WANDER_WARN_DEG and wander >= WANDER_RATIO * jitter, (wander, jitter)
+    assert head_wander_deg(x, t, smoothed_heads(q, t, 1.0)) < WANDER_WARN_DEG
+    assert np.isnan(head_wander_deg(x, t[:15], smooth[:15]))
+    assert np.isnan(head_wander_deg(x, np.zeros_like(t), smooth))
+    assert np.isnan(head_wander_deg(x, t[:-1], smooth))
+
+
+def test_aa_infer_warns_of_a_tracker_that_smooths_a_noisy_head(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    """5° of head noise through a low-pass of 0.1 s: the recommended preset's lead, which
+    follows the jitter it reads (1-1.5°: whole), reads the wander as turns; ``aa infer``
+    says so and names no lead. 1° smoothed, the lead already off, or the thesis's preset
+    (no lead): nothing. The same from :func:`samples_io.lead_noise` itself (which needs
+    the times), and from a file read in chunks (the first chunk's poses and times)."""
+    from adaptive_autonomy.cli import main
+    from adaptive_autonomy.presets import preset
+    from adaptive_autonomy.samples_io import lead_noise
+
+    from .conftest import smoothed_heads
+
+    m = synthetic_session(seed=2).samples.to_matrix()
+    for sd in (1.0, 5.0):
+        mm = m.copy()
+        mm[:, 4:8] = smoothed_heads(m[:, 4:8], m[:, 0], sd)
+        write_samples(tmp_path / f"{sd}.csv", SampleArrays.from_matrix(mm))
+    out = str(tmp_path / "est.csv")
+
+    def warned(sd: float, *more: str) -> str:
+        assert main(["infer", str(tmp_path / f"{sd}.csv"), "-o", out, *more]) == 0
+        return capsys.readouterr().err
+
+    err = warned(5.0)
+    assert "aa infer: warning: the head's direction wanders by about" in err
+    assert "a tracker that smooths noisy poses" in err
+    assert "give --option gaze_lead_gain=0 (no lead: alpha falls about 70 ms later)" in err
+    assert "smooth the head's poses" not in err  # (smoothing is what hides it)
+    for sd, more in ((1.0, ()), (5.0, ("--option", "gaze_lead_gain=0")),
+                     (5.0, ("--preset", "thesis"))):  # fmt: skip
+        assert "warning" not in warned(sd, *more), (sd, more)
+    mm = m.copy()
+    mm[:, 4:8] = smoothed_heads(m[:, 4:8], m[:, 0], 5.0)
+    found = lead_noise(preset("recommended").inference, mm[:, 4:8], mm[:, 0])
+    assert found is not None and found.smoothed and found.fix == "gaze_lead_gain=0"
+    assert lead_noise(preset("recommended").inference, mm[:, 4:8]) is None  # no times
+    from adaptive_autonomy import infer_io
+
+    monkeypatch.setattr(infer_io, "CHUNK_ROWS", 333)  # the first chunk's poses and times
+    done = infer_io.infer_file(tmp_path / "5.0.csv", tmp_path / "c.csv",
+                               preset("recommended").inference, engine="compiled")  # fmt: skip
+    assert done.chunked
+    assert [h for h in done.hints if "wanders by about" in h and "gaze_lead_gain=0" in h]
+
+
 def test_aa_infer_warns_of_a_head_that_jitters_where_the_gaze_lead_reads_it(
     tmp_path, capsys
 ) -> None:

@@ -169,7 +169,7 @@ def infer_file(
     hints = (
         *unit_hints(s.t, s.head_pos),
         *axis_hints(config.axis, s.head_pos, s.head_wxyz, s.proxy_pos),
-        *jitter_hints(config, s.head_wxyz),
+        *jitter_hints(config, s.head_wxyz, s.t),
         *surface_hints(config, est.target[:, 2], est.status),
     )
     return InferSummary(
@@ -247,7 +247,7 @@ def _chunked(
             if i == 0:  # the times whole, the positions of the first chunk
                 hints.extend(unit_hints(t, chunk[0]))
                 hints.extend(axis_hints(config.axis, chunk[0], chunk[1], chunk[2]))
-                hints.extend(jitter_hints(config, chunk[1]))
+                hints.extend(jitter_hints(config, chunk[1], t[: chunk[1].shape[0]]))
             yield chunk
 
     try:

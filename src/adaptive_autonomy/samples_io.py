@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -475,6 +475,16 @@ JITTER_LEAD_DEG = 4.0
 #: The median length of the second difference of 2-D white noise of unit sd per axis:
 #: sqrt(6) times the Rayleigh median sqrt(2 ln 2).
 _SECOND_DIFF_MEDIAN = math.sqrt(6.0) * math.sqrt(2.0 * math.log(2.0))
+#: :func:`head_wander_deg`'s lag [s]: about half the gaze lead's 0.1 s.
+WANDER_LAG_S = 0.045
+#: From this much wander at that lag [deg, read as :func:`head_jitter_deg` reads white
+#: noise], while the jitter from one sample to the next reads at most 1 / ``WANDER_RATIO``
+#: of it, :func:`jitter_hints` warns of a tracker that smooths noisy poses, which the
+#: gaze lead reads as turns (benchmarks/independent_traces.py: 5° smoothed over 0.1 s
+#: reads 2.8° and 1.4°, 23 % of settled focused samples below 0.5; white noise reads the
+#: same at either lag, and the study's default operators read about 0.5° at most).
+WANDER_WARN_DEG = 2.0
+WANDER_RATIO = 1.6
 
 
 def head_jitter_deg(axis: tuple[float, float, float], head_wxyz: FloatArray) -> float:
@@ -482,16 +492,46 @@ def head_jitter_deg(axis: tuple[float, float, float], head_wxyz: FloatArray) -> 
     estimated from the second differences of the head's forward direction over its
     consecutive valid poses (a smooth movement adds almost nothing to them; the median
     ignores the turns). NaN for fewer than 12 valid poses."""
+    return _second_difference_deg(axis, head_wxyz, None)
+
+
+def head_wander_deg(
+    axis: tuple[float, float, float], t: FloatArray, head_wxyz: FloatArray
+) -> float:
+    """:func:`head_jitter_deg` with the second differences taken :data:`WANDER_LAG_S`
+    apart (in samples, at the median step of ``t``, at least one) instead of one sample:
+    white noise reads the same at either lag, but noise that a tracker has smoothed reads
+    more here, as it wanders over that time while each sample is near the last. NaN for
+    too few valid poses or no increasing times."""
+    return _second_difference_deg(axis, head_wxyz, t)
+
+
+def _second_difference_deg(
+    axis: tuple[float, float, float], head_wxyz: FloatArray, t: FloatArray | None
+) -> float:
+    """The median second difference of the head's forward direction over its valid
+    poses, as white noise of this sd a sample would give it [deg]: one sample apart, or
+    with times ``t``, :data:`WANDER_LAG_S` apart."""
     q = np.asarray(head_wxyz, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != 4:
         return math.nan
     qn = np.sqrt(np.sum(q * q, axis=1))
     keep = np.isfinite(qn) & (qn > 0.0)  # the poses a tracker gave, in their order
-    if np.count_nonzero(keep) < 12:
+    lag = 1
+    if t is not None:
+        ts = np.asarray(t, dtype=np.float64)
+        if ts.shape != (q.shape[0],):
+            return math.nan
+        steps = np.diff(ts[keep])
+        steps = steps[np.isfinite(steps) & (steps > 0.0)]
+        if steps.size == 0:
+            return math.nan
+        lag = max(1, round(WANDER_LAG_S / float(np.median(steps))))
+    if np.count_nonzero(keep) < 10 + 2 * lag:
         return math.nan
     cx, cy, cz = _body_axes(q[keep] / qn[keep, None])
     v = axis[0] * cx + axis[1] * cy + axis[2] * cz  # R(q) applied to the axis
-    d2 = v[2:] - 2.0 * v[1:-1] + v[:-2]
+    d2 = v[2 * lag :] - 2.0 * v[lag:-lag] + v[: -2 * lag]
     size = np.sqrt(np.sum(d2 * d2, axis=1))
     return math.degrees(float(np.median(size)) / _SECOND_DIFF_MEDIAN)
 
@@ -501,7 +541,7 @@ def jitter_fix(config: Any, sd: float) -> str | None:
     ``config`` (an InferenceConfig), as option names and values; None when its gaze lead
     (if any) copes with that much (``gaze_lead_adapt`` follows the jitter itself), or
     ``sd`` is NaN (too few poses to tell)."""
-    if config.confidence == "thesis" or config.gaze_lead_s <= 0.0 or config.gaze_lead_gain <= 0.0:
+    if not _has_lead(config):
         return None
     if config.gaze_lead_adapt:
         return None
@@ -510,30 +550,91 @@ def jitter_fix(config: Any, sd: float) -> str | None:
     return "gaze_lead_gain=0" if sd >= JITTER_LEAD_DEG else None
 
 
-def jitter_hints(config: Any, head_wxyz: FloatArray) -> list[str]:
+def wander_fix(config: Any, sd: float, wander: float) -> str | None:
+    """What to give for a head whose direction jitters by ``sd`` from one sample to the
+    next but wanders by ``wander`` over :data:`WANDER_LAG_S` (:func:`head_wander_deg`),
+    [deg], under ``config``: no lead, when the wander is :data:`WANDER_WARN_DEG` or more
+    and :data:`WANDER_RATIO` times the jitter (a tracker that smooths noisy poses, which
+    the lead reads as turns whether it follows the jitter or counts it beyond its noise);
+    None otherwise, or for NaN."""
+    if not _has_lead(config):
+        return None
+    smooth = wander >= WANDER_WARN_DEG and wander >= WANDER_RATIO * sd
+    return "gaze_lead_gain=0" if smooth else None
+
+
+def _has_lead(config: Any) -> bool:
+    return not (
+        config.confidence == "thesis" or config.gaze_lead_s <= 0.0 or config.gaze_lead_gain <= 0.0
+    )
+
+
+class LeadNoise(NamedTuple):
+    """A head whose tracker noise is more than the gaze lead copes with
+    (:func:`lead_noise`)."""
+
+    fix: str  # the option to give, as name=value
+    what: str  # what the head does, in words
+    smoothed: bool  # a smoothing tracker's wander (else white jitter)
+
+
+def lead_noise(config: Any, head_wxyz: FloatArray, t: FloatArray | None = None) -> LeadNoise | None:
+    """When a head's tracker noise is more than ``config``'s gaze lead copes with: white
+    jitter (:func:`jitter_fix`), or with times ``t`` also a smoothed tracker's wander
+    (:func:`wander_fix`); None when the lead copes, or there are too few poses to tell."""
+    sd = head_jitter_deg(config.axis, head_wxyz)
+    fix = jitter_fix(config, sd)
+    if fix is not None:
+        return LeadNoise(fix, (
+            f"the head's direction jitters by about {sd:.1f}° a sample (white tracker noise, "
+            "from its second differences; a headset's is well under 1°)"
+        ), False)  # fmt: skip
+    if t is None:
+        return None
+    wander = head_wander_deg(config.axis, t, head_wxyz)
+    fix = wander_fix(config, sd, wander)
+    if fix is None:
+        return None
+    return LeadNoise(fix, (
+        f"the head's direction wanders by about {wander:.1f}° over "
+        f"{1000.0 * WANDER_LAG_S:.0f} ms though it jitters by only {sd:.1f}° a sample (a "
+        "tracker that smooths noisy poses, as a camera's head-pose filter does; a headset's "
+        "noise is well under 1°)"
+    ), True)  # fmt: skip
+
+
+def jitter_hints(config: Any, head_wxyz: FloatArray, t: FloatArray | None = None) -> list[str]:
     """A warning when the head's poses jitter enough that the configured gaze lead reads
     the jitter as turns away (false alarms: the arm slows while the operator works):
     :data:`JITTER_WARN_DEG` with the lead counted whole, :data:`JITTER_LEAD_DEG` beyond
-    the tracker's noise. ``config`` is an InferenceConfig; ``head_wxyz`` may be the first
-    rows only."""
-    sd = head_jitter_deg(config.axis, head_wxyz)
-    fix = jitter_fix(config, sd)
-    if fix is None:
+    the tracker's noise; with the times ``t``, also when they wander as a smoothing
+    tracker's do (:func:`wander_fix`). ``config`` is an InferenceConfig; ``head_wxyz``
+    (and ``t``) may be the first rows only."""
+    found = lead_noise(config, head_wxyz, t)
+    if found is None:
         return []
-    whole = config.gaze_lead_noise <= 0.0
-    why = (
-        f"the gaze lead reads jitter of {JITTER_WARN_DEG:g}° and more as the start of turns "
-        "away" if whole else
-        f"even counted beyond twice its own noise (gaze_lead_noise), the gaze lead reads "
-        f"jitter of {JITTER_LEAD_DEG:g}° and more as the start of turns away"
-    )  # fmt: skip
-    cost = "" if whole else " (no lead: alpha falls about 70 ms later)"
+    if found.smoothed:
+        why = "the gaze lead reads that wandering as the start of turns away"
+        tail = ""
+    elif config.gaze_lead_noise <= 0.0:
+        why = (
+            f"the gaze lead reads jitter of {JITTER_WARN_DEG:g}° and more as the start of "
+            "turns away"
+        )
+        tail = ", or smooth the head's poses before they come in"
+    else:
+        why = (
+            f"even counted beyond twice its own noise (gaze_lead_noise), the gaze lead reads "
+            f"jitter of {JITTER_LEAD_DEG:g}° and more as the start of turns away"
+        )
+        tail = ", or smooth the head's poses before they come in"
+    cost = (
+        "" if found.fix == "gaze_lead_adapt=true" else " (no lead: alpha falls about 70 ms later)"
+    )
     return [
-        f"the head's direction jitters by about {sd:.1f}° a sample (white tracker noise, from "
-        f"its second differences; a headset's is well under 1°): {why}, and alpha falls "
-        f"while the operator works. For such a tracker give --option {fix}{cost} "
-        "(docs/method.md, \"The lead beyond the tracker's noise\"), or smooth the head's "
-        "poses before they come in"
+        f"{found.what}: {why}, and alpha falls while the operator works. For such a tracker "
+        f"give --option {found.fix}{cost} (docs/method.md, \"The lead beyond the tracker's "
+        f'noise"){tail}'
     ]
 
 
@@ -570,35 +671,42 @@ class AxisWatch:
 
 
 class JitterWatch:
-    """:func:`jitter_fix` for a live stream (the inference node): keeps the first ``n``
-    head quaternions (w, x, y, z) and at the ``n``-th gives its warning once, if the
-    head jitters more than ``config``'s gaze lead copes with; then it keeps nothing
-    (``done``)."""
+    """:func:`lead_noise` for a live stream (the inference node): keeps the first ``n``
+    head quaternions (w, x, y, z) and their stamps, and at the ``n``-th gives its warning
+    once, if the head jitters (or wanders) more than ``config``'s gaze lead copes with;
+    then it keeps nothing (``done``)."""
 
     def __init__(self, config: Any, n: int = 180):
         self.config, self.n = config, n
         self.done = False
         self._rows: list[tuple[float, ...]] = []
+        self._t: list[float] = []
 
-    def add(self, head: Sequence[float]) -> str | None:
-        """Take one head pose (position, then w, x, y, z); the warning when it is the
-        ``n``-th and the head jitters too much for the lead."""
+    def add(self, head: Sequence[float], t: float | None = None) -> str | None:
+        """Take one head pose (position, then w, x, y, z) and its stamp [s] (None: its
+        jitter only); the warning when it is the ``n``-th and the head's noise is more
+        than the lead copes with."""
         if self.done:
             return None
         self._rows.append(tuple(head[3:7]))
+        self._t.append(math.nan if t is None else float(t))
         if len(self._rows) < self.n:
             return None
         q = np.array(self._rows, dtype=np.float64)
-        self.done, self._rows = True, []
-        sd = head_jitter_deg(self.config.axis, q)
-        fix = jitter_fix(self.config, sd)
-        if fix is None:
+        ts = np.array(self._t, dtype=np.float64)
+        self.done, self._rows, self._t = True, [], []
+        found = lead_noise(self.config, q, None if np.isnan(ts).any() else ts)
+        if found is None:
             return None
+        give = f"the node the inference option {found.fix}"
+        advice = (
+            f"Give {give}"
+            if found.smoothed
+            else f"Smooth the head's poses at the rig, or give {give}"
+        )
         return (
-            f"over the first {self.n} samples the head's direction jitters by about {sd:.1f}° "
-            "a sample (white tracker noise; a headset's is well under 1°), which the gaze "
-            "lead reads as the start of turns away: alpha falls while the operator works. "
-            f"Smooth the head's poses at the rig, or give the node the inference option {fix} "
+            f"over the first {self.n} samples {found.what}, which the gaze lead reads as the "
+            f"start of turns away: alpha falls while the operator works. {advice} "
             '(docs/method.md, "The lead beyond the tracker\'s noise")'
         )
 

@@ -288,6 +288,29 @@ def test_a_rig_whose_head_jitters_past_the_gaze_lead_is_logged_once(caplog, sd, 
     assert bus.sent.get(topics.USER_ALPHA, 0) == 300
 
 
+def test_a_rig_whose_tracker_smooths_a_noisy_head_is_logged_once(caplog):
+    """5° of head noise through a low-pass of 0.1 s, with the recommended preset: its lead
+    follows the one-sample jitter (which reads small), so after 180 samples the node says
+    once that the head wanders over 45 ms, from the stamps, and names no lead; the
+    estimates go on."""
+    from ..conftest import smoothed_heads
+
+    bus, _ = _graph(True, NodeOptions.from_params({}))
+    head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
+    samples = [s for s, _ in steps(300)]
+    t = np.array([s.t for s in samples])
+    hq = smoothed_heads(np.array([s.head.wxyz for s in samples]), t, 5.0)
+    with caplog.at_level("WARNING", logger="adaptive_autonomy.graph"):
+        for s, q in zip(samples, hq, strict=True):
+            head.pose((*s.head.position.tolist(), *q.tolist()), s.t)
+            proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), s.t)
+    said = [r.getMessage() for r in caplog.records if "wanders" in r.getMessage()]
+    assert len(said) == 1, said
+    assert said[0].startswith("aa_user_inference: over the first 180 samples the head's")
+    assert "Give the node the inference option gaze_lead_gain=0" in said[0]
+    assert bus.sent.get(topics.USER_ALPHA, 0) == 300
+
+
 def test_the_axis_watch_names_the_axis_a_stream_looks_along():
     from adaptive_autonomy.quaternion import parse_axis, quat_from_axis_angle, quat_multiply
     from adaptive_autonomy.samples_io import AxisWatch

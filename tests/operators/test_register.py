@@ -373,6 +373,47 @@ class Jittery(Straight):
         return Sample(s.t, head, s.proxy, s.tracking, s.gripper_closed)
 
 
+@dataclass
+class Smoothed(Straight):
+    """Straight, its head turned on its yaw and pitch by 5° of noise through a low-pass of
+    0.1 s, drawn at reset on a 1 ms grid (a tracker that smooths a noisy head-pose
+    estimate: each sample near the last)."""
+
+    def reset(self, robot: RobotState, rng: np.random.Generator) -> None:
+        super().reset(robot, rng)
+        a, sd = math.exp(-0.001 / 0.1), math.radians(5.0)
+        e = rng.normal(0.0, sd, 2)
+        self._noise = []
+        for _ in range(30_000):
+            e = a * e + math.sqrt(1.0 - a * a) * rng.normal(0.0, sd, 2)
+            self._noise.append(e)
+
+    def sample(self, t: float, robot: RobotState) -> Sample:
+        s = super().sample(t, robot)
+        yaw, pitch = self._noise[min(round(t * 1000.0), len(self._noise) - 1)]
+        turn = quat_from_axis_angle((0.0, 1.0, 0.0), float(pitch))
+        side = quat_from_axis_angle((0.0, 0.0, 1.0), float(yaw))
+        head = Pose(s.head.position, quat_multiply(quat_multiply(side, s.head.wxyz), turn))
+        return Sample(s.t, head, s.proxy, s.tracking, s.gripper_closed)
+
+
+def test_a_kind_whose_tracker_smooths_its_head_is_pointed_out_before_its_study(
+    straight,
+) -> None:
+    """Slow noise of several degrees reads small from one sample to the next, so the
+    recommended preset's lead keeps it whole and reads the wander as turns: the check
+    says so and names no lead. With the lead off, or the thesis's preset, nothing."""
+    from adaptive_autonomy.presets import preset
+
+    hints = _hints_beside_straight("smoothed", Smoothed)
+    assert len(hints) == 1, hints
+    assert hints[0].startswith("operator kind 'smoothed': its head's direction wanders by about")
+    assert "give the inference option gaze_lead_gain = 0 (a study's" in hints[0]
+    off = replace(preset("recommended").inference, gaze_lead_gain=0.0)
+    for inference in (off, preset("thesis").inference):
+        assert _hints_beside_straight("smoothed", Smoothed, inference=inference) == []
+
+
 def test_a_kind_whose_head_jitters_is_pointed_out_before_its_study(straight) -> None:
     """A gaze lead counted whole reads several degrees of tracker noise a sample as turns
     away; with it, the check says so and names the option that is made for it. The
@@ -386,7 +427,9 @@ def test_a_kind_whose_head_jitters_is_pointed_out_before_its_study(straight) -> 
     assert len(hints) == 1, hints
     assert hints[0].startswith("operator kind 'jittery': its head's direction jitters by about")
     sd = float(hints[0].split("about ")[1].split("°")[0])
-    assert 2.4 <= sd <= 3.6
+    # (Under 3°: the yaw turns about the world's vertical while the head looks down at the
+    # hand, which moves its ray by less than the angle; and 1.8 s at 90 Hz is a sample.)
+    assert 2.2 <= sd <= 3.6
     assert (
         "give the inference option gaze_lead_adapt = true (a study's [recommended_inference]"
         in (hints[0])

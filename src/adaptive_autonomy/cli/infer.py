@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         if bag.recovered:
             print(f"aa infer: warning: {bag.text()}", file=sys.stderr)
         axes = axis_hints(cfg.axis, stream.head_pos, stream.head_wxyz, stream.proxy_pos)
-        jitter = jitter_hints(cfg, stream.head_wxyz)
+        jitter = jitter_hints(cfg, stream.head_wxyz, stream.t)
         for hint in (*axes, *jitter, *surface_hints(cfg, est.target[:, 2], est.status)):
             print(f"aa infer: warning: {hint}", file=sys.stderr)
         write_estimates(args.output, est, progress)

@@ -162,7 +162,7 @@ def _recordings(args: argparse.Namespace, cell: Any, base: Any, modes: list[str]
             *axis_hints(
                 base.inference.axis, recording.head_pos, recording.head_wxyz, recording.proxy_pos
             ),
-            *jitter_hints(base.inference, recording.head_wxyz),
+            *jitter_hints(base.inference, recording.head_wxyz, recording.t),
         ):
             print(f"aa sim: warning: {recording.source}: {hint}", file=sys.stderr)
         seconds = args.seconds or recording.duration + TRACE_TAIL_S

@@ -225,7 +225,7 @@ class UserInferenceNode(_Node):
             if self._axes.done:
                 self._axes = None
         if self._jitter is not None:
-            said = self._jitter.add(head)
+            said = self._jitter.add(head, t)
             if said is not None:
                 log.warning("%s: %s", self.name, said)
             if self._jitter.done:

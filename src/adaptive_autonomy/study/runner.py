@@ -83,7 +83,7 @@ def operator_hints(
     specs: Sequence[TrialSpec],
     cups: int = 1,
     seconds: float = 3.0,
-    rate_hz: float = 30.0,
+    rate_hz: float = 90.0,
     inference: Any = None,
 ) -> list[str]:
     """A check of each operator kind of a plan before its study runs: a warning for each
@@ -106,7 +106,7 @@ def operator_hints(
     phase."""
     from ..operators.base import not_a_sample, not_an_interval
     from ..presets import preset
-    from ..samples_io import axis_check, head_jitter_deg, jitter_fix, unit_hints
+    from ..samples_io import axis_check, lead_noise, unit_hints
 
     hints = []
     for kind, spec in first_of_each_kind(specs, lambda s: s).items():
@@ -139,22 +139,20 @@ def operator_hints(
         # (a model written in millimetres: the arm would chase targets kilometres away)
         for hint in unit_hints(np.arange(m.shape[0]) / rate_hz, m[:, :3]):
             hints.append(f"operator kind {kind!r}: {hint}")
-        jitter = head_jitter_deg((1.0, 0.0, 0.0), m[:, 3:7])
         lead = inference if inference is not None else preset("recommended").inference
-        fix = jitter_fix(lead, jitter)
-        if fix is not None:
-            name, value = fix.split("=")
-            hints.append(
-                f"operator kind {kind!r}: its head's direction jitters by about {jitter:.1f}° "
-                "a sample (white tracker noise; a headset's is well under 1°), which the "
-                "gaze lead reads as the start of turns away: alpha falls while it works. For"
-                f" such a kind give the inference option {name} = {value} (a study's"
-                f" [recommended_inference]; a sweep's inference.{name}; docs/method.md, "
-                '"The lead beyond the tracker\'s noise")'
-            )
-        found = axis_check((1.0, 0.0, 0.0), m[:, :3], m[:, 3:7], m[:, 7:])
+        found = lead_noise(lead, m[:, 3:7], np.arange(m.shape[0]) / rate_hz)
         if found is not None:
-            ours, best, best_deg = found
+            name, value = found.fix.split("=")
+            what = found.what.replace("the head's", "its head's", 1)
+            hints.append(
+                f"operator kind {kind!r}: {what}, which the gaze lead reads as the start of "
+                "turns away: alpha falls while it works. For such a kind give the inference"
+                f" option {name} = {value} (a study's [recommended_inference]; a sweep's"
+                f' inference.{name}; docs/method.md, "The lead beyond the tracker\'s noise")'
+            )
+        axes = axis_check((1.0, 0.0, 0.0), m[:, :3], m[:, 3:7], m[:, 7:])
+        if axes is not None:
+            ours, best, best_deg = axes
             hints.append(
                 f"operator kind {kind!r}: its head's +x axis points a median {ours:.0f}° away "
                 f"from its proxy in its first {end:.1f} s, its {best} axis {best_deg:.0f}°; "
