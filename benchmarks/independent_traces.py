@@ -20,9 +20,10 @@ so the arm holds and it scores as a sample below 0.5), and the head's noise smoo
 a camera's head-pose filter smooths it (a first-order low-pass of 0.1 s, the noise's own
 size kept: each sample's noise is then nearly the last one's, and the tracker reads
 quiet though the head's ray wanders by degrees over a tenth of a second). Each with the recommended
-preset's lead as it is, following the tracker's jitter (``gaze_lead_adapt``), and, with
-that option off, counted whole (``gaze_lead_noise`` 0), beyond twice the tracker's noise
-(2), and with no lead (``gaze_lead_gain`` 0).
+preset's lead as it is, following the tracker's jitter and wander (``gaze_lead_adapt``
+and ``gaze_lead_wander``), following the jitter alone (``gaze_lead_wander`` off), and,
+with ``gaze_lead_adapt`` off, counted whole (``gaze_lead_noise`` 0), beyond twice the
+tracker's noise (2), and with no lead (``gaze_lead_gain`` 0).
 
     .venv/bin/python benchmarks/independent_traces.py [--seed 1] [--trials 30] [--only TEXT]
 """
@@ -230,7 +231,8 @@ def main() -> None:
         read = head_jitter_deg((1.0, 0.0, 0.0), m[:, 4:8])
         fixed = replace(base, gaze_lead_adapt=False)
         for lead, cfg in (
-            ("following the jitter (the preset)", base),
+            ("following the jitter and wander (the preset)", base),
+            ("following the jitter alone", replace(base, gaze_lead_wander=False)),
             ("whole", fixed),
             ("beyond 2x the noise", replace(fixed, gaze_lead_noise=2.0)),
             ("none", replace(fixed, gaze_lead_gain=0.0)),

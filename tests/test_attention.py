@@ -130,6 +130,63 @@ def test_the_lead_reads_the_trackers_jitter_as_it_streams(sd):
     assert _jitter_read(RECOMMENDED, t, hp, hq, pp, pq) < 0.05  # a smooth head: ~0
 
 
+def _noise_read(cfg, *args) -> tuple[float, float]:
+    inf = HeadHandInference(cfg)
+    for i in range(len(args[0])):
+        inf.update(args[0][i], Pose(args[1][i], args[2][i]), Pose(args[3][i], args[4][i]))
+    return math.degrees(inf._attention.jitter), math.degrees(inf._attention.wander)
+
+
+@pytest.mark.parametrize("sd", [0.3, 1.0, 2.0, 4.0, 6.0])
+def test_the_lead_reads_the_heads_wander_over_its_span_as_it_streams(sd):
+    """``gaze_lead_wander``'s running estimate, second differences half the lead's span
+    apart: white noise of sd a sample reads as sd within 15 % (as the jitter does), with
+    a 90 deg look away and back in the stream; the same noise through a tracker's
+    low-pass of 0.1 s reads at least 1.8 times what the jitter from one sample to the
+    next reads (which the lead alone would have followed)."""
+    from adaptive_autonomy.attention import WANDER_GAIN2, lead_noise_read
+
+    from .conftest import jittered_heads, smoothed_heads
+
+    t, hp, hq, pp, pq = reach(8.0, turn_at=3.0, back_at=5.0, noise_deg=0.0)
+    _, wander = _noise_read(RECOMMENDED, t, hp, jittered_heads(hq, sd, seed=3), pp, pq)
+    assert abs(wander - sd) <= 0.15 * sd, (sd, wander)
+    jitter, wander = _noise_read(RECOMMENDED, t, hp, smoothed_heads(hq, t, sd, seed=3), pp, pq)
+    assert wander >= 1.8 * jitter, (sd, jitter, wander)
+    # the noise the lead follows: the jitter as white, the wander beyond it as smoothed
+    got = lead_noise_read(math.radians(jitter), math.radians(wander))
+    want = math.sqrt(jitter**2 + WANDER_GAIN2 * (wander**2 - jitter**2))
+    assert math.degrees(got) == pytest.approx(want, rel=1e-12)
+    assert lead_noise_read(0.02, 0.01) == 0.02  # a wander under the jitter adds nothing
+    assert _noise_read(RECOMMENDED, t, hp, hq, pp, pq)[1] < 0.1  # a smooth head: ~0
+    assert 1.41 < WANDER_GAIN2**0.5 < 1.42  # docs/method.md's 1.42
+
+
+def test_a_smoothing_trackers_wander_is_not_read_as_turns():
+    """5 deg of head noise through a tracker's low-pass of 0.1 s: each sample lies near
+    the last, so the jitter alone reads about 1.3 deg and keeps the lead whole, which
+    reads the ray's wander over 0.1 s as turns (focused samples below 0.5). Following the
+    wander too, there are none, and a 90 deg turn in 0.3 s still drops alpha below 0.5
+    within 0.15 s."""
+    from .conftest import smoothed_heads
+
+    jitter_only = replace(RECOMMENDED, gaze_lead_wander=False)
+    assert RECOMMENDED.gaze_lead_wander and RECOMMENDED.gaze_lead_adapt
+    without, with_, drops = [], [], []
+    for seed in range(4):
+        t, hp, hq, pp, pq = reach(6.0, turn_at=4.0, noise_deg=0.0, seed=seed)
+        args = (t, hp, smoothed_heads(hq, t, 5.0, seed=seed), pp, pq)
+        focused = (t > 0.5) & (t < 4.0)
+        a = np.array([e.alpha for e in stream(RECOMMENDED, *args)])
+        b = np.array([e.alpha for e in stream(jitter_only, *args)])
+        with_.append(np.mean(a[focused] < 0.5))
+        without.append(np.mean(b[focused] < 0.5))
+        drops.append(t[np.flatnonzero((t >= 4.0) & (a < 0.5))[0]] - 4.0)
+    assert np.mean(without) > 0.02, without  # the whole lead reads the wander as turns
+    assert max(with_) == 0.0, with_
+    assert max(drops) <= 0.15 + 1e-9, drops
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_a_quiet_trackers_lead_is_counted_whole_bit_for_bit(seed):
     """Below 1.5 deg a sample the adapting lead is the whole lead exactly: the same alpha,
@@ -363,10 +420,18 @@ def test_the_ray_counts_only_within_gaze_ray_m_of_the_hand():
     assert min(e.alpha for e in stream(uncapped, t, hp, hq, pp, pq)) >= 0.9
 
 
-@pytest.mark.parametrize("preset", ["thesis", "recommended"])
+@pytest.mark.parametrize("preset", ["thesis", "recommended", "smoothed head"])
 def test_streaming_and_batch_agree_for_every_preset(preset):
+    """Also with a tracker that smooths 5 deg of noise, its stamps uneven (the lead's
+    wander then reads, from steps that differ)."""
     rng = np.random.default_rng(5)
     t, hp, hq, pp, pq = reach(3.0, turn_at=1.0, back_at=2.0)
+    if preset == "smoothed head":
+        from .conftest import smoothed_heads
+
+        t = np.sort(t + rng.uniform(-0.3, 0.3, len(t)) / RATE)
+        hq = smoothed_heads(hq, t, 5.0, seed=2)
+        preset = "recommended"
     hq = hq.copy()
     bad = rng.choice(len(t), 12, replace=False)
     hq[bad[:6]] = 0.0  # rejected samples in between
@@ -403,7 +468,7 @@ def test_bad_attention_options_are_clear_errors():
                 {"gaze_lead_gain": math.inf}, {"gaze_lead_noise": -1.0},
                 {"gaze_lead_noise": math.nan}, {"gaze_ray_m": -1.0},
                 {"gaze_ray_m": math.nan}, {"gaze_lead_adapt": 1},
-                {"gaze_lead_adapt": "yes"}):  # fmt: skip
+                {"gaze_lead_adapt": "yes"}, {"gaze_lead_wander": 1}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)
 

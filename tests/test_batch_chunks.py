@@ -17,7 +17,9 @@ from adaptive_autonomy.stamps import stamp_mask
 from adaptive_autonomy.synthetic import synthetic_session
 
 
-def _arrays(seed: int, faults: bool, jitter_deg: float = 0.0) -> tuple[np.ndarray, ...]:
+def _arrays(
+    seed: int, faults: bool, jitter_deg: float = 0.0, smoothed_deg: float = 0.0
+) -> tuple[np.ndarray, ...]:
     s = synthetic_session(seed=seed, focused_s=20.0, distracted_s=20.0).samples
     t, hp, hq, pp, pq = (np.array(a, dtype=np.float64) for a in
                          (s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz))  # fmt: skip
@@ -25,6 +27,10 @@ def _arrays(seed: int, faults: bool, jitter_deg: float = 0.0) -> tuple[np.ndarra
         from .conftest import jittered_heads
 
         hq = jittered_heads(hq, jitter_deg, seed)
+    if smoothed_deg:  # a tracker that smooths its noise: gaze_lead_wander acts
+        from .conftest import smoothed_heads
+
+        hq = smoothed_heads(hq, t, smoothed_deg, seed=seed)
     if faults:
         rng = np.random.default_rng(seed)
         n = len(t)
@@ -65,11 +71,13 @@ CONFIGS = {
 
 
 @pytest.mark.parametrize("faults", [False, True])
-@pytest.mark.parametrize("name", [*CONFIGS, "recommended, a head jittering 2.2°", "4°"])
+@pytest.mark.parametrize(
+    "name", [*CONFIGS, "recommended, a head jittering 2.2°", "4°", "5° smoothed"]
+)
 def test_chunks_give_infer_batchs_numbers_bit_for_bit(name: str, faults: bool) -> None:
     cfg = CONFIGS.get(name, CONFIGS["recommended"])
     jitter = {"recommended, a head jittering 2.2°": 2.2, "4°": 4.0}.get(name, 0.0)
-    arrays = _arrays(3, faults, jitter)
+    arrays = _arrays(3, faults, jitter, 5.0 if name == "5° smoothed" else 0.0)
     whole = infer_batch(*arrays, config=cfg, engine="compiled")
     if faults:  # the faults are there: rejected samples, and a resync
         assert (whole.status & 56).astype(bool).sum() > 50

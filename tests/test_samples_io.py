@@ -535,11 +535,15 @@ def test_head_wander_reads_a_smoothing_trackers_noise_that_the_jitter_misses() -
 def test_aa_infer_warns_of_a_tracker_that_smooths_a_noisy_head(
     tmp_path, capsys, monkeypatch
 ) -> None:
-    """5° of head noise through a low-pass of 0.1 s: the recommended preset's lead, which
-    follows the jitter it reads (1-1.5°: whole), reads the wander as turns; ``aa infer``
-    says so and names no lead. 1° smoothed, the lead already off, or the thesis's preset
-    (no lead): nothing. The same from :func:`samples_io.lead_noise` itself (which needs
-    the times), and from a file read in chunks (the first chunk's poses and times)."""
+    """5° of head noise through a low-pass of 0.1 s: a lead that follows the jitter it
+    reads alone (1-1.5°: whole) reads the wander as turns; with the recommended preset's
+    ``gaze_lead_wander`` off, ``aa infer`` says so and names it; a fixed lead is told to
+    follow the jitter (and so the wander), or, without ``gaze_lead_wander``, to go. The
+    preset as it is, 1° smoothed, the lead already off, or the thesis's preset (no lead):
+    nothing. The same from :func:`samples_io.lead_noise` itself (which needs the times),
+    and from a file read in chunks (the first chunk's poses and times)."""
+    from dataclasses import replace
+
     from adaptive_autonomy.cli import main
     from adaptive_autonomy.presets import preset
     from adaptive_autonomy.samples_io import lead_noise
@@ -557,26 +561,33 @@ def test_aa_infer_warns_of_a_tracker_that_smooths_a_noisy_head(
         assert main(["infer", str(tmp_path / f"{sd}.csv"), "-o", out, *more]) == 0
         return capsys.readouterr().err
 
-    err = warned(5.0)
+    err = warned(5.0, "--option", "gaze_lead_wander=false")
     assert "aa infer: warning: the head's direction wanders by about" in err
     assert "a tracker that smooths noisy poses" in err
-    assert "give --option gaze_lead_gain=0 (no lead: alpha falls about 70 ms later)" in err
+    assert "give --option gaze_lead_wander=true (docs/method.md" in err
     assert "smooth the head's poses" not in err  # (smoothing is what hides it)
-    for sd, more in ((1.0, ()), (5.0, ("--option", "gaze_lead_gain=0")),
+    err = warned(5.0, "--option", "gaze_lead_adapt=false")
+    assert "give --option gaze_lead_adapt=true (docs/method.md" in err
+    err = warned(5.0, "--option", "gaze_lead_adapt=false", "--option", "gaze_lead_wander=false")
+    assert "give --option gaze_lead_gain=0 (no lead: alpha falls about 70 ms later)" in err
+    for sd, more in ((5.0, ()), (1.0, ("--option", "gaze_lead_wander=false")),
+                     (5.0, ("--option", "gaze_lead_gain=0")),
                      (5.0, ("--preset", "thesis"))):  # fmt: skip
         assert "warning" not in warned(sd, *more), (sd, more)
     mm = m.copy()
     mm[:, 4:8] = smoothed_heads(m[:, 4:8], m[:, 0], 5.0)
-    found = lead_noise(preset("recommended").inference, mm[:, 4:8], mm[:, 0])
-    assert found is not None and found.smoothed and found.fix == "gaze_lead_gain=0"
-    assert lead_noise(preset("recommended").inference, mm[:, 4:8]) is None  # no times
+    jitter_only = replace(preset("recommended").inference, gaze_lead_wander=False)
+    found = lead_noise(jitter_only, mm[:, 4:8], mm[:, 0])
+    assert found is not None and found.smoothed and found.fix == "gaze_lead_wander=true"
+    assert lead_noise(preset("recommended").inference, mm[:, 4:8], mm[:, 0]) is None
+    assert lead_noise(jitter_only, mm[:, 4:8]) is None  # no times
     from adaptive_autonomy import infer_io
 
     monkeypatch.setattr(infer_io, "CHUNK_ROWS", 333)  # the first chunk's poses and times
-    done = infer_io.infer_file(tmp_path / "5.0.csv", tmp_path / "c.csv",
-                               preset("recommended").inference, engine="compiled")  # fmt: skip
+    done = infer_io.infer_file(tmp_path / "5.0.csv", tmp_path / "c.csv", jitter_only,
+                               engine="compiled")  # fmt: skip
     assert done.chunked
-    assert [h for h in done.hints if "wanders by about" in h and "gaze_lead_gain=0" in h]
+    assert [h for h in done.hints if "wanders by about" in h and "gaze_lead_wander=true" in h]
 
 
 def test_aa_infer_warns_of_a_head_that_jitters_where_the_gaze_lead_reads_it(

@@ -20,6 +20,10 @@ Three parts, each a named option:
   ``gaze_lead_adapt``, the lead follows the head tracker's own jitter, read from the
   second differences of the head's direction as it streams: counted whole on a quiet
   tracker, beyond twice the RMS on a noisy one, and not at all on a very noisy one. With
+  ``gaze_lead_wander`` as well, the noise it follows also counts the head's wander over
+  the lead's span, read from second differences half the span apart: a tracker that
+  smooths its noise reads quiet from one sample to the next while its ray wanders by
+  degrees over the span, which the lead would read as turns. With
   ``gaze_return_deg``, once the score has fallen below 0.5 it is 0 while the head is
   further than that angle from where it turned from, until it is back (a distractor
   near the work, inside the cone, stays caught).
@@ -84,9 +88,27 @@ ADAPT_K_DEG = (1.5, 2.5)
 ADAPT_OFF_DEG = (3.5, 4.5)
 _K_LO, _K_HI = math.radians(ADAPT_K_DEG[0]), math.radians(ADAPT_K_DEG[1])
 _OFF_LO, _OFF_HI = math.radians(ADAPT_OFF_DEG[0]), math.radians(ADAPT_OFF_DEG[1])
+#: ``gaze_lead_wander``: the head's wander w is read as the jitter j is, but from second
+#: differences of its direction half the lead's span apart (the sample at or before half
+#: the span back, and the one at or before the whole span back, weighted for uneven
+#: steps), each scaled by its weights' norm and ``RAYLEIGH_MEAN`` so that white noise of
+#: sd s a sample reads s at either lag. Noise that a tracker has smoothed reads more at
+#: the longer lag. The lead's growth (two samples a span apart) carries white noise of s
+#: as sqrt(2) s, and noise smoothed with a time constant of the span itself (the
+#: smoothing whose wander the lead reads most: a longer one moves less over the span, a
+#: shorter one is nearly white) as sqrt(2 (1 - e^-1)) s, which reads as w = sqrt((6 - 8
+#: e^-1/2 + 2 e^-1) / 6) s: per unit of w, ``WANDER_GAIN2`` ** 0.5 = 1.42 times white's.
+#: So j counts as white noise, what w reads beyond it as smoothed, and the lead follows
+#: the white noise its growth carries as much as both do: sqrt(j^2 + WANDER_GAIN2 (w^2 -
+#: j^2)) (j alone where w is no more than j).
+RAYLEIGH_MEAN = math.sqrt(math.pi / 2.0)
+WANDER_GAIN2 = (1.0 - math.exp(-1.0)) * 6.0 / (6.0 - 8.0 * math.exp(-0.5) + 2.0 * math.exp(-1.0))
 #: The same constants in one array, for the compiled engine: JITTER_MEAN, JITTER_CAP,
-#: JITTER_FLOOR, ADAPT_K and the two ramps' ends in radians.
-ADAPT_CONSTANTS = (JITTER_MEAN, JITTER_CAP, JITTER_FLOOR, ADAPT_K, _K_LO, _K_HI, _OFF_LO, _OFF_HI)
+#: JITTER_FLOOR, ADAPT_K, the two ramps' ends in radians, RAYLEIGH_MEAN and WANDER_GAIN2.
+ADAPT_CONSTANTS = (
+    JITTER_MEAN, JITTER_CAP, JITTER_FLOOR, ADAPT_K, _K_LO, _K_HI, _OFF_LO, _OFF_HI,
+    RAYLEIGH_MEAN, WANDER_GAIN2,
+)  # fmt: skip
 #: ``surface``: how far below the work surface an inferred target still pulls the arm at
 #: all, [m] (the pull fades linearly from the surface down to here). A cup's centre
 #: stands a few centimetres over the table, and the inferred target scatters by about as
@@ -114,6 +136,7 @@ class AttentionParams:
     surface: float = -math.inf
     ret: float = 0.0
     adapt: bool = False
+    wander: bool = False
 
     @property
     def plain(self) -> bool:
@@ -169,6 +192,28 @@ def adapted_lead(jitter: float, lead_noise: float, lead_gain: float) -> tuple[fl
     )
 
 
+def capped_mean(mean: float, n: int, s: float, decay: float) -> tuple[float, int]:
+    """The running mean of ``gaze_lead_adapt``'s readings (the jitter, the wander) after
+    one more, ``s``: it counts at most ``JITTER_CAP`` times the mean (or
+    ``JITTER_FLOOR``, if that is more), with weight ``decay``, or 1/n while that is more
+    (the mean of all so far). Returns (the mean, n)."""
+    cap = JITTER_CAP * mean
+    if cap < JITTER_FLOOR:
+        cap = JITTER_FLOOR
+    n += 1
+    first = 1.0 / n
+    return mean + ((s if s < cap else cap) - mean) * (decay if decay > first else first), n
+
+
+def lead_noise_read(jitter: float, wander: float) -> float:
+    """``gaze_lead_wander``'s noise for the lead to follow, from the head's ``jitter``
+    and ``wander`` [rad a sample]: sqrt(j^2 + WANDER_GAIN2 (w^2 - j^2)), j where w <= j."""
+    extra = wander * wander - jitter * jitter
+    if extra <= 0.0:
+        return jitter
+    return math.sqrt(jitter * jitter + WANDER_GAIN2 * extra)
+
+
 def gaze_score(theta: float, cone: float, softness: float) -> float:
     """The logistic score of a gaze angle: 1 well inside the cone, 0 well outside, 0.5 on
     its edge [rad]."""
@@ -184,7 +229,8 @@ class AttentionFilter:
 
     __slots__ = (
         "_alpha", "_away_from", "_high_since", "_jitter", "_jitter_n", "_kept", "_last_raw",
-        "_noise2", "_out", "_p", "_proxies", "_recent", "_t", "_trusted", "_v1", "_v2",
+        "_noise2", "_out", "_p", "_proxies", "_recent", "_seen", "_t", "_trusted", "_v1",
+        "_v2", "_wander", "_wander_n",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -208,12 +254,21 @@ class AttentionFilter:
         self._jitter_n = 0  # ... from this many second differences
         self._v1: tuple[float, float, float] | None = None  # the last two head directions
         self._v2: tuple[float, float, float] | None = None
+        self._seen: deque[tuple[float, float, float, float]] = deque()  # with ``wander``
+        self._wander = 0.0  # ... the head's wander, [rad a sample]
+        self._wander_n = 0  # ... from this many second differences
 
     @property
     def jitter(self) -> float:
         """With ``gaze_lead_adapt``: the head tracker's jitter read so far, [rad a
         sample] (0 before three accepted samples)."""
         return self._jitter
+
+    @property
+    def wander(self) -> float:
+        """With ``gaze_lead_wander``: the head's wander read so far, [rad a sample] (0
+        before a lead's span of accepted samples)."""
+        return self._wander
 
     def step(
         self,
@@ -253,8 +308,13 @@ class AttentionFilter:
                 if p.adapt:
                     if head is not None:
                         self._read_jitter(head, decay)
-                    if self._jitter > _K_LO:  # (below, the lead as set)
-                        k, gain = adapted_lead(self._jitter, k, gain)
+                        if p.wander:
+                            self._read_wander(t, head, decay)
+                    noise = self._jitter
+                    if p.wander:
+                        noise = lead_noise_read(noise, self._wander)
+                    if noise > _K_LO:  # (below, the lead as set)
+                        k, gain = adapted_lead(noise, k, gain)
                 grown = self._beyond_noise(grown, dt, k, decay)
             ahead = theta + gain * grown if grown > 0.0 else theta
             score = gaze_score(ahead, p.cone, p.softness)
@@ -332,15 +392,39 @@ class AttentionFilter:
             dy = (y - 2.0 * y1) + y2
             dz = (z - 2.0 * z1) + z2
             s = math.sqrt(dx * dx + dy * dy + dz * dz) / JITTER_MEAN
-            j = self._jitter
-            cap = JITTER_CAP * j
-            if cap < JITTER_FLOOR:
-                cap = JITTER_FLOOR
-            n = self._jitter_n + 1
-            first = 1.0 / n
-            self._jitter = j + ((s if s < cap else cap) - j) * (decay if decay > first else first)
-            self._jitter_n = n
+            self._jitter, self._jitter_n = capped_mean(self._jitter, self._jitter_n, s, decay)
         self._v2, self._v1 = v1, v
+
+    def _read_wander(self, t: float, v: tuple[float, float, float], decay: float) -> None:
+        """``wander``: ``v`` at ``t`` joins the span's directions; once they reach a lead's
+        span back, the second difference between v, the latest direction at or before half
+        the span back (a) and the latest at or before the whole span back (b) joins the
+        wander's running mean as the jitter's does: (v - a) - (a - b) r, r the ratio of
+        their steps, over its weights' norm sqrt(1 + (1 + r)^2 + r^2) and RAYLEIGH_MEAN."""
+        span = self._p.lead_s
+        seen = self._seen
+        seen.append((t, v[0], v[1], v[2]))
+        back = t - span
+        while len(seen) > 1 and seen[1][0] <= back:
+            seen.popleft()
+        tb, bx, by, bz = seen[0]
+        if tb > back:
+            return
+        half = t - 0.5 * span
+        ta, ax, ay, az = tb, bx, by, bz
+        for e in seen:
+            if e[0] > half:
+                break
+            ta, ax, ay, az = e
+        if ta <= tb or ta >= t:  # (no sample between: too slow a stream for this span)
+            return
+        r = (t - ta) / (ta - tb)
+        dx = (v[0] - ax) - (ax - bx) * r
+        dy = (v[1] - ay) - (ay - by) * r
+        dz = (v[2] - az) - (az - bz) * r
+        norm = math.sqrt(1.0 + (1.0 + r) * (1.0 + r) + r * r) * RAYLEIGH_MEAN
+        s = math.sqrt(dx * dx + dy * dy + dz * dz) / norm
+        self._wander, self._wander_n = capped_mean(self._wander, self._wander_n, s, decay)
 
     def _motion(self, t: float, proxy: tuple[float, float, float]) -> float:
         """How much the proxy moves: its speed over ``gaze_lead_s`` over ``still_mps``,

@@ -22,7 +22,15 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from .attention import ADAPT_CONSTANTS, LOW, NOISE_CAP, NOISE_FLOOR, NOISE_TAU_S, SURFACE_FADE_M
+from .attention import (
+    ADAPT_CONSTANTS,
+    LOW,
+    NOISE_CAP,
+    NOISE_FLOOR,
+    NOISE_TAU_S,
+    SURFACE_FADE_M,
+    capped_mean,
+)
 from .batch import BatchEstimate
 from .batch_compiled import _JIT, _forward, _largest_window, _unit, finish_kernel, lines_kernel
 from .config import WINDOW_BLOCK, InferenceConfig
@@ -193,12 +201,16 @@ def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma,
             count[i] = np.int64(lastv[16])
 
 
+#: ``attention.capped_mean`` itself, compiled (n a float here): one rule for both forms.
+_capped_mean = numba.njit(inline="always", **_JIT)(capped_mean)
+
+
 @numba.njit(**_JIT)
 def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
     rec, kept, pr, heads, ray_m, quat, along, lead_noise, noise_tau, noise_cap, noise_floor,
-    agree_m, dd, surface, fade, ret, adapt, ac,
+    agree_m, dd, surface, fade, ret, adapt, ac, wander, hw,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
@@ -217,9 +229,13 @@ def attention_chunk(
     back at ``low`` and the angle no longer grows. ``adapt``: the lead follows the head's
     jitter (``attention.AttentionFilter._read_jitter`` and ``adapted_lead``, the
     constants ``ac`` = ``attention.ADAPT_CONSTANTS``), its running mean, count and the
-    last two head directions in ``sc[14:23]``."""
+    last two head directions in ``sc[14:23]``. ``wander`` (with ``adapt``): it also
+    follows the head's wander (``AttentionFilter._read_wander`` and ``lead_noise_read``),
+    whose running mean and count are ``sc[23:25]`` and whose window of (t, head xyz) is
+    ``hw``, with its (head, tail) in ``heads[6:8]``."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
+    wh, wt = heads[6], heads[7]
     prev_t, state, high_since = sc[0], sc[1], sc[2]
     has_trusted = sc[3] != 0.0
     trx, try_, trz = sc[4], sc[5], sc[6]
@@ -230,8 +246,10 @@ def attention_chunk(
     out = sc[13] != 0.0
     jitter, jitter_n = sc[14], sc[15]
     v1x, v1y, v1z, v2x, v2y, v2z, nv = sc[16], sc[17], sc[18], sc[19], sc[20], sc[21], sc[22]
-    j_mean, j_cap, j_floor, a_k = ac[0], ac[1], ac[2], ac[3]
+    wv, wn = sc[23], sc[24]
+    j_mean, a_k = ac[0], ac[3]  # (ac[1:3], the running means' cap: in _capped_mean)
     k_lo, k_hi, off_lo, off_hi = ac[4], ac[5], ac[6], ac[7]
+    rayleigh, w_gain2 = ac[8], ac[9]
     for i in range(n):
         if not accepted[i]:
             if has_last:
@@ -274,21 +292,44 @@ def attention_chunk(
                         dy = (vy - 2.0 * v1y) + v2y
                         dz = (vz - 2.0 * v1z) + v2z
                         s2 = math.sqrt(dx * dx + dy * dy + dz * dz) / j_mean
-                        jcap = j_cap * jitter
-                        if jcap < j_floor:
-                            jcap = j_floor
-                        jitter_n += 1.0
-                        wj = decay if decay > 1.0 / jitter_n else 1.0 / jitter_n
-                        jitter = jitter + ((s2 if s2 < jcap else jcap) - jitter) * wj
+                        jitter, jitter_n = _capped_mean(jitter, jitter_n, s2, decay)
                     v2x, v2y, v2z, v1x, v1y, v1z = v1x, v1y, v1z, vx, vy, vz
                     nv = nv + 1.0 if nv < 2.0 else 2.0
-                    if jitter > k_lo:  # (below, the lead as set)
-                        r = 1.0 if jitter >= k_hi else (jitter - k_lo) / (k_hi - k_lo)
+                    noise = jitter
+                    if wander:
+                        hw[wt, 0], hw[wt, 1], hw[wt, 2], hw[wt, 3] = t, vx, vy, vz
+                        wt += 1
+                        back = t - lead_s
+                        while wt - wh > 1 and hw[wh + 1, 0] <= back:
+                            wh += 1
+                        tb = hw[wh, 0]
+                        if tb <= back:
+                            half = t - 0.5 * lead_s
+                            ia = wh
+                            for jj in range(wh + 1, wt):
+                                if hw[jj, 0] > half:
+                                    break
+                                ia = jj
+                            ta = hw[ia, 0]
+                            if ta > tb and ta < t:
+                                rr = (t - ta) / (ta - tb)
+                                ax_, ay_, az_ = hw[ia, 1], hw[ia, 2], hw[ia, 3]
+                                dx = (vx - ax_) - (ax_ - hw[wh, 1]) * rr
+                                dy = (vy - ay_) - (ay_ - hw[wh, 2]) * rr
+                                dz = (vz - az_) - (az_ - hw[wh, 3]) * rr
+                                norm = math.sqrt(1.0 + (1.0 + rr) * (1.0 + rr) + rr * rr) * rayleigh
+                                s3 = math.sqrt(dx * dx + dy * dy + dz * dz) / norm
+                                wv, wn = _capped_mean(wv, wn, s3, decay)
+                        extra = wv * wv - jitter * jitter
+                        if extra > 0.0:
+                            noise = math.sqrt(jitter * jitter + w_gain2 * extra)
+                    if noise > k_lo:  # (below, the lead as set)
+                        r = 1.0 if noise >= k_hi else (noise - k_lo) / (k_hi - k_lo)
                         ka = a_k * r
                         if ka > kk:
                             kk = ka
-                        if jitter > off_lo:
-                            off = 1.0 if jitter >= off_hi else (jitter - off_lo) / (off_hi - off_lo)
+                        if noise > off_lo:
+                            off = 1.0 if noise >= off_hi else (noise - off_lo) / (off_hi - off_lo)
                             gain = lead_gain * (1.0 - off)
                 nu2 = noise2
                 if dt < np.inf:
@@ -372,7 +413,9 @@ def attention_chunk(
     sc[13] = 1.0 if out else 0.0
     sc[14], sc[15] = jitter, jitter_n
     sc[16], sc[17], sc[18], sc[19], sc[20], sc[21], sc[22] = v1x, v1y, v1z, v2x, v2y, v2z, nv
+    sc[23], sc[24] = wv, wn
     heads[0], heads[1], heads[2], heads[3], heads[4], heads[5] = rh, rt, kh, kt, ph, pt
+    heads[6], heads[7] = wh, wt
 
 
 class _Stream:
@@ -396,11 +439,12 @@ class _Stream:
         self.has_last = np.zeros(1, dtype=np.bool_)
         self.sc = np.array(
             [-np.inf, np.nan, -np.inf, 0, 0, 0, 0, 0, 0, 0, 0, NOISE_FLOOR**2, np.nan, 0]
-            + [0.0] * 9,
+            + [0.0] * 11,
             dtype=np.float64,
         )
         self.rec, self.kept, self.pr = np.empty((0, 2)), np.empty((0, 4)), np.empty((0, 4))
-        self.lead = np.zeros(6, dtype=np.int64)
+        self.hw = np.empty((0, 4))
+        self.lead = np.zeros(8, dtype=np.int64)
 
 
 def infer_chunks(
@@ -516,14 +560,16 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         return est
     accepted = (geo & REJECTED) == 0
     # The lead windows: the entries carried in, then room for this piece's.
-    r0, r1, k0, k1, p0, p1 = s.lead.tolist()
+    r0, r1, k0, k1, p0, p1, w0, w1 = s.lead.tolist()
     rec = np.empty((r1 - r0 + n + 1, 2))
     rec[: r1 - r0] = s.rec[r0:r1]
     kept = np.empty((k1 - k0 + n + 1, 4))
     kept[: k1 - k0] = s.kept[k0:k1]
     pr = np.empty((p1 - p0 + n + 1, 4))
     pr[: p1 - p0] = s.pr[p0:p1]
-    heads = np.array([0, r1 - r0, 0, k1 - k0, 0, p1 - p0], dtype=np.int64)
+    hw = np.empty((w1 - w0 + n + 1, 4))
+    hw[: w1 - w0] = s.hw[w0:w1]
+    heads = np.array([0, r1 - r0, 0, k1 - k0, 0, p1 - p0, 0, w1 - w0], dtype=np.int64)
 
     # In place: the pass reads a row's thesis alpha before it writes that row, and never
     # reads the rubber targets it writes.
@@ -535,6 +581,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray_m, quat, along,
         params.lead_noise, NOISE_TAU_S, NOISE_CAP, NOISE_FLOOR, params.agree_m, dist,
         params.surface, SURFACE_FADE_M, params.ret, params.adapt, _ADAPT,
+        params.adapt and params.wander, hw,
     )  # fmt: skip
-    s.rec, s.kept, s.pr, s.lead = rec, kept, pr, heads
+    s.rec, s.kept, s.pr, s.hw, s.lead = rec, kept, pr, hw, heads
     return est

@@ -29,6 +29,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "gaze_lead_s": 0.1,
         "gaze_lead_gain": 2.0,
         "gaze_lead_adapt": True,
+        "gaze_lead_wander": True,
         "gaze_ray_m": 1.0,
         "gaze_return_deg": 15.0,
         "release_s": 0.25,
@@ -87,6 +88,16 @@ class InferenceConfig:
             deg the gain ``gaze_lead_gain`` fades to 0 (a tracker that noisy has no lead
             worth reading). ``gaze_lead_noise``, when set, is the least k. False
             (thesis): the lead as set.
+        gaze_lead_wander: With ``gaze_lead_adapt``, the noise the lead follows also
+            counts the head's wander over the lead's span: the same running mean of
+            second differences, taken half of ``gaze_lead_s`` apart (white noise reads
+            the same at either lag; a tracker that smooths its noise reads quiet from one
+            sample to the next while its ray wanders over the span). The lead follows
+            sqrt(j^2 + 2.01 (w^2 - j^2)), j the jitter and w the wander (j where w <= j):
+            what w reads beyond j counts as noise smoothed over the span, which the
+            lead's growth carries 1.42 times as much of as white noise that reads the
+            same (docs/method.md). False (thesis): the jitter alone. Without
+            ``gaze_lead_adapt`` it does nothing.
         gaze_ray_m: When > 0, the gaze angle is the smaller of the angles to the proxy
             and to the point of the proxy's forward ray, within this distance of the
             proxy, nearest the head's ray: the head counts as on the work when it looks
@@ -148,6 +159,7 @@ class InferenceConfig:
     gaze_lead_gain: float = 1.0
     gaze_lead_noise: float = 0.0
     gaze_lead_adapt: bool = False
+    gaze_lead_wander: bool = False
     gaze_ray_m: float = 0.0
     gaze_return_deg: float = 0.0
     release_s: float = 0.0
@@ -202,7 +214,7 @@ class InferenceConfig:
             or self.max_samples < 1
         ):
             raise ConfigError(f"max_samples must be None or an int >= 1, got {self.max_samples!r}")
-        for name in ("rays", "gaze_lead_adapt"):
+        for name in ("rays", "gaze_lead_adapt", "gaze_lead_wander"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (0.0 <= self.parallel_tol < 1.0):
@@ -228,6 +240,7 @@ class InferenceConfig:
             ray_m=float(self.gaze_ray_m),
             lead_noise=float(self.gaze_lead_noise),
             adapt=self.gaze_lead_adapt,
+            wander=self.gaze_lead_wander,
             ret=math.radians(self.gaze_return_deg),
             agree_m=float(self.agreement_m),
             surface=-math.inf if self.surface_z is None else self.surface_z,

@@ -479,10 +479,11 @@ _SECOND_DIFF_MEDIAN = math.sqrt(6.0) * math.sqrt(2.0 * math.log(2.0))
 WANDER_LAG_S = 0.045
 #: From this much wander at that lag [deg, read as :func:`head_jitter_deg` reads white
 #: noise], while the jitter from one sample to the next reads at most 1 / ``WANDER_RATIO``
-#: of it, :func:`jitter_hints` warns of a tracker that smooths noisy poses, which the
-#: gaze lead reads as turns (benchmarks/independent_traces.py: 5° smoothed over 0.1 s
-#: reads 2.8° and 1.4°, 23 % of settled focused samples below 0.5; white noise reads the
-#: same at either lag, and the study's default operators read about 0.5° at most).
+#: of it, :func:`jitter_hints` warns of a tracker that smooths noisy poses, which a gaze
+#: lead that does not follow the wander (``gaze_lead_wander``) reads as turns
+#: (benchmarks/independent_traces.py: 5° smoothed over 0.1 s reads 2.8° and 1.4°, and 23 %
+#: of settled focused samples are below 0.5 with the jitter alone followed; white noise
+#: reads the same at either lag, and the study's default operators read 0.5° at most).
 WANDER_WARN_DEG = 2.0
 WANDER_RATIO = 1.6
 
@@ -553,14 +554,20 @@ def jitter_fix(config: Any, sd: float) -> str | None:
 def wander_fix(config: Any, sd: float, wander: float) -> str | None:
     """What to give for a head whose direction jitters by ``sd`` from one sample to the
     next but wanders by ``wander`` over :data:`WANDER_LAG_S` (:func:`head_wander_deg`),
-    [deg], under ``config``: no lead, when the wander is :data:`WANDER_WARN_DEG` or more
-    and :data:`WANDER_RATIO` times the jitter (a tracker that smooths noisy poses, which
-    the lead reads as turns whether it follows the jitter or counts it beyond its noise);
-    None otherwise, or for NaN."""
+    [deg], under ``config``, when the wander is :data:`WANDER_WARN_DEG` or more and
+    :data:`WANDER_RATIO` times the jitter (a tracker that smooths noisy poses, which a
+    lead that follows the jitter alone, or counts it beyond its noise, reads as turns):
+    ``gaze_lead_wander=true`` where the lead follows the jitter
+    (``gaze_lead_adapt``) but not the wander, ``gaze_lead_adapt=true`` where the lead is
+    fixed and ``gaze_lead_wander`` is on, else no lead. None where the lead follows the
+    wander already (the recommended preset), there is no lead, or for NaN."""
     if not _has_lead(config):
         return None
-    smooth = wander >= WANDER_WARN_DEG and wander >= WANDER_RATIO * sd
-    return "gaze_lead_gain=0" if smooth else None
+    if not (wander >= WANDER_WARN_DEG and wander >= WANDER_RATIO * sd):
+        return None
+    if config.gaze_lead_adapt:
+        return None if config.gaze_lead_wander else "gaze_lead_wander=true"
+    return "gaze_lead_adapt=true" if config.gaze_lead_wander else "gaze_lead_gain=0"
 
 
 def _has_lead(config: Any) -> bool:
@@ -628,9 +635,7 @@ def jitter_hints(config: Any, head_wxyz: FloatArray, t: FloatArray | None = None
             f"jitter of {JITTER_LEAD_DEG:g}° and more as the start of turns away"
         )
         tail = ", or smooth the head's poses before they come in"
-    cost = (
-        "" if found.fix == "gaze_lead_adapt=true" else " (no lead: alpha falls about 70 ms later)"
-    )
+    cost = " (no lead: alpha falls about 70 ms later)" if found.fix == "gaze_lead_gain=0" else ""
     return [
         f"{found.what}: {why}, and alpha falls while the operator works. For such a tracker "
         f"give --option {found.fix}{cost} (docs/method.md, \"The lead beyond the tracker's "

@@ -288,14 +288,16 @@ def test_a_rig_whose_head_jitters_past_the_gaze_lead_is_logged_once(caplog, sd, 
     assert bus.sent.get(topics.USER_ALPHA, 0) == 300
 
 
-def test_a_rig_whose_tracker_smooths_a_noisy_head_is_logged_once(caplog):
-    """5° of head noise through a low-pass of 0.1 s, with the recommended preset: its lead
-    follows the one-sample jitter (which reads small), so after 180 samples the node says
-    once that the head wanders over 45 ms, from the stamps, and names no lead; the
-    estimates go on."""
+@pytest.mark.parametrize("wander", [False, True])
+def test_a_rig_whose_tracker_smooths_a_noisy_head_is_logged_once(caplog, wander):
+    """5° of head noise through a low-pass of 0.1 s, with the recommended preset but its
+    lead following the one-sample jitter alone (which reads small): after 180 samples the
+    node says once that the head wanders over 45 ms, from the stamps, and names the
+    option that follows it; the estimates go on. With the preset as it is
+    (``gaze_lead_wander``), nothing."""
     from ..conftest import smoothed_heads
 
-    bus, _ = _graph(True, NodeOptions.from_params({}))
+    bus, _ = _graph(True, NodeOptions.from_params({} if wander else {"gaze_lead_wander": False}))
     head, proxy = bus.publisher(topics.HEAD), bus.publisher(topics.PROXY)
     samples = [s for s, _ in steps(300)]
     t = np.array([s.t for s in samples])
@@ -305,9 +307,12 @@ def test_a_rig_whose_tracker_smooths_a_noisy_head_is_logged_once(caplog):
             head.pose((*s.head.position.tolist(), *q.tolist()), s.t)
             proxy.pose((*s.proxy.position.tolist(), *s.proxy.wxyz.tolist()), s.t)
     said = [r.getMessage() for r in caplog.records if "wanders" in r.getMessage()]
-    assert len(said) == 1, said
-    assert said[0].startswith("aa_user_inference: over the first 180 samples the head's")
-    assert "Give the node the inference option gaze_lead_gain=0" in said[0]
+    if wander:
+        assert said == []
+    else:
+        assert len(said) == 1, said
+        assert said[0].startswith("aa_user_inference: over the first 180 samples the head's")
+        assert "Give the node the inference option gaze_lead_wander=true" in said[0]
     assert bus.sent.get(topics.USER_ALPHA, 0) == 300
 
 

@@ -400,17 +400,20 @@ class Smoothed(Straight):
 def test_a_kind_whose_tracker_smooths_its_head_is_pointed_out_before_its_study(
     straight,
 ) -> None:
-    """Slow noise of several degrees reads small from one sample to the next, so the
-    recommended preset's lead keeps it whole and reads the wander as turns: the check
-    says so and names no lead. With the lead off, or the thesis's preset, nothing."""
+    """Slow noise of several degrees reads small from one sample to the next, so a lead
+    that follows the jitter alone keeps it whole and reads the wander as turns: with the
+    recommended preset's ``gaze_lead_wander`` off, the check says so and names it. With
+    the preset as it is (its lead follows the wander), the lead off, or the thesis's
+    preset, nothing."""
     from adaptive_autonomy.presets import preset
 
-    hints = _hints_beside_straight("smoothed", Smoothed)
+    jitter_only = replace(preset("recommended").inference, gaze_lead_wander=False)
+    hints = _hints_beside_straight("smoothed", Smoothed, inference=jitter_only)
     assert len(hints) == 1, hints
     assert hints[0].startswith("operator kind 'smoothed': its head's direction wanders by about")
-    assert "give the inference option gaze_lead_gain = 0 (a study's" in hints[0]
+    assert "give the inference option gaze_lead_wander = true (a study's" in hints[0]
     off = replace(preset("recommended").inference, gaze_lead_gain=0.0)
-    for inference in (off, preset("thesis").inference):
+    for inference in (None, off, preset("thesis").inference):
         assert _hints_beside_straight("smoothed", Smoothed, inference=inference) == []
 
 

@@ -296,7 +296,8 @@ def test_aa_sim_trace_warns_of_a_head_that_jitters(tmp_path: Path) -> None:
     """The same recording with 3° of white noise a sample on the head's yaw and pitch
     (a camera's head-pose estimate): a lead counted whole would read it as turns away,
     and aa sim says so, naming the option made for it; the recommended preset's lead,
-    which follows the jitter, gets no warning; but 5° smoothed by the tracker does."""
+    which follows the jitter, gets no warning; nor does 5° smoothed by the tracker, whose
+    wander it follows too, but for a lead that follows the jitter alone."""
     from adaptive_autonomy.samples_io import read_samples, write_samples
 
     from ..conftest import jittered_heads, smoothed_heads
@@ -313,13 +314,17 @@ def test_aa_sim_trace_warns_of_a_head_that_jitters(tmp_path: Path) -> None:
     out = _aa(*run, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "jitters" not in out.stderr
-    # 5° through a low-pass of 0.1 s (a tracker that smooths it): the preset's lead keeps
-    # the small jitter it reads whole, so aa sim names no lead.
+    # 5° through a low-pass of 0.1 s (a tracker that smooths it): a lead that follows
+    # the small jitter alone keeps it whole, so aa sim names the option that follows the
+    # wander; the preset has it on.
     s = read_samples(tmp_path / "away.csv")
     s.head_wxyz[:] = smoothed_heads(s.head_wxyz, s.t, 5.0, seed=1)
     write_samples(tmp_path / "smoothed.csv", s)
     run = ("sim", "--trace", "smoothed.csv", "--mode", "D", "--cup", f"{cup[0]},{cup[1]}")
-    out = _aa(*run, cwd=tmp_path)
+    out = _aa(*run, "--option", "gaze_lead_wander=false", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "aa sim: warning: smoothed.csv: the head's direction wanders by about" in out.stderr
-    assert "--option gaze_lead_gain=0" in out.stderr
+    assert "--option gaze_lead_wander=true" in out.stderr
+    out = _aa(*run, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "wanders" not in out.stderr
