@@ -137,20 +137,23 @@ def bench_streaming(n: int, n_base: int) -> dict[str, float]:
 
 
 def bench_recommended(n: int) -> dict[str, float]:
-    """The recommended preset's streaming update with and without ``gaze_lead_adapt``
-    (the lead that reads the head's jitter), interleaved in 5 rounds: medians [us]."""
+    """The recommended preset's streaming update as it is, without ``gaze_lead_wander``
+    (the lead that also reads the head's wander) and without ``gaze_lead_adapt`` (the
+    lead that reads the head's jitter, and so the wander), interleaved in 5 rounds:
+    medians [us]."""
     from dataclasses import replace
 
     from adaptive_autonomy.config import InferenceConfig
 
     items = poses(session_of(n))
     on = InferenceConfig.preset("recommended")
+    jitter = replace(on, gaze_lead_wander=False)
     off = replace(on, gaze_lead_adapt=False)
-    lat: dict[str, list[int]] = {"on": [], "off": []}
+    lat: dict[str, list[int]] = {"on": [], "jitter": [], "off": []}
     per = n // 5
     for r in range(5):
         chunk = items[r * per : (r + 1) * per]
-        for name, cfg in (("off", off), ("on", on)):
+        for name, cfg in (("off", off), ("jitter", jitter), ("on", on)):
             lat[name] += latencies(HeadHandInference(cfg).update, chunk)
     return {name: pct(v, 50) for name, v in lat.items()}
 
@@ -219,7 +222,13 @@ def main(argv: list[str] | None = None) -> int:
     rows += [
         ("Streaming update, recommended preset, median", f"{rec['on']:.2f} µs", "", ""),
         (
-            "The same without gaze_lead_adapt (its cost)",
+            "The same without gaze_lead_wander (its cost)",
+            f"{rec['jitter']:.2f} µs ({rec['on'] - rec['jitter']:+.2f} µs)",
+            "",
+            "",
+        ),
+        (
+            "The same without gaze_lead_adapt (its cost, with the wander's)",
             f"{rec['off']:.2f} µs ({rec['on'] - rec['off']:+.2f} µs)",
             "",
             "",

@@ -228,9 +228,9 @@ class AttentionFilter:
     trusted target."""
 
     __slots__ = (
-        "_alpha", "_away_from", "_high_since", "_jitter", "_jitter_n", "_kept", "_last_raw",
-        "_noise2", "_out", "_p", "_proxies", "_recent", "_seen", "_t", "_trusted", "_v1",
-        "_v2", "_wander", "_wander_n",
+        "_alpha", "_away_from", "_half", "_high_since", "_jitter", "_jitter_n", "_kept",
+        "_last_raw", "_noise2", "_out", "_p", "_proxies", "_recent", "_seen", "_t", "_trusted",
+        "_v1", "_v2", "_wander", "_wander_n",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -257,6 +257,7 @@ class AttentionFilter:
         self._seen: deque[tuple[float, float, float, float]] = deque()  # with ``wander``
         self._wander = 0.0  # ... the head's wander, [rad a sample]
         self._wander_n = 0  # ... from this many second differences
+        self._half = 0  # ... and the index in ``_seen`` of the last at or before half a span
 
     @property
     def jitter(self) -> float:
@@ -405,18 +406,21 @@ class AttentionFilter:
         seen = self._seen
         seen.append((t, v[0], v[1], v[2]))
         back = t - span
+        ia = self._half  # where a was: it only moves on, as t does
         while len(seen) > 1 and seen[1][0] <= back:
             seen.popleft()
+            ia -= 1
+        if ia < 0:
+            ia = 0
         tb, bx, by, bz = seen[0]
-        if tb > back:
-            return
-        half = t - 0.5 * span
-        ta, ax, ay, az = tb, bx, by, bz
-        for e in seen:
-            if e[0] > half:
-                break
-            ta, ax, ay, az = e
-        if ta <= tb or ta >= t:  # (no sample between: too slow a stream for this span)
+        if tb <= back:
+            half = t - 0.5 * span
+            last = len(seen) - 1
+            while ia < last and seen[ia + 1][0] <= half:
+                ia += 1
+        self._half = ia
+        ta, ax, ay, az = seen[ia]
+        if tb > back or ta <= tb or ta >= t:  # (not a span yet; or no sample between)
             return
         r = (t - ta) / (ta - tb)
         dx = (v[0] - ax) - (ax - bx) * r
