@@ -303,28 +303,24 @@ def test_aa_sim_trace_warns_of_a_head_that_jitters(tmp_path: Path) -> None:
     from ..conftest import jittered_heads, smoothed_heads
 
     cup = _moving_away_trace(tmp_path / "away.csv")
-    s = read_samples(tmp_path / "away.csv")
-    s.head_wxyz[:] = jittered_heads(s.head_wxyz, 3.0, seed=1)
-    write_samples(tmp_path / "jittery.csv", s)
-    run = ("sim", "--trace", "jittery.csv", "--mode", "D", "--cup", f"{cup[0]},{cup[1]}")
-    out = _aa(*run, "--option", "gaze_lead_adapt=false", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    assert "aa sim: warning: jittery.csv: the head's direction jitters by about" in out.stderr
-    assert "--option gaze_lead_adapt=true" in out.stderr
-    out = _aa(*run, cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    assert "jitters" not in out.stderr
-    # 5° through a low-pass of 0.1 s (a tracker that smooths it): a lead that follows
-    # the small jitter alone keeps it whole, so aa sim names the option that follows the
-    # wander; the preset has it on.
-    s = read_samples(tmp_path / "away.csv")
-    s.head_wxyz[:] = smoothed_heads(s.head_wxyz, s.t, 5.0, seed=1)
-    write_samples(tmp_path / "smoothed.csv", s)
-    run = ("sim", "--trace", "smoothed.csv", "--mode", "D", "--cup", f"{cup[0]},{cup[1]}")
-    out = _aa(*run, "--option", "gaze_lead_wander=false", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    assert "aa sim: warning: smoothed.csv: the head's direction wanders by about" in out.stderr
-    assert "--option gaze_lead_wander=true" in out.stderr
-    out = _aa(*run, cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    assert "wanders" not in out.stderr
+    # 3° of white noise, under a lead counted whole; 5° through a low-pass of 0.1 s (a
+    # tracker that smooths it), under a lead that follows the small jitter alone and so
+    # keeps it whole: aa sim names the option made for each; the preset has both on.
+    cases = (
+        ("jittery", lambda s: jittered_heads(s.head_wxyz, 3.0, seed=1), "jitters",
+         "gaze_lead_adapt"),
+        ("smoothed", lambda s: smoothed_heads(s.head_wxyz, s.t, 5.0, seed=1), "wanders",
+         "gaze_lead_wander"),
+    )  # fmt: skip
+    for name, heads, says, option in cases:
+        s = read_samples(tmp_path / "away.csv")
+        s.head_wxyz[:] = heads(s)
+        write_samples(tmp_path / f"{name}.csv", s)
+        run = ("sim", "--trace", f"{name}.csv", "--mode", "D", "--cup", f"{cup[0]},{cup[1]}")
+        out = _aa(*run, "--option", f"{option}=false", cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+        assert f"aa sim: warning: {name}.csv: the head's direction {says} by about" in out.stderr
+        assert f"--option {option}=true" in out.stderr
+        out = _aa(*run, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+        assert says not in out.stderr
