@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 from adaptive_autonomy import InferenceConfig
@@ -52,8 +53,9 @@ def test_the_study_tables_are_generated_from_the_results_they_report():
     # run, fails here (python -m adaptive_autonomy.study.doc_tables --write).
     from adaptive_autonomy.study.doc_tables import stale, tables
 
-    # the studies' eight, the sweeps over latency, faults and the distractor, the rates
-    assert len(tables()) == 12
+    # the verdict, the studies' eight, the sweeps over latency, faults and the
+    # distractor, the rates
+    assert len(tables()) == 13
     assert stale() == []
 
 
@@ -68,3 +70,35 @@ def test_a_changed_number_in_a_study_table_is_caught(tmp_path):
     end = text.index("\n", row)
     doc.write_text(text[:row] + text[row:end].replace("0.", "0.9", 1) + text[end:])
     assert stale(doc) == ["conditions"]
+
+
+def test_the_verdict_says_on_which_seed_each_goal_is_met(tmp_path):
+    # The table at the head of the results follows the summaries: a goal met on one seed
+    # only says which, one met on both says so, and the count follows.
+    import json
+    import shutil
+
+    from adaptive_autonomy.study.doc_tables import RESULTS, Results, verdict_table
+
+    for seed in ("seed-2020", "seed-2021"):
+        shutil.copytree(RESULTS / seed, tmp_path / seed)
+    summary = tmp_path / "seed-2021" / "summary.json"
+    data = json.loads(summary.read_text())
+    sg = data["variants"]["recommended"]["safety_goals"]
+    sg["goals"]["auc"].update(value=0.99, met=True)
+    sg["met"] += 1
+    summary.write_text(json.dumps(data))
+    rows = {
+        line.split(" | ")[0].lstrip("| "): line
+        for line in verdict_table(Results(tmp_path / "seed-2020"), Results(tmp_path / "seed-2021"))
+        .splitlines()[2:]
+    }  # fmt: skip
+    auc = rows["per-sample detection AUC"]
+    assert auc.endswith("| **on seed 2021 only** |") and "0.990 (0.980)" in auc
+    assert "**0.99" not in auc  # met: not bold
+    assert rows["focused completion time, I / D"].endswith("| on both seeds |")
+    real = verdict_table(Results(RESULTS / "seed-2020"), Results(RESULTS / "seed-2021"))
+    before = next(line for line in real.splitlines() if line.startswith("| goals met, the pattern"))
+    n2020, n2021, both = (int(n) for n in re.findall(r"(\d+) of 10", before))
+    after = [int(n) for n in re.findall(r"(\d+) of 10", rows["goals met, the pattern with them"])]
+    assert after == [n2020, n2021 + 1, both]  # (met on seed 2021 only: not on both)

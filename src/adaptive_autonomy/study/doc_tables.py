@@ -22,7 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .goals import goals_markdown, kinds_markdown
+from .goals import LABELS, _fixed, goal_cell, goals_markdown, kinds_markdown
 
 ROOT = Path(__file__).resolve().parents[3]
 DOC = ROOT / "docs" / "study.md"
@@ -214,6 +214,57 @@ def pattern_table(r2020: Results, r2021: Results) -> str:
     return "\n".join(lines)
 
 
+def _pattern_met(r: Results) -> int:
+    """How many of the thesis's seven pairs the study's thesis preset reproduces."""
+    return sum(same == "yes" for _, same in _pattern_cells(r))
+
+
+def verdict_table(r2020: Results, r2021: Results, variant: str = "recommended") -> str:
+    """Issue 13's goals at a glance: each goal of a variant on both reported seeds, the
+    figure, the goal it is held to and the verdict, and the thesis's pattern of pairs;
+    the last column says plainly where it is met."""
+    seeds = (("seed 2020", r2020), ("seed 2021", r2021))
+    sg = {name: r.v(variant)["safety_goals"] for name, r in seeds}
+    lines = [
+        "| goal | held to | " + " | ".join(name for name, _ in seeds) + " | met |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    first = sg["seed 2020"]["goals"]
+    met_rows = 0
+    for key, g0 in first.items():
+        cells, met = [], []
+        for name, _ in seeds:
+            g = sg[name]["goals"][key]
+            cells.append(goal_cell(key, g, 3) + f" ({_fixed(g['goal'], 3)})")
+            met.append(bool(g["met"]))
+        only = [n for (n, _), m in zip(seeds, met, strict=True) if m]
+        verdict = (
+            "on both seeds" if all(met) else "**on neither**" if not only
+            else f"**on {only[0]} only**"
+        )  # fmt: skip
+        met_rows += all(met)
+        held = "≥ 1D's rate − 0.03" if key.startswith("success_") else g0["goal_text"]
+        lines.append(f"| {LABELS.get(key, key)} | {held} | " + " | ".join(cells)
+                     + f" | {verdict} |")  # fmt: skip
+    pairs = len(THESIS_PATTERN) + 1
+    got = [_pattern_met(r) for _, r in seeds]
+    verdict = "on both seeds" if all(g == pairs for g in got) else "**on neither**" if all(
+        g < pairs for g in got) else "**on one seed only**"  # fmt: skip
+    lines.append(
+        "| the thesis's pattern of significant pairs (its preset; \"The thesis's "
+        f'conditions") | {pairs} of {pairs} | '
+        + " | ".join(f"{g} of {pairs}" if g == pairs else f"**{g} of {pairs}**" for g in got)
+        + f" | {verdict} |"
+    )
+    met_rows += all(g == pairs for g in got)
+    of = len(first) + 1
+    counts = " | ".join(
+        f"{sg[name]['met'] + (g == pairs)} of {of}" for (name, _), g in zip(seeds, got, strict=True)
+    )
+    lines.append(f"| goals met, the pattern with them | | {counts} | {met_rows} of {of} on both |")
+    return "\n".join(lines)
+
+
 def sweep_latency_table(folder: Path) -> str:
     """The sweep over latency (its summary.csv): the distracted path over D's, with its
     bootstrap 95 % interval, per mean latency, preset and mode."""
@@ -315,6 +366,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
     r21 = Results(results / "seed-2021")
     cups = Results(results / "three-cups")
     renders: dict[str, Callable[[], str]] = {
+        "verdict": lambda: verdict_table(r20, r21),
         "goals-2020": lambda: goals_markdown(r20.summary).rstrip("\n"),
         "goals-2021": lambda: goals_markdown(r21.summary).rstrip("\n"),
         "kinds-recommended": lambda: kinds_markdown(r20.summary, "recommended").rstrip("\n"),
