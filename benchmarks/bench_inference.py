@@ -29,6 +29,9 @@ from adaptive_autonomy.batch import compiled_available
 from adaptive_autonomy.samples_io import SampleArrays
 from adaptive_autonomy.synthetic import synthetic_session
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import perf_goals
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -285,7 +288,7 @@ def write_block(name: str, note: str, rows) -> None:
         text = text[: text.index(start)] + block + text[text.index(end) + len(end) :]
     else:
         text = (text.rstrip() + "\n\n" + block + "\n") if text else block + "\n"
-    path.write_text(text)
+    path.write_text(perf_goals.refresh(text))  # the goals at a glance, from every block
     print(f"wrote {path.relative_to(ROOT)}", file=sys.stderr)
 
 

@@ -102,3 +102,36 @@ def test_the_verdict_says_on_which_seed_each_goal_is_met(tmp_path):
     n2020, n2021, both = (int(n) for n in re.findall(r"(\d+) of 10", before))
     after = [int(n) for n in re.findall(r"(\d+) of 10", rows["goals met, the pattern with them"])]
     assert after == [n2020, n2021 + 1, both]  # (met on seed 2021 only: not on both)
+
+
+def _perf_goals():  # the benchmarks' own helper (benchmarks/ is not a package)
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "perf_goals", ROOT / "benchmarks" / "perf_goals.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_performance_md_lists_every_goal_of_its_blocks_at_its_head():
+    # The table at the head of docs/performance.md is the rendering of the benchmarks'
+    # blocks below it (each benchmark refreshes it as it writes its block).
+    perf_goals = _perf_goals()
+    text = (ROOT / "docs" / "performance.md").read_text()
+    assert perf_goals.refresh(text) == text, "run .venv/bin/python benchmarks/perf_goals.py"
+    rows = perf_goals.goal_rows(text)
+    names = {r[0] for r in rows}
+    assert {"bench_inference", "bench_sim", "bench_study"} <= names and "goals" not in names
+    # a verdict that changes in a block changes the head's table and its count
+    line = next(ln for ln in text.splitlines() if ln.startswith("| Streaming update, median"))
+    assert line.endswith("| met |")
+    changed = text.replace(line, line[: -len("| met |")] + "| NOT met |")
+    table = perf_goals.goals_table(changed)
+    met = sum(r[5] == "met" for r in rows)
+    assert f"**{met - 1} of {len(rows)} met**" in table
+    row = next(ln for ln in table.splitlines() if "| Streaming update, median |" in ln)
+    assert row.startswith("| `bench_inference` (") and row.endswith("| **NOT met** |")
+    assert perf_goals.refresh(changed) != changed
