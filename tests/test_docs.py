@@ -53,9 +53,9 @@ def test_the_study_tables_are_generated_from_the_results_they_report():
     # run, fails here (python -m adaptive_autonomy.study.doc_tables --write).
     from adaptive_autonomy.study.doc_tables import stale, tables
 
-    # the verdict, the studies' eight, the sweeps over latency, faults and the
+    # the verdict, the studies' nine, the sweeps over latency, faults and the
     # distractor, the rates
-    assert len(tables()) == 13
+    assert len(tables()) == 14
     assert stale() == []
 
 

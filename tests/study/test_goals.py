@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from adaptive_autonomy.study.goals import (
+    goal_cell,
     goals,
     goals_markdown,
     kinds_markdown,
@@ -168,3 +169,19 @@ def test_the_report_keeps_every_cell_of_the_goals_table_in_its_column():
     assert _markdown_table("| a | b |\n| --- | --- |\n| x \\| y | |") == (
         "<table><tr><th>a</th><th>b</th></tr><tr><td>x | y</td><td></td></tr></table>"
     )
+
+
+def test_a_cell_without_a_value_says_never_or_nothing_to_judge():
+    # No value is a miss only where there was something to judge: a drop with turns but
+    # alpha never falling is "never" (bold); a kind with no trial of a condition is "-".
+    never = {"value": None, "goal": 0.15, "met": False, "trials": 5, "detected": 0}
+    assert goal_cell("alpha_drop_after_turn_s", never) == "**never**"
+    none = {"value": None, "goal": 0.15, "met": False, "trials": 0, "detected": 0}
+    assert goal_cell("alpha_drop_after_turn_s", none) == "-"
+    assert (
+        goal_cell("focused_time_I_over_D", {"value": math.nan, "goal": 1.05, "met": False}) == "-"
+    )
+    assert (
+        goal_cell("focused_time_I_over_D", {"value": 1.2, "goal": 1.05, "met": False}) == "**1.20**"
+    )
+    assert goal_cell("focused_false_alarms", {"value": 0.001, "goal": 0.02, "met": True}) == "0.1 %"

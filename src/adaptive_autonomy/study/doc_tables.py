@@ -371,6 +371,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
         "goals-2021": lambda: goals_markdown(r21.summary).rstrip("\n"),
         "kinds-recommended": lambda: kinds_markdown(r20.summary, "recommended").rstrip("\n"),
         "kinds-thesis": lambda: kinds_markdown(r20.summary, "thesis").rstrip("\n"),
+        "kinds-recommended-2021": lambda: kinds_markdown(r21.summary, "recommended").rstrip("\n"),
         "conditions": lambda: conditions_table(r20),
         "pattern": lambda: pattern_table(r20, r21),
         "shared": lambda: shared_table(r20),

@@ -218,11 +218,15 @@ def goals_markdown(summary: dict[str, Any]) -> str:
 
 def goal_cell(key: str, goal: dict[str, Any], digits: int = 2) -> str:
     """A goal's value as a table cell: a share in per cent, others to ``digits``
-    decimals, "-" when there is none; **bold** when the goal is not met."""
+    decimals; **bold** when the goal is not met. With no value: **never** for the drop
+    after the head turns when there were turns (α never fell), else "-", not bold: no
+    trials of that condition to judge (a kind with no focused I trial, say)."""
     v = goal["value"]
     if v is None or not math.isfinite(v):
-        text = "-"
-    elif key == "focused_false_alarms":
+        if key == "alpha_drop_after_turn_s" and goal.get("trials"):
+            return "**never**"
+        return "-"
+    if key == "focused_false_alarms":
         text = f"{v * 100:.1f} %"
     else:
         text = f"{v:.{digits}f}"

@@ -331,7 +331,11 @@ def _kinds_html(summary: dict[str, Any], variant: str) -> str:
     md = kinds_markdown(summary, variant)
     if not md:
         return ""
-    return "<h3>The goals per operator kind (bold: not met)</h3>" + _markdown_table(md)
+    return (
+        "<h3>The goals per operator kind (bold: not met; -: no trial of the kind in that "
+        "condition to judge; never: alpha never fell while it looked away)</h3>"
+        + _markdown_table(md)
+    )
 
 
 #: The report's title and line for the study's own trials.
