@@ -1,7 +1,8 @@
 """Benchmarks of the simulated work cell: the IK step, a session's simulated seconds per
 second of CPU time (the pipeline, the IK and the physics) against bare ``mj_step``'s
-measured in the same round, and whole study trials on one core. Writes the figures to
-docs/performance.md (``--no-write`` to only print them).
+measured in the same round, and whole study trials on one core, against bare
+``mj_step`` in rounds of their own too. Writes the figures to docs/performance.md
+(``--no-write`` to only print them).
 
 The rates are of this process's CPU time (``time.process_time``), not the wall clock:
 on a shared machine the wall clock also counts the time another tenant held the core,
@@ -92,10 +93,10 @@ def bench_session_physics(cell: Cell, seconds: float) -> float:
 def bench_trials(n: int) -> float:
     """The default study's first ``n`` trials with the recommended preset, in this
     process [simulated s per CPU s]: study operators, the pipeline with the autonomy,
-    the meter, each trial to its success or time-out."""
+    the meter, each trial to its success or time-out (the study's cell is cached per
+    process: the first call also builds it)."""
     cfg = StudyConfig()
     specs = plan_trials(cfg)[:n]
-    run_trials(specs[:1], cfg, "recommended", preset("recommended"))  # warm: the cell, numba
     t0 = time.process_time()
     out = run_trials(specs, cfg, "recommended", preset("recommended"))
     cpu = time.process_time() - t0
@@ -108,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per session")
     ap.add_argument("--rounds", type=int, default=9)
     ap.add_argument("--trials", type=int, default=40, help="study trials to time")
+    ap.add_argument("--trial-rounds", type=int, default=3,
+                    help="rounds of those trials, each after a round of bare mj_step")  # fmt: skip
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args(argv)
 
@@ -121,7 +124,17 @@ def main(argv: list[str] | None = None) -> int:
         bare.append(bench_bare(cell, int(args.seconds / DT)))
         full.append(bench_session(cell, args.seconds))
     physics = bench_session_physics(cell, args.seconds)
-    trials = bench_trials(args.trials)
+    # Whole trials, each round after bare mj_step's as the session's: the issue's 60x of
+    # a whole trial "that is the session >= 0.3x bare mj_step", on whatever core this is.
+    bench_trials(1)  # warm: the study's cell, numba
+    trial_rates: list[float] = []
+    trial_ratios: list[float] = []
+    for _ in range(args.trial_rounds):
+        b = bench_bare(cell, int(args.seconds / DT))
+        trial_rates.append(bench_trials(args.trials))
+        trial_ratios.append(trial_rates[-1] / (b * DT))
+    trials = statistics.median(trial_rates)
+    trials_ratio = statistics.median(trial_ratios)
     ik_med = float(np.percentile(lat, 50)) / 1000
     ik_p99 = float(np.percentile(lat, 99)) / 1000
     bare_rate = statistics.median(bare)
@@ -157,6 +170,12 @@ def main(argv: list[str] | None = None) -> int:
             "≥ 60x",
             "met" if trials >= 60 else "NOT met",
         ),
+        (
+            f"Whole study trials vs bare mj_step (per round, {args.trial_rounds} rounds)",
+            f"{trials_ratio:.3f}x",
+            "≥ 0.3x",
+            "met" if trials_ratio >= 0.3 else "NOT met",
+        ),
     ]
     width = max(len(r[0]) for r in rows)
     for name, value, goal, verdict in rows:
@@ -166,8 +185,9 @@ def main(argv: list[str] | None = None) -> int:
             f"Measured on {machine()}, MuJoCo {mujoco.__version__}, by "
             f"`python benchmarks/bench_sim.py` ({args.ik_steps:,} IK steps; {args.rounds} "
             f"rounds of {args.seconds:g} simulated seconds of the scripted reach in mode I "
-            f"and of bare mj_step, interleaved; then {args.trials} trials of the default "
-            "study; one core; rates of CPU time, medians over the rounds)."
+            f"and of bare mj_step, interleaved; then {args.trial_rounds} rounds of bare "
+            f"mj_step and {args.trials} trials of the default study; one core; rates of "
+            "CPU time, medians over the rounds)."
         )
         write_block("bench_sim", note, rows)
     cell.close()
