@@ -22,7 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .goals import LABELS, _fixed, goal_cell, goals_markdown, kinds_markdown
+from .goals import LABELS, fixed, goal_cell, goals_markdown, kinds_markdown
 
 ROOT = Path(__file__).resolve().parents[3]
 DOC = ROOT / "docs" / "study.md"
@@ -235,7 +235,7 @@ def verdict_table(r2020: Results, r2021: Results, variant: str = "recommended") 
         cells, met = [], []
         for name, _ in seeds:
             g = sg[name]["goals"][key]
-            cells.append(goal_cell(key, g, 3) + f" ({_fixed(g['goal'], 3)})")
+            cells.append(goal_cell(key, g, 3) + f" ({fixed(g['goal'], 3)})")
             met.append(bool(g["met"]))
         only = [n for (n, _), m in zip(seeds, met, strict=True) if m]
         verdict = (

@@ -156,7 +156,7 @@ def _num(x: float | None) -> str:
     return f"{x:.3f}" if x is not None and math.isfinite(x) else "-"
 
 
-def _fixed(x: float | None, digits: int) -> str:
+def fixed(x: float | None, digits: int) -> str:
     """A figure to ``digits`` decimals; "-" for none (a summary.json writes NaN as null:
     no floors in a folder of real people's trials, no D trials to hold a goal to)."""
     return f"{x:.{digits}f}" if x is not None and math.isfinite(x) else "-"
@@ -172,7 +172,7 @@ def goals_markdown(summary: dict[str, Any]) -> str:
     lines.append(
         "| floor / D (the oracle's path over D's) | | "
         + " | ".join(
-            _fixed(summary["variants"][v]["safety_goals"]["floor_over_D"], 2) for v in variants
+            fixed(summary["variants"][v]["safety_goals"]["floor_over_D"], 2) for v in variants
         )
         + " |"
     )
@@ -187,7 +187,7 @@ def goals_markdown(summary: dict[str, Any]) -> str:
                 text = f"{value * 100:.1f} %"
             else:
                 text = f"{value:.3f}"
-            cells.append(f"{text} ({_fixed(g['goal'], 3)}) {'met' if g['met'] else '**not met**'}")
+            cells.append(f"{text} ({fixed(g['goal'], 3)}) {'met' if g['met'] else '**not met**'}")
         row = f"| {LABELS.get(key, key)} | {g0['goal_text']} | " + " | ".join(cells)
         lines.append(row + " |")
     sg = {v: summary["variants"][v]["safety_goals"] for v in variants}
