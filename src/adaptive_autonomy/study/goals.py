@@ -152,10 +152,6 @@ def _pct(x: float | None) -> str:
     return f"{x * 100:.0f} %" if x is not None and math.isfinite(x) else "-"
 
 
-def _num(x: float | None) -> str:
-    return f"{x:.3f}" if x is not None and math.isfinite(x) else "-"
-
-
 def fixed(x: float | None, digits: int) -> str:
     """A figure to ``digits`` decimals; "-" for none (a summary.json writes NaN as null:
     no floors in a folder of real people's trials, no D trials to hold a goal to)."""
@@ -195,7 +191,7 @@ def goals_markdown(summary: dict[str, Any]) -> str:
         within = sg[variants[0]]["auc_onset"]["within_s"]
         cells = [
             f"{_pct(sg[v]['auc_onset']['share_of_loss'])} / "
-            f"{_num(sg[v]['auc_onset']['auc_without'])}"
+            f"{fixed(sg[v]['auc_onset']['auc_without'], 3)}"
             for v in variants
         ]
         lines.append(
@@ -204,7 +200,7 @@ def goals_markdown(summary: dict[str, Any]) -> str:
         )
     if all("over_own_floor" in sg[v] for v in variants):
         cells = [
-            f"{_num(sg[v]['over_own_floor']['I'])} / {_num(sg[v]['over_own_floor']['S'])}"
+            f"{fixed(sg[v]['over_own_floor']['I'], 3)} / {fixed(sg[v]['over_own_floor']['S'], 3)}"
             for v in variants
         ]
         lines.append(
