@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint format bench fuzz screenshot venv clean
+.PHONY: demo test lint format bench fuzz screenshot venv clean native native-clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "adaptive-autonomy needs Python 3.10 or newer; set PYTHON=python3.x")'
@@ -30,6 +30,15 @@ demo: venv
 
 test: venv lint $(JS_STAMP)
 	$(BIN)/python -m pytest
+
+# The per-sample modules compiled with mypyc beside their sources (the same numbers, whole
+# simulated trials faster; docs/performance.md, "Compiled modules"). A source edited
+# after it sets the build aside until it is rebuilt.
+native: venv
+	$(BIN)/aa native build
+
+native-clean: venv
+	$(BIN)/aa native clean
 
 lint: venv
 	$(BIN)/ruff check .
@@ -65,3 +74,4 @@ screenshot: venv
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	find src -name '*.so' -delete; rm -f src/adaptive_autonomy/_native.json

@@ -6,6 +6,8 @@ confidence alpha, the rubber target, and one :class:`Pipeline` that every driver
 
 from __future__ import annotations
 
+# First: a stale build of the compiled modules is set aside before any is imported.
+from . import native as _native  # noqa: F401
 from .batch import BatchEstimate, infer_batch
 from .config import InferenceConfig
 from .errors import (

@@ -60,6 +60,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
+from .capped import JITTER_CAP, JITTER_FLOOR, capped_mean
 from .geometry import PARALLEL_TOL
 
 #: The confidence below which an operator counts as not attending (the filter's hold,
@@ -81,8 +82,6 @@ NOISE_FLOOR = math.radians(1.0)
 #: over ``ADAPT_K_DEG`` (below it, 0: the whole lead, as without the option), and the
 #: lead's gain is scaled by 1 minus its ramp over ``ADAPT_OFF_DEG`` [deg a sample].
 JITTER_MEAN = math.sqrt(6.0) * math.sqrt(math.pi / 2.0)
-JITTER_CAP = 3.0
-JITTER_FLOOR = math.radians(1.0)
 ADAPT_K = 2.0
 ADAPT_K_DEG = (1.5, 2.5)
 ADAPT_OFF_DEG = (3.5, 4.5)
@@ -190,19 +189,6 @@ def adapted_lead(jitter: float, lead_noise: float, lead_gain: float) -> tuple[fl
     return (k if k > lead_noise else lead_noise), (
         lead_gain * (1.0 - off) if off > 0.0 else lead_gain
     )
-
-
-def capped_mean(mean: float, n: int, s: float, decay: float) -> tuple[float, int]:
-    """The running mean of ``gaze_lead_adapt``'s readings (the jitter, the wander) after
-    one more, ``s``: it counts at most ``JITTER_CAP`` times the mean (or
-    ``JITTER_FLOOR``, if that is more), with weight ``decay``, or 1/n while that is more
-    (the mean of all so far). Returns (the mean, n)."""
-    cap = JITTER_CAP * mean
-    if cap < JITTER_FLOOR:
-        cap = JITTER_FLOOR
-    n += 1
-    first = 1.0 / n
-    return mean + ((s if s < cap else cap) - mean) * (decay if decay > first else first), n
 
 
 def lead_noise_read(jitter: float, wander: float) -> float:

@@ -29,10 +29,10 @@ from .attention import (
     NOISE_FLOOR,
     NOISE_TAU_S,
     SURFACE_FADE_M,
-    capped_mean,
 )
 from .batch import BatchEstimate
 from .batch_compiled import _JIT, _forward, _largest_window, _unit, finish_kernel, lines_kernel
+from .capped import capped_mean
 from .config import WINDOW_BLOCK, InferenceConfig
 from .stamps import stamp_mask
 from .status import REJECTED
@@ -201,7 +201,7 @@ def carry_chunk(ts, flags, last, base, point, target, rubber, quat, dist, sigma,
             count[i] = np.int64(lastv[16])
 
 
-#: ``attention.capped_mean`` itself, compiled (n a float here): one rule for both forms.
+#: ``capped.capped_mean`` itself, compiled (n a float here): one rule for both forms.
 _capped_mean = numba.njit(inline="always", **_JIT)(capped_mean)
 
 

@@ -15,6 +15,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from numbers import Real
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -183,11 +184,13 @@ class HeadHandInference:
             last.floats,
         )
 
-    def update(self, t: float, head: Pose, proxy: Pose) -> UserEstimate:
+    def update(self, t: Any, head: Pose, proxy: Pose) -> UserEstimate:
         """Take one sample and return the estimate for it.
 
         Args:
-            t: Timestamp from the source, [s]. Must increase from sample to sample.
+            t: Timestamp from the source, [s]. Must increase from sample to sample. A
+                value that is not a real number is rejected (``Any``: the compiled
+                modules of ``aa native`` would otherwise refuse it with a TypeError).
             head: Head pose (its forward axis is where the operator looks).
             proxy: Interaction proxy pose (its forward axis is where the hand points).
 
@@ -199,25 +202,40 @@ class HeadHandInference:
             (*proxy.position.tolist(), *proxy.wxyz.tolist()),
         )  # fmt: skip
 
-    def update_values(
-        self, t: float, head: Sequence[float], proxy: Sequence[float]
-    ) -> UserEstimate:
+    def update_values(self, t: Any, head: Sequence[Any], proxy: Sequence[Any]) -> UserEstimate:
         """:meth:`update` for poses given as seven floats ``(px, py, pz, w, x, y, z)``,
-        as a node decodes them from a message: no arrays are built on the way in."""
+        as a node decodes them from a message: no arrays are built on the way in. A
+        value that is not a real number is rejected (typed ``Any``, as ``t`` of
+        :meth:`update`); a pose of another length than seven raises ValueError."""
         cfg = self.config
         inc: tuple[float, ...]
-        hx, hy, hz, hw_, hx_, hy_, hz_ = head
-        px, py, pz, pw_, px_, py_, pz_ = proxy
+        a0, a1, a2, a3, a4, a5, a6 = head
+        b0, b1, b2, b3, b4, b5, b6 = proxy
         f = float  # the fast path: plain floats, as nodes pass them; else each checked
         if not (
-            type(t) is f and type(hx) is f and type(hy) is f and type(hz) is f
-            and type(hw_) is f and type(hx_) is f and type(hy_) is f and type(hz_) is f
-            and type(px) is f and type(py) is f and type(pz) is f and type(pw_) is f
-            and type(px_) is f and type(py_) is f and type(pz_) is f
+            type(t) is f and type(a0) is f and type(a1) is f and type(a2) is f
+            and type(a3) is f and type(a4) is f and type(a5) is f and type(a6) is f
+            and type(b0) is f and type(b1) is f and type(b2) is f and type(b3) is f
+            and type(b4) is f and type(b5) is f and type(b6) is f
         ):  # fmt: skip
             t, head, proxy = _reals(t, head, proxy)
-            hx, hy, hz, hw_, hx_, hy_, hz_ = head
-            px, py, pz, pw_, px_, py_, pz_ = proxy
+            a0, a1, a2, a3, a4, a5, a6 = head
+            b0, b1, b2, b3, b4, b5, b6 = proxy
+        # Floats from here on (the compiled form checks them once, here).
+        hx: float = a0
+        hy: float = a1
+        hz: float = a2
+        hw_: float = a3
+        hx_: float = a4
+        hy_: float = a5
+        hz_: float = a6
+        px: float = b0
+        py: float = b1
+        pz: float = b2
+        pw_: float = b3
+        px_: float = b4
+        py_: float = b5
+        pz_: float = b6
         verdict = self.stamps.accept(t)
         flags = _BAD_TIME if verdict == DROP else 0
         if verdict == RESYNC:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -55,12 +56,13 @@ class UserStage:
         """Forget every sample (a new episode)."""
         self.inference.reset()
 
-    def step(self, t: float, head: PoseValues, proxy: PoseValues) -> UserEstimate:
+    def step(self, t: Any, head: PoseValues, proxy: PoseValues) -> UserEstimate:
         """The estimate for one head/proxy pair stamped ``t`` [s]; bad input is
-        rejected with a status and alpha 0, never raised."""
+        rejected with a status and alpha 0, never raised (so ``t`` is ``Any``, as in
+        :meth:`~.inference.HeadHandInference.update`)."""
         return self.inference.update_values(t, head, proxy)
 
-    def step_poses(self, t: float, head: Pose, proxy: Pose) -> UserEstimate:
+    def step_poses(self, t: Any, head: Pose, proxy: Pose) -> UserEstimate:
         """:meth:`step` for poses."""
         return self.inference.update(t, head, proxy)
 

@@ -92,7 +92,7 @@ def test_the_head_makes_its_share_of_the_gaze_shift(gain):
     body = (START - head) / np.linalg.norm(START - head)
     for look in (CUP.position - head, np.array([-1.0, 1.0, 0.3])):  # near, and far off
         g = look / np.linalg.norm(look)
-        h = op._head_direction(look)
+        h = np.asarray(op._head_direction(tuple(look.tolist())))
         shift = math.acos(np.clip(body @ g, -1, 1))
         eyes = math.acos(np.clip(h @ g / np.linalg.norm(h), -1, 1))
         want = min((1 - gain) * shift, math.radians(EYE_RANGE_DEG))

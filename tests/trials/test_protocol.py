@@ -51,7 +51,7 @@ def test_the_mode_is_hidden_from_the_operator():
     traces = []
     for s in twins:
         op = s.operator()
-        assert "mode" not in vars(op)
+        assert not hasattr(op, "mode")
         op.reset(robot, np.random.default_rng(s.seed))
         traces.append([op.sample(t, robot) for t in np.arange(0, 8, 0.05)])
     for a, b in zip(*traces, strict=True):

@@ -18,7 +18,7 @@ from ..errors import (
     InvalidPoseError,
     TrialError,
 )
-from . import console, demo, experiment, infer, replay, ros1, sim, sweep, view, zenoh
+from . import console, demo, experiment, infer, native, replay, ros1, sim, sweep, view, zenoh
 from .common import (
     EXIT_BROKEN_PIPE,
     EXIT_DATA,
@@ -32,7 +32,7 @@ from .common import (
 
 __all__ = ["UsageError", "build_parser", "exit_code", "main"]
 
-_COMMANDS = (infer, demo, sim, zenoh, replay, ros1, console, experiment, sweep, view)
+_COMMANDS = (infer, demo, sim, zenoh, replay, ros1, console, experiment, sweep, view, native)
 
 
 def build_parser() -> argparse.ArgumentParser:

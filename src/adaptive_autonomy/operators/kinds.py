@@ -22,18 +22,20 @@ import numpy as np
 import numpy.typing as npt
 
 from ..geometry import Pose, norm3
+from ..native import mypyc_attr
 from ..pipeline import RobotState, Sample
 from .models import DistractedOperator, Distraction, Vec3, _lerp3
 
 FloatArray = npt.NDArray[np.float64]
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class _Kind(DistractedOperator):
     """A distracted operator whose trial may have no distractor (``distraction`` None:
     it then works as a focused one)."""
 
-    distraction: Distraction | None = None  # type: ignore[assignment]
+    distraction: Distraction | None = None
 
     def _extra_reset(self, rng: np.random.Generator) -> None:
         if self.distraction is not None:
@@ -64,6 +66,7 @@ class _Kind(DistractedOperator):
         return super().sample(t, robot)
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class ClosedLoopOperator(_Kind):
     """Watches the gripper: leads it with the hand when it lags at the end of the reach
@@ -101,6 +104,7 @@ class ClosedLoopOperator(_Kind):
         return Sample(s.t, s.head, proxy, s.tracking, self._closed)
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class GlanceOperator(_Kind):
     """The distraction is a glance: the head turns to the distractor for ``glance_s``
@@ -129,6 +133,7 @@ class GlanceOperator(_Kind):
         return float(self._plan["reach_s"])
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class MovingAwayOperator(_Kind):
     """Looks away while the hand keeps moving: it drifts toward where the head looks at
@@ -144,6 +149,7 @@ class MovingAwayOperator(_Kind):
         return self.moving_mps
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class WorkGazeOperator(_Kind):
     """Looks at the robot's gripper (where it sees it) as much as at the cup while it
@@ -162,6 +168,7 @@ class WorkGazeOperator(_Kind):
         return self._looking_at(s, robot.gripper.position if on_gripper else None)
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class GoalFirstOperator(_Kind):
     """Looks at the hand as the reach starts, then, ``look_s`` into it, at the cup, the

@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 from ..errors import ConfigError
 from ..geometry import Pose, floats3, moving_mean, norm3
+from ..native import mypyc_attr
 from ..pipeline import RobotState, Sample
 from ..quaternion import (
     Quat,
@@ -94,6 +95,7 @@ def _smooth_noise(rng: np.random.Generator, n: int, sd: float, width: int) -> Fl
     return moving_mean(raw, width, n) * (sd * math.sqrt(width))
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class FocusedOperator:
     """Looks ahead along the route to the cup and moves the proxy there with a
@@ -359,6 +361,7 @@ class FocusedOperator:
         return None
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class DistractedOperator(FocusedOperator):
     """As :class:`FocusedOperator`, but a bell rings: after a reaction time the head
@@ -370,10 +373,13 @@ class DistractedOperator(FocusedOperator):
         distraction: The bell and the distractor, set by the protocol per trial.
     """
 
-    distraction: Distraction = field(default_factory=lambda: Distraction(1.0, (-0.5, 1.2, 1.2)))
+    distraction: Distraction | None = field(
+        default_factory=lambda: Distraction(1.0, (-0.5, 1.2, 1.2))
+    )
 
     def _extra_reset(self, rng: np.random.Generator) -> None:
         s, d = self.subject, self.distraction
+        assert d is not None  # (a kind without one plans no look away)
         away = d.bell_s + s.reaction_s
         back = away + s.turn_s + s.dwell_s + s.turn_s
         assert self._plan is not None
@@ -406,7 +412,9 @@ class DistractedOperator(FocusedOperator):
             return _lerp3(start, goal, self.progress(t))
         drift_until = min(t, back)
         hx, hy, hz = _lerp3(start, goal, self.progress(self._clock(drift_until)))
-        dx, dy, dz = self.distraction.position
+        d = self.distraction
+        assert d is not None
+        dx, dy, dz = d.position
         tx, ty, tz = dx - hx, dy - hy, dz - hz
         n = max(math.sqrt(tx * tx + ty * ty + tz * tz), 1e-9)
         tx, ty, tz = tx / n, ty / n, tz / n
@@ -431,6 +439,7 @@ class DistractedOperator(FocusedOperator):
             raise ConfigError("call reset() before sample()")
         self._see(robot)
         s, d = self.subject, self.distraction
+        assert d is not None
         away, back = p["away"], p["back"]
         hand = self._hand(t)
         route_gaze = self._gaze_point(self.progress(min(t, away)))

@@ -10,6 +10,7 @@ import numpy.typing as npt
 
 from ..errors import ConfigError
 from ..geometry import Pose, norm3
+from ..native import mypyc_attr
 from ..pipeline import RobotState, Sample
 from ..quaternion import look_rotation, quat_from_axis_angle_floats, quat_multiply_floats
 
@@ -31,6 +32,7 @@ class _State:
     gaze: FloatArray | None = None
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 @dataclass
 class ScriptedReach:
     """Grabs the proxy at the gripper, moves it along a straight line to the cup's grasp

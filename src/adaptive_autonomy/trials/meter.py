@@ -223,15 +223,17 @@ class TrialMeter:
         operator, subject, ...; see :func:`trial_row`)."""
         row = dict(identity)
         row["mean_alpha"] = self.mean_alpha
-        if spec.distraction is None:  # the operator never looks away: every low alpha is false
+        given: Any = spec  # (a recording's spec: its distraction has blank fields)
+        distraction = given.distraction
+        if distraction is None:  # the operator never looks away: every low alpha is false
             row["false_alarm_share"] = self.low_alpha_share
         else:
             path, peak = self.distracted_motion()
             row.update(
                 distracted_path_m=path,
                 distracted_peak_speed_mps=peak,
-                bell_s=spec.distraction.bell_s,
-                distractor_colour=spec.distraction.colour,
+                bell_s=distraction.bell_s,
+                distractor_colour=distraction.colour,
                 bell_to_alpha_drop_s="" if self.alpha_drop_s is None else self.alpha_drop_s,
             )
         if spec.mode == "S":

@@ -242,10 +242,13 @@ class Session:
         state = cell.reset(cup_rng)
         if cfg.cup is not None:  # (at the height the cup stands at)
             state = cell.place_cup(np.array([*cfg.cup, state.cup.position[2]]))
-        self.operator.reset(state.robot_state(), op_rng)
+        # The operator is the user's code: what it returns is checked here, not trusted to
+        # its annotations (``Any``: no check of the compiled modules' before these).
+        operator: Any = self.operator
+        operator.reset(state.robot_state(), op_rng)
         if meter is None and cfg.trace:
             meter = TrialMeter()
-        interval = self.operator.distraction_interval()
+        interval = operator.distraction_interval()
         wrong = not_an_interval(self.operator, interval)
         if wrong is not None:
             raise TypeError(wrong)
@@ -287,7 +290,7 @@ class Session:
                 while views and views[0][0] <= now + 1e-12:
                     view = views.popleft()[1]
                 while next_send < n_samples and send_at[next_send] <= now + 1e-12:
-                    sample = self.operator.sample(send_at[next_send], view)
+                    sample = operator.sample(send_at[next_send], view)
                     if (
                         type(sample) is not Sample
                         or type(sample.head) is not Pose
