@@ -16,7 +16,10 @@ the median over the rounds, the ratio the median of each round's own ratio.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -25,6 +28,7 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from adaptive_autonomy import native
 from adaptive_autonomy.operators.scripted import ScriptedReach
 from adaptive_autonomy.presets import preset
 from adaptive_autonomy.sim import DT, Cell
@@ -103,6 +107,45 @@ def bench_trials(n: int) -> float:
     return sum(float(o.row["completion_time_s"]) for o in out) / cpu
 
 
+#: Bare mj_step's steps before and after each round of whole trials (about half a second
+#: each here, against the trials' few seconds).
+TRIAL_BARE_STEPS = 50_000
+
+
+def trial_rounds(cell: Cell, rounds: int, trials: int, seconds: float) -> tuple[float, float]:
+    """Whole trials, each round between two rounds of bare mj_step: the issue's 60x of a
+    whole trial "that is the session >= 0.3x bare mj_step", on whatever core this is.
+    The round's baseline is the mean of the two, so that a core whose speed drifts while
+    the trials run is read at its speed before and after, not only before. (the median
+    real-time factor, the median of each round's ratio)"""
+    del seconds  # (the rounds' length is their trials')
+    bench_trials(1)  # warm: the study's cell, numba
+    rates: list[float] = []
+    ratios: list[float] = []
+    for _ in range(rounds):
+        before = bench_bare(cell, TRIAL_BARE_STEPS)
+        rates.append(bench_trials(trials))
+        after = bench_bare(cell, TRIAL_BARE_STEPS)
+        ratios.append(rates[-1] / (0.5 * (before + after) * DT))
+    return statistics.median(rates), statistics.median(ratios)
+
+
+def sources_trial_rounds(rounds: int, trials: int, seconds: float) -> tuple[float, float]:
+    """:func:`trial_rounds` in a process of its own that runs the Python sources
+    (``AA_NATIVE=0``), for a build of the compiled modules to be compared with."""
+    code = (
+        "import json, sys; sys.path.insert(0, 'benchmarks'); import bench_sim; "
+        "from adaptive_autonomy.sim import Cell; "
+        f"print(json.dumps(bench_sim.trial_rounds(Cell(), {rounds}, {trials}, {seconds})))"
+    )
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "AA_NATIVE": "0"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, cwd=root, check=True)  # fmt: skip
+    rate, ratio = json.loads(done.stdout.splitlines()[-1])
+    return float(rate), float(ratio)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ik-steps", type=int, default=20_000)
@@ -124,17 +167,17 @@ def main(argv: list[str] | None = None) -> int:
         bare.append(bench_bare(cell, int(args.seconds / DT)))
         full.append(bench_session(cell, args.seconds))
     physics = bench_session_physics(cell, args.seconds)
-    # Whole trials, each round after bare mj_step's as the session's: the issue's 60x of
-    # a whole trial "that is the session >= 0.3x bare mj_step", on whatever core this is.
-    bench_trials(1)  # warm: the study's cell, numba
-    trial_rates: list[float] = []
-    trial_ratios: list[float] = []
-    for _ in range(args.trial_rounds):
-        b = bench_bare(cell, int(args.seconds / DT))
-        trial_rates.append(bench_trials(args.trials))
-        trial_ratios.append(trial_rates[-1] / (b * DT))
-    trials = statistics.median(trial_rates)
-    trials_ratio = statistics.median(trial_ratios)
+    trials, trials_ratio = trial_rounds(cell, args.trial_rounds, args.trials, args.seconds)
+    compiled = native.in_use()
+    build = (
+        f"{len(compiled)} modules compiled (`aa native build`)"
+        if compiled
+        else "the Python sources (no `aa native build`)"
+    )
+    on = ", compiled (aa native)" if compiled else ""  # (in the held rows' names)
+    sources = None
+    if compiled:  # the same trials on the sources, for the build's gain
+        sources = sources_trial_rounds(args.trial_rounds, args.trials, args.seconds)
     ik_med = float(np.percentile(lat, 50)) / 1000
     ik_p99 = float(np.percentile(lat, 99)) / 1000
     bare_rate = statistics.median(bare)
@@ -158,25 +201,46 @@ def main(argv: list[str] | None = None) -> int:
             "",
         ),
         (
-            "Session vs bare mj_step (simulated time per CPU time, per round)",
+            f"Session vs bare mj_step (simulated time per CPU time, per round){on}",
             f"{ratio:.3f}x",
             "≥ 0.3x",
             "met" if ratio >= 0.3 else "NOT met",
         ),
-        ("Session, real-time factor", f"{rtf:.1f}x", "≥ 60x", "met" if rtf >= 60 else "NOT met"),
         (
-            f"Whole study trials ({args.trials}, recommended preset), real-time factor",
+            f"Session, real-time factor{on}",
+            f"{rtf:.1f}x",
+            "≥ 60x",
+            "met" if rtf >= 60 else "NOT met",
+        ),
+        (
+            f"Whole study trials ({args.trials}, recommended preset), real-time factor{on}",
             f"{trials:.1f}x",
             "≥ 60x",
             "met" if trials >= 60 else "NOT met",
         ),
         (
-            f"Whole study trials vs bare mj_step (per round, {args.trial_rounds} rounds)",
+            f"Whole study trials vs bare mj_step (per round, {args.trial_rounds} rounds){on}",
             f"{trials_ratio:.3f}x",
             "≥ 0.3x",
             "met" if trials_ratio >= 0.3 else "NOT met",
         ),
     ]
+    if sources is not None:
+        rows += [
+            (
+                "The same trials on the Python sources (AA_NATIVE=0), real-time factor",
+                f"{sources[0]:.1f}x",
+                "",
+                "",
+            ),
+            (
+                "The same trials on the Python sources, vs bare mj_step",
+                f"{sources[1]:.3f}x (the build: {trials_ratio / sources[1]:.2f}x faster)",
+                "",
+                "",
+            ),
+        ]
+    print(f"Run on {build}.")
     width = max(len(r[0]) for r in rows)
     for name, value, goal, verdict in rows:
         print(f"{name:<{width}}  {value:>36}  {goal:>6}  {verdict}")
@@ -185,9 +249,10 @@ def main(argv: list[str] | None = None) -> int:
             f"Measured on {machine()}, MuJoCo {mujoco.__version__}, by "
             f"`python benchmarks/bench_sim.py` ({args.ik_steps:,} IK steps; {args.rounds} "
             f"rounds of {args.seconds:g} simulated seconds of the scripted reach in mode I "
-            f"and of bare mj_step, interleaved; then {args.trial_rounds} rounds of bare "
-            f"mj_step and {args.trials} trials of the default study; one core; rates of "
-            "CPU time, medians over the rounds)."
+            f"and of bare mj_step, interleaved; then {args.trial_rounds} rounds of "
+            f"{args.trials} trials of the default study, each between two of "
+            f"{TRIAL_BARE_STEPS:,} bare mj_steps; one core; rates of "
+            f"CPU time, medians over the rounds). Run on {build}."
         )
         write_block("bench_sim", note, rows)
     cell.close()
