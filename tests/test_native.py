@@ -178,3 +178,19 @@ def test_clean_removes_the_build(tmp_path, monkeypatch):
     (tmp_path / f"{native.GROUP}__mypyc.cpython-311-x86_64-linux-gnu.so").write_bytes(b"")
     assert native.clean() == 4
     assert native._state() == (None, []) and not list(tmp_path.rglob("*.so"))
+
+
+def test_aa_native_status_says_what_runs(tmp_path, monkeypatch, capsys):
+    from adaptive_autonomy.cli import main
+
+    pkg = _fake_package(tmp_path, monkeypatch)
+    assert main(["native"]) == 0
+    assert capsys.readouterr().out.startswith("not built: the Python sources run")
+    _manifest(pkg)
+    (pkg / "inference.py").write_text("# edited\n")
+    assert main(["native", "status"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("stale (inference.py changed since the build)"), out
+    with pytest.raises(SystemExit) as exc:
+        main(["native", "rebuild"])
+    assert exc.value.code == 2

@@ -1,7 +1,7 @@
 """The per-sample modules compiled to C with mypyc (``make native``; mypy's compiler,
 from the test extras, and a C compiler): the same statements, run without the
-interpreter's dispatch, so the same numbers bit for bit (tested) and about a fifth of
-a simulated trial's time saved (docs/performance.md, "Compiled modules").
+interpreter's dispatch, so the same numbers bit for bit (tested), and whole simulated
+trials about 1.2 times faster (docs/performance.md, "Compiled modules").
 
 ``aa native build`` compiles :data:`MODULES` next to their
 sources (``src/adaptive_autonomy/**.so``, which Python imports before the ``.py``) and
