@@ -15,7 +15,7 @@ from .geometry import Pose
 from .inference import HeadHandInference, UserEstimate
 from .modes import Mode
 from .stages import ArbitrationStage, AutonomyStage, UserStage, clean_pose
-from .status import Status
+from .status import REJECTED, Status
 
 __all__ = ["Command", "Mode", "Pipeline", "RobotState", "Sample"]
 
@@ -160,7 +160,8 @@ class Pipeline:
         Bad input never raises: the inference rejects it with a status and the arm holds.
         """
         user = self.user.step_poses(sample.t, sample.head, sample.proxy)
-        if user.status & Status.BAD_TIME:  # dropped: the last good command stands
+        status = int(user.status)  # (int arithmetic: the enum's is slow per sample)
+        if status & _BAD_TIME:  # dropped: the last good command stands
             last = self._last
             if last is None:
                 hold = clean_pose(robot.gripper) if robot is not None and _sane(robot) else None
@@ -174,7 +175,8 @@ class Pipeline:
         auto = None
         robot = _checked(robot)
         gripper = robot.gripper if robot is not None else None
-        if mode is Mode.SHARED and not user.status.rejected:
+        rejected = bool(status & REJECTED)
+        if mode is Mode.SHARED and not rejected:
             p = sample.proxy
             auto = self.autonomy.step(
                 t,
@@ -195,7 +197,7 @@ class Pipeline:
             bool(sample.tracking),
         )
         reason = decision.hold_reason
-        if user.status.rejected and mode is not Mode.TELEOPERATION and sample.tracking:
+        if rejected and mode is not Mode.TELEOPERATION and sample.tracking:
             reason = f"sample rejected ({user.status!r})"
         shared = None
         if mode is Mode.SHARED:
@@ -210,6 +212,8 @@ class Pipeline:
         self._last = command
         return command
 
+
+_BAD_TIME = int(Status.BAD_TIME)
 
 #: A position beyond this in magnitude is not a place in a work cell, [m]; a robot state
 #: that reports one is not used (the inference's own bound, ``max_abs_position``).

@@ -125,8 +125,10 @@ class LinkFaults:
         at: FloatArray = arrivals + np.where(held, rng.integers(1, 4, n) * period, 0.0)
         copies: npt.NDArray[np.bool_] = rng.random((n,)) < self.duplicate
         extra: FloatArray = rng.uniform(0.0, 0.005, (n,))
-        out = [(float(at[i]), i) for i in range(n) if keep[i]]
-        out += [(float(at[i] + extra[i]), i) for i in range(n) if keep[i] and copies[i]]
+        kept = np.flatnonzero(keep)
+        twice = kept[copies[kept]]
+        out = list(zip(at[kept].tolist(), kept.tolist(), strict=True))
+        out += zip((at[twice] + extra[twice]).tolist(), twice.tolist(), strict=True)
         if self.cut_s is not None:
             out = [(a, i) for a, i in out if a < self.cut_s]
         out.sort()
