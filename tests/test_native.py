@@ -47,6 +47,32 @@ for name in preset_names():
     inf = HeadHandInference(preset(name).inference)
     est = [inf.update_values(t, h, p) for t, h, p in zip(s.t.tolist(), head, proxy)]
     out["stream"][name] = [repr((e.alpha, e.status.value, *e.floats)) for e in est]
+# The pipeline's answers to bad input (a status and a hold, never a TypeError) and its
+# records, still Python classes: frozen, with a __dict__, Pose's arrays read-only.
+import dataclasses
+from adaptive_autonomy.geometry import Pose
+from adaptive_autonomy.pipeline import Pipeline, RobotState, Sample
+nan = float("nan")
+good = (Pose((0.0, 0.0, 1.6)), Pose((0.4, -0.5, 1.0), (0.92388, 0.0, 0.0, 0.38268)))
+out["bad"] = []
+for mode in ("D", "I", "S"):
+    pipe = Pipeline.from_preset("recommended", mode)
+    for sample, robot in [
+        (Sample("soon", *good), None),
+        (Sample(0.0, *good, tracking=1, gripper_closed=None), RobotState("t", "x", ("x",))),
+        (Sample(0.1, Pose((nan, 0.0, 1.6)), good[1]), RobotState(0.1, good[1], (good[0], 3))),
+        (Sample(0.2, *good), RobotState(0.2, Pose((1e9, 0.0, 0.0)), ())),
+    ]:
+        c = pipe.step(sample, robot)
+        out["bad"].append(repr((c.user.status.value, c.speed, c.hold_reason, c.dropped,
+                                c.target.position.tolist(), c.target.wxyz.tolist())))
+sample = Sample(0.0, *good)
+out["records"] = [type(sample).__module__, hasattr(sample, "__dict__"),
+                  dataclasses.replace(sample, t=1.0).t, good[0].position.flags.writeable]
+try:
+    sample.t = 2.0
+except dataclasses.FrozenInstanceError:
+    out["records"].append("frozen")
 import importlib
 for module in native.MODULES:  # (the few a study does not import, imported here)
     importlib.import_module("adaptive_autonomy." + module.replace("/", "."))
@@ -98,6 +124,9 @@ def test_the_compiled_modules_give_the_sources_numbers_bit_for_bit(built):
     assert b["in_use"] == []
     assert a["rows"] == b["rows"]
     assert a["stream"] == b["stream"]
+    assert a["bad"] == b["bad"] and len(a["bad"]) == 12
+    records = ["adaptive_autonomy.pipeline", True, 1.0, False, "frozen"]
+    assert a["records"] == b["records"] == records
     assert "stale" not in compiled.stderr
 
 
@@ -166,7 +195,7 @@ def test_set_aside_the_sources_are_imported(tmp_path, monkeypatch):
     pkg = _fake_package(tmp_path, monkeypatch)
     spec = native._Sources().find_spec("adaptive_autonomy.trials.session")
     assert spec is not None and spec.origin == str(pkg / "trials" / "session.py")
-    assert native._Sources().find_spec("adaptive_autonomy.geometry") is None
+    assert native._Sources().find_spec("adaptive_autonomy.stamps") is None
     assert native._Sources().find_spec("numpy") is None
 
 

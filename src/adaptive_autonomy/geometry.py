@@ -9,6 +9,7 @@ expressions in the same order, so they agree to the last bit.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -16,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import InputShapeError, InvalidPoseError
+from .native import mypyc_attr
 from .quaternion import parse_axis, unit_quaternion, wxyz_to_xyzw, xyzw_to_wxyz
 from .status import Status
 
@@ -68,6 +70,11 @@ def moving_mean(raw: FloatArray, width: int, n: int) -> FloatArray:
     return out
 
 
+_PACK3 = struct.Struct("3d").pack
+_PACK4 = struct.Struct("4d").pack
+_frombuffer = np.frombuffer
+
+
 def _frozen_array(values: npt.ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
     arr = np.array(values, dtype=np.float64)
     if arr.shape != shape:
@@ -76,6 +83,7 @@ def _frozen_array(values: npt.ArrayLike, shape: tuple[int, ...], name: str) -> F
     return arr
 
 
+@mypyc_attr(native_class=False)  # (a compiled build keeps it a Python class)
 @dataclass(frozen=True, eq=False)
 class Pose:
     """A position and an orientation.
@@ -103,6 +111,29 @@ class Pose:
         wxyz.setflags(write=False)
         object.__setattr__(pose, "position", position)
         object.__setattr__(pose, "wxyz", wxyz)
+        return pose
+
+    @classmethod
+    def _of(cls, position: Sequence[float], wxyz: Sequence[float]) -> Pose:
+        """A pose of three and four plain floats, its arrays read-only from the start:
+        made on the bytes the floats pack to, which nothing can write (a third of the
+        time of ``np.array`` and ``setflags``; the same float64 values)."""
+        x, y, z = position
+        w, qx, qy, qz = wxyz
+        pose = object.__new__(cls)
+        fields = pose.__dict__  # (past the frozen class's __setattr__, as _own is)
+        fields["position"] = _frombuffer(_PACK3(x, y, z))
+        fields["wxyz"] = _frombuffer(_PACK4(w, qx, qy, qz))
+        return pose
+
+    @classmethod
+    def _copied(cls, position: FloatArray, wxyz: FloatArray) -> Pose:
+        """A pose of read-only copies of two float64 arrays of shapes (3,) and (4,) (views
+        into the simulator's state, say), as :meth:`_of` makes them."""
+        pose = object.__new__(cls)
+        fields = pose.__dict__
+        fields["position"] = _frombuffer(position.tobytes())
+        fields["wxyz"] = _frombuffer(wxyz.tobytes())
         return pose
 
     @classmethod
@@ -217,6 +248,7 @@ def forward_batch(wxyz: npt.ArrayLike, axis: str | npt.ArrayLike = "+x") -> Floa
     return np.stack(forward_columns(q[:, 0], q[:, 1], q[:, 2], q[:, 3], parse_axis(axis)), 1)
 
 
+@mypyc_attr(native_class=False)
 @dataclass(frozen=True)
 class ClosestPoints:
     """The shortest segment between line a and line b (one pair, or N pairs).

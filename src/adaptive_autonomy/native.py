@@ -1,7 +1,7 @@
 """The per-sample modules compiled to C with mypyc (``make native``; mypy's compiler,
 from the test extras, and a C compiler): the same statements, run without the
 interpreter's dispatch, so the same numbers bit for bit (tested), and whole simulated
-trials about 1.2 times faster (docs/performance.md, "Compiled modules").
+trials about 1.3 times faster (docs/performance.md, "Compiled modules").
 
 ``aa native build`` compiles :data:`MODULES` next to their
 sources (``src/adaptive_autonomy/**.so``, which Python imports before the ``.py``) and
@@ -33,11 +33,15 @@ _T = TypeVar("_T")
 
 #: The modules compiled, relative to the package: those a simulated trial runs per
 #: sample and per control tick. Compiled code checks the types its annotations declare
-#: (a TypeError), so not the modules whose types user code makes or fills:
-#: :mod:`~.pipeline` (Sample, RobotState), :mod:`~.geometry` (Pose), :mod:`~.stamps`
-#: and :mod:`~.sim.cell` (they check the types of what they are given). The operator
-#: classes take subclasses written in Python (``mypyc_attr``), as users write theirs.
+#: (a TypeError), so the records user code makes and fills stay Python classes in their
+#: compiled modules (``mypyc_attr(native_class=False)``: the pipeline's Sample,
+#: RobotState and Command, the Pose), their fields read through ``Any`` where the caller
+#: gives them; and :mod:`~.stamps` and :mod:`~.sim.cell` are not compiled (they check
+#: the types of what they are given, with their own errors). The operator classes and
+#: the Pipeline take subclasses written in Python (``mypyc_attr``), as users write theirs.
 MODULES = (
+    "geometry",
+    "pipeline",
     "attention",
     "inference",
     "quaternion",

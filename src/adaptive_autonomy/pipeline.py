@@ -8,18 +8,21 @@ from the samples, so a replay gives the same numbers.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from .arbitration import SharedStep
 from .config import InferenceConfig
 from .geometry import Pose
 from .inference import HeadHandInference, UserEstimate
 from .modes import Mode
+from .native import mypyc_attr
 from .stages import ArbitrationStage, AutonomyStage, UserStage, clean_pose
 from .status import REJECTED, Status
 
 __all__ = ["Command", "Mode", "Pipeline", "RobotState", "Sample"]
 
 
+@mypyc_attr(native_class=False)  # (a compiled build keeps it a Python class)
 @dataclass(frozen=True)
 class Sample:
     """One reading of the operator.
@@ -39,6 +42,7 @@ class Sample:
     gripper_closed: bool = False
 
 
+@mypyc_attr(native_class=False)  # (a compiled build keeps it a Python class)
 @dataclass(frozen=True)
 class RobotState:
     """What the robot side reports back (the thesis's /sim_ros_interface topics).
@@ -54,6 +58,7 @@ class RobotState:
     cups: tuple[Pose, ...] = ()
 
 
+@mypyc_attr(native_class=False)  # (a compiled build keeps it a Python class)
 @dataclass(frozen=True)
 class Command:
     """What the robot should do after one sample.
@@ -90,6 +95,7 @@ class Command:
         return self.speed == 0.0
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class Pipeline:
     """Operator samples in, robot commands out: the three stages
     (:mod:`~adaptive_autonomy.stages`) composed in-process, as the node graph composes
@@ -159,12 +165,16 @@ class Pipeline:
 
         Bad input never raises: the inference rejects it with a status and the arm holds.
         """
-        user = self.user.step_poses(sample.t, sample.head, sample.proxy)
+        # The sample and the robot state are the caller's: read through Any, so that a
+        # compiled build checks none of their fields' types (the inference does).
+        given: Any = sample
+        user = self.user.step_poses(given.t, given.head, given.proxy)
         status = int(user.status)  # (int arithmetic: the enum's is slow per sample)
         if status & _BAD_TIME:  # dropped: the last good command stands
             last = self._last
             if last is None:
-                hold = clean_pose(robot.gripper) if robot is not None and _sane(robot) else None
+                state: Any = robot
+                hold = clean_pose(state.gripper) if state is not None and _sane(state) else None
                 last = Command(
                     user.t, self._mode, hold if hold is not None else Pose.identity(), 0.0,
                     False, user, "no command yet",
@@ -173,31 +183,31 @@ class Pipeline:
         t = user.t
         mode = self._mode
         auto = None
-        robot = _checked(robot)
-        gripper = robot.gripper if robot is not None else None
+        checked: Any = _checked(robot)
+        gripper = checked.gripper if checked is not None else None
         rejected = bool(status & REJECTED)
         if mode is Mode.SHARED and not rejected:
-            p = sample.proxy
+            p = given.proxy
             auto = self.autonomy.step(
                 t,
                 (*p.position.tolist(), *p.wxyz.tolist()),
                 user.target,
                 user.alpha,
                 None if gripper is None else gripper.position,
-                robot.cups if robot is not None else (),
+                checked.cups if checked is not None else (),
             )
         decision = self.arbitration.step(
             mode,
-            sample.proxy,
+            given.proxy,
             user.rubber,
             user.alpha,
             None if auto is None else auto.target,
             0.0 if auto is None else auto.alpha,
             gripper,
-            bool(sample.tracking),
+            bool(given.tracking),
         )
         reason = decision.hold_reason
-        if rejected and mode is not Mode.TELEOPERATION and sample.tracking:
+        if rejected and mode is not Mode.TELEOPERATION and given.tracking:
             reason = f"sample rejected ({user.status!r})"
         shared = None
         if mode is Mode.SHARED:
@@ -206,7 +216,7 @@ class Pipeline:
                 dict(self.autonomy.compared),
             )  # fmt: skip
         command = Command(
-            t, mode, decision.target, decision.speed, bool(sample.gripper_closed), user,
+            t, mode, decision.target, decision.speed, bool(given.gripper_closed), user,
             reason, shared,
         )  # fmt: skip
         self._last = command
@@ -222,11 +232,13 @@ MAX_ABS_POSITION = 1e6
 
 def _sane(pose: object) -> bool:
     """True for a Pose (or a RobotState's gripper) that is valid and in the cell."""
-    if isinstance(pose, RobotState):
-        pose = pose.gripper
-    if not isinstance(pose, Pose) or not pose.is_valid():
+    given: Any = pose  # (the caller's: read through Any, as in Pipeline.step)
+    if isinstance(given, RobotState):
+        state: Any = given  # (not the narrowed type: its field's would be checked)
+        given = state.gripper
+    if not isinstance(given, Pose) or not given.is_valid():
         return False
-    x, y, z = pose.position.tolist()
+    x, y, z = given.position.tolist()
     return abs(x) <= MAX_ABS_POSITION and abs(y) <= MAX_ABS_POSITION and abs(z) <= MAX_ABS_POSITION
 
 
@@ -234,12 +246,13 @@ def _checked(robot: RobotState | None) -> RobotState | None:
     """The robot state with what cannot be used left out: no state for a gripper pose
     that is not finite or not in the cell, and no cup that is not (the autonomy's
     arithmetic would overflow). ``None`` stays ``None``."""
-    if robot is None:
+    given: Any = robot
+    if given is None:
         return None
-    cups = robot.cups
-    if not _sane(robot.gripper):
+    cups = given.cups
+    if not _sane(given.gripper):
         return None
     for c in cups:
         if not _sane(c):
-            return RobotState(robot.t, robot.gripper, tuple(c for c in cups if _sane(c)))
+            return RobotState(given.t, given.gripper, tuple(c for c in cups if _sane(c)))
     return robot

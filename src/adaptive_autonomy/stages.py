@@ -16,7 +16,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-import numpy as np
 import numpy.typing as npt
 
 from .arbitration import SpeedPolicy, blend
@@ -219,7 +218,7 @@ def clean_pose(pose: Pose | None) -> Pose | None:
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         return None
     q = unit_quaternion(*pose.wxyz.tolist())
-    return None if q is None else Pose._own(pose.position.copy(), np.array(q))
+    return None if q is None else Pose._of((x, y, z), q)
 
 
 class ArbitrationStage:

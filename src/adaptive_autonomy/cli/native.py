@@ -31,7 +31,7 @@ def add(sub: argparse._SubParsersAction) -> None:
             "Compile the modules a simulated trial runs per sample and per control tick "
             "with mypyc (mypy's compiler, in the test extras; needs a C compiler), beside "
             "their sources: the same statements without the interpreter's dispatch, so "
-            "the same numbers bit for bit, and whole trials about 1.2 times faster. A "
+            "the same numbers bit for bit, and whole trials about 1.3 times faster. A "
             "source changed after the build sets the whole build aside (a note on "
             "stderr; the sources run) until it is rebuilt; AA_NATIVE=0 sets it aside "
             "too. `make native` runs `aa native build`."

@@ -283,7 +283,7 @@ class FocusedOperator:
         gx, gy, gz = floats3(gaze)
         base = look_rotation_floats(*self._head_direction((gx - hx, gy - hy, gz - hz)))
         q = _wobbled(base, p["gaze_noise_f"][i], self.subject.head_noise_rad)
-        return Pose._own(np.array(head), np.array(q))
+        return Pose._of(head, q)
 
     def _head_direction(self, look: tuple[float, float, float]) -> tuple[float, float, float]:
         """Where the head points when the eyes look along ``look``: turned from the
@@ -315,7 +315,7 @@ class FocusedOperator:
         nx, ny, nz = p["hand_noise_f"][i]
         ex, ey, ez = self._endpoint(t)
         x, y, z = position
-        return Pose._own(np.array(((x + nx) + ex, (y + ny) + ey, (z + nz) + ez)), np.array(q))
+        return Pose._of(((x + nx) + ex, (y + ny) + ey, (z + nz) + ez), q)
 
     def _see(self, robot: RobotState) -> None:
         """Keep the goal on the cup where it is now: a person watches the cup (and aims

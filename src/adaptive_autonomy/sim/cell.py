@@ -290,7 +290,7 @@ class Cell:
             views = self._views = self._make_views()
         q = np.empty(4)
         mujoco.mju_mat2Quat(q, views[1])
-        return Pose._own(views[0].copy(), q)
+        return Pose._copied(views[0], q)
 
     def _make_views(self) -> tuple[Any, Any, list[tuple[Any, Any]]]:
         """Views into the data of the TCP's position and frame and each cup's grasp
@@ -312,7 +312,7 @@ class Cell:
         views = self._views
         if views is None:
             views = self._views = self._make_views()
-        return tuple(Pose._own(pos.copy(), quat.copy()) for pos, quat in views[2])
+        return tuple(Pose._copied(pos, quat) for pos, quat in views[2])
 
     def robot_state(self) -> RobotState:
         """What the pipeline and the operator see: the gripper and the cups (cheaper than
