@@ -73,6 +73,35 @@ try:
     sample.t = 2.0
 except dataclasses.FrozenInstanceError:
     out["records"].append("frozen")
+# Pickled and deep-copied mid-run, a pipeline of each preset and mode goes on as the one
+# it was copied from, and so do the cell, its controller, a rollout and a session (a
+# compiled class copies as its source does).
+import copy, pickle
+import mujoco
+import numpy as np
+from adaptive_autonomy.operators.scripted import ScriptedReach
+from adaptive_autonomy.sim import Cell
+from adaptive_autonomy.trials.rollout import Rollout
+from adaptive_autonomy.trials.session import Session
+out["copies"] = []
+robot = RobotState(0.0, good[1], (good[1],))
+moving = [Sample(i / 90, good[0], Pose((0.4 + 0.004 * i, -0.5, 1.0))) for i in range(41)]
+for name in ("thesis", "recommended"):
+    for mode in ("D", "I", "S"):
+        pipe = Pipeline.from_preset(name, mode)
+        for sample in moving[:30]:
+            pipe.step(sample, robot)
+        twins = [pipe, pickle.loads(pickle.dumps(pipe)), copy.deepcopy(pipe)]
+        goes_on = {repr([p.step(x, robot).user for x in moving[30:]]) for p in twins}
+        out["copies"].append(len(goes_on))
+cell = Cell()
+for twin in (cell, pickle.loads(pickle.dumps(cell)), copy.deepcopy(cell)):
+    twin.controller.step(np.array([0.6, 0.2, 0.3]), np.array([1.0, 0.0, 0.0, 0.0]), 1.0, 0.002)
+    for _ in range(5):
+        mujoco.mj_step(twin.model, twin.data)
+    out["copies"].append(repr(twin.tcp_pose().position.tolist()))
+twins = [copy.deepcopy(Rollout(cell, Pipeline("I"))), copy.deepcopy(Session(cell, ScriptedReach()))]
+out["copies"].append([type(t).__name__ for t in twins] + [type(twins[0].cell).__name__])
 import importlib
 for module in native.MODULES:  # (the few a study does not import, imported here)
     importlib.import_module("adaptive_autonomy." + module.replace("/", "."))
@@ -127,6 +156,12 @@ def test_the_compiled_modules_give_the_sources_numbers_bit_for_bit(built):
     assert a["bad"] == b["bad"] and len(a["bad"]) == 12
     records = ["adaptive_autonomy.pipeline", True, 1.0, False, "frozen"]
     assert a["records"] == b["records"] == records
+    copies = a["copies"]
+    assert copies == b["copies"] and len(copies) == 10
+    assert copies[:6] == [1] * 6  # each twin stepped as the pipeline copied
+    assert copies[7] == copies[8]  # the cell's twins moved alike (MuJoCo's copy of its
+    # data differs from the original in the last bits after a step, on the sources too)
+    assert copies[9] == ["Rollout", "Session", "Cell"]
     assert "stale" not in compiled.stderr
 
 

@@ -62,6 +62,7 @@ from typing import Any
 
 from .capped import JITTER_CAP, JITTER_FLOOR, capped_mean
 from .geometry import PARALLEL_TOL
+from .native import mypyc_attr
 
 #: The confidence below which an operator counts as not attending (the filter's hold,
 #: the study's detection threshold).
@@ -209,6 +210,7 @@ def gaze_score(theta: float, cone: float, softness: float) -> float:
     return 1.0 / (1.0 + math.exp(x))
 
 
+@mypyc_attr(serializable=True)  # (a compiled build pickles and copies it too)
 class AttentionFilter:
     """The attention state of one stream: the last angle, the filtered confidence, the
     trusted target."""

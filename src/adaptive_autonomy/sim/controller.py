@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
+from ..native import mypyc_attr
 from .ik_kernel import WORK_ROWS, pack_params, tick
 from .ur10 import RANGES, VMAX
 
@@ -98,6 +99,7 @@ def _as_slice(index: npt.NDArray[np.int64]) -> slice | npt.NDArray[np.int64]:
     return index
 
 
+@mypyc_attr(serializable=True)  # (a compiled build pickles and copies it too)
 class IKController:
     """Drives the arm's position actuators toward a target pose of a site.
 

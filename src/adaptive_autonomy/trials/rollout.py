@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..native import mypyc_attr
 from ..pipeline import Command, Pipeline, RobotState, Sample
 from ..watchdog import Watchdog, WatchdogConfig
 
@@ -21,6 +22,7 @@ TickListener = Callable[[float, FloatArray], None]
 """``listener(t, tcp_position)`` after each control tick ([s], [m])."""
 
 
+@mypyc_attr(serializable=True)  # (a compiled build pickles and copies it too)
 class Rollout:
     """A pipeline driving a cell, behind an input watchdog.
 

@@ -19,6 +19,7 @@ from ..autonomy import AutonomyConfig
 from ..config import InferenceConfig
 from ..errors import ConfigError
 from ..geometry import Pose
+from ..native import mypyc_attr
 from ..operators.base import Operator, not_a_sample, not_an_interval
 from ..operators.latency import LatencyModel, LinkFaults
 from ..pipeline import Command, Mode, Pipeline, Sample
@@ -168,6 +169,7 @@ class SessionResult:
     trace: Trace | None = None
 
 
+@mypyc_attr(serializable=True)  # (a compiled build pickles and copies it too)
 class Session:
     """Runs one operator episode in the cell.
 
@@ -391,6 +393,7 @@ def _send_times(period: float, n: int) -> tuple[FloatArray, tuple[float, ...]]:
     return sends, tuple(sends.tolist())
 
 
+@mypyc_attr(serializable=True)  # (a compiled build pickles and copies it too)
 class _TickTracer:
     """Per-tick arrays of a recorded episode."""
 
