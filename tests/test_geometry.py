@@ -45,6 +45,24 @@ def test_own_freezes_the_arrays_it_takes_and_norm3_is_the_length():
         assert norm3(v) == pytest.approx(float(np.linalg.norm(v)), rel=1e-15)
 
 
+def test_of_and_copied_make_read_only_poses_of_the_same_values():
+    position, wxyz = (0.1, -2.5, 1e-300), (0.9238795325112867, 0.0, 0.0, 0.3826834323650898)
+    made = Pose(position, wxyz)
+    source = np.array(position), np.array(wxyz)
+    for p in (Pose._of(position, wxyz), Pose._copied(*source)):
+        assert isinstance(p, Pose) and p.position.dtype == np.float64
+        assert p.position.tolist() == made.position.tolist()
+        assert p.wxyz.tolist() == made.wxyz.tolist()
+        assert p.position.shape == (3,) and p.wxyz.shape == (4,)
+        with pytest.raises(ValueError):
+            p.position[0] = 5.0
+        with pytest.raises(ValueError):
+            p.wxyz[0] = 5.0
+    copied = Pose._copied(*source)
+    source[0][0] = 7.0  # (a copy: the simulator's state moving on leaves the pose as it was)
+    assert copied.position[0] == 0.1
+
+
 def test_pose_shape_errors_name_the_field():
     with pytest.raises(InputShapeError, match="position"):
         Pose([1, 2])
