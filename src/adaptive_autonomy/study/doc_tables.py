@@ -8,7 +8,8 @@ differ.
     python -m adaptive_autonomy.study.doc_tables --write    # rewrite the tables
 
 To report a new run: ``aa experiment --out results --jobs 2``, copy its summary.json and
-trials.csv to ``docs/results/seed-2020/`` (and the others), then ``--write``.
+trials.csv to ``docs/results/seed-2020/`` (and the others), then ``--write``. The audit
+of 30 other seeds (``docs/results/seed-audit/``) is ``benchmarks/seed_audit.py``'s.
 """
 
 from __future__ import annotations
@@ -37,7 +38,14 @@ class Results:
     def __init__(self, folder: Path):
         self.summary: dict[str, Any] = json.loads((folder / "summary.json").read_text())
         with (folder / "trials.csv").open(newline="") as fh:
-            self.rows = list(csv.DictReader(fh))
+            self.rows: list[dict[str, str]] = list(csv.DictReader(fh))
+
+    @classmethod
+    def of(cls, summary: dict[str, Any]) -> Results:
+        """A summary alone, without its trials (what needs only the summary reads it)."""
+        r = cls.__new__(cls)
+        r.summary, r.rows = summary, []
+        return r
 
     def v(self, variant: str) -> dict[str, Any]:
         return dict(self.summary["variants"][variant])
@@ -182,7 +190,7 @@ THESIS_PATTERN = (
 )
 
 
-def _pattern_cells(r: Results) -> list[tuple[str, str]]:
+def pattern_cells(r: Results) -> list[tuple[str, str]]:
     """(ours, same?) for each row of the pattern table, thesis preset."""
     out = []
     for a, b, _, want in THESIS_PATTERN:
@@ -208,7 +216,7 @@ def pattern_table(r2020: Results, r2021: Results) -> str:
     rows = [(f"{a}-{b}", m, w) for a, b, m, w in THESIS_PATTERN]
     rows.append(("0I-1I", "average alpha", "significant (lower with the distractor)"))
     for (pair, measure, want), c20, c21 in zip(
-        rows, _pattern_cells(r2020), _pattern_cells(r2021), strict=True
+        rows, pattern_cells(r2020), pattern_cells(r2021), strict=True
     ):
         lines.append(f"| {pair} | {measure} | {want} | {c20[0]} | {c20[1]} | {c21[0]} | {c21[1]} |")
     return "\n".join(lines)
@@ -216,7 +224,7 @@ def pattern_table(r2020: Results, r2021: Results) -> str:
 
 def _pattern_met(r: Results) -> int:
     """How many of the thesis's seven pairs the study's thesis preset reproduces."""
-    return sum(same == "yes" for _, same in _pattern_cells(r))
+    return sum(same == "yes" for _, same in pattern_cells(r))
 
 
 def verdict_table(r2020: Results, r2021: Results, variant: str = "recommended") -> str:
@@ -360,6 +368,20 @@ def rates_table(results: Path) -> str:
     return goals_markdown(merged).rstrip("\n")
 
 
+def seed_audit_table(results: Path) -> str:
+    """How often each goal is met on the audit's fresh seeds (``seed-audit/goals.csv``
+    and ``pooled.json``, ``benchmarks/seed_audit.py``), beside the reported seeds."""
+    from .seed_audit import audit_row, audit_table, read_pooled, read_rows
+
+    reported = {
+        f"seed {s}": audit_row(s, Results(results / f"seed-{s}").summary) for s in (2020, 2021)
+    }
+    folder = results / "seed-audit"
+    return audit_table(
+        read_rows(folder / "goals.csv"), reported, read_pooled(folder / "pooled.json")
+    )
+
+
 def tables(results: Path = RESULTS) -> dict[str, str]:
     """Every table of docs/study.md by name, rendered from ``results``."""
     r20 = Results(results / "seed-2020")
@@ -380,6 +402,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
         "sweep-faults": lambda: sweep_faults_table(results / "sweep-faults"),
         "sweep-distractor": lambda: sweep_distractor_table(results / "sweep-distractor"),
         "sample-rates": lambda: rates_table(results),
+        "seed-audit": lambda: seed_audit_table(results),
     }
     return {k: f() for k, f in renders.items()}
 

@@ -1,0 +1,277 @@
+"""How far two seeds' verdicts can be trusted: the default study run on many fresh seeds
+(neither the reported 2020 and 2021 nor the tuning seeds 7 and 11), each seed's safety
+goals of the recommended preset and the thesis preset's pattern of significant pairs
+gathered into one row, and a table of how often each goal is met.
+
+A study of 6 subjects x 20 trials has 14-30 trials in a condition, so a goal held to a
+ratio of two conditions' means, or a pattern read from p-values near 0.125, turns with
+the draw of subjects, kinds and conditions. ``benchmarks/seed_audit.py`` runs the seeds
+and writes ``docs/results/seed-audit/goals.csv``; docs/study.md's table "seed-audit" is
+its rendering (``doc_tables``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import statistics
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .goals import LABELS, goals
+
+#: The seeds the audit must not use: the reported ones and those the preset was tuned
+#: on (7 and 11, and 4000-4019, on which ``benchmarks/seed_audit.py --param`` weighs
+#: changes over many seeds).
+RESERVED_SEEDS = frozenset({7, 11, 2020, 2021, *range(4000, 4020)})
+
+#: The audit's seeds (docs/results/seed-audit), which no change may be weighed on.
+AUDIT_SEEDS = frozenset(range(3000, 3030))
+
+#: The recommended preset's goals, in the order of summary.json's ``safety_goals``.
+GOALS = (
+    "path_I_over_D",
+    "path_S_over_D",
+    "focused_time_I_over_D",
+    "focused_time_S_over_D",
+    "success_1I",
+    "success_1S",
+    "alpha_drop_after_turn_s",
+    "focused_false_alarms",
+    "auc",
+)
+
+#: The pattern's pairs, as docs/study.md's table "pattern" lists them.
+PAIRS = ("0D-0I", "0I-1D", "1D-1I", "1I-0D", "0D-1D", "0I-1I", "0I-1I alpha")
+
+
+def audit_row(
+    seed: int, summary: dict[str, Any], paired: Sequence[tuple[float, float]] = ()
+) -> dict[str, Any]:
+    """One seed's row: the recommended preset's goals (value and verdict), how many it
+    meets, which of the thesis's pairs the thesis preset reproduces, and, given
+    ``paired`` (each focused trial's completion time run in I and in D), focused I over
+    D on the same trials (None without)."""
+    from .doc_tables import Results, pattern_cells  # doc_tables imports this module
+
+    sg = summary["variants"]["recommended"]["safety_goals"]
+    row: dict[str, Any] = {"seed": seed, "goals_met": int(sg["met"]), "goals_of": int(sg["of"])}
+    for key in GOALS:
+        g = sg["goals"][key]
+        value = g["value"]
+        row[key] = None if value is None else float(value)
+        row[f"{key}_goal"] = float(g["goal"])
+        row[f"{key}_met"] = int(bool(g["met"]))
+    cells = pattern_cells(Results.of(summary))
+    for pair, (_, same) in zip(PAIRS, cells, strict=True):
+        row[f"pattern {pair}"] = int(same == "yes")
+    row["pattern_met"] = sum(row[f"pattern {p}"] for p in PAIRS)
+    row["paired_focused_I_over_D"] = paired_ratio(paired) if paired else None
+    row["paired_trials"] = len(paired)
+    return row
+
+
+def paired_ratio(paired: Sequence[tuple[float, float]]) -> float:
+    """Focused completion time of I over D on the same trials: the sum of the I runs'
+    times over the D runs' ((I, D) a trial)."""
+    return sum(i for i, _ in paired) / sum(d for _, d in paired)
+
+
+def pooled_goals(
+    parts: Sequence[tuple[int, list[dict[str, str]], dict[str, np.ndarray]]],
+) -> dict[str, Any]:
+    """The goals (``goals.goals``) of all the seeds' trials taken as one study: ``parts``
+    is (seed, the variant's rows of trials.csv, its samples as ``analysis.read_samples``
+    gives them) a seed. Each trial's key gets its seed, so that subject 1's trial 1 of
+    one seed is not another's."""
+    rows: list[dict[str, str]] = []
+    arrays: dict[str, list[np.ndarray]] = {}
+    for seed, seed_rows, samples in parts:
+        rows += [{**r, "subject": f"{seed}/{r['subject']}"} for r in seed_rows]
+        for k, v in samples.items():
+            arrays.setdefault(k, []).append(
+                np.char.add(f"{seed}/", v.astype(str)) if k == "key" else v
+            )
+    if not rows:
+        raise ValueError("no seeds to pool")
+    return goals(rows, {k: np.concatenate(v) for k, v in arrays.items()})
+
+
+def write_pooled(
+    pooled: dict[str, Any],
+    seeds: Sequence[int],
+    trials: int,
+    path: Path,
+    paired: Sequence[tuple[float, float]] = (),
+) -> None:
+    """The pooled goals as JSON, with the seeds and the number of trials they pooled, and
+    focused I over D on the same trials over all the seeds' ``paired`` runs."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    body = {
+        "seeds": sorted(seeds),
+        "trials": trials,
+        "safety_goals": pooled,
+        "paired_focused_I_over_D": paired_ratio(paired) if paired else None,
+        "paired_trials": len(paired),
+    }
+    path.write_text(json.dumps(body, indent=1, sort_keys=True) + "\n")
+
+
+def read_pooled(path: Path) -> dict[str, Any]:
+    """What ``write_pooled`` wrote."""
+    return dict(json.loads(path.read_text()))
+
+
+def columns() -> list[str]:
+    """The CSV's columns, in order."""
+    cols = ["seed", "goals_met", "goals_of"]
+    for key in GOALS:
+        cols += [key, f"{key}_goal", f"{key}_met"]
+    return (
+        cols
+        + [f"pattern {p}" for p in PAIRS]
+        + ["pattern_met", "paired_focused_I_over_D", "paired_trials"]
+    )
+
+
+def write_rows(rows: Iterable[dict[str, Any]], path: Path) -> None:
+    """Write the rows to ``path`` as CSV, sorted by seed."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns(), lineterminator="\n")
+        w.writeheader()
+        for r in sorted(rows, key=lambda r: int(r["seed"])):
+            w.writerow({k: _cell(r[k]) for k in columns()})
+
+
+def _cell(x: Any) -> str:
+    """A value as the CSV keeps it: a float to the last bit, None as nothing."""
+    return "" if x is None else repr(x) if isinstance(x, float) else str(x)
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows ``write_rows`` wrote: numbers as numbers, an empty value as None."""
+    with path.open(newline="") as fh:
+        raw = list(csv.DictReader(fh))
+    out = []
+    for r in raw:
+        row: dict[str, Any] = {}
+        for k, v in r.items():
+            if v == "":
+                row[k] = None
+            elif (
+                k in ("seed", "goals_of", "paired_trials")
+                or k.endswith("_met")
+                or (k.startswith("pattern"))
+            ):
+                row[k] = int(v)
+            else:
+                row[k] = float(v)
+        out.append(row)
+    return out
+
+
+def _spread(xs: Sequence[float], digits: int) -> str:
+    xs = sorted(xs)
+    return f"{statistics.median(xs):.{digits}f} ({xs[0]:.{digits}f}-{xs[-1]:.{digits}f})"
+
+
+def _digits(key: str) -> int:
+    return 1 if key == "focused_false_alarms" else 3
+
+
+def _show(key: str, x: float) -> float:
+    return 100 * x if key == "focused_false_alarms" else x
+
+
+def _figure(key: str, value: Any, met: bool) -> str:
+    unit = " %" if key == "focused_false_alarms" else ""
+    text = "never" if value is None else f"{_show(key, float(value)):.{_digits(key)}f}{unit}"
+    return text if met else f"**{text}**"
+
+
+def audit_table(
+    rows: Sequence[dict[str, Any]],
+    reported: dict[str, dict[str, Any]],
+    pooled: dict[str, Any] | None = None,
+) -> str:
+    """Markdown: per goal, on how many of the audit's seeds it is met, the figure's median
+    and range there, the figure of all their trials pooled (``pooled``: what
+    ``write_pooled`` wrote) and the reported seeds' figures (``reported``: a row of
+    each, by the seed's name), then the thesis's pattern per pair and the counts."""
+    n = len(rows)
+    if n == 0:
+        raise ValueError("no seeds to tabulate")
+    seeds = sorted(int(r["seed"]) for r in rows)
+    if pooled is not None and pooled["seeds"] != seeds:
+        raise ValueError("the pooled goals are of other seeds than the rows")
+    names = list(reported)
+    pool_head = [f"all {pooled['trials']} trials pooled"] if pooled is not None else []
+    lines = [
+        f"| goal | met on (of {n} seeds) | median (range) over those seeds | "
+        + " | ".join(pool_head + names)
+        + " |",
+        "| --- | --- | --- |" + " --- |" * (len(names) + len(pool_head)),
+    ]
+    for key in GOALS:
+        met = sum(int(r[f"{key}_met"]) for r in rows)
+        values = [_show(key, float(r[key])) for r in rows if r[key] is not None]
+        unit = " %" if key == "focused_false_alarms" else ""
+        spread = _spread(values, _digits(key)) + unit if values else "-"
+        never = n - len(values)
+        if never:
+            spread += f"; never on {never}"
+        cells = [_figure(key, reported[name][key], reported[name][f"{key}_met"]) for name in names]
+        if pooled is not None:
+            g = pooled["safety_goals"]["goals"][key]
+            cells.insert(0, _figure(key, g["value"], g["met"]))
+        lines.append(f"| {LABELS.get(key, key)} | {met} | {spread} | " + " | ".join(cells) + " |")
+    ratios = [float(r["paired_focused_I_over_D"]) for r in rows if r["paired_focused_I_over_D"]]
+    if ratios:
+        pairs_n = sum(int(r["paired_trials"]) for r in rows)
+        at_most = sum(x <= 1.05 for x in ratios)
+        pool_cell = []
+        if pooled is not None:
+            v = pooled.get("paired_focused_I_over_D")
+            pool_cell = ["-" if v is None else f"{v:.3f}"]
+        lines.append(
+            f"| (diagnostic) focused completion time, I / D on the same trials ({pairs_n} "
+            f"trials run in both; ≤ 1.05 on) | {at_most} | {_spread(ratios, 3)} | "
+            + " | ".join(pool_cell + ["-"] * len(names))
+            + " |"
+        )
+    counts = [int(r["goals_met"]) for r in rows]
+    of = int(rows[0]["goals_of"])
+    pool_met = [str(pooled["safety_goals"]["met"])] if pooled is not None else []
+    pool_gap = [""] if pooled is not None else []
+    lines.append(
+        f"| goals met (of {of}) | | {statistics.median(counts):g} ({min(counts)}-{max(counts)}) | "
+        + " | ".join(pool_met + [str(reported[name]["goals_met"]) for name in names])
+        + " |"
+    )
+    for pair in PAIRS:
+        same = sum(int(r[f"pattern {pair}"]) for r in rows)
+        what = "average alpha" if pair.endswith("alpha") else "completion time"
+        cells = ["yes" if reported[name][f"pattern {pair}"] else "**no**" for name in names]
+        label = pair.removesuffix(" alpha")
+        lines.append(
+            f"| the thesis's pair {label} ({what}) reproduced | {same} | | "
+            + " | ".join(pool_gap + cells)
+            + " |"
+        )
+    pm = [int(r["pattern_met"]) for r in rows]
+    lines.append(
+        f"| the thesis's pairs reproduced (of {len(PAIRS)}) | {sum(p == len(PAIRS) for p in pm)} | "
+        f"{statistics.median(pm):g} ({min(pm)}-{max(pm)}) | "
+        + " | ".join(pool_gap + [str(reported[name]["pattern_met"]) for name in names])
+        + " |"
+    )
+    span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else (
+        ", ".join(map(str, seeds))
+    )  # fmt: skip
+    lines.append("")
+    lines.append(f"Seeds {span}.")
+    return "\n".join(lines)

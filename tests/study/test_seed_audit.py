@@ -1,0 +1,190 @@
+"""The audit of fresh seeds (study.seed_audit): each row is its seed's summary, the CSV
+keeps it exactly, and the table counts what the rows say."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from adaptive_autonomy.study.doc_tables import RESULTS, Results, pattern_cells
+from adaptive_autonomy.study.seed_audit import (
+    GOALS,
+    PAIRS,
+    audit_row,
+    audit_table,
+    columns,
+    read_rows,
+    write_rows,
+)
+
+
+@pytest.fixture(scope="module")
+def summaries():
+    return {s: Results(RESULTS / f"seed-{s}").summary for s in (2020, 2021)}
+
+
+def test_a_row_is_its_summarys_goals_and_pattern(summaries):
+    s = summaries[2020]
+    row = audit_row(2020, s)
+    sg = s["variants"]["recommended"]["safety_goals"]
+    assert row["goals_met"] == sg["met"] == sum(row[f"{k}_met"] for k in GOALS)
+    for key in GOALS:
+        g = sg["goals"][key]
+        assert row[key] == g["value"] and row[f"{key}_goal"] == g["goal"]
+        assert row[f"{key}_met"] == int(g["met"])
+    same = [c == "yes" for _, c in pattern_cells(Results(RESULTS / "seed-2020"))]
+    assert [bool(row[f"pattern {p}"]) for p in PAIRS] == same
+    assert row["pattern_met"] == sum(same) == 5  # docs/study.md: 5 of the 7 pairs
+    assert row["paired_focused_I_over_D"] is None and row["paired_trials"] == 0
+    assert list(row) == columns()
+    paired = audit_row(2020, s, [(3.0, 2.0), (5.0, 6.0)])
+    assert paired["paired_focused_I_over_D"] == 1.0 and paired["paired_trials"] == 2
+
+
+def test_the_csv_keeps_every_value_exactly(tmp_path, summaries):
+    rows = [audit_row(s, summary, [(3.0, 2.5)]) for s, summary in summaries.items()]
+    never = copy.deepcopy(summaries[2021])  # a seed on which alpha never fell
+    never["variants"]["recommended"]["safety_goals"]["goals"]["alpha_drop_after_turn_s"][
+        "value"
+    ] = None
+    rows.append(audit_row(9999, never))
+    path = tmp_path / "audit" / "goals.csv"
+    write_rows(reversed(rows), path)
+    back = read_rows(path)
+    assert [r["seed"] for r in back] == [2020, 2021, 9999]  # sorted by seed
+    assert back == rows
+    assert back[2]["alpha_drop_after_turn_s"] is None
+
+
+def test_the_table_counts_the_seeds_on_which_each_goal_is_met(summaries):
+    rows = [audit_row(s, summary) for s, summary in summaries.items()]
+    reported = {"seed 2020": rows[0]}
+    table = audit_table(rows, reported)
+    lines = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines()}
+    # the I path is met on seed 2021 only, the AUC on neither, the S path on both
+    assert lines["gripper path while distracted, I / D"].split(" | ")[1] == "1"
+    assert lines["per-sample detection AUC"].split(" | ")[1] == "0"
+    assert lines["gripper path while distracted, S / D"].split(" | ")[1] == "2"
+    # a goal the reported seed misses is bold in its column, one it meets is not
+    assert lines["gripper path while distracted, I / D"].endswith("| **0.476** |")
+    assert lines["gripper path while distracted, S / D"].endswith("| 0.224 |")
+    assert "| 7.5 (7-8) | 7 |" in lines["goals met (of 9)"]
+    pairs = lines["the thesis's pairs reproduced (of 7)"].split(" | ")
+    assert pairs[1:3] == ["0", "5 (5-5)"]
+    assert "Seeds 2020-2021." in table
+    with pytest.raises(ValueError, match="no seeds"):
+        audit_table([], reported)
+
+
+def test_the_benchmark_refuses_the_reported_and_tuning_seeds(capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "seed_audit_bench", RESULTS.parents[1] / "benchmarks" / "seed_audit.py"
+    )
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.parse_seeds("3000-3002,3010") == [3000, 3001, 3002, 3010]
+    for seeds in ("2019-2021", "7", "11,3000", "4010"):
+        with pytest.raises(SystemExit):
+            bench.main(["--seeds", seeds])
+        assert "reported or tuned on" in capsys.readouterr().err
+    # weighing a change: on the tuning seeds, never on the audit's or the reported ones
+    for args in (["3000", "--param", "still_mps=0.5"], ["2021", "--tune"]):
+        with pytest.raises(SystemExit):
+            bench.main(["--seeds", *args])
+        assert "weigh changes on others" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        bench.main(["--seeds", "4000", "--param", "no_such_option=1"])
+    assert "no_such_option" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        bench.main(["--seeds", "x-y"])
+    assert "give 3000-3029" in capsys.readouterr().err
+
+
+def _study(drop_at: float | None):
+    """A study of four hand-made trials (focused and distracted, D and I) and their
+    samples: the distracted I trial's alpha falls below 0.5 at ``drop_at`` (None: never)."""
+    import numpy as np
+
+    def row(subject, trial, cond, path, floor, time):
+        return {"subject": str(subject), "trial": str(trial), "condition": cond,
+                "distractor": cond[0], "mode": cond[1], "success": "1",
+                "completion_time_s": str(time), "distracted_path_m": path,
+                "floor_path_m": floor, "distraction_start_s": "1.0" if cond[0] == "1" else "",
+                "distraction_end_s": "2.0" if cond[0] == "1" else ""}  # fmt: skip
+
+    rows = [row(1, 1, "0D", "", "", 3.0), row(1, 2, "0I", "", "", 3.3),
+            row(2, 1, "1D", "0.2", "0.05", 4.0), row(2, 2, "1I", "0.1", "0.05", 4.4)]  # fmt: skip
+    t = np.round(np.arange(0.0, 3.0, 0.1), 10)
+    keys, ts, alpha, away = [], [], [], []
+    for r in rows:
+        k = f"{r['subject']}-{r['trial']}"
+        a = np.ones_like(t)
+        if r["condition"] == "1I" and drop_at is not None:
+            a[(t >= drop_at) & (t < 2.0)] = 0.1
+        keys += [k] * t.size
+        ts.append(t)
+        alpha.append(a)
+        away.append(((t >= 1.0) & (t < 2.0)).astype(int) * (r["distractor"] == "1"))
+    samples = {"key": np.asarray(keys), "t": np.concatenate(ts),
+               "alpha": np.concatenate(alpha), "distracted": np.concatenate(away)}  # fmt: skip
+    return rows, samples
+
+
+def test_pooling_keeps_each_seeds_trials_apart():
+    from adaptive_autonomy.study.goals import goals
+    from adaptive_autonomy.study.seed_audit import pooled_goals
+
+    rows, samples = _study(1.2)
+    one = goals(rows, samples)
+    # the same study under two seeds: every mean and so every ratio is the same
+    two = pooled_goals([(3000, rows, samples), (3001, rows, samples)])
+    for key in ("path_I_over_D", "focused_time_I_over_D", "alpha_drop_after_turn_s", "auc"):
+        assert two["goals"][key]["value"] == pytest.approx(one["goals"][key]["value"])
+    assert one["goals"]["alpha_drop_after_turn_s"]["trials"] == 2  # 1D's and 1I's
+    assert two["goals"]["alpha_drop_after_turn_s"]["trials"] == 4
+    # a seed whose alpha never falls: its trial counts as never, not as the other seed's
+    # trial of the same subject and number
+    never_rows, never_samples = _study(None)
+    mixed = pooled_goals([(3000, rows, samples), (3001, never_rows, never_samples)])
+    drop = mixed["goals"]["alpha_drop_after_turn_s"]
+    assert drop["trials"] == 4 and drop["detected"] == 1
+    with pytest.raises(ValueError, match="no seeds"):
+        pooled_goals([])
+
+
+def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summaries):
+    from adaptive_autonomy.study.seed_audit import pooled_goals, read_pooled, write_pooled
+
+    rows = [audit_row(s, summary) for s, summary in summaries.items()]
+    study_rows, samples = _study(1.2)
+    pooled = pooled_goals([(2020, study_rows, samples), (2021, study_rows, samples)])
+    write_pooled(pooled, [2021, 2020], 8, tmp_path / "pooled.json", [(3.0, 2.0), (2.0, 3.0)])
+    back = read_pooled(tmp_path / "pooled.json")
+    assert back["seeds"] == [2020, 2021] and back["trials"] == 8
+    assert back["paired_focused_I_over_D"] == 1.0 and back["paired_trials"] == 2
+    table = audit_table(rows, {"seed 2020": rows[0]}, back)
+    assert "| all 8 trials pooled | seed 2020 |" in table.splitlines()[0]
+    i_path = next(
+        line for line in table.splitlines() if line.startswith("| gripper path while distracted, I")
+    )
+    assert (
+        "| **0.500** | **0.476** |" in i_path  # 0.1 / 0.2 against max(0.35, 1.5 x 0.05 / 0.2)
+    )
+    # the paired diagnostic shows once the rows carry it: seeds at or under 1.05, the
+    # spread, and the pooled ratio of all pairs
+    assert "on the same trials" not in table
+    rows = [audit_row(2020, summaries[2020], [(2.0, 2.0)]),
+            audit_row(2021, summaries[2021], [(3.0, 2.0)])]  # fmt: skip
+    line = next(
+        x
+        for x in audit_table(rows, {"seed 2020": rows[0]}, back).splitlines()
+        if "same trials" in x
+    )
+    assert line.split(" | ")[1:4] == ["1", "1.250 (1.000-1.500)", "1.000"]
+    assert "(2 trials run in both" in line
+    with pytest.raises(ValueError, match="other seeds"):
+        audit_table(rows[:1], {"seed 2020": rows[0]}, back)
