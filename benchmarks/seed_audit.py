@@ -5,7 +5,7 @@ preset is met, and each of the thesis's pairs reproduced, beyond the two reporte
 ``--jobs 2`` with the paired runs.
 
     .venv/bin/python benchmarks/seed_audit.py --seeds 3000-3029 --jobs 2 \\
-        --out docs/results/seed-audit/goals.csv
+        --out docs/results/seed-audit/goals.csv --figure docs/images/seed-audit.png
     .venv/bin/python -m adaptive_autonomy.study.doc_tables --write
 
 Prints the table of docs/study.md; ``--out`` also writes the rows (one a seed) that it is
@@ -46,6 +46,7 @@ from adaptive_autonomy.study.runner import run_trials
 from adaptive_autonomy.study.seed_audit import (
     AUDIT_SEEDS,
     RESERVED_SEEDS,
+    audit_figure,
     audit_row,
     audit_table,
     paired_ratio,
@@ -92,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="write the rows here (CSV)")
     ap.add_argument("--param", action="append", default=[], metavar="OPTION=VALUE",
                     help="an InferenceConfig option over the recommended variant's")  # fmt: skip
+    ap.add_argument("--figure", type=Path, help="also draw the audit to this PNG")
     ap.add_argument("--tune", action="store_true",
                     help="weigh the preset on the tuning seeds (implied by --param)")  # fmt: skip
     args = ap.parse_args(argv)
@@ -148,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         write_rows(rows, args.out)
         where = args.out.with_name("pooled.json")
         write_pooled(pooled["safety_goals"], seeds, pooled["trials"], where, all_paired)
+    if args.figure:
+        audit_figure(rows, reported, args.figure)
     print(audit_table(rows, reported, pooled))
     return 0
 

@@ -188,3 +188,14 @@ def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summarie
     assert "(2 trials run in both" in line
     with pytest.raises(ValueError, match="other seeds"):
         audit_table(rows[:1], {"seed 2020": rows[0]}, back)
+
+
+def test_the_figure_draws_every_goal_of_the_stored_audit(tmp_path, summaries):
+    from adaptive_autonomy.study.seed_audit import audit_figure
+
+    rows = read_rows(RESULTS / "seed-audit" / "goals.csv")
+    assert len(rows) == 30 and [r["seed"] for r in rows] == list(range(3000, 3030))
+    reported = {f"seed {s}": audit_row(s, summary) for s, summary in summaries.items()}
+    path = audit_figure(rows, reported, tmp_path / "audit.png")
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000

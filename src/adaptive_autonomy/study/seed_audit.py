@@ -275,3 +275,63 @@ def audit_table(
     lines.append("")
     lines.append(f"Seeds {span}.")
     return "\n".join(lines)
+
+
+def audit_figure(
+    rows: Sequence[dict[str, Any]], reported: dict[str, dict[str, Any]], path: Path
+) -> Path:
+    """A PNG of the audit: per goal, each seed's figure (filled where met, hollow where
+    not; a goal held to a fixed value has it drawn as a line), the reported seeds beside
+    them, and the focused I / D on the same trials where the rows carry it (held to the
+    same 1.05)."""
+    from .report import _plt
+
+    plt = _plt()
+    keys = [*GOALS]
+    if any(r.get("paired_focused_I_over_D") is not None for r in rows):
+        keys.append("paired_focused_I_over_D")
+    cols = 5
+    fig, axes = plt.subplots(
+        (len(keys) + cols - 1) // cols, cols, figsize=(3.0 * cols, 5.6), squeeze=False
+    )
+    rng = np.random.default_rng(0)  # the points' spread across, for legibility only
+    for ax, key in zip(axes.flat, keys, strict=False):
+        paired = key == "paired_focused_I_over_D"
+        pts = [
+            (_show(key, float(r[key])), float(r[key]) <= 1.05 if paired else bool(r[f"{key}_met"]))
+            for r in rows
+            if r[key] is not None
+        ]
+        x = rng.uniform(-0.25, 0.25, len(pts))
+        for want, face in ((True, "tab:blue"), (False, "none")):
+            sel = [i for i, (_, m) in enumerate(pts) if m == want]
+            ax.scatter(x[sel], [pts[i][0] for i in sel], s=18, facecolors=face,
+                       edgecolors="tab:blue", label="met" if want else "not met")  # fmt: skip
+        for j, (name, r) in enumerate(reported.items()):
+            v = r.get(key)
+            if v is not None:
+                ax.scatter([0.6 + 0.2 * j], [_show(key, float(v))], marker="D", s=30,
+                           color=("tab:orange", "tab:red")[j % 2], label=name)  # fmt: skip
+        fixed = {"focused_time_I_over_D": 1.05, "focused_time_S_over_D": 1.0,
+                 "alpha_drop_after_turn_s": 0.15, "focused_false_alarms": 2.0, "auc": 0.98,
+                 "paired_focused_I_over_D": 1.05}.get(key)  # fmt: skip
+        if fixed is not None:
+            ax.axhline(fixed, color="grey", lw=1, ls="--")
+        met = sum(1 for _, m in pts if m)
+        label = ("focused time, I / D, same trials" if paired else LABELS.get(key, key)).replace(
+            "gripper path while distracted", "path while distracted"
+        )
+        label += " [%]" if key == "focused_false_alarms" else ""
+        ax.set_title(f"{label}\n{met} of {len(rows)} seeds", fontsize=8)
+        ax.set_xticks([])
+        ax.set_xlim(-0.5, 1.1)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(keys) :]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=6, loc="best")
+    fig.suptitle("The recommended preset's goals on each seed of the audit", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
