@@ -49,8 +49,8 @@ from adaptive_autonomy.study.seed_audit import (
     audit_figure,
     audit_row,
     audit_table,
-    paired_ratio,
     pooled_goals,
+    pooled_record,
     write_pooled,
     write_rows,
 )
@@ -139,17 +139,11 @@ def main(argv: list[str] | None = None) -> int:
     reported = {
         f"seed {s}": audit_row(s, Results(RESULTS / f"seed-{s}").summary) for s in (2020, 2021)
     }
-    pooled = {
-        "seeds": sorted(seeds),
-        "trials": sum(len(t) for _, t, _ in parts),
-        "safety_goals": pooled_goals(parts),
-        "paired_focused_I_over_D": paired_ratio(all_paired),
-        "paired_trials": len(all_paired),
-    }
+    total = sum(len(t) for _, t, _ in parts)
+    pooled = pooled_record(pooled_goals(parts), seeds, total, all_paired)
     if args.out:
         write_rows(rows, args.out)
-        where = args.out.with_name("pooled.json")
-        write_pooled(pooled["safety_goals"], seeds, pooled["trials"], where, all_paired)
+        write_pooled(pooled, args.out.with_name("pooled.json"))
     if args.figure:
         audit_figure(rows, reported, args.figure)
     print(audit_table(rows, reported, pooled))

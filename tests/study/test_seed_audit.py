@@ -4,6 +4,7 @@ keeps it exactly, and the table counts what the rows say."""
 from __future__ import annotations
 
 import copy
+import json
 
 import pytest
 
@@ -157,15 +158,22 @@ def test_pooling_keeps_each_seeds_trials_apart():
 
 
 def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summaries):
-    from adaptive_autonomy.study.seed_audit import pooled_goals, read_pooled, write_pooled
+    from adaptive_autonomy.study.seed_audit import (
+        pooled_goals,
+        pooled_record,
+        read_pooled,
+        write_pooled,
+    )
 
     rows = [audit_row(s, summary) for s, summary in summaries.items()]
     study_rows, samples = _study(1.2)
     pooled = pooled_goals([(2020, study_rows, samples), (2021, study_rows, samples)])
-    write_pooled(pooled, [2021, 2020], 8, tmp_path / "pooled.json", [(3.0, 2.0), (2.0, 3.0)])
+    record = pooled_record(pooled, [2021, 2020], 8, [(3.0, 2.0), (2.0, 3.0)])
+    write_pooled(record, tmp_path / "pooled.json")
     back = read_pooled(tmp_path / "pooled.json")
     assert back["seeds"] == [2020, 2021] and back["trials"] == 8
     assert back["paired_focused_I_over_D"] == 1.0 and back["paired_trials"] == 2
+    assert json.dumps(back, sort_keys=True) == json.dumps(record, sort_keys=True)  # (NaN too)
     table = audit_table(rows, {"seed 2020": rows[0]}, back)
     assert "| all 8 trials pooled | seed 2020 |" in table.splitlines()[0]
     i_path = next(

@@ -1,5 +1,5 @@
 """How far two seeds' verdicts can be trusted: the default study run on many fresh seeds
-(neither the reported 2020 and 2021 nor the tuning seeds 7 and 11), each seed's safety
+(neither the reported 2020 and 2021 nor the tuning seeds 7, 11 and 4000-4019), each seed's safety
 goals of the recommended preset and the thesis preset's pattern of significant pairs
 gathered into one row, and a table of how often each goal is met.
 
@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .doc_tables import Results, pattern_cells
 from .goals import LABELS, goals
 
 #: The seeds the audit must not use: the reported ones and those the preset was tuned
@@ -55,8 +56,6 @@ def audit_row(
     meets, which of the thesis's pairs the thesis preset reproduces, and, given
     ``paired`` (each focused trial's completion time run in I and in D), focused I over
     D on the same trials (None without)."""
-    from .doc_tables import Results, pattern_cells  # doc_tables imports this module
-
     sg = summary["variants"]["recommended"]["safety_goals"]
     row: dict[str, Any] = {"seed": seed, "goals_met": int(sg["met"]), "goals_of": int(sg["of"])}
     for key in GOALS:
@@ -100,28 +99,32 @@ def pooled_goals(
     return goals(rows, {k: np.concatenate(v) for k, v in arrays.items()})
 
 
-def write_pooled(
+def pooled_record(
     pooled: dict[str, Any],
     seeds: Sequence[int],
     trials: int,
-    path: Path,
     paired: Sequence[tuple[float, float]] = (),
-) -> None:
-    """The pooled goals as JSON, with the seeds and the number of trials they pooled, and
-    focused I over D on the same trials over all the seeds' ``paired`` runs."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    body = {
+) -> dict[str, Any]:
+    """The pooled goals with the seeds and the number of trials they pooled, and focused
+    I over D on the same trials over all the seeds' ``paired`` runs (what the table's
+    pooled column reads)."""
+    return {
         "seeds": sorted(seeds),
         "trials": trials,
         "safety_goals": pooled,
         "paired_focused_I_over_D": paired_ratio(paired) if paired else None,
         "paired_trials": len(paired),
     }
-    path.write_text(json.dumps(body, indent=1, sort_keys=True) + "\n")
+
+
+def write_pooled(record: dict[str, Any], path: Path) -> None:
+    """A ``pooled_record`` as JSON."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
 def read_pooled(path: Path) -> dict[str, Any]:
-    """What ``write_pooled`` wrote."""
+    """The ``pooled_record`` that ``write_pooled`` wrote."""
     return dict(json.loads(path.read_text()))
 
 
@@ -199,8 +202,8 @@ def audit_table(
     pooled: dict[str, Any] | None = None,
 ) -> str:
     """Markdown: per goal, on how many of the audit's seeds it is met, the figure's median
-    and range there, the figure of all their trials pooled (``pooled``: what
-    ``write_pooled`` wrote) and the reported seeds' figures (``reported``: a row of
+    and range there, the figure of all their trials pooled (``pooled``: a
+    ``pooled_record``) and the reported seeds' figures (``reported``: a row of
     each, by the seed's name), then the thesis's pattern per pair and the counts."""
     n = len(rows)
     if n == 0:
