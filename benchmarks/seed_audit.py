@@ -67,22 +67,27 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def paired_focus(config: StudyConfig, jobs: int) -> list[tuple[float, float]]:
+def paired_focus(
+    config: StudyConfig, jobs: int
+) -> tuple[list[tuple[float, float]], tuple[int, int]]:
     """Every focused trial of the plan run in I and in D with the study's recommended
-    variant (the same subject, seed and link): (I's completion time, D's) a trial. The
-    study compares I's focused trials with D's, which are other trials; this does not."""
+    variant (the same subject, seed and link): (I's completion time, D's) a trial, and
+    how many of the runs failed in I and in D. The study compares I's focused trials
+    with D's, which are other trials; this does not."""
     behaviour = replace(preset("recommended"), inference=config.recommended_inference)
     specs = [s for s in plan_trials(config) if not s.distractor]
-    times = [
+    rows = [
         [
-            float(o.row["completion_time_s"])
+            o.row
             for o in run_trials(
                 [replace(s, mode=m) for s in specs], config, "paired", behaviour, jobs=jobs
             )
         ]
         for m in "ID"
     ]
-    return list(zip(*times, strict=True))
+    times = [[float(r["completion_time_s"]) for r in runs] for runs in rows]
+    failed = tuple(sum(int(r["success"]) == 0 for r in runs) for runs in rows)
+    return list(zip(*times, strict=True)), (failed[0], failed[1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -131,9 +136,9 @@ def main(argv: list[str] | None = None) -> int:
                 trials = [r for r in csv.DictReader(fh) if r["variant"] == "recommended"]
             samples = read_samples(Path(scratch) / "samples.csv")["recommended"]
         progress("focused trials in I and D", 0, 1)
-        paired = paired_focus(replace(base, seed=seed), args.jobs)
+        paired, failed = paired_focus(replace(base, seed=seed), args.jobs)
         progress("focused trials in I and D", 1, 1)
-        rows.append(audit_row(seed, summary, paired))
+        rows.append(audit_row(seed, summary, paired, failed))
         parts.append((seed, trials, samples))
         all_paired += paired
     reported = {

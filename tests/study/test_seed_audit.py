@@ -39,8 +39,10 @@ def test_a_row_is_its_summarys_goals_and_pattern(summaries):
     assert row["pattern_met"] == sum(same) == 5  # docs/study.md: 5 of the 7 pairs
     assert row["paired_focused_I_over_D"] is None and row["paired_trials"] == 0
     assert list(row) == columns()
-    paired = audit_row(2020, s, [(3.0, 2.0), (5.0, 6.0)])
+    assert (row["paired_failed_I"], row["paired_failed_D"]) == (0, 0)
+    paired = audit_row(2020, s, [(3.0, 2.0), (5.0, 6.0)], (1, 0))
     assert paired["paired_focused_I_over_D"] == 1.0 and paired["paired_trials"] == 2
+    assert (paired["paired_failed_I"], paired["paired_failed_D"]) == (1, 0)
 
 
 def test_the_csv_keeps_every_value_exactly(tmp_path, summaries):
@@ -185,15 +187,14 @@ def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summarie
     # the paired diagnostic shows once the rows carry it: seeds at or under 1.05, the
     # spread, and the pooled ratio of all pairs
     assert "on the same trials" not in table
-    rows = [audit_row(2020, summaries[2020], [(2.0, 2.0)]),
-            audit_row(2021, summaries[2021], [(3.0, 2.0)])]  # fmt: skip
-    line = next(
-        x
-        for x in audit_table(rows, {"seed 2020": rows[0]}, back).splitlines()
-        if "same trials" in x
-    )
+    rows = [audit_row(2020, summaries[2020], [(2.0, 2.0)], (0, 1)),
+            audit_row(2021, summaries[2021], [(3.0, 2.0)], (2, 0))]  # fmt: skip
+    lines = audit_table(rows, {"seed 2020": rows[0]}, back).splitlines()
+    line = next(x for x in lines if "same trials" in x)
     assert line.split(" | ")[1:4] == ["1", "1.250 (1.000-1.500)", "1.000"]
     assert "(2 trials run in both" in line
+    failed = next(x for x in lines if "failed (timed out)" in x)
+    assert failed.endswith("| 2 / 1 | - |")  # summed over the seeds, in the pooled column
     with pytest.raises(ValueError, match="other seeds"):
         audit_table(rows[:1], {"seed 2020": rows[0]}, back)
 

@@ -50,12 +50,16 @@ PAIRS = ("0D-0I", "0I-1D", "1D-1I", "1I-0D", "0D-1D", "0I-1I", "0I-1I alpha")
 
 
 def audit_row(
-    seed: int, summary: dict[str, Any], paired: Sequence[tuple[float, float]] = ()
+    seed: int,
+    summary: dict[str, Any],
+    paired: Sequence[tuple[float, float]] = (),
+    failed: tuple[int, int] = (0, 0),
 ) -> dict[str, Any]:
     """One seed's row: the recommended preset's goals (value and verdict), how many it
     meets, which of the thesis's pairs the thesis preset reproduces, and, given
     ``paired`` (each focused trial's completion time run in I and in D), focused I over
-    D on the same trials (None without)."""
+    D on the same trials (None without) and ``failed``, how many of those runs failed in
+    I and in D."""
     sg = summary["variants"]["recommended"]["safety_goals"]
     row: dict[str, Any] = {"seed": seed, "goals_met": int(sg["met"]), "goals_of": int(sg["of"])}
     for key in GOALS:
@@ -70,6 +74,7 @@ def audit_row(
     row["pattern_met"] = sum(row[f"pattern {p}"] for p in PAIRS)
     row["paired_focused_I_over_D"] = paired_ratio(paired) if paired else None
     row["paired_trials"] = len(paired)
+    row["paired_failed_I"], row["paired_failed_D"] = (int(n) for n in failed)
     return row
 
 
@@ -137,6 +142,7 @@ def columns() -> list[str]:
         cols
         + [f"pattern {p}" for p in PAIRS]
         + ["pattern_met", "paired_focused_I_over_D", "paired_trials"]
+        + ["paired_failed_I", "paired_failed_D"]
     )
 
 
@@ -166,7 +172,7 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
             if v == "":
                 row[k] = None
             elif (
-                k in ("seed", "goals_of", "paired_trials")
+                k in ("seed", "goals_of", "paired_trials", "paired_failed_I", "paired_failed_D")
                 or k.endswith("_met")
                 or (k.startswith("pattern"))
             ):
@@ -244,6 +250,17 @@ def audit_table(
             f"| (diagnostic) focused completion time, I / D on the same trials ({pairs_n} "
             f"trials run in both; ≤ 1.05 on) | {at_most} | {_spread(ratios, 3)} | "
             + " | ".join(pool_cell + ["-"] * len(names))
+            + " |"
+        )
+        f_i = sum(int(r["paired_failed_I"]) for r in rows)
+        f_d = sum(int(r["paired_failed_D"]) for r in rows)
+        both = f"{f_i} / {f_d}"
+        cells = [both] if pooled is not None else []
+        lines.append(
+            "| (diagnostic) of those trials, failed (timed out) in I / in D | | "
+            + ("" if pooled is not None else both)
+            + " | "
+            + " | ".join(cells + ["-"] * len(names))
             + " |"
         )
     counts = [int(r["goals_met"]) for r in rows]
