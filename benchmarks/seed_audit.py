@@ -40,7 +40,7 @@ from adaptive_autonomy.config import InferenceConfig
 from adaptive_autonomy.errors import ConfigError
 from adaptive_autonomy.presets import preset
 from adaptive_autonomy.study.analysis import read_samples
-from adaptive_autonomy.study.doc_tables import RESULTS, Results
+from adaptive_autonomy.study.doc_tables import RESULTS
 from adaptive_autonomy.study.experiment import run_experiment
 from adaptive_autonomy.study.runner import run_trials
 from adaptive_autonomy.study.seed_audit import (
@@ -51,6 +51,7 @@ from adaptive_autonomy.study.seed_audit import (
     audit_table,
     pooled_goals,
     pooled_record,
+    reported_rows,
     write_pooled,
     write_rows,
 )
@@ -107,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         seeds = parse_seeds(args.seeds)
     except ValueError:
         ap.error(f"--seeds {args.seeds!r}: give 3000-3029 or 1,2,5")
+    if not seeds:
+        ap.error(f"--seeds {args.seeds!r} names no seed (a range runs low-high)")
     reserved = sorted(set(seeds) & RESERVED_SEEDS)
     if reserved and not weigh:
         ap.error(f"seeds {reserved} are reported or tuned on: audit others")
@@ -141,9 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(audit_row(seed, summary, paired, failed))
         parts.append((seed, trials, samples))
         all_paired += paired
-    reported = {
-        f"seed {s}": audit_row(s, Results(RESULTS / f"seed-{s}").summary) for s in (2020, 2021)
-    }
+    reported = reported_rows(RESULTS)
     total = sum(len(t) for _, t, _ in parts)
     pooled = pooled_record(pooled_goals(parts), seeds, total, all_paired)
     if args.out:

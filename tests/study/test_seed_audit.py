@@ -105,6 +105,9 @@ def test_the_benchmark_refuses_the_reported_and_tuning_seeds(capsys):
     with pytest.raises(SystemExit):
         bench.main(["--seeds", "x-y"])
     assert "give 3000-3029" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        bench.main(["--seeds", "3010-3000"])
+    assert "names no seed" in capsys.readouterr().err
 
 
 def _study(drop_at: float | None):

@@ -371,14 +371,11 @@ def rates_table(results: Path) -> str:
 def seed_audit_table(results: Path) -> str:
     """How often each goal is met on the audit's fresh seeds (``seed-audit/goals.csv``
     and ``pooled.json``, ``benchmarks/seed_audit.py``), beside the reported seeds."""
-    from .seed_audit import audit_row, audit_table, read_pooled, read_rows
+    from .seed_audit import audit_table, read_pooled, read_rows, reported_rows
 
-    reported = {
-        f"seed {s}": audit_row(s, Results(results / f"seed-{s}").summary) for s in (2020, 2021)
-    }
     folder = results / "seed-audit"
     return audit_table(
-        read_rows(folder / "goals.csv"), reported, read_pooled(folder / "pooled.json")
+        read_rows(folder / "goals.csv"), reported_rows(results), read_pooled(folder / "pooled.json")
     )
 
 

@@ -78,6 +78,12 @@ def audit_row(
     return row
 
 
+def reported_rows(results: Path) -> dict[str, dict[str, Any]]:
+    """The reported seeds' rows (``results``/seed-2020 and seed-2021, their summaries), by
+    name, for the table's and the figure's columns beside the audit's."""
+    return {f"seed {s}": audit_row(s, Results(results / f"seed-{s}").summary) for s in (2020, 2021)}
+
+
 def paired_ratio(paired: Sequence[tuple[float, float]]) -> float:
     """Focused completion time of I over D on the same trials: the sum of the I runs'
     times over the D runs' ((I, D) a trial)."""
