@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from adaptive_autonomy import HeadHandInference, InferenceConfig, Pose, infer_batch
-from adaptive_autonomy.errors import ConfigError
+from adaptive_autonomy.errors import ConfigError, InputShapeError
 from adaptive_autonomy.quaternion import look_rotation, quat_from_axis_angle, quat_multiply
 
 HEAD = np.array([-0.3, -0.7, 0.85])
@@ -529,3 +529,139 @@ def test_a_small_quick_shift_leaves_no_look_away_behind():
     # With it the same, but for the ramp's start, a few samples later (once the head has
     # stopped): not held at 0.
     assert on[late].min() > 0.5 and np.abs(on[late] - off[late]).max() < 0.01
+
+
+def _work_gaze(seconds: float, gripper, switch_s: float = 0.7, shift_s: float = 0.1,
+               away_at: float | None = None, seed: int = 0,
+               yaw_deg: float = 90.0):  # fmt: skip
+    """A reach whose head looks at the cup and at the arm's gripper in turn, ``switch_s``
+    each (a min-jerk shift of ``shift_s``), as an operator on the work does; the gripper,
+    ``gripper(t)``, lags the hand. With ``away_at``, the head then yaws ``yaw_deg`` away
+    from where it looked, in 0.3 s. Returns the reach's five arrays and the gripper's
+    positions."""
+    rng = np.random.default_rng(seed)
+    t, hp, _, pp, pq = reach(seconds)
+    grip = np.array([gripper(x) for x in t])
+    hq = np.empty((len(t), 4))
+    for i, ti in enumerate(t):
+        phase = ti % (2 * switch_s)
+        s = _min_jerk((phase - switch_s) / shift_s) if phase >= switch_s else 0.0
+        if phase < shift_s and ti >= switch_s:  # (back from the gripper to the cup)
+            s = 1.0 - _min_jerk(phase / shift_s)
+        at_cup, at_grip = look_rotation(CUP - HEAD), look_rotation(grip[i] - HEAD)
+        # (a small-angle blend of two looks is a look between them)
+        q = (1 - s) * at_cup + s * (at_grip if at_grip @ at_cup >= 0 else -at_grip)
+        q /= np.linalg.norm(q)
+        if away_at is not None and ti >= away_at:
+            yaw = math.radians(yaw_deg) * _min_jerk((ti - away_at) / 0.3)
+            q = quat_multiply(quat_from_axis_angle((0.0, 0.0, 1.0), yaw), q)
+        noise = quat_from_axis_angle(rng.normal(size=3), math.radians(0.6) * rng.normal())
+        hq[i] = quat_multiply(q, noise)
+    return (t, hp, hq, pp, pq), grip
+
+
+def _lagging(t: float) -> np.ndarray:
+    """A gripper 30-40 deg off the hand seen from the head (36 deg about the vertical),
+    as far from the head: an arm that lags the reach."""
+    hand = START + (CUP - START) * _min_jerk(t / 3.0)
+    turn = quat_from_axis_angle((0.0, 0.0, 1.0), math.radians(36.0))
+    w, x, y, z = turn
+    v = hand - HEAD
+    u = np.array([x, y, z])
+    return HEAD + v + 2.0 * w * np.cross(u, v) + 2.0 * np.cross(u, np.cross(u, v))
+
+
+def _gripper_stream(cfg, args, grip):
+    inf = HeadHandInference(cfg)
+    t, hp, hq, pp, pq = args
+    return np.array([
+        inf.update(t[i], Pose(hp[i], hq[i]), Pose(pp[i], pq[i]), tuple(grip[i])).alpha
+        for i in range(len(t))
+    ])  # fmt: skip
+
+
+def test_a_look_at_a_lagging_gripper_is_on_the_work_with_gaze_gripper():
+    """gaze_gripper: an operator who looks at the cup and at the arm in turn, the arm
+    30-40 deg off the hand seen from the head, is on the work. Without the
+    option each look at the arm is an alarm (the lead reads the shift as a turn, and
+    the gripper is at the cone's edge); with it alpha stays at or above 0.9. Without a
+    gripper position (None, or not finite) the option does nothing."""
+    args, grip = _work_gaze(4.0, _lagging)
+    t, hp, hq, pp, _ = args
+    off_angle = [
+        math.degrees(math.acos(np.dot(g - h, p - h) / np.linalg.norm(g - h)
+                               / np.linalg.norm(p - h)))
+        for g, h, p in zip(grip, hp, pp, strict=True)
+    ]  # fmt: skip
+    assert 30.0 < min(off_angle) and max(off_angle) < 40.0
+    cfg = replace(RECOMMENDED, gaze_gripper=True)
+    without = _gripper_stream(RECOMMENDED, args, grip)
+    assert without.min() < 0.5
+    with_it = _gripper_stream(cfg, args, grip)
+    assert with_it.min() >= 0.9, with_it.min()
+    unknown = np.full_like(grip, np.nan)
+    np.testing.assert_array_equal(_gripper_stream(cfg, args, unknown), without)
+    inf = HeadHandInference(cfg)
+    plain = [
+        inf.update(t[i], Pose(hp[i], hq[i]), Pose(pp[i], args[4][i])).alpha for i in range(len(t))
+    ]
+    np.testing.assert_array_equal(plain, without)
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("yaw_deg", [90.0, -90.0])
+def test_a_turn_away_from_the_work_and_the_gripper_is_caught_as_fast_with_gaze_gripper(
+    seed, yaw_deg
+):
+    """The option does not blunt the lead: a 90 deg turn in 0.3 s, from a look at the
+    gripper or at the cup, drops alpha below 0.5 within 0.1 s of its start. A turn that
+    sweeps over the gripper (+90 deg from the cup: the gripper is on that side) or over
+    the work (-90 deg from the gripper) looks at it while it passes, and is caught
+    within 0.1 s of the head's passing it. Alpha stays low while the head is away."""
+    from adaptive_autonomy.geometry import forward_scalar
+
+    def angles(points, hq, hp):
+        return [
+            math.acos(np.clip(np.dot(forward_scalar(*q, (1.0, 0.0, 0.0)), p - h)
+                              / np.linalg.norm(p - h), -1.0, 1.0))
+            for q, h, p in zip(hq, hp, points, strict=True)
+        ]  # fmt: skip
+
+    for away_at in (1.2, 1.9):  # from the gripper; from the cup
+        args, grip = _work_gaze(3.5, _lagging, away_at=away_at, seed=seed, yaw_deg=yaw_deg)
+        t, hp, hq = args[0], args[1], args[2]
+        alpha = _gripper_stream(replace(RECOMMENDED, gaze_gripper=True), args, grip)
+        turn = np.flatnonzero((t >= away_at) & (t <= away_at + 0.3))
+        cup = np.tile(CUP, (len(turn), 1))
+        # The turn's start, or when it passes the gripper or the cup, whichever is later.
+        start = max(
+            t[turn[int(np.argmin(angles(grip[turn], hq[turn], hp[turn])))]],
+            t[turn[int(np.argmin(angles(cup, hq[turn], hp[turn])))]],
+        )
+        sweeps = (yaw_deg > 0) == (away_at == 1.9)
+        assert (start > away_at + 0.05) == sweeps
+        first = t[np.flatnonzero((t >= away_at) & (alpha < 0.5))[0]]
+        assert first - start <= 0.1 + 1e-9, (away_at, start, first)
+        assert alpha[t >= away_at + 0.3].max() < 0.5
+
+
+def test_streaming_and_batch_agree_with_gaze_gripper():
+    """Both batch engines take the gripper's positions (rows not finite: not known) and
+    give the streaming form's numbers, the compiled one bit for bit."""
+    args, grip = _work_gaze(4.0, _lagging, away_at=2.5)
+    grip = grip.copy()
+    grip[100:140] = np.nan  # not known for a while
+    grip[200, 1] = 1e9  # out of the cell
+    cfg = replace(RECOMMENDED, gaze_gripper=True)
+    want = _gripper_stream(cfg, args, grip)
+    for engine in ("numpy", "compiled"):
+        if engine == "compiled":
+            pytest.importorskip("numba")
+        b = infer_batch(*args, cfg, engine=engine, gripper_pos=grip)
+        if engine == "compiled":
+            np.testing.assert_array_equal(b.alpha, want)
+        np.testing.assert_allclose(b.alpha, want, atol=1e-12, rtol=0)
+        plain = infer_batch(*args, cfg, engine=engine)
+        assert not np.array_equal(plain.alpha, b.alpha)  # it acted
+    with pytest.raises(InputShapeError):
+        infer_batch(*args, cfg, gripper_pos=grip[:, :2])

@@ -137,6 +137,7 @@ class AttentionParams:
     ret: float = 0.0
     adapt: bool = False
     wander: bool = False
+    gripper: bool = False
 
     @property
     def plain(self) -> bool:
@@ -174,6 +175,22 @@ def work_angle(
         qx, qy, qz = px + u * vp[0], py + u * vp[1], pz + u * vp[2]
         theta = min(theta, gaze_angle(hx, hy, hz, vh, qx, qy, qz))
     return theta
+
+
+def gripper_angle(
+    hx: float, hy: float, hz: float, vh: tuple[float, float, float], gripper: Any, lim: float
+) -> float:
+    """``gaze_gripper``'s angle between the head's unit forward ``vh`` and the direction
+    from the head (hx, hy, hz) to the gripper, (x, y, z) [m], [rad]; NaN for a gripper
+    that is not three finite numbers within ``lim`` [m] of the origin (not known)."""
+    try:
+        gx, gy, gz = gripper
+        gx, gy, gz = float(gx), float(gy), float(gz)
+    except (TypeError, ValueError):
+        return math.nan
+    if not (abs(gx) <= lim and abs(gy) <= lim and abs(gz) <= lim):  # (NaN too)
+        return math.nan
+    return gaze_angle(hx, hy, hz, vh, gx, gy, gz)
 
 
 def ramp(x: float, lo: float, hi: float) -> float:
@@ -228,7 +245,8 @@ class AttentionFilter:
     def reset(self) -> None:
         """Forget the stream."""
         self._t = -math.inf
-        self._recent: deque[tuple[float, float]] = deque()
+        # (t, the angle to the work, to the gripper, the smaller of the two) of the lead's span
+        self._recent: deque[tuple[float, float, float, float]] = deque()
         self._alpha = math.nan
         self._high_since = -math.inf
         self._trusted: tuple[float, float, float] | None = None
@@ -268,6 +286,7 @@ class AttentionFilter:
         proxy: tuple[float, float, float] = (0.0, 0.0, 0.0),
         distance: float = 0.0,
         head: tuple[float, float, float] | None = None,
+        grip_theta: float = math.nan,
     ) -> tuple[float, float, tuple[float, float, float]]:
         """One accepted sample: (alpha, the raw score before filtering, the target the
         rubber target heads for).
@@ -281,6 +300,8 @@ class AttentionFilter:
             distance: The distance between the head's and the proxy's lines, [m] (used
                 with ``agree_m``; 0 counts as meeting).
             head: The head's unit forward direction (used with ``adapt``).
+            grip_theta: The angle between the head's ray and the gripper, [rad], or NaN
+                (not known; always without ``gaze_gripper``).
         """
         p = self._p
         dt = t - self._t
@@ -289,8 +310,14 @@ class AttentionFilter:
             recent = self._recent
             while recent and recent[0][0] < t - p.lead_s:
                 recent.popleft()
-            grown = moving = theta - recent[0][1] if recent else 0.0
-            recent.append((t, theta))
+            # ``seen``: the angle to the work or to the gripper, whichever is smaller.
+            seen = grip_theta if grip_theta < theta else theta  # (NaN: theta)
+            if recent:
+                _, old, old_grip, old_seen = recent[0]
+                grown, grip_grown, moving = theta - old, grip_theta - old_grip, seen - old_seen
+            else:
+                grown = grip_grown = moving = 0.0
+            recent.append((t, theta, grip_theta, seen))
             k, gain = p.lead_noise, p.lead_gain
             if k > 0.0 or p.adapt:
                 decay = 1.0 - math.exp(-dt / NOISE_TAU_S)  # (both running means' weight)
@@ -304,19 +331,26 @@ class AttentionFilter:
                         noise = lead_noise_read(noise, self._wander)
                     if noise > _K_LO:  # (below, the lead as set)
                         k, gain = adapted_lead(noise, k, gain)
+                if k > 0.0 and grip_theta == grip_theta:
+                    grip_grown -= k * math.sqrt(self._noise2)  # (the RMS before this sample)
                 grown = self._beyond_noise(grown, dt, k, decay)
             ahead = theta + gain * grown if grown > 0.0 else theta
+            if grip_theta == grip_theta:  # each angle led apart: a shift to the gripper
+                # shrinks its own, so it is not read as a turn away
+                grip_ahead = grip_theta + gain * grip_grown if grip_grown > 0.0 else grip_theta
+                if grip_ahead < ahead:
+                    ahead = grip_ahead
             score = gaze_score(ahead, p.cone, p.softness)
             if p.ret > 0.0:
                 base = self._away_from
                 if base == base:  # away: until the head is back near where it turned from
-                    if theta > base + p.ret:
+                    if seen > base + p.ret:
                         self._out, score = True, 0.0
                     elif self._out or (score >= LOW and moving <= 0.0):
                         # back; or a shift too small to go that far, over
                         self._away_from, self._out = math.nan, False
                 elif score < LOW:
-                    self._away_from = min(a for _, a in recent)
+                    self._away_from = min(a[3] for a in recent)
             raw *= score
         self._t, self._last_raw = t, raw
         alpha = raw
@@ -449,6 +483,8 @@ def filter_batch(
     rays: bool = False,
     parallel_tol: float = PARALLEL_TOL,
     distance: Any = None,
+    gripper_pos: Any = None,
+    max_abs: float = math.inf,
 ) -> tuple[Any, Any]:
     """The attention pass of :func:`~adaptive_autonomy.batch.infer_batch`: (alpha,
     rubber) after it. The very scalar steps of the streaming form, sample by sample
@@ -463,6 +499,10 @@ def filter_batch(
             lines' options, for ``params.ray_m`` (the angle to the proxy ray's closest
             point, found as the streaming form finds it).
         distance: The lines' distance d per sample, shape (N,), for ``params.agree_m``.
+        gripper_pos: The gripper's position per sample, shape (N, 3) (a row that is not
+            finite: not known), for ``params.gripper``; None: not known at all.
+        max_abs: A gripper coordinate larger than this in magnitude counts as not
+            known (the config's ``max_abs_position``).
     """
     from .geometry import closest_scalar, forward_scalar
     from .quaternion import unit_quaternion
@@ -474,6 +514,7 @@ def filter_batch(
     if params.agree_m > 0.0 and distance is None:
         raise ValueError("the pull's agreement needs the lines' distance")
     dd = distance.tolist() if params.agree_m > 0.0 else None
+    gp = gripper_pos.tolist() if params.gripper and gripper_pos is not None else None
 
     out_alpha = alpha.copy()
     out_rubber = rubber.copy()
@@ -501,6 +542,7 @@ def filter_batch(
         a, _, (gx, gy, gz) = f.step(
             ts[i], theta, al[i], (tg[i][0], tg[i][1], tg[i][2]), (px, py, pz),
             dd[i] if dd is not None else 0.0, vh,
+            math.nan if gp is None else gripper_angle(hx, hy, hz, vh, gp[i], max_abs),
         )  # fmt: skip
         rx, ry, rz = gx - px, gy - py, gz - pz
         d_i = math.sqrt(rx * rx + ry * ry + rz * rz)

@@ -274,6 +274,7 @@ def infer_batch(
     proxy_wxyz: npt.ArrayLike,
     config: InferenceConfig | None = None,
     engine: str = "auto",
+    gripper_pos: npt.ArrayLike | None = None,
 ) -> BatchEstimate:
     """Run the head-hand inference over N samples in order.
 
@@ -292,6 +293,9 @@ def infer_batch(
             ``[fast]``; several times faster on long recordings, a second or two to load
             the first time), or "auto": compiled when numba is installed and N is at least
             100,000, numpy otherwise.
+        gripper_pos: The robot's gripper position at each sample, shape (N, 3), [m], for
+            ``gaze_gripper`` (a row with a value that is not finite: not known then), as
+            the pipeline gives the streaming form the robot state's; None: not known.
 
     Raises:
         InputShapeError: if the arrays do not have the shapes above.
@@ -304,18 +308,22 @@ def infer_batch(
     hq = _check("head_wxyz", head_wxyz, n, 4)
     pp = _check("proxy_pos", proxy_pos, n, 3)
     pq = _check("proxy_wxyz", proxy_wxyz, n, 4)
+    gp = None if gripper_pos is None else _check("gripper_pos", gripper_pos, n, 3)
+    if not cfg.attention.gripper:
+        gp = None
     compiled = _use_compiled(engine, n)
     good, resyncs = stamp_mask(ts, cfg.max_jump_s, cfg.resync_samples)
     if resyncs.size:  # the source's clock restarted: each time base is a stream anew
         cuts = [0, *resyncs.tolist(), n]
+        gps = [None if gp is None else gp[a:b] for a, b in itertools.pairwise(cuts)]
         parts = [
-            _infer_stream(cfg, ts[a:b], hp[a:b], hq[a:b], pp[a:b], pq[a:b], good[a:b], compiled)
-            for a, b in itertools.pairwise(cuts)
+            _infer_stream(cfg, ts[a:b], hp[a:b], hq[a:b], pp[a:b], pq[a:b], good[a:b], compiled, g)
+            for (a, b), g in zip(itertools.pairwise(cuts), gps, strict=True)
         ]
         return BatchEstimate(
             *(np.concatenate([getattr(e, f.name) for e in parts]) for f in fields(BatchEstimate))
         )
-    return _infer_stream(cfg, ts, hp, hq, pp, pq, good, compiled)
+    return _infer_stream(cfg, ts, hp, hq, pp, pq, good, compiled, gp)
 
 
 def _infer_stream(
@@ -327,12 +335,14 @@ def _infer_stream(
     pq: FloatArray,
     good: npt.NDArray[np.bool_],
     compiled: bool,
+    gp: FloatArray | None = None,
 ) -> BatchEstimate:
-    """One time base of :func:`infer_batch`: ``good`` says which stamps are accepted."""
+    """One time base of :func:`infer_batch`: ``good`` says which stamps are accepted;
+    ``gp`` the gripper's positions, or None."""
     if compiled:
         from .batch_chunks import infer_stream
 
-        return infer_stream(cfg, ts, hp, hq, pp, pq, good)
+        return infer_stream(cfg, ts, hp, hq, pp, pq, good, gp)
     est = _infer_numpy(cfg, ts, hp, hq, pp, pq, good)
     params = cfg.attention
     if params.plain:
@@ -342,7 +352,7 @@ def _infer_stream(
 
     alpha, rubber = filter_batch(
         params, cfg.axis, ts, hp, hq, pp, est.target, est.alpha, est.rubber, accepted,
-        pq, cfg.rays, cfg.parallel_tol, est.distance,
+        pq, cfg.rays, cfg.parallel_tol, est.distance, gp, cfg.max_abs_position,
     )  # fmt: skip
     return replace(est, alpha=alpha, rubber=rubber)
 

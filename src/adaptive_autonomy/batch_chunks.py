@@ -46,6 +46,8 @@ _CUR, _COUNT, _FIRST, _K, _PREV = 0, 1, 2, 3, 4
 # rubber, quat, dist, sigma, count.
 _LAST_N = 1 + 3 + 3 + 3 + 4 + 3
 _ADAPT = np.array(ADAPT_CONSTANTS, dtype=np.float64)
+#: ``attention_chunk``'s gripper positions when there are none (never read).
+_NO_GRIPPER = np.empty((0, 3))
 
 
 @numba.njit(**_JIT)
@@ -210,14 +212,14 @@ def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
     rec, kept, pr, heads, ray_m, quat, along, lead_noise, noise_tau, noise_cap, noise_floor,
-    agree_m, dd, surface, fade, ret, adapt, ac, wander, hw,
+    agree_m, dd, surface, fade, ret, adapt, ac, wander, hw, grip, gp, lim,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
     high_since, has_trusted, trusted xyz, has_last, last rubber xyz, the lead growth's
-    mean square for ``lead_noise``); ``rec`` (t,
-    theta), ``kept`` (t, g xyz) and ``pr`` (t, p xyz): its lead windows, the entries
-    carried in first, then room for this chunk's; ``heads``: (head, tail) of each.
+    mean square for ``lead_noise``); ``rec`` (t, theta, the gripper's angle, the smaller
+    of the two), ``kept`` (t, g xyz) and ``pr`` (t, p xyz): its lead windows, the
+    entries carried in first, then room for this chunk's; ``heads``: (head, tail) of each.
     ``ray_m`` > 0: the gaze angle is also taken to the proxy ray's closest point within
     ``ray_m`` of the proxy, from the unit proxy quaternions ``quat`` and ``along``
     (``lines_kernel``'s). ``agree_m`` > 0: the pull is also scaled by erf(agree_m / d),
@@ -232,7 +234,9 @@ def attention_chunk(
     last two head directions in ``sc[14:23]``. ``wander`` (with ``adapt``): it also
     follows the head's wander (``AttentionFilter._read_wander`` and ``lead_noise_read``),
     whose running mean and count are ``sc[23:25]`` and whose window of (t, head xyz) is
-    ``hw``, with its (head, tail) in ``heads[6:8]``."""
+    ``hw``, with its (head, tail) in ``heads[6:8]``. ``grip``: the gaze angle is also
+    the smaller of it and the angle to the gripper's position ``gp`` (a row with a
+    coordinate not within ``lim``, NaN too: not known; ``attention.gripper_angle``)."""
     n = ts.shape[0]
     rh, rt, kh, kt, ph, pt = heads[0], heads[1], heads[2], heads[3], heads[4], heads[5]
     wh, wt = heads[6], heads[7]
@@ -273,15 +277,31 @@ def attention_chunk(
             cz = vx * uy - vy * ux
             th = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), vx * ux + vy * uy + vz * uz)
             theta = min(theta, th)
+        g_theta = np.nan
+        if grip:
+            qx, qy, qz = gp[i, 0], gp[i, 1], gp[i, 2]
+            if abs(qx) <= lim and abs(qy) <= lim and abs(qz) <= lim:
+                ux, uy, uz = qx - hx, qy - hy, qz - hz
+                cx = vy * uz - vz * uy
+                cy = vz * ux - vx * uz
+                cz = vx * uy - vy * ux
+                g_theta = math.atan2(
+                    math.sqrt(cx * cx + cy * cy + cz * cz), vx * ux + vy * uy + vz * uz
+                )
+        seen = g_theta if g_theta < theta else theta
         t = ts[i]
         dt = t - prev_t
         raw = al[i] if thesis else 1.0
         if gaze:
             while rh < rt and rec[rh, 0] < t - lead_s:
                 rh += 1
-            grown = theta - rec[rh, 1] if rh < rt else 0.0
-            moving = grown
-            rec[rt, 0], rec[rt, 1] = t, theta
+            if rh < rt:
+                grown = theta - rec[rh, 1]
+                g_grown = g_theta - rec[rh, 2]
+                moving = seen - rec[rh, 3]
+            else:
+                grown = g_grown = moving = 0.0
+            rec[rt, 0], rec[rt, 1], rec[rt, 2], rec[rt, 3] = t, theta, g_theta, seen
             rt += 1
             kk, gain = lead_noise, lead_gain
             if lead_noise > 0.0 or adapt:
@@ -332,6 +352,8 @@ def attention_chunk(
                             off = 1.0 if noise >= off_hi else (noise - off_lo) / (off_hi - off_lo)
                             gain = lead_gain * (1.0 - off)
                 nu2 = noise2
+                if kk > 0.0 and g_theta == g_theta:
+                    g_grown -= kk * math.sqrt(nu2)
                 if dt < np.inf:
                     floor2 = noise_floor * noise_floor
                     cap = noise_cap * noise_cap * nu2
@@ -339,20 +361,25 @@ def attention_chunk(
                     noise2 = nu2 + (sq - nu2) * decay
                 if kk > 0.0:
                     grown = grown - kk * math.sqrt(nu2)
-            xx = ((theta + gain * grown if grown > 0.0 else theta) - cone) / softness
+            ahead = theta + gain * grown if grown > 0.0 else theta
+            if g_theta == g_theta:
+                g_ahead = g_theta + gain * g_grown if g_grown > 0.0 else g_theta
+                if g_ahead < ahead:
+                    ahead = g_ahead
+            xx = (ahead - cone) / softness
             score = 0.0 if xx > 700.0 else 1.0 / (1.0 + math.exp(xx))
             if ret > 0.0:
                 if away_from == away_from:
-                    if theta > away_from + ret:
+                    if seen > away_from + ret:
                         out = True
                         score = 0.0
                     elif out or (score >= low and moving <= 0.0):
                         away_from = np.nan
                         out = False
                 elif score < low:
-                    away_from = rec[rh, 1]
+                    away_from = rec[rh, 3]
                     for j in range(rh + 1, rt):
-                        away_from = min(away_from, rec[j, 1])
+                        away_from = min(away_from, rec[j, 3])
             raw *= score
         prev_t = t
         alpha = raw
@@ -442,7 +469,7 @@ class _Stream:
             + [0.0] * 11,
             dtype=np.float64,
         )
-        self.rec, self.kept, self.pr = np.empty((0, 2)), np.empty((0, 4)), np.empty((0, 4))
+        self.rec, self.kept, self.pr = np.empty((0, 4)), np.empty((0, 4)), np.empty((0, 4))
         self.hw = np.empty((0, 4))
         self.lead = np.zeros(8, dtype=np.int64)
 
@@ -505,18 +532,19 @@ def infer_stream(
     pp: FloatArray,
     pq: FloatArray,
     good: npt.NDArray[np.bool_],
+    gp: FloatArray | None = None,
 ) -> BatchEstimate:
     """One time base of :func:`~adaptive_autonomy.batch.infer_batch`, compiled, whole
-    (``good``: the accepted stamps)."""
+    (``good``: the accepted stamps; ``gp``: the gripper's positions, or None)."""
     max_samples = cfg.max_samples if cfg.max_samples is not None else -1
     axis = np.asarray(cfg.axis, dtype=np.float64)
     return _piece(cfg, _Stream(cfg, ts, good), cfg.attention, axis, max_samples, ts, good, 0,
-                  hp, hq, pp, pq)  # fmt: skip
+                  hp, hq, pp, pq, gp)  # fmt: skip
 
 
 def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good, base, hp, hq,
-           pp, pq) -> BatchEstimate:  # fmt: skip
-    """One run of rows within one stream."""
+           pp, pq, gp=None) -> BatchEstimate:  # fmt: skip
+    """One run of rows within one stream (``gp``: the gripper's positions, or None)."""
     n = ts.shape[0]
     c = np.ascontiguousarray
     hp, hq, pp, pq = (
@@ -558,10 +586,11 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         s.has_last[0] = True
     if params.plain:
         return est
+    gp = c(gp, dtype=np.float64) if gp is not None and params.gripper else None
     accepted = (geo & REJECTED) == 0
     # The lead windows: the entries carried in, then room for this piece's.
     r0, r1, k0, k1, p0, p1, w0, w1 = s.lead.tolist()
-    rec = np.empty((r1 - r0 + n + 1, 2))
+    rec = np.empty((r1 - r0 + n + 1, 4))
     rec[: r1 - r0] = s.rec[r0:r1]
     kept = np.empty((k1 - k0 + n + 1, 4))
     kept[: k1 - k0] = s.kept[k0:k1]
@@ -581,7 +610,8 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         accepted, alpha, rubber, s.sc, rec, kept, pr, heads, params.ray_m, quat, along,
         params.lead_noise, NOISE_TAU_S, NOISE_CAP, NOISE_FLOOR, params.agree_m, dist,
         params.surface, SURFACE_FADE_M, params.ret, params.adapt, _ADAPT,
-        params.adapt and params.wander, hw,
+        params.adapt and params.wander, hw, gp is not None, _NO_GRIPPER if gp is None else gp,
+        cfg.max_abs_position,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.hw, s.lead = rec, kept, pr, hw, heads
     return est

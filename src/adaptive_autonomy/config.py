@@ -110,6 +110,12 @@ class InferenceConfig:
             score is back at 0.5 and the angle no longer grows): a look away ends when
             the head comes back, not when it stops, so a distractor near the work,
             inside the cone, stays caught, [deg]. 0: off.
+        gaze_gripper: The gaze angle is also the smaller of it and the angle to the
+            robot's gripper, where the driver gives the gripper's position (the
+            pipeline gives the robot state's; ``infer_batch`` takes ``gripper_pos``): an
+            operator who watches the arm is on the work, even where the arm lags the
+            hand (docs/method.md). Without a gripper position it does nothing. False
+            (thesis): the hand's work only.
         release_s: Attack and release: alpha drops at once and rises with this time
             constant, [s]. 0 (thesis): alpha is the score itself.
         hold_s: With ``release_s``: alpha rises only after the score has stayed at or
@@ -162,6 +168,7 @@ class InferenceConfig:
     gaze_lead_wander: bool = False
     gaze_ray_m: float = 0.0
     gaze_return_deg: float = 0.0
+    gaze_gripper: bool = False
     release_s: float = 0.0
     hold_s: float = 0.0
     trust_alpha: float = 0.0
@@ -214,7 +221,7 @@ class InferenceConfig:
             or self.max_samples < 1
         ):
             raise ConfigError(f"max_samples must be None or an int >= 1, got {self.max_samples!r}")
-        for name in ("rays", "gaze_lead_adapt", "gaze_lead_wander"):
+        for name in ("rays", "gaze_lead_adapt", "gaze_lead_wander", "gaze_gripper"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (0.0 <= self.parallel_tol < 1.0):
@@ -242,6 +249,7 @@ class InferenceConfig:
             adapt=self.gaze_lead_adapt,
             wander=self.gaze_lead_wander,
             ret=math.radians(self.gaze_return_deg),
+            gripper=self.gaze_gripper,
             agree_m=float(self.agreement_m),
             surface=-math.inf if self.surface_z is None else self.surface_z,
         )

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .attention import AttentionFilter, work_angle
+from .attention import AttentionFilter, gripper_angle, work_angle
 from .config import WINDOW_BLOCK, InferenceConfig
 from .geometry import Pose, closest_scalar, forward_scalar
 from .quaternion import unit_quaternion
@@ -146,6 +146,7 @@ class HeadHandInference:
         params = self.config.attention
         self._attention = None if params.plain else AttentionFilter(params)
         self._ray_m = params.ray_m
+        self._gripper = params.gripper
         self.reset()
 
     def reset(self) -> None:
@@ -184,7 +185,9 @@ class HeadHandInference:
             last.floats,
         )
 
-    def update(self, t: Any, head: Pose, proxy: Pose) -> UserEstimate:
+    def update(
+        self, t: Any, head: Pose, proxy: Pose, gripper: Sequence[float] | None = None
+    ) -> UserEstimate:
         """Take one sample and return the estimate for it.
 
         Args:
@@ -193,16 +196,25 @@ class HeadHandInference:
                 modules of ``aa native`` would otherwise refuse it with a TypeError).
             head: Head pose (its forward axis is where the operator looks).
             proxy: Interaction proxy pose (its forward axis is where the hand points).
+            gripper: Where the robot's gripper is now, (x, y, z) [m], or None (not
+                known). Used with ``gaze_gripper``: a look at the gripper counts as on
+                the work. A position that is not finite counts as not known.
 
         Returns:
             The estimate. Bad input never raises: it is rejected with a status.
         """
         return self.update_values(
             t, (*head.position.tolist(), *head.wxyz.tolist()),
-            (*proxy.position.tolist(), *proxy.wxyz.tolist()),
+            (*proxy.position.tolist(), *proxy.wxyz.tolist()), gripper,
         )  # fmt: skip
 
-    def update_values(self, t: Any, head: Sequence[Any], proxy: Sequence[Any]) -> UserEstimate:
+    def update_values(
+        self,
+        t: Any,
+        head: Sequence[Any],
+        proxy: Sequence[Any],
+        gripper: Sequence[float] | None = None,
+    ) -> UserEstimate:
         """:meth:`update` for poses given as seven floats ``(px, py, pz, w, x, y, z)``,
         as a node decodes them from a message: no arrays are built on the way in. A
         value that is not a real number is rejected (typed ``Any``, as ``t`` of
@@ -321,8 +333,11 @@ class HeadHandInference:
         gx, gy, gz = cx, cy, cz  # where the rubber target heads
         if self._attention is not None:
             theta = work_angle(hx, hy, hz, vh, px, py, pz, vp, u_p, self._ray_m)
+            g_theta = math.nan
+            if self._gripper and gripper is not None:
+                g_theta = gripper_angle(hx, hy, hz, vh, gripper, lim)
             alpha, _, (gx, gy, gz) = self._attention.step(
-                t, theta, alpha, (cx, cy, cz), (px, py, pz), dist, vh
+                t, theta, alpha, (cx, cy, cz), (px, py, pz), dist, vh, g_theta
             )
 
         # Rubber target: atan(d_i)/pi from the proxy toward the inferred target.

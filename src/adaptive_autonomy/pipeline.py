@@ -168,7 +168,12 @@ class Pipeline:
         # The sample and the robot state are the caller's: read through Any, so that a
         # compiled build checks none of their fields' types (the inference does).
         given: Any = sample
-        user = self.user.step_poses(given.t, given.head, given.proxy)
+        checked: Any = _checked(robot)
+        gripper = checked.gripper if checked is not None else None
+        user = self.user.step_poses(
+            given.t, given.head, given.proxy,
+            None if gripper is None else gripper.position.tolist(),
+        )  # fmt: skip
         status = int(user.status)  # (int arithmetic: the enum's is slow per sample)
         if status & _BAD_TIME:  # dropped: the last good command stands
             last = self._last
@@ -183,8 +188,6 @@ class Pipeline:
         t = user.t
         mode = self._mode
         auto = None
-        checked: Any = _checked(robot)
-        gripper = checked.gripper if checked is not None else None
         rejected = bool(status & REJECTED)
         if mode is Mode.SHARED and not rejected:
             p = given.proxy

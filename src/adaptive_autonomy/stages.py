@@ -55,15 +55,24 @@ class UserStage:
         """Forget every sample (a new episode)."""
         self.inference.reset()
 
-    def step(self, t: Any, head: PoseValues, proxy: PoseValues) -> UserEstimate:
-        """The estimate for one head/proxy pair stamped ``t`` [s]; bad input is
+    def step(
+        self,
+        t: Any,
+        head: PoseValues,
+        proxy: PoseValues,
+        gripper: Sequence[float] | None = None,
+    ) -> UserEstimate:
+        """The estimate for one head/proxy pair stamped ``t`` [s], with the gripper's
+        latest position (x, y, z) [m] if known (``gaze_gripper``); bad input is
         rejected with a status and alpha 0, never raised (so ``t`` is ``Any``, as in
         :meth:`~.inference.HeadHandInference.update`)."""
-        return self.inference.update_values(t, head, proxy)
+        return self.inference.update_values(t, head, proxy, gripper)
 
-    def step_poses(self, t: Any, head: Pose, proxy: Pose) -> UserEstimate:
+    def step_poses(
+        self, t: Any, head: Pose, proxy: Pose, gripper: Sequence[float] | None = None
+    ) -> UserEstimate:
         """:meth:`step` for poses."""
-        return self.inference.update(t, head, proxy)
+        return self.inference.update(t, head, proxy, gripper)
 
 
 def goals_of(cups: Sequence[Pose]) -> list[Goal]:

@@ -65,6 +65,32 @@ def test_the_chain_gives_the_pipeline_numbers(mode, float_stamps):
     assert speeds.max() > 0.5 and (mode == "D" or speeds.min() < 0.5)  # the test has teeth
 
 
+@pytest.mark.parametrize("float_stamps", [True, False], ids=["zenoh-like", "ros1-like"])
+def test_the_user_node_takes_the_gripper_with_gaze_gripper(float_stamps):
+    """With ``gaze_gripper`` the user node pairs each sample with the latest gripper
+    pose, as the pipeline takes the robot state's: the chain's numbers are the
+    pipeline's, and they differ from those without the option (it acted: the gripper
+    here is where the head looks, 1 m along its ray, so the look away is at the arm)."""
+    from adaptive_autonomy.geometry import forward_scalar
+    from adaptive_autonomy.presets import preset
+
+    params = {**preset("recommended").inference.to_dict(), "gaze_gripper": True}
+    options = NodeOptions.from_params(params)
+    bus, _ = _graph(float_stamps, options)
+    run = []
+    for sample, robot in steps():
+        h = sample.head
+        ray = np.array(forward_scalar(*h.wxyz.tolist(), (1.0, 0.0, 0.0)))
+        run.append((sample, RobotState(robot.t, Pose(h.position + ray), robot.cups)))
+    graph = drive(bus, run, "I", settle_s=0, robot_lead_s=0)
+    want = in_process(run, "I", options)
+    assert [g.t for g in graph] == [w.t for w in want]
+    np.testing.assert_allclose([g.user_alpha for g in graph], [w.user_alpha for w in want],
+                               atol=1e-12, rtol=0)  # fmt: skip
+    plain = in_process(run, "I", NodeOptions.from_params({**params, "gaze_gripper": False}))
+    assert max(abs(w.user_alpha - p.user_alpha) for w, p in zip(want, plain, strict=True)) > 0.01
+
+
 def test_mode_s_over_the_chain_really_blends():
     bus, _ = _graph(True)
     run = steps()

@@ -9,6 +9,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from adaptive_autonomy.transport.record import BagRecorder, read_messages
@@ -70,6 +71,38 @@ def test_replay_is_identical_and_sees_a_changed_method(session_bag, tmp_path):
     other = subprocess.run([str(AA), "replay", str(bag), "--window", "0.2", "--strict"],
                            capture_output=True, text=True)  # fmt: skip
     assert other.returncode == 1 and "first difference at t =" in other.stdout
+
+
+def test_the_operator_stream_carries_the_latest_gripper_pose(session_bag):
+    """For ``gaze_gripper``: each sample gets the latest GripperPose the recorder got by
+    its proxy message (by log time, as a node takes the latest it received), and the
+    batch inference over the bag uses it."""
+    from dataclasses import replace
+
+    from adaptive_autonomy import InferenceConfig
+    from adaptive_autonomy.transport.replay import infer_bag, operator_stream
+
+    bag, _ = session_bag
+    s = operator_stream(bag)
+    grippers = [
+        (lg, msg)
+        for name, lg, msg in read_messages(bag)
+        if name == "/sim_ros_interface/GripperPose"
+    ]
+    assert grippers and s.gripper_pos.shape == (len(s), 3)
+    known = np.isfinite(s.gripper_pos).all(axis=1)
+    assert known[-1] and known.mean() > 0.9
+    last = grippers[-1][1].pose.position
+    assert tuple(s.gripper_pos[-1]) == (last.x, last.y, last.z)
+    cfg = replace(InferenceConfig.preset("recommended"), gaze_gripper=True)
+    _, est = infer_bag(bag, cfg, engine="numpy")
+    from adaptive_autonomy import infer_batch
+
+    want = infer_batch(s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, cfg, "numpy",
+                       s.gripper_pos)  # fmt: skip
+    np.testing.assert_array_equal(est.alpha, want.alpha)
+    plain = infer_batch(s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, cfg, "numpy")
+    assert not np.array_equal(est.alpha, plain.alpha)  # (it acted, if only a little here)
 
 
 def test_a_ros1_bag_gives_the_same_inference(session_bag, tmp_path):

@@ -89,15 +89,18 @@ class _Node:
 
 
 class UserInferenceNode(_Node):
-    """/aa_user_inference: head and proxy in; out, stamped as the input: user_target
-    (the rubber target), inferred_target (the window's mean, with the proxy's
-    orientation) and user_alpha. Hosts a :class:`~adaptive_autonomy.stages.UserStage`."""
+    """/aa_user_inference: head and proxy in (and the gripper's pose, for the
+    inference's ``gaze_gripper``: the latest one with each pair, as the pipeline takes
+    the robot state's); out, stamped as the input: user_target (the rubber target),
+    inferred_target (the window's mean, with the proxy's orientation) and user_alpha.
+    Hosts a :class:`~adaptive_autonomy.stages.UserStage`."""
 
     name = "aa_user_inference"
     subscribes: tuple[str, ...] = (
         topics.HEAD,
         topics.PROXY,
         topics.MODE,
+        topics.GRIPPER,
     )
     publishes: tuple[str, ...] = (
         topics.USER_TARGET,
@@ -133,6 +136,8 @@ class UserInferenceNode(_Node):
         self._unset_said = False
         self.bus.subscribe(topics.HEAD, self._on_head)
         self.bus.subscribe(topics.PROXY, self._on_proxy)
+        self.robot = RobotView(self, cups=False)
+        self._gaze_gripper = self.options.inference.gaze_gripper
 
     def _unset_time(self) -> float:
         """The time of a pair stamped 0. The first of an episode is taken at 0 (a clock
@@ -233,7 +238,8 @@ class UserInferenceNode(_Node):
         with self.lock:
             gate = self.stage.inference.stamps
             newest, resyncs = gate.last, gate.resyncs
-            est = self.stage.step(t, head, proxy)
+            g = self.robot.gripper if self._gaze_gripper else None
+            est = self.stage.step(t, head, proxy, None if g is None else g[:3])
             if gate.resyncs != resyncs:
                 log.warning(
                     "%s: the source's clock restarted (stamp %.6f after %.6f): window reset",

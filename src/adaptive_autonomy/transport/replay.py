@@ -16,7 +16,7 @@ from ..errors import DataFormatError
 from ..stages import UserStage
 from .messages import msg_to_pose, pose_arrays
 from .record import ReadReport, read_messages
-from .topics import HEAD, PROXY, USER_ALPHA, USER_TARGET
+from .topics import GRIPPER, HEAD, PROXY, USER_ALPHA, USER_TARGET
 
 log = logging.getLogger("adaptive_autonomy.transport")
 
@@ -32,6 +32,10 @@ class OperatorStream:
         recorded_alpha: The user_alpha recorded at each stamp (NaN where none).
         recorded_target: The user_target (the rubber target) position recorded at each
             stamp (NaN where none).
+        gripper_pos: The gripper's position at each sample, shape (N, 3), [m]: the
+            latest GripperPose the recorder got before the proxy message, as the
+            inference node takes it for ``gaze_gripper`` (NaN before the first, or
+            throughout for a bag without the topic).
     """
 
     t: np.ndarray
@@ -41,6 +45,7 @@ class OperatorStream:
     proxy_wxyz: np.ndarray
     recorded_alpha: np.ndarray
     recorded_target: np.ndarray
+    gripper_pos: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -56,6 +61,7 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
     heads: list[Any] = []
     proxies: list[Any] = []
     logged_at: dict[str, list[float]] = {HEAD: [], PROXY: []}  # when the recorder got each
+    grippers: list[tuple[float, tuple[float, float, float]]] = []  # (log time, position)
     alphas: list[tuple[float, float]] = []  # (log time, value): Float64 has no stamp
     targets: list[tuple[float, float, tuple[float, float, float]]] = []  # log time, stamp
     for name, logged, msg in read_messages(path, report):
@@ -65,6 +71,10 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
         elif name == PROXY:
             proxies.append(msg)
             logged_at[PROXY].append(logged)
+        elif name == GRIPPER:
+            _, pose = msg_to_pose(msg)
+            x, y, z = pose.position.tolist()
+            grippers.append((logged, (x, y, z)))
         elif name == USER_ALPHA:
             alphas.append((logged, float(msg.data)))
         elif name == USER_TARGET:
@@ -94,11 +104,18 @@ def operator_stream(path: str | Path, report: ReadReport | None = None) -> Opera
     keep = idx >= 0  # proxies before the first head have no head to pair with
     idx = idx[keep]
     tp, pp, pq = tp[keep], pp[keep], pq[keep]
+    grip = np.full((tp.shape[0], 3), math.nan)
+    if grippers:
+        grippers.sort(key=lambda g: g[0])
+        g_at = np.array([lg for lg, _ in grippers])
+        g_xyz = np.array([xyz for _, xyz in grippers])
+        at = np.searchsorted(g_at, np.asarray(logged_at[PROXY])[keep], side="left") - 1
+        grip[at >= 0] = g_xyz[at[at >= 0]]
     rec_alpha = np.array([alpha.get(round(float(t), 9), math.nan) for t in tp])
     rec_target = np.array([target.get(round(float(t), 9), (math.nan,) * 3) for t in tp]).reshape(
         -1, 3
     )
-    return OperatorStream(tp, hp[idx], hq[idx], pp, pq, rec_alpha, rec_target)
+    return OperatorStream(tp, hp[idx], hq[idx], pp, pq, rec_alpha, rec_target, grip)
 
 
 def _unset_stamps(
@@ -141,7 +158,9 @@ def infer_bag(
     """Batch inference over a bag's operator stream (``report``: as
     :func:`operator_stream`)."""
     s = operator_stream(path, report)
-    est = infer_batch(s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config, engine)
+    est = infer_batch(
+        s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config, engine, s.gripper_pos
+    )
     return s, est
 
 
@@ -189,8 +208,9 @@ def replay(
     target = np.empty((len(s), 3))
     head = np.concatenate([s.head_pos, s.head_wxyz], axis=1).tolist()
     proxy = np.concatenate([s.proxy_pos, s.proxy_wxyz], axis=1).tolist()
+    grip = s.gripper_pos.tolist()
     for i, t in enumerate(s.t.tolist()):
-        est = user.step(t, head[i], proxy[i])
+        est = user.step(t, head[i], proxy[i], grip[i])
         alpha[i] = est.alpha
         target[i] = est.floats[6:9]
     have = np.isfinite(s.recorded_alpha)
