@@ -645,10 +645,17 @@ def test_a_turn_away_from_the_work_and_the_gripper_is_caught_as_fast_with_gaze_g
         assert alpha[t >= away_at + 0.3].max() < 0.5
 
 
-def test_streaming_and_batch_agree_with_gaze_gripper():
+@pytest.mark.parametrize("sd", [0.0, 2.0])
+def test_streaming_and_batch_agree_with_gaze_gripper(sd):
     """Both batch engines take the gripper's positions (rows not finite: not known) and
-    give the streaming form's numbers, the compiled one bit for bit."""
+    give the streaming form's numbers, the compiled one bit for bit; also with a head
+    that jitters 2 deg a sample, whose lead counts only beyond its noise (the gripper's
+    growth less the same share)."""
+    from .conftest import jittered_heads
+
     args, grip = _work_gaze(4.0, _lagging, away_at=2.5)
+    if sd:
+        args = (args[0], args[1], jittered_heads(args[2], sd, seed=3), args[3], args[4])
     grip = grip.copy()
     grip[100:140] = np.nan  # not known for a while
     grip[200, 1] = 1e9  # out of the cell
