@@ -119,6 +119,7 @@ class Pipeline:
         arbitration: ArbitrationStage | None = None,
     ):
         self.user = UserStage(config)
+        self._gaze_gripper = self.user.config.gaze_gripper  # (the gripper read only for it)
         self.autonomy = autonomy if autonomy is not None else AutonomyStage()
         self.arbitration = arbitration if arbitration is not None else ArbitrationStage()
         self.mode = Mode.parse(mode)
@@ -172,7 +173,7 @@ class Pipeline:
         gripper = checked.gripper if checked is not None else None
         user = self.user.step_poses(
             given.t, given.head, given.proxy,
-            None if gripper is None else gripper.position.tolist(),
+            gripper.position.tolist() if gripper is not None and self._gaze_gripper else None,
         )  # fmt: skip
         status = int(user.status)  # (int arithmetic: the enum's is slow per sample)
         if status & _BAD_TIME:  # dropped: the last good command stands
