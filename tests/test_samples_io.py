@@ -321,6 +321,26 @@ def test_aa_infer_warns_when_the_targets_lie_under_the_presets_table(
     assert "warning" not in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_aa_infer_says_gaze_gripper_does_nothing_on_a_samples_file(
+    tmp_path, capsys, engine
+) -> None:
+    """A samples file carries no gripper: with gaze_gripper aa infer says the option does
+    nothing there, and its estimates are those without it."""
+    if engine == "compiled" and not compiled_available():
+        pytest.skip("the compiled engine needs numba (extra [fast])")
+    from adaptive_autonomy.cli import main
+
+    write_samples(tmp_path / "s.csv", synthetic_session(seed=2, focused_s=2.0).samples)
+    args = ["infer", str(tmp_path / "s.csv"), "--engine", engine]
+    assert main([*args, "-o", str(tmp_path / "a.csv")]) == 0
+    assert "gaze_gripper" not in capsys.readouterr().err
+    assert main([*args, "-o", str(tmp_path / "b.csv"), "--option", "gaze_gripper=true"]) == 0
+    err = capsys.readouterr().err
+    assert "aa infer: warning: gaze_gripper needs the robot's gripper position" in err
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+
+
 def _looking_along_minus_z(m: np.ndarray) -> np.ndarray:
     """The samples of matrix ``m`` in a body convention that looks along -z (three.js,
     WebXR): each orientation turned by -90° about its own y axis, which takes body -z to

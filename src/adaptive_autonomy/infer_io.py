@@ -112,6 +112,18 @@ def surface_hints(config: InferenceConfig, target_z: FloatArray, status: Any) ->
     ]
 
 
+def gripper_hints(config: InferenceConfig) -> list[str]:
+    """A samples file has no gripper column: with ``gaze_gripper`` set, say that it does
+    nothing here (a bag's GripperPose is read), rather than let the option look on."""
+    if not (config.gaze_gripper and config.attention.gaze):
+        return []
+    return [
+        "gaze_gripper needs the robot's gripper position, which a samples file does not "
+        "carry: the head is scored on the hand's work alone here (a bag's "
+        "/sim_ros_interface/GripperPose is read: aa infer BAG)"
+    ]
+
+
 def infer_file(
     source: str | Path,
     output: str | Path,
@@ -171,6 +183,7 @@ def infer_file(
         *axis_hints(config.axis, s.head_pos, s.head_wxyz, s.proxy_pos),
         *jitter_hints(config, s.head_wxyz, s.t),
         *surface_hints(config, est.target[:, 2], est.status),
+        *gripper_hints(config),
     )
     return InferSummary(
         len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False, hints,
@@ -245,6 +258,7 @@ def _chunked(
         for i, raw in enumerate(chunks):
             chunk = (*convert_poses(frame, raw[0], raw[1]), *convert_poses(frame, raw[2], raw[3]))
             if i == 0:  # the times whole, the positions of the first chunk
+                hints.extend(gripper_hints(config))
                 hints.extend(unit_hints(t, chunk[0]))
                 hints.extend(axis_hints(config.axis, chunk[0], chunk[1], chunk[2]))
                 hints.extend(jitter_hints(config, chunk[1], t[: chunk[1].shape[0]]))
