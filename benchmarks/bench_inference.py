@@ -139,11 +139,23 @@ def bench_streaming(n: int, n_base: int) -> dict[str, float]:
     }
 
 
+def gripper_latencies(update, items, grips) -> list[int]:
+    """:func:`latencies` with a gripper position (x, y, z) given with each sample."""
+    clock = time.perf_counter_ns
+    out = []
+    for (t, h, p), g in zip(items, grips, strict=True):
+        t0 = clock()
+        update(t, h, p, g)
+        out.append(clock() - t0)
+    return out
+
+
 def bench_recommended(n: int) -> dict[str, float]:
     """The recommended preset's streaming update as it is, without ``gaze_lead_wander``
-    (the lead that also reads the head's wander) and without ``gaze_lead_adapt`` (the
-    lead that reads the head's jitter, and so the wander), interleaved in 5 rounds:
-    medians [us]."""
+    (the lead that also reads the head's wander), without ``gaze_lead_adapt`` (the lead
+    that reads the head's jitter, and so the wander) and with ``gaze_gripper`` (given a
+    gripper 5 cm from the proxy with each sample), interleaved in 5 rounds: medians
+    [us]."""
     from dataclasses import replace
 
     from adaptive_autonomy.config import InferenceConfig
@@ -152,12 +164,17 @@ def bench_recommended(n: int) -> dict[str, float]:
     on = InferenceConfig.preset("recommended")
     jitter = replace(on, gaze_lead_wander=False)
     off = replace(on, gaze_lead_adapt=False)
-    lat: dict[str, list[int]] = {"on": [], "jitter": [], "off": []}
+    gripper = replace(on, gaze_gripper=True)
+    grips = [tuple(np.add(p.position, (0.05, 0.0, 0.0)).tolist()) for _, _, p in items]
+    lat: dict[str, list[int]] = {"on": [], "jitter": [], "off": [], "gripper": []}
     per = n // 5
     for r in range(5):
         chunk = items[r * per : (r + 1) * per]
         for name, cfg in (("off", off), ("jitter", jitter), ("on", on)):
             lat[name] += latencies(HeadHandInference(cfg).update, chunk)
+        lat["gripper"] += gripper_latencies(
+            HeadHandInference(gripper).update, chunk, grips[r * per : (r + 1) * per]
+        )
     return {name: pct(v, 50) for name, v in lat.items()}
 
 
@@ -233,6 +250,12 @@ def main(argv: list[str] | None = None) -> int:
         (
             "The same without gaze_lead_adapt (its cost, with the wander's)",
             f"{rec['off']:.2f} µs ({rec['on'] - rec['off']:+.2f} µs)",
+            "",
+            "",
+        ),
+        (
+            "The same with gaze_gripper and a gripper position (its cost)",
+            f"{rec['gripper']:.2f} µs ({rec['gripper'] - rec['on']:+.2f} µs)",
             "",
             "",
         ),
