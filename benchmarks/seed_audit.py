@@ -8,10 +8,12 @@ preset is met, and each of the thesis's pairs reproduced, beyond the two reporte
         --out docs/results/seed-audit/goals.csv --figure docs/images/seed-audit.png
     .venv/bin/python -m adaptive_autonomy.study.doc_tables --write
 
-Prints the table of docs/study.md; ``--out`` also writes the rows (one a seed) that it is
-rendered from, and beside them pooled.json: the goals of all the seeds' trials taken as
-one study (``study.seed_audit.pooled_goals``), the best estimate of what the preset
-does on this population. Each seed's focused trials also run once in I and once in D
+Prints the table of docs/study.md, then the pooled goals per operator kind (a row a
+kind, ``study.seed_audit.pooled_goals_by_kind``: a weakness of one kind shows); ``--out``
+also writes the rows (one a seed) that the table is rendered from, and beside them
+pooled.json: the goals of all the seeds' trials taken as one study
+(``study.seed_audit.pooled_goals``), the best estimate of what the preset does on this
+population, and the same per kind. Each seed's focused trials also run once in I and once in D
 (the same trials), as ``benchmarks/tune_preset.py --paired-focus`` runs them. The
 reported seeds 2020 and 2021 and the tuning seeds (7, 11, 4000-4019) are refused: the
 point is seeds that no choice was made on.
@@ -49,7 +51,9 @@ from adaptive_autonomy.study.seed_audit import (
     audit_figure,
     audit_row,
     audit_table,
+    kinds_table,
     pooled_goals,
+    pooled_goals_by_kind,
     pooled_record,
     reported_rows,
     write_pooled,
@@ -146,13 +150,18 @@ def main(argv: list[str] | None = None) -> int:
         all_paired += paired
     reported = reported_rows(RESULTS)
     total = sum(len(t) for _, t, _ in parts)
-    pooled = pooled_record(pooled_goals(parts), seeds, total, all_paired)
+    pooled = pooled_record(
+        pooled_goals(parts), seeds, total, all_paired, pooled_goals_by_kind(parts)
+    )
     if args.out:
         write_rows(rows, args.out)
         write_pooled(pooled, args.out.with_name("pooled.json"))
     if args.figure:
         audit_figure(rows, reported, args.figure)
     print(audit_table(rows, reported, pooled))
+    kinds = kinds_table(pooled)
+    if kinds:
+        print(f"\nPer operator kind, all {total} trials pooled:\n\n{kinds}", end="")
     return 0
 
 

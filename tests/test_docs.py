@@ -54,8 +54,8 @@ def test_the_study_tables_are_generated_from_the_results_they_report():
     from adaptive_autonomy.study.doc_tables import stale, tables
 
     # the verdict, the studies' nine, the sweeps over latency, faults and the
-    # distractor, the rates, the audit of fresh seeds
-    assert len(tables()) == 15
+    # distractor, the rates, the audit of fresh seeds and its operator kinds
+    assert len(tables()) == 16
     assert stale() == []
 
 

@@ -162,6 +162,46 @@ def test_pooling_keeps_each_seeds_trials_apart():
         pooled_goals([])
 
 
+def test_pooling_by_kind_pools_each_kinds_trials_of_every_seed(tmp_path):
+    """Each kind's pooled goals are those of its own trials of all the seeds (a kind's
+    alpha that never falls shows in its row alone), kept in the record and its JSON, and
+    drawn as a row per kind."""
+    from adaptive_autonomy.study.seed_audit import (
+        kinds_table,
+        pooled_goals,
+        pooled_goals_by_kind,
+        pooled_record,
+        read_pooled,
+        write_pooled,
+    )
+
+    def kind(rows, samples, name):
+        return [{**r, "operator_kind": name} for r in rows], samples
+
+    quick = kind(*_study(1.2), "glance")
+    never = kind(*_study(None), "moving_away")
+    parts = [(3000, *quick), (3001, *never), (3002, *quick)]
+    by_kind = pooled_goals_by_kind(parts)
+    assert list(by_kind) == ["glance", "moving_away"]
+    want = pooled_goals([(3000, *quick), (3002, *quick)])
+    assert json.dumps(by_kind["glance"], sort_keys=True) == json.dumps(want, sort_keys=True)
+    drop = "alpha_drop_after_turn_s"
+    glance, away = by_kind["glance"]["goals"][drop], by_kind["moving_away"]["goals"][drop]
+    assert (glance["trials"], glance["detected"]) == (4, 2)  # both seeds' 1I trials
+    assert (away["trials"], away["detected"]) == (2, 0)  # its alpha never fell
+    record = pooled_record(pooled_goals(parts), [3000, 3001, 3002], 12, by_kind=by_kind)
+    write_pooled(record, tmp_path / "pooled.json")
+    back = read_pooled(tmp_path / "pooled.json")
+    assert json.dumps(back["safety_goals_by_kind"], sort_keys=True) == json.dumps(
+        by_kind, sort_keys=True
+    )
+    table = kinds_table(back).splitlines()
+    assert [line.split(" | ")[0] for line in table[2:]] == ["| glance", "| moving_away"]
+    assert table[0] == kinds_table(record).splitlines()[0]  # the goals' order, from JSON too
+    assert table[0].split(" | ")[2].startswith("gripper path while distracted, I")
+    assert kinds_table(pooled_record(want, [3000], 4)) == ""
+
+
 def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summaries):
     from adaptive_autonomy.study.seed_audit import (
         pooled_goals,

@@ -379,6 +379,14 @@ def seed_audit_table(results: Path) -> str:
     )
 
 
+def seed_audit_kinds_table(results: Path) -> str:
+    """The audit's goals per operator kind, all its seeds' trials pooled
+    (``pooled.json``'s ``safety_goals_by_kind``)."""
+    from .seed_audit import kinds_table, read_pooled
+
+    return kinds_table(read_pooled(results / "seed-audit" / "pooled.json")).rstrip("\n")
+
+
 def tables(results: Path = RESULTS) -> dict[str, str]:
     """Every table of docs/study.md by name, rendered from ``results``."""
     r20 = Results(results / "seed-2020")
@@ -400,6 +408,7 @@ def tables(results: Path = RESULTS) -> dict[str, str]:
         "sweep-distractor": lambda: sweep_distractor_table(results / "sweep-distractor"),
         "sample-rates": lambda: rates_table(results),
         "seed-audit": lambda: seed_audit_table(results),
+        "seed-audit-kinds": lambda: seed_audit_kinds_table(results),
     }
     return {k: f() for k, f in renders.items()}
 

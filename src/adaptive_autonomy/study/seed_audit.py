@@ -90,13 +90,30 @@ def paired_ratio(paired: Sequence[tuple[float, float]]) -> float:
     return sum(i for i, _ in paired) / sum(d for _, d in paired)
 
 
-def pooled_goals(
-    parts: Sequence[tuple[int, list[dict[str, str]], dict[str, np.ndarray]]],
-) -> dict[str, Any]:
-    """The goals (``goals.goals``) of all the seeds' trials taken as one study: ``parts``
-    is (seed, the variant's rows of trials.csv, its samples as ``analysis.read_samples``
-    gives them) a seed. Each trial's key gets its seed, so that subject 1's trial 1 of
-    one seed is not another's."""
+Parts = Sequence[tuple[int, list[dict[str, str]], dict[str, np.ndarray]]]
+"""(seed, the variant's rows of trials.csv, its samples as ``analysis.read_samples``
+gives them), a seed each."""
+
+
+def pooled_goals(parts: Parts) -> dict[str, Any]:
+    """The goals (``goals.goals``) of all the seeds' trials taken as one study. Each
+    trial's key gets its seed, so that subject 1's trial 1 of one seed is not
+    another's."""
+    return goals(*_pooled(parts))
+
+
+def pooled_goals_by_kind(parts: Parts) -> dict[str, dict[str, Any]]:
+    """:func:`pooled_goals` of each operator kind's trials (``operator_kind``), by kind:
+    a weakness of one kind shows, as in a study's ``safety_goals_by_kind``."""
+    from .analysis import _of_kind
+
+    rows, samples = _pooled(parts)
+    kinds = sorted({r.get("operator_kind", "") for r in rows} - {""})
+    return {k: goals(*_of_kind(rows, samples, k)) for k in kinds}
+
+
+def _pooled(parts: Parts) -> tuple[list[dict[str, str]], dict[str, np.ndarray]]:
+    """The seeds' rows and samples as one study's, each subject named with its seed."""
     rows: list[dict[str, str]] = []
     arrays: dict[str, list[np.ndarray]] = {}
     for seed, seed_rows, samples in parts:
@@ -107,7 +124,7 @@ def pooled_goals(
             )
     if not rows:
         raise ValueError("no seeds to pool")
-    return goals(rows, {k: np.concatenate(v) for k, v in arrays.items()})
+    return rows, {k: np.concatenate(v) for k, v in arrays.items()}
 
 
 def pooled_record(
@@ -115,17 +132,33 @@ def pooled_record(
     seeds: Sequence[int],
     trials: int,
     paired: Sequence[tuple[float, float]] = (),
+    by_kind: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """The pooled goals with the seeds and the number of trials they pooled, and focused
     I over D on the same trials over all the seeds' ``paired`` runs (what the table's
-    pooled column reads)."""
-    return {
+    pooled column reads); with ``by_kind``, the pooled goals of each operator kind."""
+    out = {
         "seeds": sorted(seeds),
         "trials": trials,
         "safety_goals": pooled,
         "paired_focused_I_over_D": paired_ratio(paired) if paired else None,
         "paired_trials": len(paired),
     }
+    if by_kind:
+        out["safety_goals_by_kind"] = by_kind
+    return out
+
+
+def kinds_table(record: dict[str, Any]) -> str:
+    """A ``pooled_record``'s goals per operator kind as Markdown (``goals.kinds_markdown``'s
+    table: a row per kind); empty without them."""
+    from .goals import kinds_markdown
+
+    by_kind = {  # the goals in their own order (JSON keeps them sorted)
+        kind: {**sg, "goals": {k: sg["goals"][k] for k in GOALS}}
+        for kind, sg in (record.get("safety_goals_by_kind") or {}).items()
+    }
+    return kinds_markdown({"variants": {"pooled": {"safety_goals_by_kind": by_kind}}}, "pooled")
 
 
 def write_pooled(record: dict[str, Any], path: Path) -> None:
