@@ -9,7 +9,8 @@ preset is met, and each of the thesis's pairs reproduced, beyond the two reporte
     .venv/bin/python -m adaptive_autonomy.study.doc_tables --write
 
 Prints the table of docs/study.md, then the pooled goals per operator kind (a row a
-kind, ``study.seed_audit.pooled_goals_by_kind``: a weakness of one kind shows); ``--out``
+kind, ``study.seed_audit.pooled_goals_by_kind``: a weakness of one kind shows, with the
+kind's focused I over D on the same trials as a last column); ``--out``
 also writes the rows (one a seed) that the table is rendered from, and beside them
 pooled.json: the goals of all the seeds' trials taken as one study
 (``study.seed_audit.pooled_goals``), the best estimate of what the preset does on this
@@ -74,11 +75,11 @@ def parse_seeds(text: str) -> list[int]:
 
 def paired_focus(
     config: StudyConfig, jobs: int
-) -> tuple[list[tuple[float, float]], tuple[int, int]]:
+) -> tuple[list[tuple[float, float]], tuple[int, int], list[str]]:
     """Every focused trial of the plan run in I and in D with the study's recommended
-    variant (the same subject, seed and link): (I's completion time, D's) a trial, and
-    how many of the runs failed in I and in D. The study compares I's focused trials
-    with D's, which are other trials; this does not."""
+    variant (the same subject, seed and link): (I's completion time, D's) a trial, how
+    many of the runs failed in I and in D, and each trial's operator kind. The study
+    compares I's focused trials with D's, which are other trials; this does not."""
     behaviour = replace(preset("recommended"), inference=config.recommended_inference)
     specs = [s for s in plan_trials(config) if not s.distractor]
     rows = [
@@ -92,7 +93,8 @@ def paired_focus(
     ]
     times = [[float(r["completion_time_s"]) for r in runs] for runs in rows]
     failed = tuple(sum(int(r["success"]) == 0 for r in runs) for runs in rows)
-    return list(zip(*times, strict=True)), (failed[0], failed[1])
+    kinds = [r.get("operator_kind", "") for r in rows[0]]
+    return list(zip(*times, strict=True)), (failed[0], failed[1]), kinds
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             base = replace(base, recommended_inference=inference)
     except (TypeError, ConfigError, UsageError, OSError) as exc:
         ap.error(str(exc))
-    rows, parts, all_paired = [], [], []
+    rows, parts, all_paired, paired_kinds = [], [], [], []
     for n, seed in enumerate(seeds, start=1):
 
         def progress(
@@ -143,15 +145,16 @@ def main(argv: list[str] | None = None) -> int:
                 trials = [r for r in csv.DictReader(fh) if r["variant"] == "recommended"]
             samples = read_samples(Path(scratch) / "samples.csv")["recommended"]
         progress("focused trials in I and D", 0, 1)
-        paired, failed = paired_focus(replace(base, seed=seed), args.jobs)
+        paired, failed, kinds = paired_focus(replace(base, seed=seed), args.jobs)
         progress("focused trials in I and D", 1, 1)
         rows.append(audit_row(seed, summary, paired, failed))
         parts.append((seed, trials, samples))
         all_paired += paired
+        paired_kinds += kinds
     reported = reported_rows(RESULTS)
     total = sum(len(t) for _, t, _ in parts)
     pooled = pooled_record(
-        pooled_goals(parts), seeds, total, all_paired, pooled_goals_by_kind(parts)
+        pooled_goals(parts), seeds, total, all_paired, pooled_goals_by_kind(parts), paired_kinds
     )
     if args.out:
         write_rows(rows, args.out)

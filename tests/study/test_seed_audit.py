@@ -202,6 +202,46 @@ def test_pooling_by_kind_pools_each_kinds_trials_of_every_seed(tmp_path):
     assert kinds_table(pooled_record(want, [3000], 4)) == ""
 
 
+def test_the_same_trials_ratio_is_split_by_kind_and_drawn_in_the_kinds_table(tmp_path):
+    """Each kind's focused I over D on the same trials pools that kind's paired runs
+    alone; the kinds table gains it as a last column, bold over 1.05, and a kind without
+    paired runs reads "-"."""
+    from adaptive_autonomy.study.seed_audit import (
+        kinds_table,
+        pooled_goals,
+        pooled_goals_by_kind,
+        pooled_record,
+        read_pooled,
+        write_pooled,
+    )
+
+    def kind(rows, samples, name):
+        return [{**r, "operator_kind": name} for r in rows], samples
+
+    parts = [(3000, *kind(*_study(1.2), "glance")), (3001, *kind(*_study(1.2), "standard"))]
+    paired = [(6.0, 5.0), (3.0, 2.0), (4.0, 4.0), (2.0, 2.5)]
+    kinds = ["glance", "glance", "standard", "standard"]
+    record = pooled_record(
+        pooled_goals(parts), [3000, 3001], 8, paired, pooled_goals_by_kind(parts), kinds
+    )
+    assert record["paired_focused_I_over_D"] == pytest.approx(15.0 / 13.5)
+    split = record["paired_by_kind"]
+    assert split["glance"] == {"focused_I_over_D": pytest.approx(9.0 / 7.0), "trials": 2}
+    assert split["standard"] == {"focused_I_over_D": pytest.approx(6.0 / 6.5), "trials": 2}
+    write_pooled(record, tmp_path / "pooled.json")
+    table = kinds_table(read_pooled(tmp_path / "pooled.json")).splitlines()
+    assert table[0].endswith("focused completion time, I / D on the same trials |")
+    assert table[1].count("---") == table[0].count(" | ") + 1  # a column more, each ruled
+    assert table[2].startswith("| glance") and table[2].endswith("| **1.29 (2 trials)** |")
+    assert table[3].startswith("| standard") and table[3].endswith("| 0.92 (2 trials) |")
+    lone = pooled_record(
+        pooled_goals(parts), [3000, 3001], 8, paired[2:], pooled_goals_by_kind(parts), kinds[2:]
+    )
+    assert kinds_table(lone).splitlines()[2].endswith("| - |")  # glance has no paired runs
+    with pytest.raises(ValueError, match="3 kinds for 4 paired runs"):
+        pooled_record(pooled_goals(parts), [3000], 8, paired, None, kinds[:3])
+
+
 def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summaries):
     from adaptive_autonomy.study.seed_audit import (
         pooled_goals,

@@ -133,11 +133,14 @@ def pooled_record(
     trials: int,
     paired: Sequence[tuple[float, float]] = (),
     by_kind: dict[str, dict[str, Any]] | None = None,
+    paired_kinds: Sequence[str] = (),
 ) -> dict[str, Any]:
     """The pooled goals with the seeds and the number of trials they pooled, and focused
     I over D on the same trials over all the seeds' ``paired`` runs (what the table's
-    pooled column reads); with ``by_kind``, the pooled goals of each operator kind."""
-    out = {
+    pooled column reads); with ``by_kind``, the pooled goals of each operator kind, and
+    with ``paired_kinds`` (each paired run's operator kind, in ``paired``'s order) the
+    same-trials ratio of each kind (``paired_by_kind``: its ratio and how many trials)."""
+    out: dict[str, Any] = {
         "seeds": sorted(seeds),
         "trials": trials,
         "safety_goals": pooled,
@@ -146,6 +149,16 @@ def pooled_record(
     }
     if by_kind:
         out["safety_goals_by_kind"] = by_kind
+    if paired_kinds:
+        if len(paired_kinds) != len(paired):
+            raise ValueError(f"{len(paired_kinds)} kinds for {len(paired)} paired runs")
+        groups: dict[str, list[tuple[float, float]]] = {}
+        for kind, pair in zip(paired_kinds, paired, strict=True):
+            groups.setdefault(kind, []).append(pair)
+        out["paired_by_kind"] = {
+            k: {"focused_I_over_D": paired_ratio(v), "trials": len(v)}
+            for k, v in sorted(groups.items())
+        }
     return out
 
 
@@ -158,7 +171,24 @@ def kinds_table(record: dict[str, Any]) -> str:
         kind: {**sg, "goals": {k: sg["goals"][k] for k in GOALS}}
         for kind, sg in (record.get("safety_goals_by_kind") or {}).items()
     }
-    return kinds_markdown({"variants": {"pooled": {"safety_goals_by_kind": by_kind}}}, "pooled")
+    table = kinds_markdown({"variants": {"pooled": {"safety_goals_by_kind": by_kind}}}, "pooled")
+    paired = record.get("paired_by_kind")
+    if not table or not paired:
+        return table
+    lines = table.splitlines()
+    lines[0] += " (diagnostic) focused completion time, I / D on the same trials |"
+    lines[1] += " --- |"
+    for i, kind in enumerate(by_kind, start=2):
+        p = paired.get(kind)
+        cell = "-" if p is None else _figure_paired(p["focused_I_over_D"], p["trials"])
+        lines[i] += f" {cell} |"
+    return "\n".join(lines) + "\n"
+
+
+def _figure_paired(ratio: float, trials: int) -> str:
+    """A kind's same-trials ratio as the kinds table shows it, bold over the 1.05 goal."""
+    text = f"{ratio:.2f} ({trials} trials)"
+    return text if ratio <= 1.05 else f"**{text}**"
 
 
 def write_pooled(record: dict[str, Any], path: Path) -> None:
