@@ -9,14 +9,15 @@ preset is met, and each of the thesis's pairs reproduced, beyond the two reporte
     .venv/bin/python -m adaptive_autonomy.study.doc_tables --write
 
 Prints the table of docs/study.md, then the pooled goals per operator kind (a row a
-kind, ``study.seed_audit.pooled_goals_by_kind``: a weakness of one kind shows, with the
-kind's focused I over D on the same trials as a last column); ``--out``
-also writes the rows (one a seed) that the table is rendered from, and beside them
-pooled.json: the goals of all the seeds' trials taken as one study
-(``study.seed_audit.pooled_goals``), the best estimate of what the preset does on this
-population, and the same per kind. Each seed's focused trials also run once in I and once in D
-(the same trials), as ``benchmarks/tune_preset.py --paired-focus`` runs them. The
-reported seeds 2020 and 2021 and the tuning seeds (7, 11, 4000-4019) are refused: the
+kind, ``study.seed_audit.pooled_goals_by_kind``: a weakness of one kind shows), with the
+kind's focused I over D on the same trials as a last column and its 95 % interval over
+the kind's subjects. ``--out`` also writes the rows (one a seed) that the table is
+rendered from, and beside them pooled.json: the goals of all the seeds' trials taken as
+one study (``study.seed_audit.pooled_goals``), the best estimate of what the preset does
+on this population, and the same per kind; and paired.csv, a row for each paired run:
+each seed's focused trials also run once in I and once in D (the same trials), as
+``benchmarks/tune_preset.py --paired-focus`` runs them. The reported seeds 2020 and 2021
+and the tuning seeds (7, 11, 4000-4019) are refused: the
 point is seeds that no choice was made on.
 
 ``--param OPTION=VALUE`` (repeatable) runs the recommended variant with other values of
@@ -37,6 +38,7 @@ import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from adaptive_autonomy.cli.common import UsageError, parse_params, progress_bar
 from adaptive_autonomy.config import InferenceConfig
@@ -53,10 +55,13 @@ from adaptive_autonomy.study.seed_audit import (
     audit_row,
     audit_table,
     kinds_table,
+    paired_parts,
+    paired_rows,
     pooled_goals,
     pooled_goals_by_kind,
     pooled_record,
     reported_rows,
+    write_paired,
     write_pooled,
     write_rows,
 )
@@ -73,16 +78,14 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def paired_focus(
-    config: StudyConfig, jobs: int
-) -> tuple[list[tuple[float, float]], tuple[int, int], list[str]]:
+def paired_focus(config: StudyConfig, jobs: int) -> list[dict[str, Any]]:
     """Every focused trial of the plan run in I and in D with the study's recommended
-    variant (the same subject, seed and link): (I's completion time, D's) a trial, how
-    many of the runs failed in I and in D, and each trial's operator kind. The study
-    compares I's focused trials with D's, which are other trials; this does not."""
+    variant (the same subject, seed and link): paired.csv's rows of the seed
+    (``study.seed_audit.paired_rows``). The study compares I's focused trials with D's,
+    which are other trials; this does not."""
     behaviour = replace(preset("recommended"), inference=config.recommended_inference)
     specs = [s for s in plan_trials(config) if not s.distractor]
-    rows = [
+    runs = [
         [
             o.row
             for o in run_trials(
@@ -91,10 +94,7 @@ def paired_focus(
         ]
         for m in "ID"
     ]
-    times = [[float(r["completion_time_s"]) for r in runs] for runs in rows]
-    failed = tuple(sum(int(r["success"]) == 0 for r in runs) for runs in rows)
-    kinds = [r.get("operator_kind", "") for r in rows[0]]
-    return list(zip(*times, strict=True)), (failed[0], failed[1]), kinds
+    return paired_rows(config.seed, runs[0], runs[1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
             base = replace(base, recommended_inference=inference)
     except (TypeError, ConfigError, UsageError, OSError) as exc:
         ap.error(str(exc))
-    rows, parts, all_paired, paired_kinds = [], [], [], []
+    rows: list[dict[str, Any]] = []
+    parts, all_paired = [], []
     for n, seed in enumerate(seeds, start=1):
 
         def progress(
@@ -145,20 +146,23 @@ def main(argv: list[str] | None = None) -> int:
                 trials = [r for r in csv.DictReader(fh) if r["variant"] == "recommended"]
             samples = read_samples(Path(scratch) / "samples.csv")["recommended"]
         progress("focused trials in I and D", 0, 1)
-        paired, failed, kinds = paired_focus(replace(base, seed=seed), args.jobs)
+        mine = paired_focus(replace(base, seed=seed), args.jobs)
+        paired = [(r["I_time_s"], r["D_time_s"]) for r in mine]
+        failed = (sum(r["I_success"] == 0 for r in mine), sum(r["D_success"] == 0 for r in mine))
         progress("focused trials in I and D", 1, 1)
         rows.append(audit_row(seed, summary, paired, failed))
         parts.append((seed, trials, samples))
-        all_paired += paired
-        paired_kinds += kinds
+        all_paired += mine
     reported = reported_rows(RESULTS)
     total = sum(len(t) for _, t, _ in parts)
+    pairs, kinds, subjects = paired_parts(all_paired)
     pooled = pooled_record(
-        pooled_goals(parts), seeds, total, all_paired, pooled_goals_by_kind(parts), paired_kinds
+        pooled_goals(parts), seeds, total, pairs, pooled_goals_by_kind(parts), kinds, subjects
     )
     if args.out:
         write_rows(rows, args.out)
         write_pooled(pooled, args.out.with_name("pooled.json"))
+        write_paired(all_paired, args.out.with_name("paired.csv"))
     if args.figure:
         audit_figure(rows, reported, args.figure)
     print(audit_table(rows, reported, pooled))

@@ -37,6 +37,35 @@ def test_every_kind_runs_finite_and_repeats(cell, kind, distraction):
     np.testing.assert_array_equal(a, b)
 
 
+def test_without_a_bell_the_glance_and_moving_away_kinds_are_the_focused_operator(cell):
+    """The two kinds differ from the standard operator only in how they look away, so
+    their focused trials are the standard focused operator's, sample for sample and in
+    the arm's path, in both modes (docs/study.md rests its reading of the audit's
+    per-kind focused figures on this)."""
+    from adaptive_autonomy.operators import FocusedOperator
+    from adaptive_autonomy.trials.session import Session, SessionConfig
+
+    subject = SubjectParams(reach_s=2.4, reaction_s=0.4, hand_noise_m=0.004)
+
+    def run(op, mode):
+        samples = []
+        cfg = SessionConfig(mode=mode, seconds=6.0)
+        out = Session(cell, op, cfg, listeners=[lambda s, c, r: samples.append(s)]).run(5)
+        rows = [[s.t, *s.head.position, *s.head.wxyz, *s.proxy.position] for s in samples]
+        return np.array(rows), (out.success, out.time_s, out.path_length_m, out.mean_alpha)
+
+    for mode in "DI":
+        want, want_out = run(FocusedOperator(subject=subject), mode)
+        assert want_out[0]  # the reach succeeds: the comparison covers a whole trial
+        for kind in (GlanceOperator, MovingAwayOperator):
+            got, got_out = run(kind(subject=subject, distraction=None), mode)
+            np.testing.assert_array_equal(got, want)
+            assert got_out == want_out
+    # and a bell makes them differ (the comparison can fail)
+    got, _ = run(GlanceOperator(subject=subject, distraction=BELL), "D")
+    assert not np.array_equal(got[: len(want), 4:8], want[: len(got), 4:8])
+
+
 def test_a_glance_is_short_and_the_hand_keeps_reaching(cell):
     op = GlanceOperator(subject=SubjectParams(turn_s=0.3), distraction=BELL, glance_s=0.3)
     samples, _ = _run(cell, op)

@@ -204,8 +204,8 @@ def test_pooling_by_kind_pools_each_kinds_trials_of_every_seed(tmp_path):
 
 def test_the_same_trials_ratio_is_split_by_kind_and_drawn_in_the_kinds_table(tmp_path):
     """Each kind's focused I over D on the same trials pools that kind's paired runs
-    alone; the kinds table gains it as a last column, bold over 1.05, and a kind without
-    paired runs reads "-"."""
+    alone, with a 95 % interval over its subjects; the kinds table gains it as a last
+    column, bold over 1.05, and a kind without paired runs reads "-"."""
     from adaptive_autonomy.study.seed_audit import (
         kinds_table,
         pooled_goals,
@@ -221,25 +221,48 @@ def test_the_same_trials_ratio_is_split_by_kind_and_drawn_in_the_kinds_table(tmp
     parts = [(3000, *kind(*_study(1.2), "glance")), (3001, *kind(*_study(1.2), "standard"))]
     paired = [(6.0, 5.0), (3.0, 2.0), (4.0, 4.0), (2.0, 2.5)]
     kinds = ["glance", "glance", "standard", "standard"]
+    who = ["3000/1", "3000/2", "3001/1", "3001/1"]
     record = pooled_record(
-        pooled_goals(parts), [3000, 3001], 8, paired, pooled_goals_by_kind(parts), kinds
+        pooled_goals(parts), [3000, 3001], 8, paired, pooled_goals_by_kind(parts), kinds, who
     )
     assert record["paired_focused_I_over_D"] == pytest.approx(15.0 / 13.5)
-    split = record["paired_by_kind"]
-    assert split["glance"] == {"focused_I_over_D": pytest.approx(9.0 / 7.0), "trials": 2}
-    assert split["standard"] == {"focused_I_over_D": pytest.approx(6.0 / 6.5), "trials": 2}
+    glance, standard = record["paired_by_kind"]["glance"], record["paired_by_kind"]["standard"]
+    assert glance["focused_I_over_D"] == pytest.approx(9.0 / 7.0)
+    assert (glance["trials"], glance["subjects"]) == (2, 2)
+    # its two subjects alone read 6/5 and 3/2: the interval spans them, and no more
+    assert 6.0 / 5.0 <= glance["ci95"][0] < 9.0 / 7.0 < glance["ci95"][1] <= 3.0 / 2.0
+    assert standard["focused_I_over_D"] == pytest.approx(6.0 / 6.5)
+    assert (standard["trials"], standard["subjects"]) == (2, 1)
+    assert standard["ci95"] == pytest.approx([6.0 / 6.5, 6.0 / 6.5])  # one subject: no spread
     write_pooled(record, tmp_path / "pooled.json")
     table = kinds_table(read_pooled(tmp_path / "pooled.json")).splitlines()
     assert table[0].endswith("focused completion time, I / D on the same trials |")
     assert table[1].count("---") == table[0].count(" | ") + 1  # a column more, each ruled
-    assert table[2].startswith("| glance") and table[2].endswith("| **1.29 (2 trials)** |")
-    assert table[3].startswith("| standard") and table[3].endswith("| 0.92 (2 trials) |")
-    lone = pooled_record(
-        pooled_goals(parts), [3000, 3001], 8, paired[2:], pooled_goals_by_kind(parts), kinds[2:]
-    )
+    lo, hi = glance["ci95"]
+    assert table[2].startswith("| glance")
+    assert table[2].endswith(f"| **1.29** ({lo:.2f}-{hi:.2f}; 2 trials, 2 subjects) |")
+    assert table[3].startswith("| standard")
+    assert table[3].endswith("| 0.92 (0.92-0.92; 2 trials, 1 subject) |")
+    lone = pooled_record(pooled_goals(parts), [3000, 3001], 8, paired[2:],
+                         pooled_goals_by_kind(parts), kinds[2:], who[2:])  # fmt: skip
     assert kinds_table(lone).splitlines()[2].endswith("| - |")  # glance has no paired runs
-    with pytest.raises(ValueError, match="3 kinds for 4 paired runs"):
-        pooled_record(pooled_goals(parts), [3000], 8, paired, None, kinds[:3])
+    with pytest.raises(ValueError, match="3 kinds and 4 subjects for 4 paired runs"):
+        pooled_record(pooled_goals(parts), [3000], 8, paired, None, kinds[:3], who)
+
+
+def test_the_subject_interval_resamples_people_not_trials():
+    """Many trials of few subjects give a wide interval when the subjects differ, and
+    the same runs give the same interval."""
+    from adaptive_autonomy.study.seed_audit import subject_interval
+
+    fast = [(2.0, 2.0)] * 50  # ratio 1.0
+    slow = [(3.0, 2.0)] * 50  # ratio 1.5
+    lo, hi = subject_interval(fast + slow, ["a"] * 50 + ["b"] * 50)
+    assert lo == pytest.approx(1.0) and hi == pytest.approx(1.5)  # either subject alone
+    assert subject_interval(fast + slow, ["a"] * 50 + ["b"] * 50) == (lo, hi)
+    many = [f"s{j}" for j in range(100)]  # each trial its own subject: a narrow interval
+    lo2, hi2 = subject_interval(fast + slow, many)
+    assert 1.15 < lo2 < 1.25 < hi2 < 1.35
 
 
 def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summaries):
@@ -291,3 +314,39 @@ def test_the_figure_draws_every_goal_of_the_stored_audit(tmp_path, summaries):
     path = audit_figure(rows, reported, tmp_path / "audit.png")
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_paired_csv_keeps_every_paired_run_and_gives_the_records_split_back(tmp_path):
+    """paired.csv holds each focused trial's I and D runs exactly; read back, it gives
+    pooled_record the same split as the runs it came from; runs of other trials refuse
+    to pair."""
+    from adaptive_autonomy.study.seed_audit import (
+        paired_parts,
+        paired_rows,
+        pooled_record,
+        read_paired,
+        write_paired,
+    )
+
+    def run(subject, trial, time, success=1, kind="glance"):
+        return {"subject": str(subject), "trial": str(trial), "operator_kind": kind,
+                "completion_time_s": repr(time), "success": str(success)}  # fmt: skip
+
+    runs_i = [run(1, 2, 3.1 + 1e-13), run(1, 5, 20.0, 0), run(2, 1, 2.5, kind="standard")]
+    runs_d = [run(1, 2, 2.9), run(1, 5, 4.0), run(2, 1, 2.75, kind="standard")]
+    rows = paired_rows(3007, runs_i, runs_d)
+    want = {"seed": 3007, "subject": 1, "trial": 5, "operator_kind": "glance",
+            "I_time_s": 20.0, "D_time_s": 4.0, "I_success": 0, "D_success": 1}  # fmt: skip
+    assert rows[1] == want
+    write_paired(rows, tmp_path / "paired.csv")
+    back = read_paired(tmp_path / "paired.csv")
+    assert back == rows  # 3.1 + 1e-13 too: every digit kept
+    pairs, kinds, subjects = paired_parts(back)
+    assert subjects == ["3007/1", "3007/1", "3007/2"]
+    record = pooled_record({}, [3007], 3, pairs, None, kinds, subjects)
+    assert record["paired_by_kind"]["glance"]["focused_I_over_D"] == pytest.approx(
+        (23.1 + 1e-13) / 6.9
+    )
+    assert record["paired_by_kind"]["standard"]["subjects"] == 1
+    with pytest.raises(ValueError, match="subject 1 trial 5 paired with subject 1 trial 2"):
+        paired_rows(3007, runs_i[1:2], runs_d[:1])

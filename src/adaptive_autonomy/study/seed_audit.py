@@ -134,12 +134,15 @@ def pooled_record(
     paired: Sequence[tuple[float, float]] = (),
     by_kind: dict[str, dict[str, Any]] | None = None,
     paired_kinds: Sequence[str] = (),
+    paired_subjects: Sequence[str] = (),
 ) -> dict[str, Any]:
     """The pooled goals with the seeds and the number of trials they pooled, and focused
     I over D on the same trials over all the seeds' ``paired`` runs (what the table's
     pooled column reads); with ``by_kind``, the pooled goals of each operator kind, and
-    with ``paired_kinds`` (each paired run's operator kind, in ``paired``'s order) the
-    same-trials ratio of each kind (``paired_by_kind``: its ratio and how many trials)."""
+    with ``paired_kinds`` and ``paired_subjects`` (each paired run's operator kind and
+    subject, named with its seed, in ``paired``'s order) the same-trials ratio of each
+    kind (``paired_by_kind``: its ratio, how many trials and subjects, and the ratio's
+    95 % interval over the kind's subjects, :func:`subject_interval`)."""
     out: dict[str, Any] = {
         "seeds": sorted(seeds),
         "trials": trials,
@@ -150,16 +153,47 @@ def pooled_record(
     if by_kind:
         out["safety_goals_by_kind"] = by_kind
     if paired_kinds:
-        if len(paired_kinds) != len(paired):
-            raise ValueError(f"{len(paired_kinds)} kinds for {len(paired)} paired runs")
-        groups: dict[str, list[tuple[float, float]]] = {}
-        for kind, pair in zip(paired_kinds, paired, strict=True):
-            groups.setdefault(kind, []).append(pair)
-        out["paired_by_kind"] = {
-            k: {"focused_I_over_D": paired_ratio(v), "trials": len(v)}
-            for k, v in sorted(groups.items())
-        }
+        if not len(paired_kinds) == len(paired_subjects) == len(paired):
+            raise ValueError(
+                f"{len(paired_kinds)} kinds and {len(paired_subjects)} subjects for "
+                f"{len(paired)} paired runs"
+            )
+        groups: dict[str, list[tuple[tuple[float, float], str]]] = {}
+        for kind, pair, name in zip(paired_kinds, paired, paired_subjects, strict=True):
+            groups.setdefault(kind, []).append((pair, name))
+        out["paired_by_kind"] = {}
+        for k, v in sorted(groups.items()):
+            pairs, names = [pair for pair, _ in v], [w for _, w in v]
+            out["paired_by_kind"][k] = {
+                "focused_I_over_D": paired_ratio(pairs),
+                "trials": len(v),
+                "subjects": len(set(names)),
+                "ci95": list(subject_interval(pairs, names)),
+            }
     return out
+
+
+def subject_interval(
+    paired: Sequence[tuple[float, float]],
+    subjects: Sequence[str],
+    resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """A percentile bootstrap 95 % interval of :func:`paired_ratio` over the subjects:
+    each resample draws the subjects with replacement, each with all its trials. Pairing
+    takes out the draw of trials, not of people: a kind's subjects are a few dozen of
+    the population's, and their own pace in I against D moves the ratio. (A fixed
+    ``seed``: the same runs give the same interval.)"""
+    names = sorted(set(subjects))
+    index = {n: j for j, n in enumerate(names)}
+    sums = np.zeros((len(names), 2))
+    for (i, d), who in zip(paired, subjects, strict=True):
+        sums[index[who]] += (i, d)
+    rng = np.random.default_rng(seed)
+    draw = rng.integers(0, len(names), size=(resamples, len(names)))
+    drawn = sums[draw].sum(axis=1)
+    lo, hi = np.percentile(drawn[:, 0] / drawn[:, 1], [2.5, 97.5])
+    return float(lo), float(hi)
 
 
 def kinds_table(record: dict[str, Any]) -> str:
@@ -180,15 +214,21 @@ def kinds_table(record: dict[str, Any]) -> str:
     lines[1] += " --- |"
     for i, kind in enumerate(by_kind, start=2):
         p = paired.get(kind)
-        cell = "-" if p is None else _figure_paired(p["focused_I_over_D"], p["trials"])
+        cell = "-" if p is None else _figure_paired(p)
         lines[i] += f" {cell} |"
     return "\n".join(lines) + "\n"
 
 
-def _figure_paired(ratio: float, trials: int) -> str:
-    """A kind's same-trials ratio as the kinds table shows it, bold over the 1.05 goal."""
-    text = f"{ratio:.2f} ({trials} trials)"
-    return text if ratio <= 1.05 else f"**{text}**"
+def _figure_paired(p: dict[str, Any]) -> str:
+    """A kind's same-trials ratio as the kinds table shows it (bold over the 1.05 goal),
+    with its interval over the subjects where the record has it."""
+    ratio = float(p["focused_I_over_D"])
+    value = f"{ratio:.2f}" if ratio <= 1.05 else f"**{ratio:.2f}**"
+    if "ci95" not in p:
+        return f"{value} ({p['trials']} trials)"
+    lo, hi = p["ci95"]
+    people = f"{p['subjects']} subject" + ("s" if p["subjects"] != 1 else "")
+    return f"{value} ({lo:.2f}-{hi:.2f}; {p['trials']} trials, {people})"
 
 
 def write_pooled(record: dict[str, Any], path: Path) -> None:
@@ -200,6 +240,64 @@ def write_pooled(record: dict[str, Any], path: Path) -> None:
 def read_pooled(path: Path) -> dict[str, Any]:
     """The ``pooled_record`` that ``write_pooled`` wrote."""
     return dict(json.loads(path.read_text()))
+
+
+#: The columns of paired.csv: one row a focused trial of the audit, run in I and in D.
+PAIRED_COLUMNS = (
+    "seed", "subject", "trial", "operator_kind", "I_time_s", "D_time_s", "I_success", "D_success",
+)  # fmt: skip
+
+
+def paired_rows(seed: int, runs_i: Sequence[dict[str, Any]], runs_d: Sequence[dict[str, Any]]
+                ) -> list[dict[str, Any]]:  # fmt: skip
+    """paired.csv's rows of one seed, from its focused trials' trials.csv rows run in I and
+    in D (the same trials, in the same order)."""
+    out = []
+    for i, d in zip(runs_i, runs_d, strict=True):
+        if (i["subject"], i["trial"]) != (d["subject"], d["trial"]):
+            raise ValueError(f"run of subject {i['subject']} trial {i['trial']} paired with "
+                             f"subject {d['subject']} trial {d['trial']}")  # fmt: skip
+        out.append({
+            "seed": seed, "subject": int(i["subject"]), "trial": int(i["trial"]),
+            "operator_kind": i.get("operator_kind", ""),
+            "I_time_s": float(i["completion_time_s"]), "D_time_s": float(d["completion_time_s"]),
+            "I_success": int(i["success"]), "D_success": int(d["success"]),
+        })  # fmt: skip
+    return out
+
+
+def write_paired(rows: Iterable[dict[str, Any]], path: Path) -> None:
+    """paired.csv: every paired run, so that any split of them can be made again."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=PAIRED_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _cell(r[k]) for k in PAIRED_COLUMNS})
+
+
+def read_paired(path: Path) -> list[dict[str, Any]]:
+    """The rows :func:`write_paired` wrote, their numbers as numbers."""
+    with path.open(newline="") as fh:
+        return [{k: _paired_value(k, v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def _paired_value(key: str, text: str) -> Any:
+    if key == "operator_kind":
+        return text
+    return float(text) if key.endswith("_s") else int(text)
+
+
+def paired_parts(
+    rows: Sequence[dict[str, Any]],
+) -> tuple[list[tuple[float, float]], list[str], list[str]]:
+    """paired.csv's rows as :func:`pooled_record`'s ``paired``, ``paired_kinds`` and
+    ``paired_subjects``."""
+    return (
+        [(float(r["I_time_s"]), float(r["D_time_s"])) for r in rows],
+        [str(r["operator_kind"]) for r in rows],
+        [f"{r['seed']}/{r['subject']}" for r in rows],
+    )
 
 
 def columns() -> list[str]:
