@@ -241,11 +241,11 @@ def analyze_variant(
     out["safety_goals"] = goals(rows, samples)
     kinds = sorted({r.get("operator_kind", "") for r in rows} - {""})
     if len(kinds) > 1:
-        out["safety_goals_by_kind"] = {k: goals(*_of_kind(rows, samples, k)) for k in kinds}
+        out["safety_goals_by_kind"] = {k: goals(*of_kind(rows, samples, k)) for k in kinds}
     return out
 
 
-def _of_kind(
+def of_kind(
     rows: list[dict[str, str]], samples: dict[str, np.ndarray] | None, kind: str
 ) -> tuple[list[dict[str, str]], dict[str, np.ndarray] | None]:
     """The rows, and the samples, of one operator kind."""

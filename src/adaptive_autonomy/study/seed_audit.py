@@ -105,11 +105,11 @@ def pooled_goals(parts: Parts) -> dict[str, Any]:
 def pooled_goals_by_kind(parts: Parts) -> dict[str, dict[str, Any]]:
     """:func:`pooled_goals` of each operator kind's trials (``operator_kind``), by kind:
     a weakness of one kind shows, as in a study's ``safety_goals_by_kind``."""
-    from .analysis import _of_kind
+    from .analysis import of_kind
 
     rows, samples = _pooled(parts)
     kinds = sorted({r.get("operator_kind", "") for r in rows} - {""})
-    return {k: goals(*_of_kind(rows, samples, k)) for k in kinds}
+    return {k: goals(*of_kind(rows, samples, k)) for k in kinds}
 
 
 def _pooled(parts: Parts) -> tuple[list[dict[str, str]], dict[str, np.ndarray]]:
