@@ -94,3 +94,34 @@ def test_chunks_that_do_not_add_up_to_the_t_column_are_an_error() -> None:
     t, hp, hq, pp, pq = _arrays(1, False)
     with pytest.raises(ValueError, match="chunks hold"):
         list(infer_chunks(InferenceConfig(), t, iter([(hp[:10], hq[:10], pp[:10], pq[:10])])))
+
+
+@pytest.mark.parametrize("faults", [False, True])
+def test_chunks_with_a_gripper_give_infer_batchs_numbers_bit_for_bit(faults: bool) -> None:
+    """gaze_gripper's gripper positions, given whole, are sliced with each chunk: the
+    numbers of one infer_batch call with ``gripper_pos``, across resyncs too, and not
+    those without the gripper."""
+    from adaptive_autonomy.quaternion import rotate
+
+    cfg = InferenceConfig.from_dict(
+        {**InferenceConfig.preset("recommended").to_dict(), "gaze_gripper": True}
+    )
+    arrays = _arrays(3, faults)
+    t, hp, hq = arrays[:3]
+    ok = np.isfinite(hq).all(axis=1) & (np.abs(hq).sum(axis=1) > 0)
+    grip = np.full((len(t), 3), np.nan)
+    grip[ok] = hp[ok] + 0.6 * rotate(hq[ok], [1.0, 0.0, 0.0])  # on the head's ray
+    grip[::97] = np.nan  # now and then not known
+    whole = infer_batch(*arrays, config=cfg, engine="compiled", gripper_pos=grip)
+    assert not np.array_equal(
+        whole.alpha, infer_batch(*arrays, config=cfg, engine="compiled").alpha
+    )
+    for size in (1, 512, 4096):
+        chunks = ((arrays[1][a : a + size], arrays[2][a : a + size], arrays[3][a : a + size],
+                   arrays[4][a : a + size]) for a in range(0, len(t), size))  # fmt: skip
+        parts = list(infer_chunks(cfg, t, chunks, grip))
+        for f in BatchEstimate.__dataclass_fields__:
+            got = np.concatenate([getattr(p, f) for p in parts])
+            assert np.array_equal(getattr(whole, f), got, equal_nan=True), (f, size)
+    with pytest.raises(ValueError, match="gripper_pos has shape"):
+        list(infer_chunks(cfg, t, iter([arrays[1:]]), grip[:-1]))

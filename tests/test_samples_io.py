@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -8,6 +10,7 @@ from adaptive_autonomy.batch import compiled_available
 from adaptive_autonomy.errors import DataFormatError
 from adaptive_autonomy.samples_io import (
     ESTIMATE_COLUMNS,
+    GRIPPER_COLUMNS,
     SAMPLE_COLUMNS,
     SampleArrays,
     read_estimates,
@@ -338,7 +341,108 @@ def test_aa_infer_says_gaze_gripper_does_nothing_on_a_samples_file(
     assert main([*args, "-o", str(tmp_path / "b.csv"), "--option", "gaze_gripper=true"]) == 0
     err = capsys.readouterr().err
     assert "aa infer: warning: gaze_gripper needs the robot's gripper position" in err
+    assert "no gripper_x, gripper_y, gripper_z columns" in err
     assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+
+
+def _with_gripper(tmp_path, suffix=".csv"):
+    """A samples file with gripper columns on the head's ray 0.6 m out (a look at the
+    gripper all along: with gaze_gripper alpha stays up while the head is away), some
+    rows unknown (empty cells, "nan"): the matrix, the gripper's positions and the
+    file."""
+    from adaptive_autonomy.quaternion import rotate
+
+    s = synthetic_session(seed=2, focused_s=2.0, distracted_s=1.5).samples
+    m = s.to_matrix()
+    grip = s.head_pos + 0.6 * rotate(s.head_wxyz, [1.0, 0.0, 0.0])
+    grip[30:35] = np.nan  # not known then
+    path = tmp_path / f"g{suffix}"
+    if suffix == ".parquet":
+        pa = pytest.importorskip("pyarrow")
+        import pyarrow.parquet as pq
+
+        cols = {c: pa.array(m[:, j]) for j, c in enumerate(SAMPLE_COLUMNS)}
+        for j, c in enumerate(GRIPPER_COLUMNS):
+            cols[c] = pa.array(grip[:, j], mask=np.isnan(grip[:, j]))  # nulls: not known
+        pq.write_table(pa.table(cols), path)
+    else:
+        head = [*GRIPPER_COLUMNS, *SAMPLE_COLUMNS]  # any order
+        lines = [",".join(head)]
+        for i, row in enumerate(m):
+            g = ["" if i < 32 else "nan"] * 3 if not np.isfinite(grip[i]).all() else grip[i]
+            lines.append(",".join([*(x if isinstance(x, str) else repr(float(x)) for x in g),
+                                   *(repr(float(x)) for x in row)]))  # fmt: skip
+        path.write_text("\n".join(lines) + "\n")
+    return m, grip, path
+
+
+@pytest.mark.parametrize(
+    ("suffix", "reader"), [(".csv", "pyarrow"), (".csv", "python"), (".parquet", "pyarrow")]
+)  # (a Parquet file is read by pyarrow only)
+def test_gripper_columns_are_read_and_aa_infer_uses_them(tmp_path, capsys, monkeypatch,
+                                                         suffix, reader):  # fmt: skip
+    """With gripper_x/y/z in a samples file, aa infer's gaze_gripper reads them: its
+    estimates are infer_batch's with that gripper, whole or chunk by chunk, and differ
+    from those without the option; with the option and no columns it warns."""
+    if reader == "python":
+        monkeypatch.setenv("AA_IO", "python")
+    else:
+        pytest.importorskip("pyarrow")
+    from adaptive_autonomy.cli import main
+    from adaptive_autonomy.samples_io import read_gripper
+
+    m, grip, path = _with_gripper(tmp_path, suffix)
+    np.testing.assert_array_equal(read_gripper(path), grip)  # NaN where not known
+    cfg = replace(InferenceConfig.preset("recommended"), gaze_gripper=True)
+    args = (m[:, 0], m[:, 1:4], m[:, 4:8], m[:, 8:11], m[:, 11:15], cfg)
+    want = infer_batch(*args, gripper_pos=grip)
+    without = infer_batch(*args)
+    assert want.alpha.min() > 0.9 and without.alpha.min() < 0.1  # the gripper is read
+    engines = ["numpy"] + (["compiled"] if compiled_available() else [])
+    for engine in engines:  # (compiled: chunk by chunk, as for a long file)
+        out = tmp_path / f"{engine}.csv"
+        cmd = ["infer", str(path), "-o", str(out), "--engine", engine]
+        assert main([*cmd, "--option", "gaze_gripper=true"]) == 0
+        assert "gaze_gripper" not in capsys.readouterr().err  # it has its gripper
+        np.testing.assert_allclose(read_estimates(out)["alpha"], want.alpha, atol=1e-12)
+    samples_only = tmp_path / f"plain{suffix}"
+    write_samples(samples_only, SampleArrays.from_matrix(m))
+    assert read_gripper(samples_only) is None
+    out = tmp_path / "plain.est.csv"
+    assert main(["infer", str(samples_only), "-o", str(out), "--option", "gaze_gripper=true"]) == 0
+    assert "has no gripper_x, gripper_y, gripper_z columns" in capsys.readouterr().err
+    np.testing.assert_allclose(read_estimates(out)["alpha"], without.alpha, atol=1e-12)
+
+
+def test_gripper_columns_must_come_whole_and_be_numbers(tmp_path) -> None:
+    from adaptive_autonomy.samples_io import read_gripper
+
+    row = ",".join(["1"] * 15)
+    part = tmp_path / "part.csv"
+    part.write_text(",".join([*SAMPLE_COLUMNS, "gripper_x", "gripper_z"]) + f"\n{row},1,1\n")
+    with pytest.raises(DataFormatError, match=r"missing \['gripper_y'\]"):
+        read_gripper(part)
+    bad = tmp_path / "bad.csv"
+    bad.write_text(",".join([*SAMPLE_COLUMNS, *GRIPPER_COLUMNS]) + f"\n{row},1,1,1\n{row},1,x,1\n")
+    with pytest.raises(DataFormatError, match="line 3, column 'gripper_y': cannot read 'x'"):
+        read_gripper(bad)
+    with pytest.raises(FileNotFoundError):
+        read_gripper(tmp_path / "none.csv")
+
+
+def test_gripper_columns_follow_the_frame(tmp_path) -> None:
+    """--frame threejs converts the gripper's positions as it does the poses'."""
+    from adaptive_autonomy.frames import FRAMES, convert_positions
+    from adaptive_autonomy.infer_io import _gripper
+
+    _, grip, path = _with_gripper(tmp_path)
+    cfg = replace(InferenceConfig.preset("recommended"), gaze_gripper=True)
+    got = _gripper(path, cfg, "threejs", len(grip))
+    np.testing.assert_array_equal(got, grip @ FRAMES["threejs"].T)
+    np.testing.assert_array_equal(convert_positions("ros", grip), grip)
+    assert _gripper(path, InferenceConfig.preset("recommended"), "ros", len(grip)) is None
+    with pytest.raises(DataFormatError, match="the gripper's columns have"):
+        _gripper(path, cfg, "ros", len(grip) + 1)
 
 
 def _looking_along_minus_z(m: np.ndarray) -> np.ndarray:

@@ -478,14 +478,22 @@ def infer_chunks(
     config: InferenceConfig,
     t: npt.ArrayLike,
     chunks: Iterator[tuple[FloatArray, FloatArray, FloatArray, FloatArray]],
+    gripper_pos: npt.ArrayLike | None = None,
 ) -> Iterator[BatchEstimate]:
     """:func:`~adaptive_autonomy.batch.infer_batch` (compiled) over a recording given
     as its whole ``t`` column and its other columns chunk by chunk, in order:
-    ``(head_pos, head_wxyz, proxy_pos, proxy_wxyz)`` of consecutive rows. Yields each
-    chunk's estimates; together they are infer_batch's, bit for bit."""
+    ``(head_pos, head_wxyz, proxy_pos, proxy_wxyz)`` of consecutive rows, and the
+    gripper's positions whole, shape (N, 3), as infer_batch's ``gripper_pos`` (None: not
+    known). Yields each chunk's estimates; together they are infer_batch's, bit for
+    bit."""
     cfg = config
     ts_all = np.ascontiguousarray(t, dtype=np.float64)
     n_all = ts_all.shape[0]
+    gp_all = None
+    if gripper_pos is not None and cfg.attention.gripper:
+        gp_all = np.ascontiguousarray(gripper_pos, dtype=np.float64)
+        if gp_all.shape != (n_all, 3):
+            raise ValueError(f"gripper_pos has shape {gp_all.shape}, the t column {n_all} rows")
     good_all, resyncs = stamp_mask(ts_all, cfg.max_jump_s, cfg.resync_samples)
     cuts = [0, *resyncs.tolist(), n_all]
     params = cfg.attention
@@ -507,9 +515,11 @@ def infer_chunks(
             if b <= a:  # past the end of the t column
                 raise ValueError("the chunks hold more rows than the t column")
             g0 = base + a - cuts[part]  # the row's index within its stream
+            gp = None if gp_all is None else gp_all[base + a : base + b]
             pieces.append(
                 _piece(cfg, stream, params, axis, max_samples, ts_all[base + a : base + b],
-                       good_all[base + a : base + b], g0, hp[a:b], hq[a:b], pp[a:b], pq[a:b])
+                       good_all[base + a : base + b], g0, hp[a:b], hq[a:b], pp[a:b], pq[a:b],
+                       gp)
             )  # fmt: skip
             a = b
         base += m

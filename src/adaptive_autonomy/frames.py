@@ -102,3 +102,13 @@ def convert_poses(
     q[:, 0] = wxyz[:, 0]
     q[:, 1:] = sign * (wxyz[:, 1:] @ m.T)
     return position @ m.T, q
+
+
+def convert_positions(frame: str, position: FloatArray) -> FloatArray:
+    """N positions, shape (N, 3), from a source convention of :data:`FRAMES` into ours
+    (:func:`convert_poses`'s positions: a samples file's gripper columns).
+
+    Raises:
+        ConfigError: for a frame not in :data:`FRAMES`.
+    """
+    return convert_poses(frame, position, np.ones((position.shape[0], 4)))[0]

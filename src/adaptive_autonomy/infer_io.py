@@ -23,15 +23,17 @@ import numpy.typing as npt
 from .attention import SURFACE_FADE_M
 from .batch import AUTO_COMPILED_MIN, BatchEstimate, compiled_available, infer_batch
 from .config import InferenceConfig
-from .errors import ConfigError
+from .errors import ConfigError, DataFormatError
 from .samples_io import (
     ESTIMATE_COLUMNS,
+    GRIPPER_COLUMNS,
     SAMPLE_COLUMNS,
     SampleArrays,
     axis_hints,
     csv_body,
     jitter_hints,
     nulls_as_nan,
+    read_gripper,
     read_samples,
     samples_table,
     status_text,
@@ -112,16 +114,37 @@ def surface_hints(config: InferenceConfig, target_z: FloatArray, status: Any) ->
     ]
 
 
-def gripper_hints(config: InferenceConfig) -> list[str]:
-    """A samples file has no gripper column: with ``gaze_gripper`` set, say that it does
-    nothing here (a bag's GripperPose is read), rather than let the option look on."""
-    if not (config.gaze_gripper and config.attention.gaze):
+def wants_gripper(config: InferenceConfig) -> bool:
+    """Whether the inference reads the gripper's position (``gaze_gripper`` with the
+    gaze's confidence)."""
+    return bool(config.gaze_gripper and config.attention.gaze)
+
+
+def gripper_hints(config: InferenceConfig, found: bool = False) -> list[str]:
+    """With ``gaze_gripper`` set and no gripper columns in the samples file (``found``
+    False), say that the option does nothing here, rather than let it look on."""
+    if found or not wants_gripper(config):
         return []
     return [
-        "gaze_gripper needs the robot's gripper position, which a samples file does not "
-        "carry: the head is scored on the hand's work alone here (a bag's "
-        "/sim_ros_interface/GripperPose is read: aa infer BAG)"
+        "gaze_gripper needs the robot's gripper position, and this samples file has no "
+        f"{', '.join(GRIPPER_COLUMNS)} columns: the head is scored on the hand's work alone "
+        "here (add the columns, or give a bag, whose /sim_ros_interface/GripperPose is read)"
     ]
+
+
+def _gripper(source: Path, config: InferenceConfig, frame: str, n: int) -> FloatArray | None:
+    """The file's gripper positions in our frame when the inference reads them, or None
+    (none asked for, or the file has none)."""
+    if not wants_gripper(config):
+        return None
+    from .frames import convert_positions
+
+    gp = read_gripper(source)
+    if gp is None:
+        return None
+    if gp.shape[0] != n:
+        raise DataFormatError(f"the gripper's columns have {gp.shape[0]} rows, the samples {n}")
+    return convert_positions(frame, gp)
 
 
 def infer_file(
@@ -154,13 +177,15 @@ def infer_file(
             if streamed is not None and (
                 engine == "compiled" or streamed[0].shape[0] >= AUTO_COMPILED_MIN
             ):
-                return _chunked(*streamed, output, config, progress, frame)
+                gp = _gripper(source, config, frame, streamed[0].shape[0])
+                return _chunked(*streamed, output, config, progress, frame, gp)
         table = samples_table(source)
     if table is not None and (engine == "compiled" or table.num_rows >= AUTO_COMPILED_MIN):
         t = table.column("t").to_numpy()
         batches = table.to_batches()
         del table  # the batches hold the data now, and go as they are read
-        return _chunked(t, _popping(batches), output, config, progress, frame)
+        gp = _gripper(source, config, frame, t.shape[0])
+        return _chunked(t, _popping(batches), output, config, progress, frame, gp)
     if table is not None:  # a short file and engine "auto": numpy, as infer_batch chooses
         from .samples_io import _matrix
 
@@ -173,9 +198,11 @@ def infer_file(
         head_pos, head_wxyz = convert_poses(frame, s.head_pos, s.head_wxyz)
         proxy_pos, proxy_wxyz = convert_poses(frame, s.proxy_pos, s.proxy_wxyz)
         s = SampleArrays(s.t, head_pos, head_wxyz, proxy_pos, proxy_wxyz)
+    gp = _gripper(source, config, frame, len(s))
     est = infer_batch(
-        s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config=config, engine=engine
-    )
+        s.t, s.head_pos, s.head_wxyz, s.proxy_pos, s.proxy_wxyz, config=config, engine=engine,
+        gripper_pos=gp,
+    )  # fmt: skip
     write_estimates(output, est, progress)
     rejected = int(np.count_nonzero(est.status & REJECTED))
     hints = (
@@ -183,7 +210,7 @@ def infer_file(
         *axis_hints(config.axis, s.head_pos, s.head_wxyz, s.proxy_pos),
         *jitter_hints(config, s.head_wxyz, s.t),
         *surface_hints(config, est.target[:, 2], est.status),
-        *gripper_hints(config),
+        *gripper_hints(config, gp is not None),
     )
     return InferSummary(
         len(est), rejected, float(est.alpha.mean()) if len(est) else 0.0, False, hints,
@@ -240,9 +267,11 @@ def _chunked(
     config: InferenceConfig,
     progress: Callable[[int, int], None] | None,
     frame: str = "ros",
+    gripper_pos: FloatArray | None = None,
 ) -> InferSummary:
     """The inference chunk by chunk, given the whole ``t`` column and the other columns
-    as record batches (their poses in ``frame``'s convention)."""
+    as record batches (their poses in ``frame``'s convention), and the gripper's
+    positions whole (in ours; None: not known)."""
     from .batch_chunks import infer_chunks
     from .frames import convert_poses
 
@@ -258,14 +287,14 @@ def _chunked(
         for i, raw in enumerate(chunks):
             chunk = (*convert_poses(frame, raw[0], raw[1]), *convert_poses(frame, raw[2], raw[3]))
             if i == 0:  # the times whole, the positions of the first chunk
-                hints.extend(gripper_hints(config))
+                hints.extend(gripper_hints(config, gripper_pos is not None))
                 hints.extend(unit_hints(t, chunk[0]))
                 hints.extend(axis_hints(config.axis, chunk[0], chunk[1], chunk[2]))
                 hints.extend(jitter_hints(config, chunk[1], t[: chunk[1].shape[0]]))
             yield chunk
 
     try:
-        for est in infer_chunks(config, t, first_checked(_chunks(batches))):
+        for est in infer_chunks(config, t, first_checked(_chunks(batches)), gripper_pos):
             if done == 0:
                 hints.extend(surface_hints(config, est.target[:, 2], est.status))
             rejected += int(np.count_nonzero(est.status & REJECTED))

@@ -40,6 +40,10 @@ SAMPLE_COLUMNS: tuple[str, ...] = (
     *(f"proxy_{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz")),
 )
 
+#: The optional columns of a samples file with the robot's gripper position at each
+#: sample, [m], in the poses' frame: read for ``gaze_gripper`` (:func:`read_gripper`).
+GRIPPER_COLUMNS: tuple[str, ...] = ("gripper_x", "gripper_y", "gripper_z")
+
 #: The columns of an estimates CSV, in order.
 ESTIMATE_COLUMNS: tuple[str, ...] = (
     "t",
@@ -912,6 +916,69 @@ def read_label(path: str | Path, column: str) -> npt.NDArray[np.bool_]:
                 raise DataFormatError(f"label {cell!r} is not 0 or 1", line=line, column=column)
             out[i] = value == 1.0
     return out
+
+
+def read_gripper(path: str | Path) -> FloatArray | None:
+    """The gripper's positions of a samples CSV or Parquet file (:data:`GRIPPER_COLUMNS`),
+    shape (N, 3), a row per sample (the rows :func:`read_samples` reads); None when the
+    file has none of the columns. An empty value or "nan" is a position not known then
+    (``gaze_gripper`` scores that sample on the hand's work alone).
+
+    Raises:
+        DataFormatError: for a file with some of the columns and not all, or a value
+            that is not a number (naming its line and column).
+        FileNotFoundError: if the file does not exist.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such file: {path}")
+    cols = GRIPPER_COLUMNS
+    if path.suffix == ".parquet":
+        pa = _need_arrow(path)
+        import pyarrow.parquet as pq
+
+        try:
+            names = list(pq.read_schema(path).names)
+        except (pa.ArrowException, OSError) as e:
+            raise DataFormatError(f"not a Parquet file ({e})") from None
+    else:
+        try:
+            with path.open("rb") as fh:
+                first = fh.readline(65536).decode("utf-8")
+        except UnicodeDecodeError:
+            first = ""  # (the samples' reader names the problem)
+        names = [h.strip() for h in first.strip("\r\n\ufeff").split(",")]
+    have = [c for c in cols if c in names]
+    if not have:
+        return None
+    if len(have) < len(cols):
+        missing = [c for c in cols if c not in names]
+        raise DataFormatError(
+            f"the gripper's position needs all of {list(cols)}; missing {missing}", line=1
+        )
+    if path.suffix == ".parquet":
+        return _read_parquet(path, cols)
+    # pyarrow's reader, as for the samples: it skips the same blank lines, and a row
+    # whose gripper cells are all empty sends both to the careful reader below.
+    fast = _read_csv_fast(path, cols)
+    if fast is not None:
+        return fast
+    _, rows = csv_dicts(read_text(path))
+    out: list[list[float]] = []
+    for line, row in rows:
+        if all(not cell.strip() for cell in row.values()):
+            continue  # a blank row: the samples' reader skips it too
+        values = []
+        for c in cols:
+            cell = row[c].strip()
+            try:
+                values.append(float(cell) if cell else math.nan)
+            except ValueError:
+                raise DataFormatError(
+                    f"cannot read {cell!r} as a number", line=line, column=c
+                ) from None
+        out.append(values)
+    return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 
 def _number(cell: str) -> float | None:

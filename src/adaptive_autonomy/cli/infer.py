@@ -135,7 +135,9 @@ def add(sub: argparse._SubParsersAction) -> None:
             "fast CSV engine need the [io] extra: pyarrow). Input columns: t, head_x, "
             "head_y, head_z, head_qw, head_qx, head_qy, "
             "head_qz, proxy_x, ..., proxy_qz (metres, seconds, quaternions w x y z); an empty "
-            "value or nan is a missing one, and that sample is rejected with its reason. The "
+            "value or nan is a missing one, and that sample is rejected with its reason. "
+            "Optional: gripper_x, gripper_y, gripper_z, the robot's gripper at each sample, "
+            "read for --option gaze_gripper=true. The "
             "default is the recommended preset; --preset thesis is the thesis's method."
         ),
     )
