@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from adaptive_autonomy import HeadHandInference, InferenceConfig, Pose, infer_batch
+from adaptive_autonomy.batch import compiled_available
 from adaptive_autonomy.errors import ConfigError, InputShapeError
 from adaptive_autonomy.quaternion import look_rotation, quat_from_axis_angle, quat_multiply
 
@@ -327,6 +328,64 @@ def _aimed_at(point, reach_s=1.2, seconds=2.5):
     return t, hp, hq, pp, pq
 
 
+def _along(est, t, pp, lead_s):
+    """Each estimate's rubber target's part along the proxy's motion over ``lead_s``
+    (its displacement from the oldest sample within it), [m], NaN at rest."""
+    out = np.full(len(t), np.nan)
+    for i in range(len(t)):
+        j = int(np.searchsorted(t, t[i] - lead_s, side="left"))
+        m = pp[i] - pp[j]
+        if np.linalg.norm(m) > 0:
+            out[i] = (est[i].rubber.position - pp[i]) @ (m / np.linalg.norm(m))
+    return out
+
+
+def test_pull_ahead_drops_only_the_pull_back_against_the_moving_hand():
+    """The head and the hand both aimed at a point behind the reach's start: the inferred
+    target lies behind the moving hand. The recommended preset's rubber target then
+    pulls the arm back, against the hand; with ``pull_ahead`` it never does, and every
+    rubber target of the option off that lies ahead of the hand (or beside it) is kept
+    bit for bit. Aimed past the cup it changes nothing but the pull back that the
+    trusted target's lead leaves (the target of gaze_lead_s ago, while the hand moved
+    on), and alpha not at all."""
+    on = replace(RECOMMENDED, pull_ahead=True)
+    lead = RECOMMENDED.gaze_lead_s
+    for point, behind in ((START + 1.5 * (START - CUP), True), (CUP + 0.5 * (CUP - START), False)):
+        t, hp, hq, pp, pq = _aimed_at(point)
+        off_est, on_est = stream(RECOMMENDED, t, hp, hq, pp, pq), stream(on, t, hp, hq, pp, pq)
+        a_off, a_on = _along(off_est, t, pp, lead), _along(on_est, t, pp, lead)
+        moving = np.isfinite(a_off)
+        assert [e.alpha for e in off_est] == [e.alpha for e in on_est]
+        if behind:
+            assert np.nanmin(a_off) < -0.01  # a pull back of a centimetre and more
+            for engine in ("numpy", "compiled") if compiled_available() else ("numpy",):
+                b = infer_batch(t, hp, hq, pp, pq, on, engine=engine)  # the same numbers
+                want = [e.rubber.position for e in on_est]
+                np.testing.assert_allclose(b.rubber, want, atol=1e-12, rtol=0)
+        assert np.nanmin(a_on) > -1e-12  # never back
+        ahead = moving & (a_off >= 0.0)
+        assert behind or ahead.sum() > 20  # aimed past the cup: mostly ahead
+        for i in np.flatnonzero(ahead | ~moving):  # kept: ahead, and at rest
+            assert on_est[i].floats == off_est[i].floats
+        back = moving & (a_off < -1e-9)
+        assert back.any()
+        for i in np.flatnonzero(back):  # what is left is the pull across the motion
+            m = pp[i] - pp[int(np.searchsorted(t, t[i] - lead, side="left"))]
+            m = m / np.linalg.norm(m)
+            off_pull = off_est[i].rubber.position - pp[i]
+            cross = off_pull - (off_pull @ m) * m
+            on_pull = on_est[i].rubber.position - pp[i]
+            assert abs(on_pull @ m) < 1e-12
+            if np.linalg.norm(cross) > 1e-6:  # the same direction across it
+                cos = on_pull @ cross / (np.linalg.norm(on_pull) * np.linalg.norm(cross))
+                assert cos > 1 - 1e-9
+    # a look away: while alpha is under trust_alpha the held target stays as it was
+    t, hp, hq, pp, pq = reach(3.0, turn_at=1.0, reach_s=2.0)
+    off_est, on_est = stream(RECOMMENDED, t, hp, hq, pp, pq), stream(on, t, hp, hq, pp, pq)
+    low = [i for i, e in enumerate(off_est) if e.alpha < RECOMMENDED.trust_alpha]
+    assert low and all(on_est[i].floats == off_est[i].floats for i in low)
+
+
 def test_rays_that_meet_under_the_table_do_not_pull_the_arm_down():
     """surface_z: the head and the proxy both point 0.3 m under the cup, so their rays
     meet under the table's top (z = 0, the preset's surface): they agree, and the gaze is
@@ -420,10 +479,10 @@ def test_the_ray_counts_only_within_gaze_ray_m_of_the_hand():
     assert min(e.alpha for e in stream(uncapped, t, hp, hq, pp, pq)) >= 0.9
 
 
-@pytest.mark.parametrize("preset", ["thesis", "recommended", "smoothed head"])
+@pytest.mark.parametrize("preset", ["thesis", "recommended", "smoothed head", "pull_ahead"])
 def test_streaming_and_batch_agree_for_every_preset(preset):
     """Also with a tracker that smooths 5 deg of noise, its stamps uneven (the lead's
-    wander then reads, from steps that differ)."""
+    wander then reads, from steps that differ), and with ``pull_ahead``."""
     rng = np.random.default_rng(5)
     t, hp, hq, pp, pq = reach(3.0, turn_at=1.0, back_at=2.0)
     if preset == "smoothed head":
@@ -437,7 +496,11 @@ def test_streaming_and_batch_agree_for_every_preset(preset):
     hq[bad[:6]] = 0.0  # rejected samples in between
     t = t.copy()
     t[bad[6:]] = np.nan
-    cfg = InferenceConfig.preset(preset)
+    cfg = (
+        replace(RECOMMENDED, pull_ahead=True)
+        if preset == "pull_ahead"
+        else InferenceConfig.preset(preset)
+    )
     est = stream(cfg, t, hp, hq, pp, pq)
     for engine in ("numpy", "compiled"):
         if engine == "compiled":
@@ -467,7 +530,7 @@ def test_bad_attention_options_are_clear_errors():
                 {"gaze_cone_deg": 0.0}, {"gaze_lead_gain": -1.0},
                 {"gaze_lead_gain": math.inf}, {"gaze_lead_noise": -1.0},
                 {"gaze_lead_noise": math.nan}, {"gaze_ray_m": -1.0},
-                {"gaze_ray_m": math.nan}, {"gaze_lead_adapt": 1},
+                {"gaze_ray_m": math.nan}, {"gaze_lead_adapt": 1}, {"pull_ahead": "yes"},
                 {"gaze_lead_adapt": "yes"}, {"gaze_lead_wander": 1}):  # fmt: skip
         with pytest.raises(ConfigError):
             InferenceConfig(**bad)

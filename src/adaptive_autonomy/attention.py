@@ -48,6 +48,10 @@ Three parts, each a named option:
 - **Above the surface** (``surface`` > -inf): the pull toward an inferred target below
   the work surface also fades linearly with its depth, to nothing ``SURFACE_FADE_M``
   down.
+- **Ahead of the hand** (``ahead``): while the confidence is at or above
+  ``trust_alpha``, the target the rubber target is computed toward (the trusted one,
+  with ``trust_alpha``) loses its part behind the proxy along the proxy's motion over
+  ``gaze_lead_s``: no pull back against the moving hand.
 
 One :class:`AttentionFilter` step serves the streaming form and the batch form alike,
 so both give the same numbers.
@@ -138,6 +142,7 @@ class AttentionParams:
     adapt: bool = False
     wander: bool = False
     gripper: bool = False
+    ahead: bool = False
 
     @property
     def plain(self) -> bool:
@@ -145,6 +150,7 @@ class AttentionParams:
         return (
             self.thesis and not self.gaze and self.release_s == 0.0 and self.trust_alpha == 0.0
             and self.still_mps == 0.0 and self.agree_m == 0.0 and self.surface == -math.inf
+            and not self.ahead
         )  # fmt: skip
 
 
@@ -234,8 +240,8 @@ class AttentionFilter:
 
     __slots__ = (
         "_alpha", "_away_from", "_half", "_high_since", "_jitter", "_jitter_n", "_kept",
-        "_last_raw", "_noise2", "_out", "_p", "_proxies", "_recent", "_seen", "_t", "_trusted",
-        "_v1", "_v2", "_wander", "_wander_n",
+        "_last_raw", "_moved", "_noise2", "_out", "_p", "_proxies", "_recent", "_seen", "_t",
+        "_trusted", "_v1", "_v2", "_wander", "_wander_n",
     )  # fmt: skip
 
     def __init__(self, params: AttentionParams):
@@ -253,6 +259,7 @@ class AttentionFilter:
         self._kept: deque[tuple[float, tuple[float, float, float]]] = deque()
         self._last_raw = math.nan
         self._proxies: deque[tuple[float, float, float, float]] = deque()
+        self._moved = (0.0, 0.0, 0.0)  # the proxy's displacement over gaze_lead_s
         self._noise2 = NOISE_FLOOR * NOISE_FLOOR  # the lead growth's mean square
         self._away_from = math.nan  # with ``ret``: the angle the head turned away from
         self._out = False  # ... and whether it has been further from it than ``ret`` since
@@ -366,18 +373,18 @@ class AttentionFilter:
                 else:
                     alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / p.release_s))
         self._alpha = alpha
-        if p.still_mps > 0.0 or p.agree_m > 0.0 or p.surface > -math.inf:
-            w = self._motion(t, proxy) if p.still_mps > 0.0 else 1.0
+        if p.still_mps > 0.0 or p.agree_m > 0.0 or p.surface > -math.inf or p.ahead:
+            w = self._motion(t, proxy) if p.still_mps > 0.0 or p.ahead else 1.0
+            if p.still_mps <= 0.0:
+                w = 1.0
             if p.agree_m > 0.0 and distance > 0.0:
                 w *= math.erf(p.agree_m / distance)
             if target[2] < p.surface:
                 w *= max(0.0, 1.0 - (p.surface - target[2]) / SURFACE_FADE_M)
             if alpha >= p.trust_alpha:
                 px, py, pz = proxy
-                target = (
-                    px + w * (target[0] - px), py + w * (target[1] - py),
-                    pz + w * (target[2] - pz),
-                )  # fmt: skip
+                ex, ey, ez = target[0] - px, target[1] - py, target[2] - pz
+                target = (px + w * ex, py + w * ey, pz + w * ez)
         if p.trust_alpha > 0.0:
             if alpha >= p.trust_alpha or self._trusted is None:
                 # Trusted: the target of gaze_lead_s ago, so that the start of a turn
@@ -387,8 +394,24 @@ class AttentionFilter:
                 while kept[0][0] < t - p.lead_s:
                     kept.popleft()
                 self._trusted = kept[0][1]
-            return alpha, raw, self._trusted
+            target = self._trusted
+        if p.ahead and alpha >= p.trust_alpha:
+            target = self._ahead(target, proxy)
         return alpha, raw, target
+
+    def _ahead(
+        self, target: tuple[float, float, float], proxy: tuple[float, float, float]
+    ) -> tuple[float, float, float]:
+        """``ahead``: ``target`` without its part behind the proxy along the proxy's
+        motion over ``gaze_lead_s``: no pull back against the moving hand."""
+        px, py, pz = proxy
+        ex, ey, ez = target[0] - px, target[1] - py, target[2] - pz
+        mx, my, mz = self._moved
+        dot = ex * mx + ey * my + ez * mz
+        if not dot < 0.0:
+            return target
+        r = dot / (mx * mx + my * my + mz * mz)
+        return (px + (ex - r * mx), py + (ey - r * my), pz + (ez - r * mz))
 
     def _beyond_noise(self, grown: float, dt: float, k: float, decay: float) -> float:
         """What the lead's growth exceeds ``k`` times its running RMS (the RMS before
@@ -462,8 +485,12 @@ class AttentionFilter:
             seen.popleft()
         t0, x0, y0, z0 = seen[0]
         if t <= t0:
+            self._moved = (0.0, 0.0, 0.0)
             return 1.0
         dx, dy, dz = proxy[0] - x0, proxy[1] - y0, proxy[2] - z0
+        self._moved = (dx, dy, dz)
+        if p.still_mps <= 0.0:
+            return 1.0
         speed = math.sqrt(dx * dx + dy * dy + dz * dz) / (t - t0)
         return min(1.0, speed / p.still_mps)
 

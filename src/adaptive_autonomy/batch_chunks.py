@@ -212,7 +212,7 @@ def attention_chunk(
     thesis, gaze, cone, softness, lead_s, lead_gain, release_s, hold_s, trust_alpha,
     still_mps, low, ax, ay, az, ts, hp, hq, pp, tg, al, accepted, out_alpha, out_rubber, sc,
     rec, kept, pr, heads, ray_m, quat, along, lead_noise, noise_tau, noise_cap, noise_floor,
-    agree_m, dd, surface, fade, ret, adapt, ac, wander, hw, grip, gp, lim,
+    agree_m, dd, surface, fade, ret, adapt, ac, wander, hw, grip, gp, lim, pull_ahead,
 ):  # fmt: skip
     """The attention pass (``attention.filter_batch``) over one chunk: the same scalar
     steps in the same order, its deques as windows over arrays. ``sc``: its scalars (prev_t, state,
@@ -396,9 +396,10 @@ def attention_chunk(
                     alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / release_s))
         state = alpha
         gx, gy, gz = tg[i, 0], tg[i, 1], tg[i, 2]
-        if still_mps > 0.0 or agree_m > 0.0 or surface > -np.inf:
+        mx = my = mz = 0.0  # the proxy's displacement over lead_s, for ``pull_ahead``
+        if still_mps > 0.0 or agree_m > 0.0 or surface > -np.inf or pull_ahead:
             wgt = 1.0
-            if still_mps > 0.0:
+            if still_mps > 0.0 or pull_ahead:
                 pr[pt, 0], pr[pt, 1], pr[pt, 2], pr[pt, 3] = t, px, py, pz
                 pt += 1
                 while pr[ph, 0] < t - lead_s:
@@ -406,14 +407,17 @@ def attention_chunk(
                 t0 = pr[ph, 0]
                 if t > t0:
                     dx, dy, dz = px - pr[ph, 1], py - pr[ph, 2], pz - pr[ph, 3]
-                    speed = math.sqrt(dx * dx + dy * dy + dz * dz) / (t - t0)
-                    wgt = min(1.0, speed / still_mps)
+                    mx, my, mz = dx, dy, dz
+                    if still_mps > 0.0:
+                        speed = math.sqrt(dx * dx + dy * dy + dz * dz) / (t - t0)
+                        wgt = min(1.0, speed / still_mps)
             if agree_m > 0.0 and dd[i] > 0.0:
                 wgt *= math.erf(agree_m / dd[i])
             if gz < surface:
                 wgt *= max(0.0, 1.0 - (surface - gz) / fade)
             if alpha >= trust_alpha:
-                gx, gy, gz = px + wgt * (gx - px), py + wgt * (gy - py), pz + wgt * (gz - pz)
+                ex, ey, ez = gx - px, gy - py, gz - pz
+                gx, gy, gz = px + wgt * ex, py + wgt * ey, pz + wgt * ez
         if trust_alpha > 0.0:
             if alpha >= trust_alpha or not has_trusted:
                 kept[kt, 0], kept[kt, 1], kept[kt, 2], kept[kt, 3] = t, gx, gy, gz
@@ -423,6 +427,12 @@ def attention_chunk(
                 trx, try_, trz = kept[kh, 1], kept[kh, 2], kept[kh, 3]
                 has_trusted = True
             gx, gy, gz = trx, try_, trz
+        if pull_ahead and alpha >= trust_alpha:  # no pull back against the hand's motion
+            ex, ey, ez = gx - px, gy - py, gz - pz
+            dot = ex * mx + ey * my + ez * mz
+            if dot < 0.0:
+                r = dot / (mx * mx + my * my + mz * mz)
+                gx, gy, gz = px + (ex - r * mx), py + (ey - r * my), pz + (ez - r * mz)
         rx, ry, rz = gx - px, gy - py, gz - pz
         d_i = math.sqrt(rx * rx + ry * ry + rz * rz)
         k = math.atan(d_i) / math.pi / d_i if d_i > 0.0 else 0.0
@@ -621,7 +631,7 @@ def _piece(cfg: InferenceConfig, s: _Stream, params, axis, max_samples, ts, good
         params.lead_noise, NOISE_TAU_S, NOISE_CAP, NOISE_FLOOR, params.agree_m, dist,
         params.surface, SURFACE_FADE_M, params.ret, params.adapt, _ADAPT,
         params.adapt and params.wander, hw, gp is not None, _NO_GRIPPER if gp is None else gp,
-        cfg.max_abs_position,
+        cfg.max_abs_position, params.ahead,
     )  # fmt: skip
     s.rec, s.kept, s.pr, s.hw, s.lead = rec, kept, pr, hw, heads
     return est

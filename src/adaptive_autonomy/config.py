@@ -133,6 +133,13 @@ class InferenceConfig:
             pull the arm to (a head that points below the work, a proxy held off its
             aim), and the arm goes where the hand holds the proxy, [m]. 0 (thesis): the
             full pull whatever d is.
+        pull_ahead: While alpha is at or above ``trust_alpha``, the rubber target's pull
+            keeps no part that points back against the hand's motion (the proxy's
+            displacement over ``gaze_lead_s``): the part across the motion and ahead of
+            it stays. The inferred target is a window's mean and the trusted target
+            ``gaze_lead_s`` old, so while the hand moves they lie behind it, and the
+            pull toward them held the arm back in every reach (docs/method.md, "Ahead
+            of the hand"). False (thesis): the whole pull.
         surface_z: The height of the work surface (the table's top) in the pipeline's
             frame, z up, [m]. While alpha is at or above ``trust_alpha``, the pull toward
             an inferred target below it fades linearly with the depth h, to nothing at
@@ -174,6 +181,7 @@ class InferenceConfig:
     trust_alpha: float = 0.0
     still_mps: float = 0.0
     agreement_m: float = 0.0
+    pull_ahead: bool = False
     surface_z: float | None = None
     max_jump_s: float = 2.0
     resync_samples: int = 3
@@ -221,7 +229,7 @@ class InferenceConfig:
             or self.max_samples < 1
         ):
             raise ConfigError(f"max_samples must be None or an int >= 1, got {self.max_samples!r}")
-        for name in ("rays", "gaze_lead_adapt", "gaze_lead_wander", "gaze_gripper"):
+        for name in ("rays", "gaze_lead_adapt", "gaze_lead_wander", "gaze_gripper", "pull_ahead"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (0.0 <= self.parallel_tol < 1.0):
@@ -250,6 +258,7 @@ class InferenceConfig:
             wander=self.gaze_lead_wander,
             ret=math.radians(self.gaze_return_deg),
             gripper=self.gaze_gripper,
+            ahead=self.pull_ahead,
             agree_m=float(self.agreement_m),
             surface=-math.inf if self.surface_z is None else self.surface_z,
         )
