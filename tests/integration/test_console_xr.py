@@ -196,7 +196,10 @@ def test_all_zero_and_non_finite_poses_are_rejected(live: Any) -> None:
         )
     wait_for(lambda: console.ignored_inputs >= ignored + 4, 20, "both poses of both frames refused")
     # The page hears why, in its state: on the page and on the headset's panel.
-    wait_for(lambda: page.evaluate("__aaXr.rejected") is not None, 20, "the page told")
+    # (Each frame's refusal is told as it comes: wait for both frames', not the first.)
+    wait_for(
+        lambda: (page.evaluate("__aaXr.rejected") or {}).get("count", 0) >= 4, 20, "the page told"
+    )
     told = page.evaluate("__aaXr.rejected")
     assert told["count"] >= 4 and "pose" in told["why"], told
     assert "refused this headset's input" in page.inner_text("#notice")
