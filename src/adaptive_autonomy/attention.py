@@ -374,9 +374,8 @@ class AttentionFilter:
                     alpha = prev + (raw - prev) * (1.0 - math.exp(-dt / p.release_s))
         self._alpha = alpha
         if p.still_mps > 0.0 or p.agree_m > 0.0 or p.surface > -math.inf or p.ahead:
+            # (_motion also keeps the proxy's displacement, for ``ahead``; 1 without still_mps)
             w = self._motion(t, proxy) if p.still_mps > 0.0 or p.ahead else 1.0
-            if p.still_mps <= 0.0:
-                w = 1.0
             if p.agree_m > 0.0 and distance > 0.0:
                 w *= math.erf(p.agree_m / distance)
             if target[2] < p.surface:
@@ -477,7 +476,8 @@ class AttentionFilter:
 
     def _motion(self, t: float, proxy: tuple[float, float, float]) -> float:
         """How much the proxy moves: its speed over ``gaze_lead_s`` over ``still_mps``,
-        at most 1 (1 for the first sample)."""
+        at most 1 (1 for the first sample, and without ``still_mps``); its displacement
+        over that span is kept for ``ahead``."""
         p = self._p
         seen = self._proxies
         seen.append((t, proxy[0], proxy[1], proxy[2]))
