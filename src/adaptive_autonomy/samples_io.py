@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -329,19 +329,29 @@ def read_samples(path: str | Path) -> SampleArrays:
             continue
         if len(row) != len(header):
             raise DataFormatError(f"expected {len(header)} fields, found {len(row)}", line=line_no)
-        values = []
-        for col, i in zip(SAMPLE_COLUMNS, index, strict=True):
-            cell = row[i].strip()
-            try:
-                values.append(float(cell) if cell else math.nan)
-            except ValueError:
-                raise DataFormatError(
-                    f"cannot read {cell!r} as a number", line=line_no, column=col
-                ) from None
-        rows.append(values)
+        rows.append(_floats(((c, row[i]) for c, i in zip(SAMPLE_COLUMNS, index, strict=True)),
+                            line_no))  # fmt: skip
     if not rows:
         raise DataFormatError("no data rows after the header", line=2)
     return SampleArrays.from_matrix(np.array(rows, dtype=np.float64))
+
+
+def _floats(cells: Iterable[tuple[str, str]], line: int) -> list[float]:
+    """A row's (column, cell) pairs as numbers, an empty cell as NaN.
+
+    Raises:
+        DataFormatError: naming the line and column of a cell that is not a number.
+    """
+    values = []
+    for col, text in cells:
+        cell = text.strip()
+        try:
+            values.append(float(cell) if cell else math.nan)
+        except ValueError:
+            raise DataFormatError(
+                f"cannot read {cell!r} as a number", line=line, column=col
+            ) from None
+    return values
 
 
 def unit_hints(t: FloatArray, head_pos: FloatArray) -> list[str]:
@@ -968,16 +978,7 @@ def read_gripper(path: str | Path) -> FloatArray | None:
     for line, row in rows:
         if all(not cell.strip() for cell in row.values()):
             continue  # a blank row: the samples' reader skips it too
-        values = []
-        for c in cols:
-            cell = row[c].strip()
-            try:
-                values.append(float(cell) if cell else math.nan)
-            except ValueError:
-                raise DataFormatError(
-                    f"cannot read {cell!r} as a number", line=line, column=c
-                ) from None
-        out.append(values)
+        out.append(_floats(((c, row[c]) for c in cols), line))
     return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 

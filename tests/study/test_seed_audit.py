@@ -162,6 +162,11 @@ def test_pooling_keeps_each_seeds_trials_apart():
         pooled_goals([])
 
 
+def _of_kind(rows, samples, name):
+    """A study's rows and samples, its subjects all of kind ``name``."""
+    return [{**r, "operator_kind": name} for r in rows], samples
+
+
 def test_pooling_by_kind_pools_each_kinds_trials_of_every_seed(tmp_path):
     """Each kind's pooled goals are those of its own trials of all the seeds (a kind's
     alpha that never falls shows in its row alone), kept in the record and its JSON, and
@@ -175,11 +180,8 @@ def test_pooling_by_kind_pools_each_kinds_trials_of_every_seed(tmp_path):
         write_pooled,
     )
 
-    def kind(rows, samples, name):
-        return [{**r, "operator_kind": name} for r in rows], samples
-
-    quick = kind(*_study(1.2), "glance")
-    never = kind(*_study(None), "moving_away")
+    quick = _of_kind(*_study(1.2), "glance")
+    never = _of_kind(*_study(None), "moving_away")
     parts = [(3000, *quick), (3001, *never), (3002, *quick)]
     by_kind = pooled_goals_by_kind(parts)
     assert list(by_kind) == ["glance", "moving_away"]
@@ -215,10 +217,7 @@ def test_the_same_trials_ratio_is_split_by_kind_and_drawn_in_the_kinds_table(tmp
         write_pooled,
     )
 
-    def kind(rows, samples, name):
-        return [{**r, "operator_kind": name} for r in rows], samples
-
-    parts = [(3000, *kind(*_study(1.2), "glance")), (3001, *kind(*_study(1.2), "standard"))]
+    parts = [(3000, *_of_kind(*_study(1.2), "glance")), (3001, *_of_kind(*_study(1.2), "standard"))]
     paired = [(6.0, 5.0), (3.0, 2.0), (4.0, 4.0), (2.0, 2.5)]
     kinds = ["glance", "glance", "standard", "standard"]
     who = ["3000/1", "3000/2", "3001/1", "3001/1"]
