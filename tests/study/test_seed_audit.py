@@ -12,10 +12,22 @@ from adaptive_autonomy.study.doc_tables import RESULTS, Results, pattern_cells
 from adaptive_autonomy.study.seed_audit import (
     GOALS,
     PAIRS,
+    audit_figure,
     audit_row,
     audit_table,
     columns,
+    kinds_table,
+    paired_parts,
+    paired_rows,
+    pooled_goals,
+    pooled_goals_by_kind,
+    pooled_record,
+    read_paired,
+    read_pooled,
     read_rows,
+    subject_interval,
+    write_paired,
+    write_pooled,
     write_rows,
 )
 
@@ -142,7 +154,6 @@ def _study(drop_at: float | None):
 
 def test_pooling_keeps_each_seeds_trials_apart():
     from adaptive_autonomy.study.goals import goals
-    from adaptive_autonomy.study.seed_audit import pooled_goals
 
     rows, samples = _study(1.2)
     one = goals(rows, samples)
@@ -171,14 +182,6 @@ def test_pooling_by_kind_pools_each_kinds_trials_of_every_seed(tmp_path):
     """Each kind's pooled goals are those of its own trials of all the seeds (a kind's
     alpha that never falls shows in its row alone), kept in the record and its JSON, and
     drawn as a row per kind."""
-    from adaptive_autonomy.study.seed_audit import (
-        kinds_table,
-        pooled_goals,
-        pooled_goals_by_kind,
-        pooled_record,
-        read_pooled,
-        write_pooled,
-    )
 
     quick = _of_kind(*_study(1.2), "glance")
     never = _of_kind(*_study(None), "moving_away")
@@ -208,14 +211,6 @@ def test_the_same_trials_ratio_is_split_by_kind_and_drawn_in_the_kinds_table(tmp
     """Each kind's focused I over D on the same trials pools that kind's paired runs
     alone, with a 95 % interval over its subjects; the kinds table gains it as a last
     column, bold over 1.05, and a kind without paired runs reads "-"."""
-    from adaptive_autonomy.study.seed_audit import (
-        kinds_table,
-        pooled_goals,
-        pooled_goals_by_kind,
-        pooled_record,
-        read_pooled,
-        write_pooled,
-    )
 
     parts = [(3000, *_of_kind(*_study(1.2), "glance")), (3001, *_of_kind(*_study(1.2), "standard"))]
     paired = [(6.0, 5.0), (3.0, 2.0), (4.0, 4.0), (2.0, 2.5)]
@@ -252,7 +247,6 @@ def test_the_same_trials_ratio_is_split_by_kind_and_drawn_in_the_kinds_table(tmp
 def test_the_subject_interval_resamples_people_not_trials():
     """Many trials of few subjects give a wide interval when the subjects differ, and
     the same runs give the same interval."""
-    from adaptive_autonomy.study.seed_audit import subject_interval
 
     fast = [(2.0, 2.0)] * 50  # ratio 1.0
     slow = [(3.0, 2.0)] * 50  # ratio 1.5
@@ -265,12 +259,6 @@ def test_the_subject_interval_resamples_people_not_trials():
 
 
 def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summaries):
-    from adaptive_autonomy.study.seed_audit import (
-        pooled_goals,
-        pooled_record,
-        read_pooled,
-        write_pooled,
-    )
 
     rows = [audit_row(s, summary) for s, summary in summaries.items()]
     study_rows, samples = _study(1.2)
@@ -305,7 +293,6 @@ def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summarie
 
 
 def test_the_figure_draws_every_goal_of_the_stored_audit(tmp_path, summaries):
-    from adaptive_autonomy.study.seed_audit import audit_figure
 
     rows = read_rows(RESULTS / "seed-audit" / "goals.csv")
     assert len(rows) == 30 and [r["seed"] for r in rows] == list(range(3000, 3030))
@@ -319,13 +306,6 @@ def test_paired_csv_keeps_every_paired_run_and_gives_the_records_split_back(tmp_
     """paired.csv holds each focused trial's I and D runs exactly; read back, it gives
     pooled_record the same split as the runs it came from; runs of other trials refuse
     to pair."""
-    from adaptive_autonomy.study.seed_audit import (
-        paired_parts,
-        paired_rows,
-        pooled_record,
-        read_paired,
-        write_paired,
-    )
 
     def run(subject, trial, time, success=1, kind="glance"):
         return {"subject": str(subject), "trial": str(trial), "operator_kind": kind,
