@@ -347,12 +347,13 @@ def test_pull_ahead_drops_only_the_pull_back_against_the_moving_hand():
     rubber target of the option off that lies ahead of the hand (or beside it) is kept
     bit for bit. Aimed past the cup it changes nothing but the pull back that the
     trusted target's lead leaves (the target of gaze_lead_s ago, while the hand moved
-    on), and alpha not at all."""
-    on = replace(RECOMMENDED, pull_ahead=True)
+    on), and alpha not at all. The preset has the option on."""
+    assert RECOMMENDED.pull_ahead
+    on, off = RECOMMENDED, replace(RECOMMENDED, pull_ahead=False)
     lead = RECOMMENDED.gaze_lead_s
     for point, behind in ((START + 1.5 * (START - CUP), True), (CUP + 0.5 * (CUP - START), False)):
         t, hp, hq, pp, pq = _aimed_at(point)
-        off_est, on_est = stream(RECOMMENDED, t, hp, hq, pp, pq), stream(on, t, hp, hq, pp, pq)
+        off_est, on_est = stream(off, t, hp, hq, pp, pq), stream(on, t, hp, hq, pp, pq)
         a_off, a_on = _along(off_est, t, pp, lead), _along(on_est, t, pp, lead)
         moving = np.isfinite(a_off)
         assert [e.alpha for e in off_est] == [e.alpha for e in on_est]
@@ -381,7 +382,7 @@ def test_pull_ahead_drops_only_the_pull_back_against_the_moving_hand():
                 assert cos > 1 - 1e-9
     # a look away: while alpha is under trust_alpha the held target stays as it was
     t, hp, hq, pp, pq = reach(3.0, turn_at=1.0, reach_s=2.0)
-    off_est, on_est = stream(RECOMMENDED, t, hp, hq, pp, pq), stream(on, t, hp, hq, pp, pq)
+    off_est, on_est = stream(off, t, hp, hq, pp, pq), stream(on, t, hp, hq, pp, pq)
     low = [i for i, e in enumerate(off_est) if e.alpha < RECOMMENDED.trust_alpha]
     assert low and all(on_est[i].floats == off_est[i].floats for i in low)
 
@@ -479,10 +480,10 @@ def test_the_ray_counts_only_within_gaze_ray_m_of_the_hand():
     assert min(e.alpha for e in stream(uncapped, t, hp, hq, pp, pq)) >= 0.9
 
 
-@pytest.mark.parametrize("preset", ["thesis", "recommended", "smoothed head", "pull_ahead"])
+@pytest.mark.parametrize("preset", ["thesis", "recommended", "smoothed head", "no pull_ahead"])
 def test_streaming_and_batch_agree_for_every_preset(preset):
     """Also with a tracker that smooths 5 deg of noise, its stamps uneven (the lead's
-    wander then reads, from steps that differ), and with ``pull_ahead``."""
+    wander then reads, from steps that differ), and the preset without ``pull_ahead``."""
     rng = np.random.default_rng(5)
     t, hp, hq, pp, pq = reach(3.0, turn_at=1.0, back_at=2.0)
     if preset == "smoothed head":
@@ -497,8 +498,8 @@ def test_streaming_and_batch_agree_for_every_preset(preset):
     t = t.copy()
     t[bad[6:]] = np.nan
     cfg = (
-        replace(RECOMMENDED, pull_ahead=True)
-        if preset == "pull_ahead"
+        replace(RECOMMENDED, pull_ahead=False)
+        if preset == "no pull_ahead"
         else InferenceConfig.preset(preset)
     )
     est = stream(cfg, t, hp, hq, pp, pq)

@@ -37,6 +37,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "trust_alpha": 0.5,
         "still_mps": 0.3,
         "agreement_m": 0.1,
+        "pull_ahead": True,
         "surface_z": 0.0,
     },
 }

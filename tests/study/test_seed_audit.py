@@ -82,8 +82,8 @@ def test_the_table_counts_the_seeds_on_which_each_goal_is_met(summaries):
     assert lines["per-sample detection AUC"].split(" | ")[1] == "0"
     assert lines["gripper path while distracted, S / D"].split(" | ")[1] == "2"
     # a goal the reported seed misses is bold in its column, one it meets is not
-    assert lines["gripper path while distracted, I / D"].endswith("| **0.476** |")
-    assert lines["gripper path while distracted, S / D"].endswith("| 0.224 |")
+    assert lines["gripper path while distracted, I / D"].endswith("| **0.459** |")
+    assert lines["gripper path while distracted, S / D"].endswith("| 0.222 |")
     assert "| 7.5 (7-8) | 7 |" in lines["goals met (of 9)"]
     pairs = lines["the thesis's pairs reproduced (of 7)"].split(" | ")
     assert pairs[1:3] == ["0", "5 (5-5)"]
@@ -275,7 +275,7 @@ def test_the_table_gives_the_pooled_figures_of_the_same_seeds(tmp_path, summarie
         line for line in table.splitlines() if line.startswith("| gripper path while distracted, I")
     )
     assert (
-        "| **0.500** | **0.476** |" in i_path  # 0.1 / 0.2 against max(0.35, 1.5 x 0.05 / 0.2)
+        "| **0.500** | **0.459** |" in i_path  # 0.1 / 0.2 against max(0.35, 1.5 x 0.05 / 0.2)
     )
     # the paired diagnostic shows once the rows carry it: seeds at or under 1.05, the
     # spread, and the pooled ratio of all pairs
