@@ -153,7 +153,8 @@ def gripper_latencies(update, items, grips) -> list[int]:
 def bench_recommended(n: int) -> dict[str, float]:
     """The recommended preset's streaming update as it is, without ``gaze_lead_wander``
     (the lead that also reads the head's wander), without ``gaze_lead_adapt`` (the lead
-    that reads the head's jitter, and so the wander) and with ``gaze_gripper`` (given a
+    that reads the head's jitter, and so the wander), without ``pull_ahead`` (the pull
+    that keeps no part back against the hand's motion) and with ``gaze_gripper`` (given a
     gripper 5 cm from the proxy with each sample), interleaved in 5 rounds: medians
     [us]."""
     from dataclasses import replace
@@ -164,13 +165,14 @@ def bench_recommended(n: int) -> dict[str, float]:
     on = InferenceConfig.preset("recommended")
     jitter = replace(on, gaze_lead_wander=False)
     off = replace(on, gaze_lead_adapt=False)
+    behind = replace(on, pull_ahead=False)
     gripper = replace(on, gaze_gripper=True)
     grips = [tuple(np.add(p.position, (0.05, 0.0, 0.0)).tolist()) for _, _, p in items]
-    lat: dict[str, list[int]] = {"on": [], "jitter": [], "off": [], "gripper": []}
+    lat: dict[str, list[int]] = {"on": [], "jitter": [], "off": [], "behind": [], "gripper": []}
     per = n // 5
     for r in range(5):
         chunk = items[r * per : (r + 1) * per]
-        for name, cfg in (("off", off), ("jitter", jitter), ("on", on)):
+        for name, cfg in (("off", off), ("jitter", jitter), ("behind", behind), ("on", on)):
             lat[name] += latencies(HeadHandInference(cfg).update, chunk)
         lat["gripper"] += gripper_latencies(
             HeadHandInference(gripper).update, chunk, grips[r * per : (r + 1) * per]
@@ -250,6 +252,12 @@ def main(argv: list[str] | None = None) -> int:
         (
             "The same without gaze_lead_adapt (its cost, with the wander's)",
             f"{rec['off']:.2f} µs ({rec['on'] - rec['off']:+.2f} µs)",
+            "",
+            "",
+        ),
+        (
+            "The same without pull_ahead (its cost)",
+            f"{rec['behind']:.2f} µs ({rec['on'] - rec['behind']:+.2f} µs)",
             "",
             "",
         ),
